@@ -1,0 +1,134 @@
+//! The `wgdem` command: `run` a scene, `check` a scene without running it.
+pub mod run;
+
+use crate::cpu;
+use crate::physics::material::MaterialModel;
+use crate::scene::{self, Scene};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "wgdem", version, about = "Ball-type discrete element method (PFC-style spheres)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene and write series.csv, particle snapshots and summary.json.
+    Run {
+        scene: PathBuf,
+        /// Engine; only "cpu" in this build.
+        #[arg(long, default_value = "cpu")]
+        backend: String,
+        /// Output directory (default: the scene's output.dir, else out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write into an existing, non-empty output directory.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Validate a scene and print what a run would do.
+    Check { scene: PathBuf },
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(command: Command) -> Result<(), String> {
+    match command {
+        Command::Run { scene, backend, out, force } => {
+            if backend != "cpu" {
+                return Err(format!("--backend {backend}: this build has only the \"cpu\" engine"));
+            }
+            let s = scene::load(&scene).map_err(|e| e.to_string())?;
+            let opts = run::RunOptions { out, force, progress: true };
+            let report = run::run_scene(&s, &opts).map_err(|e| e.to_string())?;
+            let m = &report.summary;
+            println!(
+                "{}: {} spheres, {} steps of {:.3e} s in {:.2} s ({:.3e} particle-steps/s); output in {}",
+                scene.display(),
+                m.spheres,
+                m.steps_done,
+                m.dt,
+                m.wall_time_s,
+                m.particle_steps_per_s,
+                report.dir.display()
+            );
+            Ok(())
+        }
+        Command::Check { scene } => {
+            let s = scene::load(&scene).map_err(|e| e.to_string())?;
+            print!("{}", describe(&s));
+            Ok(())
+        }
+    }
+}
+
+/// What `wgdem check` prints.
+pub fn describe(s: &Scene) -> String {
+    let mut out = String::new();
+    let fixed = s.spheres.iter().filter(|b| b.fixed).count();
+    let (rmin, rmax) = s.spheres.iter().fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x.radius), b.max(x.radius)));
+    out += &format!("scene        {}\n", s.file.display());
+    out += &format!("backend      cpu (f64 reference)\n");
+    out += &format!("spheres      {} ({} fixed), radius {:.4e} .. {:.4e} m\n", s.spheres.len(), fixed, rmin, rmax);
+    for m in &s.materials {
+        let model = match m.model {
+            MaterialModel::Linear { kn, ks } => format!("linear kn = {kn:e} N/m, ks = {ks:e} N/m"),
+            MaterialModel::HertzMindlin { youngs_modulus, poisson_ratio } => {
+                format!("hertz-mindlin E = {youngs_modulus:e} Pa, nu = {poisson_ratio}")
+            }
+        };
+        out += &format!(
+            "material     {}: density {} kg/m^3, {}, friction {}, damping ratio normal {:.6} shear {:.6}{}, local damping {}\n",
+            m.name,
+            m.density,
+            model,
+            m.friction,
+            m.damping_ratio_normal,
+            m.damping_ratio_shear,
+            if m.clip_attractive { " (clipped)" } else { "" },
+            m.local_damping
+        );
+    }
+    out += &format!("walls        {}", s.walls.len());
+    for w in &s.walls {
+        out += &format!("\n             {} (material {})", w.name, s.materials[w.material].name);
+    }
+    out += "\n";
+    out += &format!("gravity      {:?} m/s^2\n", s.gravity.as_slice());
+    out += &format!("dt_crit      {:.6e} s{}\n", s.dt_crit, if s.density_scaling { " (after density scaling)" } else { "" });
+    out += &format!(
+        "dt           {:.6e} s ({})\n",
+        s.dt,
+        if s.dt_auto { format!("auto: {} x dt_crit", s.dt_safety) } else { format!("given: {:.3} x dt_crit", s.dt / s.dt_crit) }
+    );
+    out += &format!("steps        {} (simulated time {:.6e} s)\n", s.steps, s.steps as f64 * s.dt);
+    out += &format!(
+        "output       {} every {} steps ({} rows){}\n",
+        s.output.dir.display(),
+        s.output.every,
+        s.steps / s.output.every + 1,
+        if s.output.snapshots { ", particle snapshots" } else { "" }
+    );
+    // Contacts per sphere are estimated at 6 (a settled packing has about 4.6 to 6 per sphere).
+    let bytes = s.spheres.len() * (cpu::BYTES_PER_SPHERE + 6 * cpu::BYTES_PER_CONTACT / 2);
+    out += &format!(
+        "memory       about {:.1} MB ({} B per sphere + {} B per contact, at 6 contacts per sphere)\n",
+        bytes as f64 / 1e6,
+        cpu::BYTES_PER_SPHERE,
+        cpu::BYTES_PER_CONTACT
+    );
+    out
+}

@@ -1,0 +1,133 @@
+//! Broad phase of the CPU reference: a cell grid (counting sort by cell, id order inside a cell) that lists every
+//! touching pair in O(N), and the O(N^2) brute-force search it is tested against. GPU twin: `shaders/hash.wgsl`.
+use crate::Vec3;
+
+/// Spheres sorted into cubic cells of edge >= the largest diameter, so touching spheres are in adjacent cells.
+#[derive(Clone, Debug, Default)]
+pub struct CellGrid {
+    origin: Vec3,
+    inv_cell: f64,
+    dims: [usize; 3],
+    /// `start[c]..start[c + 1]` indexes `order` for cell c.
+    start: Vec<u32>,
+    /// Sphere ids sorted by cell, ascending id inside a cell.
+    order: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+impl CellGrid {
+    pub fn build(positions: &[Vec3], radii: &[f64]) -> Self {
+        let mut g = CellGrid::default();
+        g.rebuild(positions, radii);
+        g
+    }
+
+    /// Re-sort into cells, reusing the buffers. The grid spans the spheres' bounding box; its cell count is kept
+    /// below 8 N + 64 (cells grow for very dispersed scenes) so memory stays O(N).
+    pub fn rebuild(&mut self, positions: &[Vec3], radii: &[f64]) {
+        let n = positions.len();
+        let r_max = radii.iter().copied().fold(0.0, f64::max);
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        for p in positions {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if n == 0 {
+            lo = Vec3::zeros();
+            hi = Vec3::zeros();
+        }
+        let extent = hi - lo;
+        let mut cell = (2.0 * r_max).max(extent.max() * 1e-9).max(f64::MIN_POSITIVE);
+        let max_cells = 8 * n + 64;
+        let dims = loop {
+            let d = [0, 1, 2].map(|c| (extent[c] / cell).floor() as usize + 1);
+            if d.iter().product::<usize>() <= max_cells {
+                break d;
+            }
+            cell *= 1.26;
+        };
+        self.origin = lo;
+        self.inv_cell = 1.0 / cell;
+        self.dims = dims;
+        let cells = dims.iter().product::<usize>();
+        self.start.clear();
+        self.start.resize(cells + 1, 0);
+        self.cell_of.clear();
+        for p in positions {
+            let c = self.cell_index(p);
+            self.cell_of.push(c as u32);
+            self.start[c + 1] += 1;
+        }
+        for c in 0..cells {
+            self.start[c + 1] += self.start[c];
+        }
+        self.order.clear();
+        self.order.resize(n, 0);
+        let mut fill: Vec<u32> = self.start[..cells].to_vec();
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            self.order[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+    }
+
+    fn coords(&self, p: &Vec3) -> [usize; 3] {
+        [0, 1, 2].map(|c| (((p[c] - self.origin[c]) * self.inv_cell).floor().max(0.0) as usize).min(self.dims[c] - 1))
+    }
+
+    fn cell_index(&self, p: &Vec3) -> usize {
+        let [x, y, z] = self.coords(p);
+        x + self.dims[0] * (y + self.dims[1] * z)
+    }
+
+    /// Number of cells (for memory reports).
+    pub fn cell_count(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// Every pair i < j with |x_i - x_j| < r_i + r_j, sorted by (i, j).
+    pub fn pairs(&self, positions: &[Vec3], radii: &[f64]) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        self.pairs_into(positions, radii, &mut out);
+        out
+    }
+
+    /// As `pairs`, into a reused buffer.
+    pub fn pairs_into(&self, positions: &[Vec3], radii: &[f64], out: &mut Vec<(u32, u32)>) {
+        out.clear();
+        let mut js: Vec<u32> = Vec::new();
+        for (i, p) in positions.iter().enumerate() {
+            let [cx, cy, cz] = self.coords(p);
+            js.clear();
+            for z in cz.saturating_sub(1)..=(cz + 1).min(self.dims[2] - 1) {
+                for y in cy.saturating_sub(1)..=(cy + 1).min(self.dims[1] - 1) {
+                    let row = self.dims[0] * (y + self.dims[1] * z);
+                    let (x0, x1) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.dims[0] - 1));
+                    for &j in &self.order[self.start[x0] as usize..self.start[x1 + 1] as usize] {
+                        if (j as usize) > i {
+                            let reach = radii[i] + radii[j as usize];
+                            if (positions[j as usize] - p).norm_squared() < reach * reach {
+                                js.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            js.sort_unstable();
+            out.extend(js.iter().map(|&j| (i as u32, j)));
+        }
+    }
+}
+
+/// O(N^2) reference: every pair i < j with |x_i - x_j| < r_i + r_j, sorted by (i, j).
+pub fn brute_force_pairs(positions: &[Vec3], radii: &[f64]) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for i in 0..positions.len() {
+        for j in i + 1..positions.len() {
+            let reach = radii[i] + radii[j];
+            if (positions[j] - positions[i]).norm_squared() < reach * reach {
+                out.push((i as u32, j as u32));
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,285 @@
+//! The f64 reference engine (nalgebra): PFC's ball model with central-difference integration. The GPU engine is
+//! checked against it stage by stage: `broad_phase` <-> `shaders/hash.wgsl`, `contacts` <-> `shaders/contacts.wgsl`,
+//! `integrate` <-> `shaders/integrate.wgsl`.
+pub mod broad_phase;
+pub mod contacts;
+pub mod energy;
+pub mod integrate;
+
+use crate::Vec3;
+use crate::physics::PairLaw;
+use crate::scene::Scene;
+use broad_phase::CellGrid;
+use contacts::{Contact, WallContact};
+pub use energy::Energies;
+use nalgebra::UnitQuaternion;
+
+/// Why a run had to stop.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("step {step} (t = {time:.6e} s): sphere {sphere} has a non-finite {what}; the run is unstable (dt = {dt:.3e} s, dt_crit = {dt_crit:.3e} s)")]
+    NonFinite { step: u64, time: f64, sphere: usize, what: &'static str, dt: f64, dt_crit: f64 },
+    #[error("step {step} (t = {time:.6e} s): energy runaway — the energy balance is off by {residual:.3e} J against {scale:.3e} J in play; dt = {dt:.3e} s is too large (dt_crit = {dt_crit:.3e} s)")]
+    EnergyRunaway { step: u64, time: f64, residual: f64, scale: f64, dt: f64, dt_crit: f64 },
+}
+
+/// Contact statistics of one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactStats {
+    /// Sphere–sphere plus sphere–wall contacts.
+    pub contacts: usize,
+    pub max_overlap: f64,
+    pub max_normal_force: f64,
+}
+
+/// Sphere state in structure-of-arrays form.
+#[derive(Clone, Debug, Default)]
+pub struct Spheres {
+    pub position: Vec<Vec3>,
+    /// Velocity at t - dt/2 before `step_one`, at t + dt/2 after it.
+    pub velocity: Vec<Vec3>,
+    pub spin: Vec<Vec3>,
+    pub orientation: Vec<UnitQuaternion<f64>>,
+    pub radius: Vec<f64>,
+    pub material: Vec<u32>,
+    pub fixed: Vec<bool>,
+    /// Gravitational mass.
+    pub mass: Vec<f64>,
+    pub inv_inertial_mass: Vec<f64>,
+    pub inertial_mass: Vec<f64>,
+    pub inv_inertia: Vec<f64>,
+    pub inertia: Vec<f64>,
+    pub local_damping: Vec<f64>,
+    pub force: Vec<Vec3>,
+    pub torque: Vec<Vec3>,
+    /// Velocities at t - dt/2, kept during a step for the energy bookkeeping.
+    pub velocity_before: Vec<Vec3>,
+    pub spin_before: Vec<Vec3>,
+}
+
+impl Spheres {
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+    /// Velocity at the whole step: the mean of the two half-step velocities (valid after `step_one`).
+    pub fn velocity_at_step(&self, i: usize) -> Vec3 {
+        0.5 * (self.velocity_before[i] + self.velocity[i])
+    }
+    pub fn spin_at_step(&self, i: usize) -> Vec3 {
+        0.5 * (self.spin_before[i] + self.spin[i])
+    }
+}
+
+/// Bytes of per-sphere state of the CPU engine (for `wgdem check`).
+pub const BYTES_PER_SPHERE: usize = 9 * std::mem::size_of::<Vec3>()
+    + std::mem::size_of::<UnitQuaternion<f64>>()
+    + 7 * std::mem::size_of::<f64>()
+    + std::mem::size_of::<u32>()
+    + 1
+    + 2 * std::mem::size_of::<u32>();
+/// Bytes per sphere–sphere contact (history plus bookkeeping).
+pub const BYTES_PER_CONTACT: usize = std::mem::size_of::<Contact>();
+
+/// The reference engine.
+pub struct CpuEngine {
+    pub spheres: Spheres,
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+    dt_crit: f64,
+    gravity: Vec3,
+    n_materials: usize,
+    /// Pair laws by material pair `a * n + b`.
+    laws: Vec<PairLaw>,
+    /// Wall laws by `material * n_walls + wall`.
+    wall_laws: Vec<PairLaw>,
+    walls: Vec<contacts::WallState>,
+    pub(crate) contacts: Vec<Contact>,
+    pub(crate) wall_contacts: Vec<WallContact>,
+    grid: CellGrid,
+    pairs: Vec<(u32, u32)>,
+    /// Cumulative dissipation and boundary work, and this step's increments.
+    cumulative: Energies,
+    increments: energy::Increments,
+    initial_total: Option<f64>,
+    initial_potential: f64,
+    max_scale: f64,
+    stats: ContactStats,
+    report: Energies,
+}
+
+impl CpuEngine {
+    pub fn new(scene: &Scene) -> Self {
+        let nm = scene.materials.len();
+        let mut laws = Vec::with_capacity(nm * nm);
+        for a in 0..nm {
+            for b in 0..nm {
+                laws.push(scene.pair_law(a, b));
+            }
+        }
+        let mut wall_laws = Vec::with_capacity(nm * scene.walls.len());
+        for m in 0..nm {
+            for w in &scene.walls {
+                wall_laws.push(scene.wall_law(m, w));
+            }
+        }
+        let mut s = Spheres::default();
+        for b in &scene.spheres {
+            s.position.push(b.position);
+            s.velocity.push(b.velocity);
+            s.spin.push(b.spin);
+            s.orientation.push(UnitQuaternion::identity());
+            s.radius.push(b.radius);
+            s.material.push(b.material as u32);
+            s.fixed.push(b.fixed);
+            s.mass.push(b.mass);
+            s.inertial_mass.push(b.inertial_mass);
+            s.inv_inertial_mass.push(1.0 / b.inertial_mass);
+            s.inertia.push(b.inertia);
+            s.inv_inertia.push(1.0 / b.inertia);
+            s.local_damping.push(scene.materials[b.material].local_damping);
+        }
+        let n = s.len();
+        s.force = vec![Vec3::zeros(); n];
+        s.torque = vec![Vec3::zeros(); n];
+        s.velocity_before = s.velocity.clone();
+        s.spin_before = s.spin.clone();
+        let walls = scene
+            .walls
+            .iter()
+            .map(|w| contacts::WallState { origin: w.point, point: w.point, normal: w.normal, velocity: w.velocity })
+            .collect();
+        CpuEngine {
+            spheres: s,
+            step: 0,
+            time: 0.0,
+            dt: scene.dt,
+            dt_crit: scene.dt_crit,
+            gravity: scene.gravity,
+            n_materials: nm,
+            laws,
+            wall_laws,
+            walls,
+            contacts: Vec::new(),
+            wall_contacts: Vec::new(),
+            grid: CellGrid::default(),
+            pairs: Vec::new(),
+            cumulative: Energies::default(),
+            increments: energy::Increments::default(),
+            initial_total: None,
+            initial_potential: 0.0,
+            max_scale: 0.0,
+            stats: ContactStats::default(),
+            report: Energies::default(),
+        }
+    }
+
+    /// Step one of the leapfrog at t = step * dt: contacts and forces from x(t) and v(t - dt/2), then
+    /// v(t + dt/2). Afterwards `energies()` and `stats()` describe time t.
+    pub fn step_one(&mut self) -> Result<(), EngineError> {
+        for w in &mut self.walls {
+            w.point = w.origin + w.velocity * self.time;
+        }
+        self.detect_contacts();
+        let forces = self.compute_forces();
+        let inc = self.integrate_velocities()?;
+        let viscous = self.viscous_dissipation();
+        self.increments = energy::Increments {
+            viscous,
+            local_damping: inc.local_damping,
+            boundary_work: forces.boundary_work + inc.boundary_work,
+        };
+        let c = &mut self.cumulative;
+        c.viscous += self.increments.viscous;
+        c.local_damping += self.increments.local_damping;
+        c.boundary_work += self.increments.boundary_work;
+        c.friction += forces.slip_energy;
+        self.stats = forces.stats;
+        self.report = Energies {
+            kinetic: inc.kinetic,
+            rotational: inc.rotational,
+            potential: inc.potential,
+            strain: forces.strain_energy,
+            viscous: c.viscous - 0.5 * self.increments.viscous,
+            local_damping: c.local_damping - 0.5 * self.increments.local_damping,
+            friction: c.friction,
+            boundary_work: c.boundary_work - 0.5 * self.increments.boundary_work,
+        };
+        self.check_balance()
+    }
+
+    /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt, and the orientation likewise; the clock advances.
+    pub fn step_two(&mut self) {
+        integrate::advance_positions(&mut self.spheres, self.dt);
+        self.step += 1;
+        self.time = self.step as f64 * self.dt;
+    }
+
+    /// One full step.
+    pub fn advance(&mut self) -> Result<(), EngineError> {
+        self.step_one()?;
+        self.step_two();
+        Ok(())
+    }
+
+    /// Energies at the current step (valid after `step_one`).
+    pub fn energies(&self) -> Energies {
+        self.report
+    }
+
+    pub fn stats(&self) -> ContactStats {
+        self.stats
+    }
+
+    /// Sphere–sphere contacts as (i, j, overlap, normal force, sliding) at the current step.
+    pub fn contact_pairs(&self) -> impl Iterator<Item = (u32, u32, f64, f64, bool)> + '_ {
+        self.contacts.iter().map(|c| (c.i, c.j, c.overlap, c.normal_force, c.sliding))
+    }
+
+    /// Number of contacts (sphere–sphere and sphere–wall) of each sphere at the current step.
+    pub fn coordination(&self) -> Vec<u32> {
+        let mut z = vec![0u32; self.spheres.len()];
+        for c in &self.contacts {
+            z[c.i as usize] += 1;
+            z[c.j as usize] += 1;
+        }
+        for c in &self.wall_contacts {
+            z[c.sphere as usize] += 1;
+        }
+        z
+    }
+
+    fn law(&self, a: u32, b: u32) -> &PairLaw {
+        &self.laws[a as usize * self.n_materials + b as usize]
+    }
+
+    fn wall_law(&self, material: u32, wall: u32) -> &PairLaw {
+        &self.wall_laws[material as usize * self.walls.len() + wall as usize]
+    }
+
+    fn check_balance(&mut self) -> Result<(), EngineError> {
+        let e = self.report;
+        let initial = *self.initial_total.get_or_insert_with(|| e.total());
+        if self.step == 0 {
+            self.initial_potential = e.potential;
+        }
+        self.max_scale = self.max_scale.max(e.scale(self.initial_potential));
+        let residual = (e.total() - initial).abs();
+        // A stable run keeps the residual a small fraction of the energy in play; an unstable one makes energy
+        // from nothing, so the residual approaches everything in play.
+        if self.max_scale > 0.0 && residual > 0.5 * self.max_scale && self.step > 10 {
+            return Err(EngineError::EnergyRunaway {
+                step: self.step,
+                time: self.time,
+                residual,
+                scale: self.max_scale,
+                dt: self.dt,
+                dt_crit: self.dt_crit,
+            });
+        }
+        Ok(())
+    }
+}

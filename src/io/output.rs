@@ -1,0 +1,150 @@
+//! Atomic file writing and the writers of `series.csv`, `particles_NNNNNN.csv` and `summary.json`.
+use crate::cpu::{ContactStats, CpuEngine, Energies};
+use crate::scene::Scene;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{dir}: the output directory exists and is not empty; pass --force to write into it, or choose another with --out")]
+    Exists { dir: PathBuf },
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Write `bytes` to `path` through a temporary file in the same directory and a rename, so that readers never
+/// see a half-written file.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let err = |source| OutputError::Write { path: path.to_path_buf(), source };
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("output");
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(e)
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(e)
+    })
+}
+
+/// Create the output directory; refuse a non-empty existing one unless `force`.
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
+    if let Ok(mut entries) = std::fs::read_dir(dir) {
+        if entries.next().is_some() && !force {
+            return Err(OutputError::Exists { dir: dir.to_path_buf() });
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Write { path: dir.to_path_buf(), source })
+}
+
+/// The columns of `series.csv` (documented in the README).
+pub const SERIES_HEADER: &str = "time,step,kinetic_energy,rotational_energy,potential_energy,strain_energy,dissipated_energy,viscous_dissipation,local_damping_dissipation,friction_dissipation,boundary_work,total_energy,contacts,max_overlap,max_normal_force";
+
+/// `series.csv`, one row per output step, rewritten atomically whenever it is flushed.
+#[derive(Debug)]
+pub struct Series {
+    path: PathBuf,
+    text: String,
+}
+
+impl Series {
+    pub fn new(dir: &Path) -> Self {
+        Series { path: dir.join("series.csv"), text: format!("{SERIES_HEADER}\n") }
+    }
+
+    pub fn push(&mut self, time: f64, step: u64, e: &Energies, s: &ContactStats) {
+        let _ = writeln!(
+            self.text,
+            "{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e}",
+            time,
+            step,
+            e.kinetic,
+            e.rotational,
+            e.potential,
+            e.strain,
+            e.dissipated(),
+            e.viscous,
+            e.local_damping,
+            e.friction,
+            e.boundary_work,
+            e.total(),
+            s.contacts,
+            s.max_overlap,
+            s.max_normal_force
+        );
+    }
+
+    pub fn flush(&self) -> Result<(), OutputError> {
+        atomic_write(&self.path, self.text.as_bytes())
+    }
+}
+
+/// The columns of a particle snapshot.
+pub const SNAPSHOT_HEADER: &str = "id,x,y,z,vx,vy,vz,wx,wy,wz,radius,material,fixed,fx,fy,fz,coordination";
+
+/// `particles_NNNNNN.csv` at the current step: positions at t, velocities and spins at t (the mean of the two
+/// half steps), contact force sum, and the number of contacts.
+pub fn write_snapshot(dir: &Path, scene: &Scene, engine: &CpuEngine) -> Result<PathBuf, OutputError> {
+    let s = &engine.spheres;
+    let z = engine.coordination();
+    let mut text = String::with_capacity(200 * (s.len() + 1));
+    text.push_str(SNAPSHOT_HEADER);
+    text.push('\n');
+    for i in 0..s.len() {
+        let (p, v, w, f) = (s.position[i], s.velocity_at_step(i), s.spin_at_step(i), s.force[i]);
+        let _ = writeln!(
+            text,
+            "{i},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{:e},{}",
+            p.x,
+            p.y,
+            p.z,
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z,
+            s.radius[i],
+            scene.materials[s.material[i] as usize].name,
+            s.fixed[i] as u8,
+            f.x,
+            f.y,
+            f.z,
+            z[i]
+        );
+    }
+    let path = dir.join(format!("particles_{:06}.csv", engine.step));
+    atomic_write(&path, text.as_bytes())?;
+    Ok(path)
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scene: String,
+    pub backend: String,
+    pub spheres: usize,
+    pub steps: u64,
+    pub steps_done: u64,
+    pub dt: f64,
+    pub dt_crit: f64,
+    pub simulated_time: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    /// "completed", or "failed: <why>".
+    pub status: String,
+    pub final_energies: Energies,
+    pub final_total_energy: f64,
+}
+
+pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), OutputError> {
+    let path = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(summary).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    atomic_write(&path, text.as_bytes())
+}

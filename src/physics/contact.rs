@@ -1,0 +1,192 @@
+//! Contact laws as small pure functions (normal response, dashpot, shear history, Coulomb limit) and their
+//! composition `contact_force`, shared by sphere–sphere and sphere–wall contacts. GPU twin: `shaders/shared/contact.wgsl`
+//! (to come with the GPU engine).
+use super::material::{ContactModel, PairLaw};
+use crate::Vec3;
+
+/// Elastic normal response at a given overlap.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalResponse {
+    /// Elastic normal force [N], repulsive, >= 0.
+    pub force: f64,
+    /// Tangent normal stiffness dF/d(overlap) [N/m], used by the dashpot.
+    pub normal_stiffness: f64,
+    /// Shear stiffness [N/m] of the incremental tangential spring.
+    pub shear_stiffness: f64,
+    /// Elastic energy stored in the normal spring [J].
+    pub strain_energy: f64,
+}
+
+/// Linear springs: F = kn u_N, shear stiffness ks.
+pub fn linear_normal(kn: f64, ks: f64, overlap: f64) -> NormalResponse {
+    NormalResponse {
+        force: kn * overlap,
+        normal_stiffness: kn,
+        shear_stiffness: ks,
+        strain_energy: 0.5 * kn * overlap * overlap,
+    }
+}
+
+/// Hertz–Mindlin (the Hertz/Mindlin forms used by LIGGGHTS and EDEM, equivalent to PFC's):
+/// F = 4/3 E* sqrt(R*) u^(3/2), tangent stiffness S_n = 2 E* sqrt(R* u), shear stiffness S_t = 8 G* sqrt(R* u).
+pub fn hertz_normal(e_star: f64, g_star: f64, r_star: f64, overlap: f64) -> NormalResponse {
+    let a = (r_star * overlap).sqrt();
+    let force = 4.0 / 3.0 * e_star * a * overlap;
+    NormalResponse {
+        force,
+        normal_stiffness: 2.0 * e_star * a,
+        shear_stiffness: 8.0 * g_star * a,
+        strain_energy: 0.4 * force * overlap,
+    }
+}
+
+/// Dashpot coefficient [N s/m] for a damping ratio zeta.
+/// Linear: c = 2 zeta sqrt(k m*), so zeta is the fraction of critical damping.
+/// Hertz: Tsuji-type c = 2 sqrt(5/6) zeta sqrt(S m*) with the tangent stiffness S, so that the same zeta gives
+/// the same restitution as the linear law when the attractive force is allowed.
+pub fn dashpot_coefficient(model: &ContactModel, zeta: f64, stiffness: f64, m_star: f64) -> f64 {
+    let factor = match model {
+        ContactModel::Linear { .. } => 2.0,
+        ContactModel::HertzMindlin { .. } => 2.0 * (5.0f64 / 6.0).sqrt(),
+    };
+    factor * zeta * (stiffness * m_star).sqrt()
+}
+
+/// Carry the shear-force history into the current tangent plane: project out the normal component, keep its
+/// magnitude, and turn it about the normal by `twist` radians (the pair's mean spin about n times dt).
+pub fn rotate_shear(shear: Vec3, normal: Vec3, twist: f64) -> Vec3 {
+    let magnitude = shear.norm();
+    let projected = shear - normal * normal.dot(&shear);
+    let p = projected.norm();
+    if p <= 0.0 || magnitude <= 0.0 {
+        return Vec3::zeros();
+    }
+    let v = projected * (magnitude / p);
+    if twist == 0.0 { v } else { v * twist.cos() + normal.cross(&v) * twist.sin() }
+}
+
+/// Coulomb limit |T| <= limit: returns the admissible shear force and whether the contact slides.
+pub fn coulomb_limit(trial: Vec3, limit: f64) -> (Vec3, bool) {
+    let t = trial.norm();
+    if t > limit {
+        let scaled = if t > 0.0 { trial * (limit.max(0.0) / t) } else { Vec3::zeros() };
+        (scaled, true)
+    } else {
+        (trial, false)
+    }
+}
+
+/// Geometry and kinematics of one contact at the current step.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactGeometry {
+    /// Unit normal from body i to body j (for walls: the wall normal, pointing at the sphere).
+    pub normal: Vec3,
+    /// Overlap u_N > 0 [m].
+    pub overlap: f64,
+    /// Velocity of j relative to i at the contact point, at t - dt/2 [m/s].
+    pub relative_velocity: Vec3,
+    /// Twist of the pair about the normal over the step [rad].
+    pub twist: f64,
+    /// Effective radius R* and mass m*.
+    pub r_star: f64,
+    pub m_star: f64,
+}
+
+/// Per-contact history kept across steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactState {
+    /// Elastic shear force on body j [N].
+    pub shear: Vec3,
+}
+
+/// What one contact does in one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactOutcome {
+    /// Total force on body j (body i receives the opposite) [N].
+    pub force_on_j: Vec3,
+    /// Applied normal force (elastic + dashpot, after clipping) [N].
+    pub normal_force: f64,
+    /// The viscous part of `force_on_j` [N] (for the dissipation bookkeeping).
+    pub viscous_force: Vec3,
+    /// Elastic energy stored in the contact after this step [J].
+    pub strain_energy: f64,
+    /// Energy removed from the shear spring by sliding this step [J].
+    pub slip_energy: f64,
+    pub sliding: bool,
+}
+
+/// One contact: elastic normal force, normal dashpot (optionally clipped so that the normal force never
+/// attracts), incremental shear spring with history, Coulomb limit mu * F_n(elastic) as in PFC, and a shear
+/// dashpot that is inactive while sliding (PFC's convention).
+pub fn contact_force(law: &PairLaw, geo: &ContactGeometry, state: &mut ContactState, dt: f64) -> ContactOutcome {
+    let n = geo.normal;
+    let elastic = match law.model {
+        ContactModel::Linear { kn, ks } => linear_normal(kn, ks, geo.overlap),
+        ContactModel::HertzMindlin { e_star, g_star } => hertz_normal(e_star, g_star, geo.r_star, geo.overlap),
+    };
+    let un = geo.relative_velocity.dot(&n);
+    let ut = geo.relative_velocity - n * un;
+
+    let cn = dashpot_coefficient(&law.model, law.damping_ratio_normal, elastic.normal_stiffness, geo.m_star);
+    let mut normal_force = elastic.force - cn * un;
+    if law.clip_attractive && normal_force < 0.0 {
+        normal_force = 0.0;
+    }
+    let normal_viscous = normal_force - elastic.force;
+
+    let ks = elastic.shear_stiffness;
+    let trial = rotate_shear(state.shear, n, geo.twist) - ut * (ks * dt);
+    let (shear, sliding) = coulomb_limit(trial, law.friction * elastic.force);
+    let slip_energy = if ks > 0.0 { (trial.norm_squared() - shear.norm_squared()) / (2.0 * ks) } else { 0.0 };
+    state.shear = shear;
+
+    let shear_viscous = if sliding || law.damping_ratio_shear == 0.0 {
+        Vec3::zeros()
+    } else {
+        -ut * dashpot_coefficient(&law.model, law.damping_ratio_shear, ks, geo.m_star)
+    };
+    let shear_strain = if ks > 0.0 { shear.norm_squared() / (2.0 * ks) } else { 0.0 };
+    ContactOutcome {
+        force_on_j: n * normal_force + shear + shear_viscous,
+        normal_force,
+        viscous_force: n * normal_viscous + shear_viscous,
+        strain_energy: elastic.strain_energy + shear_strain,
+        slip_energy,
+        sliding,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hertz_normal_is_the_derivative_of_its_energy() {
+        let (e, g, r) = (1e9, 4e8, 0.01);
+        let u = 1e-5;
+        let h = 1e-9;
+        let de = (hertz_normal(e, g, r, u + h).strain_energy - hertz_normal(e, g, r, u - h).strain_energy) / (2.0 * h);
+        let f = hertz_normal(e, g, r, u).force;
+        assert!((de - f).abs() / f < 1e-6);
+        let df = (hertz_normal(e, g, r, u + h).force - hertz_normal(e, g, r, u - h).force) / (2.0 * h);
+        assert!((df - hertz_normal(e, g, r, u).normal_stiffness).abs() / df < 1e-6);
+    }
+
+    #[test]
+    fn rotate_shear_keeps_magnitude_and_lies_in_the_plane() {
+        let s = Vec3::new(1.0, 2.0, 0.5);
+        let n = Vec3::new(0.1, 0.2, 1.0).normalize();
+        let r = rotate_shear(s, n, 0.3);
+        assert!((r.norm() - s.norm()).abs() < 1e-12);
+        assert!(r.dot(&n).abs() < 1e-12);
+    }
+
+    #[test]
+    fn coulomb_limit_scales_to_the_limit() {
+        let (s, sliding) = coulomb_limit(Vec3::new(3.0, 4.0, 0.0), 2.5);
+        assert!(sliding);
+        assert!((s.norm() - 2.5).abs() < 1e-12);
+        let (s, sliding) = coulomb_limit(Vec3::new(3.0, 4.0, 0.0), 6.0);
+        assert!(!sliding && s == Vec3::new(3.0, 4.0, 0.0));
+    }
+}

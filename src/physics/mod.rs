@@ -1,0 +1,11 @@
+//! Shared physical truth: materials and their mixing rules, contact laws, damping, the critical time step.
+//!
+//! Every function here is small and stateless (LAMMPS GRANULAR style) so that the GPU engine's WGSL copies can be
+//! checked one by one against these Rust originals.
+pub mod contact;
+pub mod damping;
+pub mod material;
+pub mod timestep;
+
+pub use contact::{ContactOutcome, ContactState, contact_force};
+pub use material::{ContactModel, Material, PairLaw, mix};

@@ -1,0 +1,658 @@
+//! What the user describes: the scene file (TOML), its validation, and the resolved `Scene` both engines run.
+pub mod error;
+pub mod generate;
+mod locate;
+mod particle_csv;
+pub mod schema;
+
+pub use error::{Location, SceneError};
+
+use crate::Vec3;
+use crate::physics::damping::{self, NormalLaw};
+use crate::physics::material::{ContactModel, Material, MaterialModel, mix};
+use crate::physics::timestep;
+use generate::SizeDistribution;
+use schema::{DtSpec, SceneFile};
+use std::path::{Path, PathBuf};
+
+/// Default safety factor of `dt = "auto"`: dt = 0.1 dt_crit (see README, "Time step").
+pub const DEFAULT_DT_SAFETY: f64 = 0.1;
+/// Default largest initial overlap, as a fraction of the smaller radius.
+pub const DEFAULT_MAX_INITIAL_OVERLAP: f64 = 0.01;
+
+/// One sphere at the start of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SphereInit {
+    pub position: Vec3,
+    /// Velocity at t = -dt/2 (the leapfrog's half step).
+    pub velocity: Vec3,
+    pub spin: Vec3,
+    pub radius: f64,
+    pub material: usize,
+    /// A fixed sphere keeps its initial velocity and spin whatever the forces.
+    pub fixed: bool,
+    /// Gravitational mass [kg].
+    pub mass: f64,
+    /// Inertial mass and moment of inertia (differ from the real ones only under density scaling).
+    pub inertial_mass: f64,
+    pub inertia: f64,
+}
+
+/// An infinite plane wall; spheres live on the side its normal points to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Wall {
+    /// `walls.plane[0]`, or `walls.box[0] -z`.
+    pub name: String,
+    pub point: Vec3,
+    /// Unit normal into the domain.
+    pub normal: Vec3,
+    pub velocity: Vec3,
+    pub material: usize,
+    /// Hertz–Mindlin only: a deformable wall contributes its material's E and nu; otherwise it is rigid.
+    pub deformable: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    Cpu,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputSpec {
+    pub dir: PathBuf,
+    /// Steps between output rows and snapshots.
+    pub every: u64,
+    /// Write `particles_NNNNNN.csv` snapshots.
+    pub snapshots: bool,
+}
+
+/// A validated scene.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub file: PathBuf,
+    pub dimension: u32,
+    pub gravity: Vec3,
+    pub backend: Backend,
+    pub materials: Vec<Material>,
+    pub spheres: Vec<SphereInit>,
+    pub walls: Vec<Wall>,
+    /// The time step used [s].
+    pub dt: f64,
+    /// The critical time step estimate [s] (after density scaling, if on).
+    pub dt_crit: f64,
+    pub dt_auto: bool,
+    pub dt_safety: f64,
+    pub steps: u64,
+    pub density_scaling: bool,
+    pub max_initial_overlap: f64,
+    pub output: OutputSpec,
+}
+
+impl Scene {
+    /// The contact law between two sphere materials.
+    pub fn pair_law(&self, a: usize, b: usize) -> crate::physics::PairLaw {
+        mix(&self.materials[a], &self.materials[b], false)
+    }
+
+    /// The contact law between a sphere material and a wall.
+    pub fn wall_law(&self, sphere_material: usize, wall: &Wall) -> crate::physics::PairLaw {
+        mix(&self.materials[sphere_material], &self.materials[wall.material], !wall.deformable)
+    }
+}
+
+/// Read, parse and validate a scene file.
+pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read { file: path.to_path_buf(), source })?;
+    parse(&text, path)
+}
+
+/// Parse and validate scene text; `path` names the file in messages and anchors relative paths (CSV files).
+pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
+    let file: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+        at: Location { file: path.to_path_buf(), line: e.span().map(|s| locate::line_at(text, s.start)) },
+        message: e.message().to_string(),
+    })?;
+    Resolver { text, path }.resolve(file)
+}
+
+/// Where a sphere came from, for messages.
+struct Provenance {
+    label: String,
+    at: Location,
+}
+
+struct Resolver<'a> {
+    text: &'a str,
+    path: &'a Path,
+}
+
+impl Resolver<'_> {
+    fn at(&self, field: &str) -> Location {
+        Location { file: self.path.to_path_buf(), line: locate::line_of(self.text, field) }
+    }
+
+    fn invalid(&self, field: &str, value: impl std::fmt::Display, reason: impl Into<String>) -> SceneError {
+        SceneError::Invalid { at: self.at(field), field: field.to_string(), value: value.to_string(), reason: reason.into() }
+    }
+
+    fn positive(&self, field: &str, v: f64) -> Result<f64, SceneError> {
+        if v.is_finite() && v > 0.0 { Ok(v) } else { Err(self.invalid(field, v, "must be a positive number")) }
+    }
+
+    fn non_negative(&self, field: &str, v: f64) -> Result<f64, SceneError> {
+        if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(self.invalid(field, v, "must be zero or positive")) }
+    }
+
+    fn finite3(&self, field: &str, v: [f64; 3]) -> Result<Vec3, SceneError> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(Vec3::from(v))
+        } else {
+            Err(self.invalid(field, format!("{v:?}"), "must be three finite numbers"))
+        }
+    }
+
+    fn material_index(&self, field: &str, name: &str, materials: &[Material]) -> Result<usize, SceneError> {
+        materials.iter().position(|m| m.name == name).ok_or_else(|| {
+            let known: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
+            self.invalid(field, format!("\"{name}\""), format!("no such material (defined: {})", known.join(", ")))
+        })
+    }
+
+    fn resolve(&self, f: SceneFile) -> Result<Scene, SceneError> {
+        let sim = &f.simulation;
+        let dimension = match sim.dimension {
+            3 => 3,
+            2 => return Err(self.invalid("simulation.dimension", 2, "2D discs are not implemented yet; use 3")),
+            d => return Err(self.invalid("simulation.dimension", d, "must be 3 (spheres)")),
+        };
+        let backend = match sim.backend.as_str() {
+            "cpu" => Backend::Cpu,
+            "gpu" => {
+                return Err(self.invalid(
+                    "simulation.backend",
+                    "\"gpu\"",
+                    "this build has no GPU engine yet; use \"cpu\"",
+                ));
+            }
+            other => return Err(self.invalid("simulation.backend", format!("\"{other}\""), "must be \"cpu\"")),
+        };
+        let gravity = self.finite3("simulation.gravity", sim.gravity)?;
+        let materials = self.materials(&f)?;
+        let (spheres, provenance) = self.spheres(&f, &materials)?;
+        let walls = self.walls(&f, &materials)?;
+
+        // Time step.
+        let dt_safety = match sim.dt_safety {
+            Some(s) if s.is_finite() && s > 0.0 && s <= 1.0 => s,
+            Some(s) => return Err(self.invalid("simulation.dt_safety", s, "must be in (0, 1]")),
+            None => DEFAULT_DT_SAFETY,
+        };
+        let explicit_dt = match &sim.dt {
+            DtSpec::Seconds(s) => Some(self.positive("simulation.dt", *s)?),
+            DtSpec::Word(w) if w == "auto" => None,
+            DtSpec::Word(w) => {
+                return Err(self.invalid("simulation.dt", format!("\"{w}\""), "must be \"auto\" or a time step in seconds"));
+            }
+        };
+        let mut spheres = spheres;
+        if sim.density_scaling {
+            let Some(dt) = explicit_dt else {
+                return Err(self.invalid("simulation.density_scaling", true, "needs an explicit simulation.dt"));
+            };
+            // Scale inertia until every sphere's critical step is dt / dt_safety.
+            let target = dt / dt_safety;
+            for s in spheres.iter_mut() {
+                let crit = sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia);
+                if crit < target {
+                    let factor = (target / crit).powi(2);
+                    s.inertial_mass *= factor;
+                    s.inertia *= factor;
+                }
+            }
+        }
+        let dt_crit = spheres
+            .iter()
+            .map(|s| sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia))
+            .fold(f64::INFINITY, f64::min);
+        let dt = match explicit_dt {
+            Some(dt) => {
+                if dt > dt_crit {
+                    return Err(self.invalid(
+                        "simulation.dt",
+                        dt,
+                        format!("above the critical time step dt_crit = {dt_crit:.6e} s; use dt = \"auto\" or at most dt_crit"),
+                    ));
+                }
+                dt
+            }
+            None => {
+                if !dt_crit.is_finite() {
+                    return Err(self.invalid("simulation.dt", "\"auto\"", "needs at least one sphere; give dt in seconds"));
+                }
+                dt_safety * dt_crit
+            }
+        };
+        let steps = match (sim.steps, sim.duration) {
+            (Some(_), Some(_)) => {
+                return Err(self.invalid("simulation.duration", sim.duration.unwrap_or(0.0), "give steps or duration, not both"));
+            }
+            (Some(n), None) if n > 0 => n as u64,
+            (Some(n), None) => return Err(self.invalid("simulation.steps", n, "must be a positive integer")),
+            (None, Some(d)) => (self.positive("simulation.duration", d)? / dt - 1e-9).ceil().max(1.0) as u64,
+            (None, None) => {
+                return Err(SceneError::Parse {
+                    at: self.at("simulation"),
+                    message: "missing field `steps` or `duration` in [simulation]".into(),
+                });
+            }
+        };
+        let max_initial_overlap = match sim.max_initial_overlap {
+            Some(v) if (0.0..1.0).contains(&v) => v,
+            Some(v) => return Err(self.invalid("simulation.max_initial_overlap", v, "must be in [0, 1)")),
+            None => DEFAULT_MAX_INITIAL_OVERLAP,
+        };
+        self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap)?;
+        let output = self.output(&f, steps, dt)?;
+        Ok(Scene {
+            file: self.path.to_path_buf(),
+            dimension,
+            gravity,
+            backend,
+            materials,
+            spheres,
+            walls,
+            dt,
+            dt_crit,
+            dt_auto: explicit_dt.is_none(),
+            dt_safety,
+            steps,
+            density_scaling: sim.density_scaling,
+            max_initial_overlap,
+            output,
+        })
+    }
+
+    fn materials(&self, f: &SceneFile) -> Result<Vec<Material>, SceneError> {
+        if f.materials.is_empty() {
+            return Err(SceneError::Parse { at: self.at("materials"), message: "at least one [[materials]] is needed".into() });
+        }
+        let mut out: Vec<Material> = Vec::new();
+        for (i, m) in f.materials.iter().enumerate() {
+            let p = |k: &str| format!("materials[{i}].{k}");
+            if out.iter().any(|o| o.name == m.name) {
+                return Err(self.invalid(&p("name"), format!("\"{}\"", m.name), "defined twice"));
+            }
+            let density = self.positive(&p("density"), m.density)?;
+            let model = match m.model.as_str() {
+                "linear" => {
+                    for (k, v) in [("youngs_modulus", m.youngs_modulus), ("poisson_ratio", m.poisson_ratio)] {
+                        if let Some(v) = v {
+                            return Err(self.invalid(&p(k), v, "belongs to model = \"hertz-mindlin\", not \"linear\""));
+                        }
+                    }
+                    let kn = m.kn.ok_or_else(|| self.invalid(&p("kn"), "(missing)", "model = \"linear\" needs kn [N/m]"))?;
+                    let kn = self.positive(&p("kn"), kn)?;
+                    let ks = self.non_negative(&p("ks"), m.ks.unwrap_or(kn))?;
+                    MaterialModel::Linear { kn, ks }
+                }
+                "hertz-mindlin" => {
+                    for (k, v) in [("kn", m.kn), ("ks", m.ks)] {
+                        if let Some(v) = v {
+                            return Err(self.invalid(&p(k), v, "belongs to model = \"linear\", not \"hertz-mindlin\""));
+                        }
+                    }
+                    let e = m.youngs_modulus.ok_or_else(|| {
+                        self.invalid(&p("youngs_modulus"), "(missing)", "model = \"hertz-mindlin\" needs youngs_modulus [Pa]")
+                    })?;
+                    let e = self.positive(&p("youngs_modulus"), e)?;
+                    let nu = m.poisson_ratio.ok_or_else(|| {
+                        self.invalid(&p("poisson_ratio"), "(missing)", "model = \"hertz-mindlin\" needs poisson_ratio")
+                    })?;
+                    if !(nu > -1.0 && nu < 0.5) {
+                        return Err(self.invalid(&p("poisson_ratio"), nu, "must be in (-1, 0.5)"));
+                    }
+                    MaterialModel::HertzMindlin { youngs_modulus: e, poisson_ratio: nu }
+                }
+                other => {
+                    return Err(self.invalid(&p("model"), format!("\"{other}\""), "must be \"linear\" or \"hertz-mindlin\""));
+                }
+            };
+            let friction = self.non_negative(&p("friction"), m.friction)?;
+            let law = match model {
+                MaterialModel::Linear { .. } => NormalLaw::Linear,
+                MaterialModel::HertzMindlin { .. } => NormalLaw::Hertz,
+            };
+            let damping_ratio_normal = match (m.restitution, m.damping_ratio_normal) {
+                (Some(_), Some(z)) => {
+                    return Err(self.invalid(&p("damping_ratio_normal"), z, "give restitution or damping_ratio_normal, not both"));
+                }
+                (Some(e), None) => damping::damping_ratio_for_restitution(law, e, m.clip_attractive)
+                    .map_err(|why| self.invalid(&p("restitution"), e, why))?,
+                (None, Some(z)) => self.non_negative(&p("damping_ratio_normal"), z)?,
+                (None, None) => 0.0,
+            };
+            let damping_ratio_shear = self.non_negative(&p("damping_ratio_shear"), m.damping_ratio_shear)?;
+            if !(0.0..1.0).contains(&m.local_damping) {
+                return Err(self.invalid(&p("local_damping"), m.local_damping, "must be in [0, 1)"));
+            }
+            if let Some(first) = out.first() {
+                if std::mem::discriminant(&first.model) != std::mem::discriminant(&model) {
+                    return Err(self.invalid(
+                        &p("model"),
+                        format!("\"{}\"", m.model),
+                        format!("all materials of a scene share one contact model; \"{}\" differs", first.name),
+                    ));
+                }
+            }
+            out.push(Material {
+                name: m.name.clone(),
+                density,
+                model,
+                friction,
+                damping_ratio_normal,
+                damping_ratio_shear,
+                clip_attractive: m.clip_attractive,
+                local_damping: m.local_damping,
+            });
+        }
+        Ok(out)
+    }
+
+    fn sizes(
+        &self,
+        table: &str,
+        radius: Option<f64>,
+        range: Option<[f64; 2]>,
+        mix: &Option<Vec<[f64; 2]>>,
+    ) -> Result<SizeDistribution, SceneError> {
+        let given = radius.is_some() as u8 + range.is_some() as u8 + mix.is_some() as u8;
+        if given != 1 {
+            return Err(self.invalid(
+                &format!("{table}.radius"),
+                format!("{given} size fields"),
+                "give exactly one of radius, radius_range, radius_mix",
+            ));
+        }
+        if let Some(r) = radius {
+            return Ok(SizeDistribution::Fixed(self.positive(&format!("{table}.radius"), r)?));
+        }
+        if let Some([a, b]) = range {
+            let field = format!("{table}.radius_range");
+            if !(a.is_finite() && b.is_finite() && a > 0.0 && b >= a) {
+                return Err(self.invalid(&field, format!("[{a}, {b}]"), "must be [min, max] with 0 < min <= max"));
+            }
+            return Ok(SizeDistribution::Uniform(a, b));
+        }
+        let field = format!("{table}.radius_mix");
+        let m = mix.as_deref().unwrap_or(&[]);
+        if m.is_empty() {
+            return Err(self.invalid(&field, "[]", "needs at least one [radius, number_fraction]"));
+        }
+        for &[r, w] in m {
+            if !(r.is_finite() && r > 0.0 && w.is_finite() && w > 0.0) {
+                return Err(self.invalid(&field, format!("[{r}, {w}]"), "radius and number fraction must be positive"));
+            }
+        }
+        Ok(SizeDistribution::Mix(m.iter().map(|&[r, w]| (r, w)).collect()))
+    }
+
+    fn spheres(&self, f: &SceneFile, materials: &[Material]) -> Result<(Vec<SphereInit>, Vec<Provenance>), SceneError> {
+        let mut spheres = Vec::new();
+        let mut prov = Vec::new();
+        let push = |spheres: &mut Vec<SphereInit>,
+                        position: Vec3,
+                        radius: f64,
+                        material: usize,
+                        velocity: Vec3,
+                        spin: Vec3,
+                        fixed: bool| {
+            let mass = materials[material].density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+            let inertia = 0.4 * mass * radius * radius;
+            spheres.push(SphereInit { position, velocity, spin, radius, material, fixed, mass, inertial_mass: mass, inertia });
+        };
+        for (i, s) in f.particles.sphere.iter().enumerate() {
+            let t = format!("particles.sphere[{i}]");
+            let position = self.finite3(&format!("{t}.position"), s.position)?;
+            let radius = self.positive(&format!("{t}.radius"), s.radius)?;
+            let material = self.material_index(&format!("{t}.material"), &s.material, materials)?;
+            let velocity = self.finite3(&format!("{t}.velocity"), s.velocity)?;
+            let spin = self.finite3(&format!("{t}.spin"), s.spin)?;
+            push(&mut spheres, position, radius, material, velocity, spin, s.fixed);
+            prov.push(Provenance { label: t.clone(), at: self.at(&t) });
+        }
+        for (i, c) in f.particles.csv.iter().enumerate() {
+            let t = format!("particles.csv[{i}]");
+            let default_material = match &c.material {
+                Some(m) => Some(self.material_index(&format!("{t}.material"), m, materials)?),
+                None => None,
+            };
+            let csv_path = self.path.parent().unwrap_or(Path::new(".")).join(&c.file);
+            let rows = particle_csv::read(&csv_path, materials, default_material)?;
+            for row in rows {
+                push(&mut spheres, row.position, row.radius, row.material, row.velocity, row.spin, row.fixed);
+                prov.push(Provenance {
+                    label: format!("row of {}", csv_path.display()),
+                    at: Location { file: csv_path.clone(), line: Some(row.line) },
+                });
+            }
+        }
+        for (i, l) in f.particles.lattice.iter().enumerate() {
+            let t = format!("particles.lattice[{i}]");
+            let origin = self.finite3(&format!("{t}.origin"), l.origin)?;
+            let mut counts = [0usize; 3];
+            for c in 0..3 {
+                if l.counts[c] <= 0 {
+                    return Err(self.invalid(&format!("{t}.counts"), format!("{:?}", l.counts), "must be three positive integers"));
+                }
+                counts[c] = l.counts[c] as usize;
+            }
+            let spacing = self.positive(&format!("{t}.spacing"), l.spacing)?;
+            let jitter = self.non_negative(&format!("{t}.jitter"), l.jitter)?;
+            let sizes = self.sizes(&t, l.radius, l.radius_range, &l.radius_mix)?;
+            if 2.0 * (sizes.max_radius() + jitter) > spacing * (1.0 + self_max_overlap(f)) {
+                return Err(self.invalid(
+                    &format!("{t}.spacing"),
+                    spacing,
+                    format!("neighbours may overlap: need spacing >= 2 (max radius + jitter) = {}", 2.0 * (sizes.max_radius() + jitter)),
+                ));
+            }
+            let material = self.material_index(&format!("{t}.material"), &l.material, materials)?;
+            let velocity = self.finite3(&format!("{t}.velocity"), l.velocity)?;
+            let spin = self.finite3(&format!("{t}.spin"), l.spin)?;
+            for (k, (p, r)) in generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes).into_iter().enumerate() {
+                push(&mut spheres, p, r, material, velocity, spin, l.fixed);
+                prov.push(Provenance { label: format!("{t} sphere {k}"), at: self.at(&t) });
+            }
+        }
+        for (i, r) in f.particles.random.iter().enumerate() {
+            let t = format!("particles.random[{i}]");
+            let lo = self.finite3(&format!("{t}.box_min"), r.box_min)?;
+            let hi = self.finite3(&format!("{t}.box_max"), r.box_max)?;
+            let sizes = self.sizes(&t, r.radius, r.radius_range, &r.radius_mix)?;
+            if (0..3).any(|c| hi[c] - lo[c] <= 2.0 * sizes.max_radius()) {
+                return Err(self.invalid(
+                    &format!("{t}.box_max"),
+                    format!("{:?}", r.box_max),
+                    format!("the box must be wider than the largest diameter {} on every axis", 2.0 * sizes.max_radius()),
+                ));
+            }
+            if r.count < 0 {
+                return Err(self.invalid(&format!("{t}.count"), r.count, "must be zero or positive"));
+            }
+            if r.max_attempts <= 0 {
+                return Err(self.invalid(&format!("{t}.max_attempts"), r.max_attempts, "must be positive"));
+            }
+            let material = self.material_index(&format!("{t}.material"), &r.material, materials)?;
+            let velocity = self.finite3(&format!("{t}.velocity"), r.velocity)?;
+            let spin = self.finite3(&format!("{t}.spin"), r.spin)?;
+            let placed = generate::random_fill(lo, hi, r.count as usize, &sizes, r.seed, r.max_attempts as usize)
+                .map_err(|s| {
+                    self.invalid(
+                        &format!("{t}.count"),
+                        r.count,
+                        format!(
+                            "only {} of {} spheres fit after {} attempts (packing fraction {:.3}); enlarge the box or lower count",
+                            s.placed, s.requested, r.max_attempts, s.packing_fraction
+                        ),
+                    )
+                })?;
+            for (k, (p, rad)) in placed.into_iter().enumerate() {
+                push(&mut spheres, p, rad, material, velocity, spin, false);
+                prov.push(Provenance { label: format!("{t} sphere {k}"), at: self.at(&t) });
+            }
+        }
+        Ok((spheres, prov))
+    }
+
+    fn walls(&self, f: &SceneFile, materials: &[Material]) -> Result<Vec<Wall>, SceneError> {
+        let mut walls = Vec::new();
+        for (i, p) in f.walls.plane.iter().enumerate() {
+            let t = format!("walls.plane[{i}]");
+            let normal = self.finite3(&format!("{t}.normal"), p.normal)?;
+            if normal.norm() == 0.0 {
+                return Err(self.invalid(&format!("{t}.normal"), format!("{:?}", p.normal), "must not be zero"));
+            }
+            walls.push(Wall {
+                name: t.clone(),
+                point: self.finite3(&format!("{t}.point"), p.point)?,
+                normal: normal.normalize(),
+                velocity: self.finite3(&format!("{t}.velocity"), p.velocity)?,
+                material: self.material_index(&format!("{t}.material"), &p.material, materials)?,
+                deformable: p.deformable,
+            });
+        }
+        for (i, b) in f.walls.boxes.iter().enumerate() {
+            let t = format!("walls.box[{i}]");
+            let lo = self.finite3(&format!("{t}.min"), b.min)?;
+            let hi = self.finite3(&format!("{t}.max"), b.max)?;
+            if (0..3).any(|c| hi[c] <= lo[c]) {
+                return Err(self.invalid(&format!("{t}.max"), format!("{:?}", b.max), "must exceed min on every axis"));
+            }
+            const FACES: [&str; 6] = ["-x", "+x", "-y", "+y", "-z", "+z"];
+            for o in &b.open {
+                if !FACES.contains(&o.as_str()) {
+                    return Err(self.invalid(&format!("{t}.open"), format!("\"{o}\""), "faces are \"-x\", \"+x\", \"-y\", \"+y\", \"-z\", \"+z\""));
+                }
+            }
+            let material = self.material_index(&format!("{t}.material"), &b.material, materials)?;
+            let velocity = self.finite3(&format!("{t}.velocity"), b.velocity)?;
+            for (k, face) in FACES.iter().enumerate() {
+                if b.open.iter().any(|o| o == face) {
+                    continue;
+                }
+                let axis = k / 2;
+                let lower = k % 2 == 0;
+                let mut normal = Vec3::zeros();
+                normal[axis] = if lower { 1.0 } else { -1.0 };
+                walls.push(Wall {
+                    name: format!("{t} {face}"),
+                    point: if lower { lo } else { hi },
+                    normal,
+                    velocity,
+                    material,
+                    deformable: b.deformable,
+                });
+            }
+        }
+        Ok(walls)
+    }
+
+    fn check_initial_state(
+        &self,
+        spheres: &[SphereInit],
+        prov: &[Provenance],
+        walls: &[Wall],
+        max_overlap: f64,
+    ) -> Result<(), SceneError> {
+        for (i, s) in spheres.iter().enumerate() {
+            for w in walls {
+                let d = (s.position - w.point).dot(&w.normal);
+                if d < s.radius * (1.0 - max_overlap) {
+                    let p = &prov[i];
+                    return Err(SceneError::Invalid {
+                        at: p.at.clone(),
+                        field: p.label.clone(),
+                        value: format!("centre {:?}, radius {}", s.position.as_slice(), s.radius),
+                        reason: format!(
+                            "outside or too deep into wall {} (centre {:.4e} m in front of it; at most {:.0} % overlap allowed)",
+                            w.name,
+                            d,
+                            100.0 * max_overlap
+                        ),
+                    });
+                }
+            }
+        }
+        let positions: Vec<Vec3> = spheres.iter().map(|s| s.position).collect();
+        let radii: Vec<f64> = spheres.iter().map(|s| s.radius).collect();
+        for (i, j) in crate::cpu::broad_phase::CellGrid::build(&positions, &radii).pairs(&positions, &radii) {
+            let (a, b) = (&spheres[i as usize], &spheres[j as usize]);
+            let overlap = a.radius + b.radius - (a.position - b.position).norm();
+            let allowed = max_overlap * a.radius.min(b.radius);
+            if overlap > allowed {
+                let (p, q) = (&prov[i as usize], &prov[j as usize]);
+                return Err(SceneError::Invalid {
+                    at: q.at.clone(),
+                    field: q.label.clone(),
+                    value: format!("centre {:?}, radius {}", b.position.as_slice(), b.radius),
+                    reason: format!(
+                        "overlaps {} ({}) by {:.3e} m, more than simulation.max_initial_overlap = {} of the smaller radius",
+                        p.label, p.at, overlap, max_overlap
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn output(&self, f: &SceneFile, steps: u64, dt: f64) -> Result<OutputSpec, SceneError> {
+        let o = &f.output;
+        let every = match (o.every, o.interval) {
+            (Some(_), Some(i)) => return Err(self.invalid("output.interval", i, "give every or interval, not both")),
+            (Some(n), None) if n > 0 => n as u64,
+            (Some(n), None) => return Err(self.invalid("output.every", n, "must be a positive number of steps")),
+            (None, Some(i)) => (self.positive("output.interval", i)? / dt).round().max(1.0) as u64,
+            (None, None) => (steps / 100).max(1),
+        };
+        let mut snapshots = true;
+        if let Some(formats) = &o.formats {
+            snapshots = false;
+            for fmt in formats {
+                match fmt.as_str() {
+                    "csv" => snapshots = true,
+                    other => return Err(self.invalid("output.formats", format!("\"{other}\""), "supported formats: \"csv\"")),
+                }
+            }
+        }
+        let stem = self.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene");
+        let dir = o.dir.as_ref().map(PathBuf::from).unwrap_or_else(|| PathBuf::from("out").join(stem));
+        Ok(OutputSpec { dir, every, snapshots })
+    }
+}
+
+/// The scene's allowed initial overlap (used before the value is validated, for the lattice spacing check).
+fn self_max_overlap(f: &SceneFile) -> f64 {
+    f.simulation.max_initial_overlap.unwrap_or(DEFAULT_MAX_INITIAL_OVERLAP).clamp(0.0, 1.0)
+}
+
+/// PFC's critical step of one sphere against its stiffest possible partner (any sphere material or wall):
+/// sqrt(m/kn) and sqrt(I/(ks r^2)) for linear springs, the Rayleigh step for Hertz–Mindlin.
+fn sphere_critical_step(s: &SphereInit, materials: &[Material], walls: &[Wall], mass: f64, inertia: f64) -> f64 {
+    let own = &materials[s.material];
+    match own.model {
+        MaterialModel::HertzMindlin { youngs_modulus, poisson_ratio } => {
+            // Rayleigh step with the inertial density (density scaling raises it).
+            let density = mass / (4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3));
+            timestep::rayleigh_step(s.radius, density, youngs_modulus, poisson_ratio)
+        }
+        MaterialModel::Linear { .. } => {
+            let partners = materials.iter().map(|m| mix(own, m, false)).chain(walls.iter().map(|w| mix(own, &materials[w.material], false)));
+            partners
+                .map(|law| match law.model {
+                    ContactModel::Linear { kn, ks } => timestep::critical_step_linear(mass, inertia, s.radius, kn, ks),
+                    ContactModel::HertzMindlin { .. } => f64::INFINITY,
+                })
+                .fold(f64::INFINITY, f64::min)
+        }
+    }
+}

@@ -1,0 +1,205 @@
+//! The scene file as written (TOML, deserialised with serde; every table refuses unknown keys).
+//! `scene::resolve` turns this into the validated `Scene` the engines run; the README documents every key.
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub simulation: SimulationSection,
+    pub materials: Vec<MaterialSection>,
+    #[serde(default)]
+    pub particles: ParticlesSection,
+    #[serde(default)]
+    pub walls: WallsSection,
+    #[serde(default)]
+    pub output: OutputSection,
+}
+
+/// `dt = "auto"` or a number of seconds.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(untagged)]
+pub enum DtSpec {
+    Seconds(f64),
+    Word(String),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSection {
+    #[serde(default = "default_dimension")]
+    pub dimension: i64,
+    pub steps: Option<i64>,
+    pub duration: Option<f64>,
+    #[serde(default = "default_dt")]
+    pub dt: DtSpec,
+    pub dt_safety: Option<f64>,
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    #[serde(default = "default_backend")]
+    pub backend: String,
+    #[serde(default)]
+    pub density_scaling: bool,
+    pub max_initial_overlap: Option<f64>,
+}
+
+fn default_dimension() -> i64 {
+    3
+}
+fn default_dt() -> DtSpec {
+    DtSpec::Word("auto".into())
+}
+fn default_backend() -> String {
+    "cpu".into()
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSection {
+    pub name: String,
+    pub density: f64,
+    pub model: String,
+    pub kn: Option<f64>,
+    pub ks: Option<f64>,
+    pub youngs_modulus: Option<f64>,
+    pub poisson_ratio: Option<f64>,
+    #[serde(default)]
+    pub friction: f64,
+    pub restitution: Option<f64>,
+    pub damping_ratio_normal: Option<f64>,
+    #[serde(default)]
+    pub damping_ratio_shear: f64,
+    #[serde(default)]
+    pub clip_attractive: bool,
+    #[serde(default)]
+    pub local_damping: f64,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticlesSection {
+    #[serde(default)]
+    pub sphere: Vec<SphereSection>,
+    #[serde(default)]
+    pub csv: Vec<CsvSection>,
+    #[serde(default)]
+    pub lattice: Vec<LatticeSection>,
+    #[serde(default)]
+    pub random: Vec<RandomSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereSection {
+    pub position: [f64; 3],
+    pub radius: f64,
+    pub material: String,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    #[serde(default)]
+    pub fixed: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CsvSection {
+    pub file: String,
+    /// Material of rows without a `material` column value.
+    pub material: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatticeSection {
+    // Size distribution: exactly one of radius, radius_range, radius_mix ([[radius, number_fraction], ...]).
+    pub origin: [f64; 3],
+    pub counts: [i64; 3],
+    pub spacing: f64,
+    pub radius: Option<f64>,
+    pub radius_range: Option<[f64; 2]>,
+    pub radius_mix: Option<Vec<[f64; 2]>>,
+    #[serde(default)]
+    pub jitter: f64,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    pub material: String,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    #[serde(default)]
+    pub fixed: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomSection {
+    pub box_min: [f64; 3],
+    pub box_max: [f64; 3],
+    pub count: i64,
+    pub radius: Option<f64>,
+    pub radius_range: Option<[f64; 2]>,
+    pub radius_mix: Option<Vec<[f64; 2]>>,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    pub material: String,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    #[serde(default = "default_attempts")]
+    pub max_attempts: i64,
+}
+
+fn default_seed() -> u64 {
+    12345
+}
+fn default_attempts() -> i64 {
+    2000
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallsSection {
+    #[serde(default)]
+    pub plane: Vec<PlaneSection>,
+    #[serde(default, rename = "box")]
+    pub boxes: Vec<BoxSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneSection {
+    pub point: [f64; 3],
+    pub normal: [f64; 3],
+    pub material: String,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub deformable: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSection {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    pub material: String,
+    /// Faces left open: any of "-x", "+x", "-y", "+y", "-z", "+z".
+    #[serde(default)]
+    pub open: Vec<String>,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub deformable: bool,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSection {
+    pub dir: Option<String>,
+    pub every: Option<i64>,
+    pub interval: Option<f64>,
+    pub formats: Option<Vec<String>>,
+}
