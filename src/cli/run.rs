@@ -50,7 +50,7 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
         }
         if k % every == 0 || k == scene.steps {
             series.push(engine.time, engine.step, &engine.energies(), &engine.stats());
-            if scene.output.snapshots {
+            if scene.output.snapshots || k == scene.steps {
                 output::write_snapshot(&dir, scene, &engine)?;
             }
             if last_flush.elapsed() > Duration::from_secs(2) {

@@ -19,6 +19,8 @@ pub struct Contact {
     pub i: u32,
     pub j: u32,
     pub state: ContactState,
+    /// Energy in the shear spring at the last evaluation; counted as sliding loss when the contact breaks.
+    pub shear_strain_energy: f64,
     /// Unit normal i -> j, and distances from the centres to the contact point, at this step.
     pub normal: Vec3,
     pub arm_i: f64,
@@ -37,6 +39,7 @@ pub struct WallContact {
     pub sphere: u32,
     pub wall: u32,
     pub state: ContactState,
+    pub shear_strain_energy: f64,
     pub arm: f64,
     pub overlap: f64,
     pub normal_force: f64,
@@ -58,20 +61,31 @@ pub struct ForceTotals {
 impl CpuEngine {
     /// Rebuild the contact lists from the cell grid, carrying each surviving contact's history (matched by partner
     /// id: both lists are sorted, so this is a merge) and dropping the history of broken contacts.
-    pub(crate) fn detect_contacts(&mut self) {
+    /// Returns the shear-spring energy of the contacts that broke.
+    pub(crate) fn detect_contacts(&mut self) -> f64 {
         let s = &self.spheres;
         self.grid.rebuild(&s.position, &s.radius);
         self.grid.pairs_into(&s.position, &s.radius, &mut self.pairs);
+        // The energy left in the shear springs of broken contacts: sliding would have released it as the normal
+        // force vanished, so it is booked as friction loss.
+        let mut released = 0.0;
         let old = std::mem::take(&mut self.contacts);
         let mut k = 0;
         self.contacts.reserve(self.pairs.len());
         for &(i, j) in &self.pairs {
             while k < old.len() && (old[k].i, old[k].j) < (i, j) {
+                released += old[k].shear_strain_energy;
                 k += 1;
             }
-            let state = if k < old.len() && (old[k].i, old[k].j) == (i, j) { old[k].state } else { ContactState::default() };
+            let state = if k < old.len() && (old[k].i, old[k].j) == (i, j) {
+                k += 1;
+                old[k - 1].state
+            } else {
+                ContactState::default()
+            };
             self.contacts.push(Contact { i, j, state, ..Contact::default() });
         }
+        released += old[k..].iter().map(|c| c.shear_strain_energy).sum::<f64>();
 
         let old = std::mem::take(&mut self.wall_contacts);
         let mut k = 0;
@@ -80,13 +94,21 @@ impl CpuEngine {
                 if (p - wall.point).dot(&wall.normal) < *r {
                     let key = (i as u32, w as u32);
                     while k < old.len() && (old[k].sphere, old[k].wall) < key {
+                        released += old[k].shear_strain_energy;
                         k += 1;
                     }
-                    let state = if k < old.len() && (old[k].sphere, old[k].wall) == key { old[k].state } else { ContactState::default() };
+                    let state = if k < old.len() && (old[k].sphere, old[k].wall) == key {
+                        k += 1;
+                        old[k - 1].state
+                    } else {
+                        ContactState::default()
+                    };
                     self.wall_contacts.push(WallContact { sphere: key.0, wall: key.1, state, ..WallContact::default() });
                 }
             }
         }
+        released += old[k..].iter().map(|c| c.shear_strain_energy).sum::<f64>();
+        released
     }
 
     /// Contact forces and torques at x(t) with velocities at t - dt/2, summed per sphere in contact order.
@@ -129,6 +151,7 @@ impl CpuEngine {
             c.sliding = out.sliding;
             c.viscous_force = out.viscous_force;
             c.relative_velocity = u;
+            c.shear_strain_energy = out.shear_strain_energy;
             accumulate(&mut totals, overlap, out.normal_force, out.strain_energy, out.slip_energy);
         }
         self.contacts = contacts;
@@ -160,6 +183,7 @@ impl CpuEngine {
             c.sliding = out.sliding;
             c.viscous_force = out.viscous_force;
             c.relative_velocity = u;
+            c.shear_strain_energy = out.shear_strain_energy;
             totals.boundary_work += out.force_on_j.dot(&wall.velocity) * dt;
             accumulate(&mut totals, overlap, out.normal_force, out.strain_energy, out.slip_energy);
         }

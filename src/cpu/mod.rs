@@ -183,7 +183,7 @@ impl CpuEngine {
         for w in &mut self.walls {
             w.point = w.origin + w.velocity * self.time;
         }
-        self.detect_contacts();
+        let released = self.detect_contacts();
         let forces = self.compute_forces();
         let inc = self.integrate_velocities()?;
         let viscous = self.viscous_dissipation();
@@ -196,7 +196,7 @@ impl CpuEngine {
         c.viscous += self.increments.viscous;
         c.local_damping += self.increments.local_damping;
         c.boundary_work += self.increments.boundary_work;
-        c.friction += forces.slip_energy;
+        c.friction += forces.slip_energy + released;
         self.stats = forces.stats;
         self.report = Energies {
             kinetic: inc.kinetic,

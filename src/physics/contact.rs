@@ -76,6 +76,15 @@ pub fn coulomb_limit(trial: Vec3, limit: f64) -> (Vec3, bool) {
     }
 }
 
+/// Energy lost by sliding over one step: the work of the shear force over the tangential displacement (force taken
+/// as the mean of its value before and after the step) less the change of the spring's stored energy. Zero for a
+/// sticking contact, mu F_n |displacement| for steady sliding.
+pub fn slip_dissipation(before: Vec3, after: Vec3, displacement: Vec3, ks: f64) -> f64 {
+    let work = -0.5 * (before + after).dot(&displacement);
+    let stored = if ks > 0.0 { (after.norm_squared() - before.norm_squared()) / (2.0 * ks) } else { 0.0 };
+    work - stored
+}
+
 /// Geometry and kinematics of one contact at the current step.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactGeometry {
@@ -108,8 +117,10 @@ pub struct ContactOutcome {
     pub normal_force: f64,
     /// The viscous part of `force_on_j` [N] (for the dissipation bookkeeping).
     pub viscous_force: Vec3,
-    /// Elastic energy stored in the contact after this step [J].
+    /// Elastic energy stored in the contact after this step [J] (normal and shear springs).
     pub strain_energy: f64,
+    /// The shear spring's part of `strain_energy` [J]: dropped with the history when the contact breaks.
+    pub shear_strain_energy: f64,
     /// Energy removed from the shear spring by sliding this step [J].
     pub slip_energy: f64,
     pub sliding: bool,
@@ -135,9 +146,10 @@ pub fn contact_force(law: &PairLaw, geo: &ContactGeometry, state: &mut ContactSt
     let normal_viscous = normal_force - elastic.force;
 
     let ks = elastic.shear_stiffness;
-    let trial = rotate_shear(state.shear, n, geo.twist) - ut * (ks * dt);
-    let (shear, sliding) = coulomb_limit(trial, law.friction * elastic.force);
-    let slip_energy = if ks > 0.0 { (trial.norm_squared() - shear.norm_squared()) / (2.0 * ks) } else { 0.0 };
+    let carried = rotate_shear(state.shear, n, geo.twist);
+    let displacement = ut * dt;
+    let (shear, sliding) = coulomb_limit(carried - displacement * ks, law.friction * elastic.force);
+    let slip_energy = if sliding { slip_dissipation(carried, shear, displacement, ks) } else { 0.0 };
     state.shear = shear;
 
     let shear_viscous = if sliding || law.damping_ratio_shear == 0.0 {
@@ -151,6 +163,7 @@ pub fn contact_force(law: &PairLaw, geo: &ContactGeometry, state: &mut ContactSt
         normal_force,
         viscous_force: n * normal_viscous + shear_viscous,
         strain_energy: elastic.strain_energy + shear_strain,
+        shear_strain_energy: shear_strain,
         slip_energy,
         sliding,
     }
@@ -179,6 +192,18 @@ mod tests {
         let r = rotate_shear(s, n, 0.3);
         assert!((r.norm() - s.norm()).abs() < 1e-12);
         assert!(r.dot(&n).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slip_dissipation_is_zero_when_sticking_and_mu_fn_du_when_sliding() {
+        let ks = 1e4;
+        let before = Vec3::new(3.0, 0.0, 0.0);
+        let du = Vec3::new(-1e-4, 2e-5, 0.0);
+        assert!(slip_dissipation(before, before - du * ks, du, ks).abs() < 1e-15);
+        // Steady sliding at the limit 3 N along -x (the force on j opposes its motion +x... here du = +x).
+        let du = Vec3::new(1e-3, 0.0, 0.0);
+        let limit = Vec3::new(-3.0, 0.0, 0.0);
+        assert!((slip_dissipation(limit, limit, du, ks) - 3e-3).abs() < 1e-15);
     }
 
     #[test]

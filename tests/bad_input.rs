@@ -1,0 +1,184 @@
+//! Bad input: every class of mistake is refused with a message naming the file, the line and the field.
+use std::path::PathBuf;
+use wgdem::scene::{self, SceneError};
+
+const GOOD: &str = r#"[simulation]
+steps = 100
+dt = "auto"
+
+[[materials]]
+name = "grain"
+density = 2500.0
+model = "linear"
+kn = 1.0e6
+ks = 4.0e5
+friction = 0.5
+
+[[particles.sphere]]
+position = [0.0, 0.0, 0.01]
+radius = 0.01
+material = "grain"
+
+[[particles.sphere]]
+position = [0.05, 0.0, 0.01]
+radius = 0.01
+material = "grain"
+
+[[walls.plane]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "grain"
+"#;
+
+fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> PathBuf {
+    let p = dir.path().join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Load `text` (GOOD with `from` replaced by `to`) and return the error message.
+fn refuse(from: &str, to: &str) -> (SceneError, String) {
+    assert!(GOOD.contains(from), "test bug: {from:?} not in the scene");
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(&dir, "bad.toml", &GOOD.replacen(from, to, 1));
+    let err = scene::load(&path).expect_err("must be refused");
+    let msg = err.to_string();
+    assert!(msg.contains("bad.toml"), "message must name the file: {msg}");
+    (err, msg)
+}
+
+fn line_of(msg: &str) -> usize {
+    let after = msg.split("bad.toml:").nth(1).unwrap_or_else(|| panic!("no line in: {msg}"));
+    after.split(':').next().unwrap().parse().unwrap_or_else(|_| panic!("no line in: {msg}"))
+}
+
+#[test]
+fn the_good_scene_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scene::load(&write(&dir, "good.toml", GOOD)).unwrap();
+    assert_eq!(s.spheres.len(), 2);
+    assert!(s.dt < s.dt_crit);
+}
+
+#[test]
+fn unknown_key() {
+    let (_, msg) = refuse("steps = 100", "stepz = 100");
+    assert!(msg.contains("stepz"), "{msg}");
+    assert_eq!(line_of(&msg), 2, "{msg}");
+}
+
+#[test]
+fn unknown_key_in_a_sphere() {
+    let (_, msg) = refuse("radius = 0.01\nmaterial = \"grain\"\n\n[[particles.sphere]]", "radiu = 0.01\nmaterial = \"grain\"\n\n[[particles.sphere]]");
+    assert!(msg.contains("radiu"), "{msg}");
+    assert_eq!(line_of(&msg), 15, "{msg}");
+}
+
+#[test]
+fn missing_field() {
+    let (_, msg) = refuse("density = 2500.0\n", "");
+    assert!(msg.contains("density"), "{msg}");
+    assert!(line_of(&msg) >= 5, "{msg}");
+}
+
+#[test]
+fn missing_steps_and_duration() {
+    let (_, msg) = refuse("steps = 100\n", "");
+    assert!(msg.contains("steps") && msg.contains("duration"), "{msg}");
+}
+
+#[test]
+fn negative_radius() {
+    let (err, msg) = refuse("radius = 0.01", "radius = -0.01");
+    assert_eq!(err.field(), "particles.sphere[0].radius");
+    assert!(msg.contains("-0.01"), "{msg}");
+    assert_eq!(line_of(&msg), 15, "{msg}");
+}
+
+#[test]
+fn zero_density() {
+    let (err, msg) = refuse("density = 2500.0", "density = 0.0");
+    assert_eq!(err.field(), "materials[0].density");
+    assert_eq!(line_of(&msg), 7, "{msg}");
+}
+
+#[test]
+fn material_that_does_not_exist() {
+    let (err, msg) = refuse("material = \"grain\"\n\n[[particles.sphere]]", "material = \"sand\"\n\n[[particles.sphere]]");
+    assert_eq!(err.field(), "particles.sphere[0].material");
+    assert!(msg.contains("sand") && msg.contains("grain"), "{msg}");
+    assert_eq!(line_of(&msg), 16, "{msg}");
+}
+
+#[test]
+fn particle_outside_the_walls() {
+    let (err, msg) = refuse("position = [0.05, 0.0, 0.01]", "position = [0.05, 0.0, -0.02]");
+    assert_eq!(err.field(), "particles.sphere[1]");
+    assert!(msg.contains("walls.plane[0]"), "{msg}");
+    assert_eq!(line_of(&msg), 18, "{msg}");
+}
+
+#[test]
+fn overlapping_beyond_the_allowed_fraction() {
+    let (err, msg) = refuse("position = [0.05, 0.0, 0.01]", "position = [0.019, 0.0, 0.01]");
+    assert_eq!(err.field(), "particles.sphere[1]");
+    assert!(msg.contains("particles.sphere[0]") && msg.contains("max_initial_overlap"), "{msg}");
+    // 0.1 % overlap is within the default 1 %.
+    let dir = tempfile::tempdir().unwrap();
+    let ok = GOOD.replacen("position = [0.05, 0.0, 0.01]", "position = [0.01998, 0.0, 0.01]", 1);
+    scene::load(&write(&dir, "ok.toml", &ok)).unwrap();
+}
+
+#[test]
+fn time_step_above_critical() {
+    // dt_crit = sqrt(I / (ks r^2)) = sqrt(0.4 m / ks) = 1.62e-4 s for these spheres.
+    let (err, msg) = refuse("dt = \"auto\"", "dt = 1.0e-3");
+    assert_eq!(err.field(), "simulation.dt");
+    assert!(msg.contains("dt_crit"), "{msg}");
+    assert_eq!(line_of(&msg), 3, "{msg}");
+}
+
+#[test]
+fn wrong_type() {
+    let (_, msg) = refuse("kn = 1.0e6", "kn = \"stiff\"");
+    assert!(line_of(&msg) == 9, "{msg}");
+}
+
+#[test]
+fn model_parameters_that_do_not_belong() {
+    let (err, _) = refuse("kn = 1.0e6", "youngs_modulus = 1.0e9");
+    assert_eq!(err.field(), "materials[0].youngs_modulus");
+}
+
+#[test]
+fn csv_errors_name_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    write(&dir, "p.csv", "x,y,z,radius,material\n0,0,0.01,0.01,grain\n0.05,0,0.01,abc,grain\n");
+    let scene = GOOD.replacen("[[walls.plane]]", "[[particles.csv]]\nfile = \"p.csv\"\n\n[[walls.plane]]", 1);
+    let scene = scene.replacen("position = [0.0, 0.0, 0.01]", "position = [0.1, 0.0, 0.01]", 1);
+    let scene = scene.replacen("position = [0.05, 0.0, 0.01]", "position = [0.2, 0.0, 0.01]", 1);
+    let err = scene::load(&write(&dir, "s.toml", &scene)).expect_err("bad csv");
+    let msg = err.to_string();
+    assert!(msg.contains("p.csv:3") && msg.contains("radius") && msg.contains("abc"), "{msg}");
+    // A good file loads, with its material column.
+    write(&dir, "p.csv", "x,y,z,radius,material\n0,0,0.01,0.01,grain\n0.05,0,0.01,0.01,grain\n");
+    let s = scene::load(&dir.path().join("s.toml")).unwrap();
+    assert_eq!(s.spheres.len(), 4);
+    // Unknown column.
+    write(&dir, "p.csv", "x,y,z,radius,colour\n0,0,0.01,0.01,red\n");
+    let msg = scene::load(&dir.path().join("s.toml")).unwrap_err().to_string();
+    assert!(msg.contains("p.csv:1") && msg.contains("colour"), "{msg}");
+}
+
+#[test]
+fn random_fill_that_cannot_fit() {
+    let scene = GOOD.replacen(
+        "[[walls.plane]]",
+        "[[particles.random]]\nbox_min = [1.0, 1.0, 1.0]\nbox_max = [1.05, 1.05, 1.05]\ncount = 500\nradius = 0.01\nmaterial = \"grain\"\nmax_attempts = 100\n\n[[walls.plane]]",
+        1,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let err = scene::load(&write(&dir, "bad.toml", &scene)).unwrap_err();
+    assert_eq!(err.field(), "particles.random[0].count");
+    assert!(err.to_string().contains("bad.toml:"), "{err}");
+}

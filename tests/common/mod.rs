@@ -1,0 +1,147 @@
+//! Test helpers: load a scene file with some keys overridden, run it through the user's code path
+//! (`cli::run::run_scene`), and read back what it wrote.
+#![allow(dead_code)]
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use wgdem::cli::run::{RunOptions, run_scene};
+use wgdem::scene::{self, Scene};
+
+pub fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// Split `name[i]` into ("name", Some(i)).
+fn split(part: &str) -> (&str, Option<usize>) {
+    match part.find('[') {
+        Some(b) => (&part[..b], Some(part[b + 1..part.len() - 1].parse::<usize>().expect("index"))),
+        None => (part, None),
+    }
+}
+
+/// The table holding the last part of `key` (dotted, with `name[i]` for array elements), created as needed.
+fn parent<'a>(doc: &'a mut toml::Table, key: &str) -> (&'a mut toml::Table, String) {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut table = doc;
+    for part in &parts[..parts.len() - 1] {
+        let (name, index) = split(part);
+        let entry = table.entry(name.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let item = match index {
+            Some(i) => &mut entry.as_array_mut().expect("array")[i],
+            None => entry,
+        };
+        table = item.as_table_mut().expect("table");
+    }
+    (table, parts[parts.len() - 1].to_string())
+}
+
+/// Set a key in a TOML document.
+pub fn set(doc: &mut toml::Table, key: &str, value: toml::Value) {
+    let (table, last) = parent(doc, key);
+    table.insert(last, value);
+}
+
+/// Remove a key from a TOML document.
+pub fn remove(doc: &mut toml::Table, key: &str) {
+    let (table, last) = parent(doc, key);
+    table.remove(&last);
+}
+
+/// A scene file (from the repository) with keys set (`Some`) or removed (`None`), written into `dir`.
+pub fn scene_file_edit(dir: &Path, file: &str, edits: &[(&str, Option<toml::Value>)]) -> PathBuf {
+    let text = std::fs::read_to_string(repo(file)).expect("scene file");
+    let mut doc: toml::Table = toml::from_str(&text).expect("toml");
+    for (k, v) in edits {
+        match v {
+            Some(v) => set(&mut doc, k, v.clone()),
+            None => remove(&mut doc, k),
+        }
+    }
+    std::fs::create_dir_all(dir).expect("dir");
+    let path = dir.join(Path::new(file).file_name().expect("name"));
+    std::fs::write(&path, toml::to_string(&doc).expect("serialise")).expect("write");
+    path
+}
+
+/// A scene file with overrides, written into `dir`.
+pub fn scene_file(dir: &Path, file: &str, overrides: &[(&str, toml::Value)]) -> PathBuf {
+    let edits: Vec<(&str, Option<toml::Value>)> = overrides.iter().map(|(k, v)| (*k, Some(v.clone()))).collect();
+    scene_file_edit(dir, file, &edits)
+}
+
+/// Load a scene file with overrides, as a user would.
+pub fn load(dir: &Path, file: &str, overrides: &[(&str, toml::Value)]) -> Scene {
+    scene::load(&scene_file(dir, file, overrides)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A CSV file as rows of named columns.
+pub struct Table {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    pub fn read(path: &Path) -> Table {
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut lines = text.lines();
+        let header = lines.next().expect("header").split(',').map(String::from).collect();
+        let rows = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+        Table { header, rows }
+    }
+    pub fn col(&self, name: &str) -> Vec<f64> {
+        let k = self.header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+        self.rows.iter().map(|r| r[k].parse::<f64>().unwrap_or(f64::NAN)).collect()
+    }
+}
+
+/// The result of a run: its directory and series.
+pub struct Run {
+    pub dir: tempfile::TempDir,
+    pub series: Table,
+    pub dt: f64,
+}
+
+impl Run {
+    pub fn series(&self, name: &str) -> Vec<f64> {
+        self.series.col(name)
+    }
+    /// The last particle snapshot.
+    pub fn final_snapshot(&self) -> Table {
+        let mut snaps: Vec<PathBuf> = std::fs::read_dir(self.dir.path())
+            .expect("dir")
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("particles_")))
+            .collect();
+        snaps.sort();
+        Table::read(snaps.last().expect("a snapshot"))
+    }
+    pub fn summary(&self) -> HashMap<String, serde_json::Value> {
+        let text = std::fs::read_to_string(self.dir.path().join("summary.json")).expect("summary");
+        serde_json::from_str(&text).expect("json")
+    }
+    /// Largest value of a series column.
+    pub fn max(&self, name: &str) -> f64 {
+        self.series(name).into_iter().fold(f64::NEG_INFINITY, f64::max)
+    }
+    /// Contact duration: output rows (every step) with contacts, times dt.
+    pub fn contact_time(&self) -> f64 {
+        self.series("contacts").iter().filter(|&&c| c > 0.0).count() as f64 * self.dt
+    }
+    /// Time with a repulsive normal force: output rows (every step) with max_normal_force > 0, times dt.
+    pub fn force_time(&self) -> f64 {
+        self.series("max_normal_force").iter().filter(|&&c| c > 0.0).count() as f64 * self.dt
+    }
+}
+
+/// Run a loaded scene into a fresh temporary directory.
+pub fn run(scene: &Scene) -> Run {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let opts = RunOptions { out: Some(dir.path().to_path_buf()), force: true, progress: false };
+    run_scene(scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let series = Table::read(&dir.path().join("series.csv"));
+    Run { dir, series, dt: scene.dt }
+}
+
+/// Relative difference.
+pub fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
