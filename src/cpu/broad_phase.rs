@@ -16,15 +16,16 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
+    /// A grid for contacts (margin 0).
     pub fn build(positions: &[Vec3], radii: &[f64]) -> Self {
         let mut g = CellGrid::default();
-        g.rebuild(positions, radii);
+        g.rebuild(positions, radii, 0.0);
         g
     }
 
-    /// Re-sort into cells, reusing the buffers. The grid spans the spheres' bounding box; its cell count is kept
-    /// below 8 N + 64 (cells grow for very dispersed scenes) so memory stays O(N).
-    pub fn rebuild(&mut self, positions: &[Vec3], radii: &[f64]) {
+    /// Re-sort into cells of edge >= 2 r_max + margin, reusing the buffers. The grid spans the spheres' bounding
+    /// box; its cell count is kept below 8 N + 64 (cells grow for very dispersed scenes) so memory stays O(N).
+    pub fn rebuild(&mut self, positions: &[Vec3], radii: &[f64], margin: f64) {
         let n = positions.len();
         let r_max = radii.iter().copied().fold(0.0, f64::max);
         let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
@@ -37,7 +38,7 @@ impl CellGrid {
             hi = Vec3::zeros();
         }
         let extent = hi - lo;
-        let mut cell = (2.0 * r_max).max(extent.max() * 1e-9).max(f64::MIN_POSITIVE);
+        let mut cell = (2.0 * r_max + margin).max(extent.max() * 1e-9).max(f64::MIN_POSITIVE);
         let max_cells = 8 * n + 64;
         let dims = loop {
             let d = [0, 1, 2].map(|c| (extent[c] / cell).floor() as usize + 1);
@@ -71,7 +72,8 @@ impl CellGrid {
     }
 
     fn coords(&self, p: &Vec3) -> [usize; 3] {
-        [0, 1, 2].map(|c| (((p[c] - self.origin[c]) * self.inv_cell).floor().max(0.0) as usize).min(self.dims[c] - 1))
+        // Offsets from the bounding-box corner are >= 0, so truncation is floor (and `as` saturates at 0).
+        [0, 1, 2].map(|c| (((p[c] - self.origin[c]) * self.inv_cell) as usize).min(self.dims[c] - 1))
     }
 
     fn cell_index(&self, p: &Vec3) -> usize {
@@ -87,12 +89,13 @@ impl CellGrid {
     /// Every pair i < j with |x_i - x_j| < r_i + r_j, sorted by (i, j).
     pub fn pairs(&self, positions: &[Vec3], radii: &[f64]) -> Vec<(u32, u32)> {
         let mut out = Vec::new();
-        self.pairs_into(positions, radii, &mut out);
+        self.pairs_into(positions, radii, 0.0, &mut out);
         out
     }
 
-    /// As `pairs`, into a reused buffer.
-    pub fn pairs_into(&self, positions: &[Vec3], radii: &[f64], out: &mut Vec<(u32, u32)>) {
+    /// Every pair i < j with |x_i - x_j| < r_i + r_j + margin, sorted by (i, j), into a reused buffer. The grid
+    /// must have been built with at least this margin.
+    pub fn pairs_into(&self, positions: &[Vec3], radii: &[f64], margin: f64, out: &mut Vec<(u32, u32)>) {
         out.clear();
         let mut js: Vec<u32> = Vec::new();
         for (i, p) in positions.iter().enumerate() {
@@ -104,7 +107,7 @@ impl CellGrid {
                     let (x0, x1) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.dims[0] - 1));
                     for &j in &self.order[self.start[x0] as usize..self.start[x1 + 1] as usize] {
                         if (j as usize) > i {
-                            let reach = radii[i] + radii[j as usize];
+                            let reach = radii[i] + radii[j as usize] + margin;
                             if (positions[j as usize] - p).norm_squared() < reach * reach {
                                 js.push(j);
                             }

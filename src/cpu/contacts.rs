@@ -63,16 +63,19 @@ impl CpuEngine {
     /// id: both lists are sorted, so this is a merge) and dropping the history of broken contacts.
     /// Returns the shear-spring energy of the contacts that broke.
     pub(crate) fn detect_contacts(&mut self) -> f64 {
+        self.update_neighbours();
         let s = &self.spheres;
-        self.grid.rebuild(&s.position, &s.radius);
-        self.grid.pairs_into(&s.position, &s.radius, &mut self.pairs);
         // The energy left in the shear springs of broken contacts: sliding would have released it as the normal
         // force vanished, so it is booked as friction loss.
         let mut released = 0.0;
         let old = std::mem::take(&mut self.contacts);
         let mut k = 0;
-        self.contacts.reserve(self.pairs.len());
-        for &(i, j) in &self.pairs {
+        self.contacts.reserve(old.len());
+        for &(i, j) in &self.neighbours {
+            let reach = s.radius[i as usize] + s.radius[j as usize];
+            if (s.position[j as usize] - s.position[i as usize]).norm_squared() >= reach * reach {
+                continue;
+            }
             while k < old.len() && (old[k].i, old[k].j) < (i, j) {
                 released += old[k].shear_strain_energy;
                 k += 1;
@@ -109,6 +112,22 @@ impl CpuEngine {
         }
         released += old[k..].iter().map(|c| c.shear_strain_energy).sum::<f64>();
         released
+    }
+
+    /// Verlet neighbour list: all pairs closer than r_i + r_j + skin, rebuilt from the cell grid when a sphere has
+    /// moved more than skin/2 since the last build, so no contact can be missed (skin 0: rebuilt every step).
+    fn update_neighbours(&mut self) {
+        let s = &self.spheres;
+        let half = 0.5 * self.skin;
+        let stale = self.reference_positions.len() != s.len()
+            || self.skin == 0.0
+            || s.position.iter().zip(&self.reference_positions).any(|(p, q)| (p - q).norm_squared() > half * half);
+        if stale {
+            self.grid.rebuild(&s.position, &s.radius, self.skin);
+            self.grid.pairs_into(&s.position, &s.radius, self.skin, &mut self.neighbours);
+            self.reference_positions.clone_from(&s.position);
+            self.neighbour_builds += 1;
+        }
     }
 
     /// Contact forces and torques at x(t) with velocities at t - dt/2, summed per sphere in contact order.

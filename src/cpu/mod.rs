@@ -100,7 +100,12 @@ pub struct CpuEngine {
     pub(crate) contacts: Vec<Contact>,
     pub(crate) wall_contacts: Vec<WallContact>,
     grid: CellGrid,
-    pairs: Vec<(u32, u32)>,
+    /// Verlet list: candidate pairs within the skin, sorted by (i, j); positions when it was built.
+    neighbours: Vec<(u32, u32)>,
+    reference_positions: Vec<Vec3>,
+    skin: f64,
+    /// How many times the neighbour list was rebuilt.
+    pub neighbour_builds: u64,
     /// Cumulative dissipation and boundary work, and this step's increments.
     cumulative: Energies,
     increments: energy::Increments,
@@ -166,7 +171,10 @@ impl CpuEngine {
             contacts: Vec::new(),
             wall_contacts: Vec::new(),
             grid: CellGrid::default(),
-            pairs: Vec::new(),
+            neighbours: Vec::new(),
+            reference_positions: Vec::new(),
+            skin: scene.skin,
+            neighbour_builds: 0,
             cumulative: Energies::default(),
             increments: energy::Increments::default(),
             initial_total: None,

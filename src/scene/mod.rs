@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 
 /// Default safety factor of `dt = "auto"`: dt = 0.1 dt_crit (see README, "Time step").
 pub const DEFAULT_DT_SAFETY: f64 = 0.1;
+/// Default Verlet skin as a fraction of the largest diameter (LAMMPS' usual 0.1 d).
+pub const DEFAULT_SKIN_FRACTION: f64 = 0.1;
 /// Default largest initial overlap, as a fraction of the smaller radius.
 pub const DEFAULT_MAX_INITIAL_OVERLAP: f64 = 0.01;
 
@@ -85,6 +87,8 @@ pub struct Scene {
     pub steps: u64,
     pub density_scaling: bool,
     pub max_initial_overlap: f64,
+    /// Verlet skin of the neighbour list [m]; 0 rebuilds it every step.
+    pub skin: f64,
     pub output: OutputSpec,
 }
 
@@ -115,10 +119,40 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
     Resolver { text, path }.resolve(file)
 }
 
-/// Where a sphere came from, for messages.
+/// Where each sphere came from, for messages: one entry per table (or CSV file), and per sphere its table and
+/// index in it.
+#[derive(Default)]
 struct Provenance {
+    groups: Vec<Group>,
+    of: Vec<(u32, u32)>,
+}
+
+struct Group {
     label: String,
     at: Location,
+    /// Lines of CSV rows; None for tables.
+    csv_lines: Option<Vec<usize>>,
+}
+
+impl Provenance {
+    fn group(&mut self, label: String, at: Location, csv_lines: Option<Vec<usize>>) -> u32 {
+        self.groups.push(Group { label, at, csv_lines });
+        (self.groups.len() - 1) as u32
+    }
+
+    /// A sphere's label and location.
+    fn describe(&self, sphere: usize) -> (String, Location) {
+        let (g, k) = self.of[sphere];
+        let group = &self.groups[g as usize];
+        match &group.csv_lines {
+            Some(lines) => {
+                let at = Location { file: group.at.file.clone(), line: lines.get(k as usize).copied() };
+                (format!("{} row {}", group.label, k), at)
+            }
+            None if group.label.starts_with("particles.sphere") => (group.label.clone(), group.at.clone()),
+            None => (format!("{} sphere {}", group.label, k), group.at.clone()),
+        }
+    }
 }
 
 struct Resolver<'a> {
@@ -251,6 +285,11 @@ impl Resolver<'_> {
             Some(v) => return Err(self.invalid("simulation.max_initial_overlap", v, "must be in [0, 1)")),
             None => DEFAULT_MAX_INITIAL_OVERLAP,
         };
+        let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        let skin = match sim.neighbour_skin {
+            Some(v) => self.non_negative("simulation.neighbour_skin", v)?,
+            None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
+        };
         self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap)?;
         let output = self.output(&f, steps, dt)?;
         Ok(Scene {
@@ -268,6 +307,7 @@ impl Resolver<'_> {
             steps,
             density_scaling: sim.density_scaling,
             max_initial_overlap,
+            skin,
             output,
         })
     }
@@ -396,9 +436,9 @@ impl Resolver<'_> {
         Ok(SizeDistribution::Mix(m.iter().map(|&[r, w]| (r, w)).collect()))
     }
 
-    fn spheres(&self, f: &SceneFile, materials: &[Material]) -> Result<(Vec<SphereInit>, Vec<Provenance>), SceneError> {
+    fn spheres(&self, f: &SceneFile, materials: &[Material]) -> Result<(Vec<SphereInit>, Provenance), SceneError> {
         let mut spheres = Vec::new();
-        let mut prov = Vec::new();
+        let mut prov = Provenance::default();
         let push = |spheres: &mut Vec<SphereInit>,
                         position: Vec3,
                         radius: f64,
@@ -418,7 +458,8 @@ impl Resolver<'_> {
             let velocity = self.finite3(&format!("{t}.velocity"), s.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), s.spin)?;
             push(&mut spheres, position, radius, material, velocity, spin, s.fixed);
-            prov.push(Provenance { label: t.clone(), at: self.at(&t) });
+            let g = prov.group(t.clone(), self.at(&t), None);
+            prov.of.push((g, 0));
         }
         for (i, c) in f.particles.csv.iter().enumerate() {
             let t = format!("particles.csv[{i}]");
@@ -428,12 +469,11 @@ impl Resolver<'_> {
             };
             let csv_path = self.path.parent().unwrap_or(Path::new(".")).join(&c.file);
             let rows = particle_csv::read(&csv_path, materials, default_material)?;
-            for row in rows {
+            let lines = rows.iter().map(|r| r.line).collect();
+            let g = prov.group(csv_path.display().to_string(), Location { file: csv_path.clone(), line: None }, Some(lines));
+            for (k, row) in rows.into_iter().enumerate() {
                 push(&mut spheres, row.position, row.radius, row.material, row.velocity, row.spin, row.fixed);
-                prov.push(Provenance {
-                    label: format!("row of {}", csv_path.display()),
-                    at: Location { file: csv_path.clone(), line: Some(row.line) },
-                });
+                prov.of.push((g, k as u32));
             }
         }
         for (i, l) in f.particles.lattice.iter().enumerate() {
@@ -459,9 +499,10 @@ impl Resolver<'_> {
             let material = self.material_index(&format!("{t}.material"), &l.material, materials)?;
             let velocity = self.finite3(&format!("{t}.velocity"), l.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), l.spin)?;
+            let g = prov.group(t.clone(), self.at(&t), None);
             for (k, (p, r)) in generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes).into_iter().enumerate() {
                 push(&mut spheres, p, r, material, velocity, spin, l.fixed);
-                prov.push(Provenance { label: format!("{t} sphere {k}"), at: self.at(&t) });
+                prov.of.push((g, k as u32));
             }
         }
         for (i, r) in f.particles.random.iter().enumerate() {
@@ -496,9 +537,10 @@ impl Resolver<'_> {
                         ),
                     )
                 })?;
+            let g = prov.group(t.clone(), self.at(&t), None);
             for (k, (p, rad)) in placed.into_iter().enumerate() {
                 push(&mut spheres, p, rad, material, velocity, spin, false);
-                prov.push(Provenance { label: format!("{t} sphere {k}"), at: self.at(&t) });
+                prov.of.push((g, k as u32));
             }
         }
         Ok((spheres, prov))
@@ -560,7 +602,7 @@ impl Resolver<'_> {
     fn check_initial_state(
         &self,
         spheres: &[SphereInit],
-        prov: &[Provenance],
+        prov: &Provenance,
         walls: &[Wall],
         max_overlap: f64,
     ) -> Result<(), SceneError> {
@@ -568,10 +610,10 @@ impl Resolver<'_> {
             for w in walls {
                 let d = (s.position - w.point).dot(&w.normal);
                 if d < s.radius * (1.0 - max_overlap) {
-                    let p = &prov[i];
+                    let (label, at) = prov.describe(i);
                     return Err(SceneError::Invalid {
-                        at: p.at.clone(),
-                        field: p.label.clone(),
+                        at,
+                        field: label,
                         value: format!("centre {:?}, radius {}", s.position.as_slice(), s.radius),
                         reason: format!(
                             "outside or too deep into wall {} (centre {:.4e} m in front of it; at most {:.0} % overlap allowed)",
@@ -590,14 +632,13 @@ impl Resolver<'_> {
             let overlap = a.radius + b.radius - (a.position - b.position).norm();
             let allowed = max_overlap * a.radius.min(b.radius);
             if overlap > allowed {
-                let (p, q) = (&prov[i as usize], &prov[j as usize]);
+                let ((p_label, p_at), (q_label, q_at)) = (prov.describe(i as usize), prov.describe(j as usize));
                 return Err(SceneError::Invalid {
-                    at: q.at.clone(),
-                    field: q.label.clone(),
+                    at: q_at,
+                    field: q_label,
                     value: format!("centre {:?}, radius {}", b.position.as_slice(), b.radius),
                     reason: format!(
-                        "overlaps {} ({}) by {:.3e} m, more than simulation.max_initial_overlap = {} of the smaller radius",
-                        p.label, p.at, overlap, max_overlap
+                        "overlaps {p_label} ({p_at}) by {overlap:.3e} m, more than simulation.max_initial_overlap = {max_overlap} of the smaller radius"
                     ),
                 });
             }

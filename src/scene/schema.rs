@@ -40,6 +40,7 @@ pub struct SimulationSection {
     #[serde(default)]
     pub density_scaling: bool,
     pub max_initial_overlap: Option<f64>,
+    pub neighbour_skin: Option<f64>,
 }
 
 fn default_dimension() -> i64 {
