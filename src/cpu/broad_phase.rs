@@ -96,28 +96,49 @@ impl CellGrid {
     /// Every pair i < j with |x_i - x_j| < r_i + r_j + margin, sorted by (i, j), into a reused buffer. The grid
     /// must have been built with at least this margin.
     pub fn pairs_into(&self, positions: &[Vec3], radii: &[f64], margin: f64, out: &mut Vec<(u32, u32)>) {
+        use rayon::prelude::*;
+        // Fixed chunks of spheres in parallel, concatenated in order: the same list on any number of threads.
+        const CHUNK: usize = 1024;
+        let n = positions.len();
+        let parts: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut part = Vec::new();
+                let mut js: Vec<u32> = Vec::new();
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    self.partners_of(i, positions, radii, margin, &mut js);
+                    part.extend(js.iter().map(|&j| (i as u32, j)));
+                }
+                part
+            })
+            .collect();
         out.clear();
-        let mut js: Vec<u32> = Vec::new();
-        for (i, p) in positions.iter().enumerate() {
-            let [cx, cy, cz] = self.coords(p);
-            js.clear();
-            for z in cz.saturating_sub(1)..=(cz + 1).min(self.dims[2] - 1) {
-                for y in cy.saturating_sub(1)..=(cy + 1).min(self.dims[1] - 1) {
-                    let row = self.dims[0] * (y + self.dims[1] * z);
-                    let (x0, x1) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.dims[0] - 1));
-                    for &j in &self.order[self.start[x0] as usize..self.start[x1 + 1] as usize] {
-                        if (j as usize) > i {
-                            let reach = radii[i] + radii[j as usize] + margin;
-                            if (positions[j as usize] - p).norm_squared() < reach * reach {
-                                js.push(j);
-                            }
+        for p in parts {
+            out.extend(p);
+        }
+    }
+
+    /// The partners j > i of sphere i within r_i + r_j + margin, ascending.
+    fn partners_of(&self, i: usize, positions: &[Vec3], radii: &[f64], margin: f64, js: &mut Vec<u32>) {
+        let p = &positions[i];
+        let [cx, cy, cz] = self.coords(p);
+        js.clear();
+        for z in cz.saturating_sub(1)..=(cz + 1).min(self.dims[2] - 1) {
+            for y in cy.saturating_sub(1)..=(cy + 1).min(self.dims[1] - 1) {
+                // The three cells x-1..x+1 of a row are contiguous in `order`.
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let (x0, x1) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.dims[0] - 1));
+                for &j in &self.order[self.start[x0] as usize..self.start[x1 + 1] as usize] {
+                    if (j as usize) > i {
+                        let reach = radii[i] + radii[j as usize] + margin;
+                        if (positions[j as usize] - p).norm_squared() < reach * reach {
+                            js.push(j);
                         }
                     }
                 }
             }
-            js.sort_unstable();
-            out.extend(js.iter().map(|&j| (i as u32, j)));
         }
+        js.sort_unstable();
     }
 }
 

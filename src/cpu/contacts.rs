@@ -1,8 +1,13 @@
 //! Contact detection with history carried over by partner id, and the contact-force stage (sphere–sphere and
 //! sphere–wall) of the reference engine. GPU twin: `shaders/contacts.wgsl`.
-use super::{ContactStats, CpuEngine};
+//!
+//! Forces are computed per contact in parallel (each contact owns its history) and then summed per sphere in
+//! contact order on one thread, so results do not depend on the number of threads.
+use super::{CHUNK, ContactStats, CpuEngine, Spheres};
 use crate::Vec3;
-use crate::physics::contact::{ContactGeometry, ContactState, contact_force};
+use crate::physics::PairLaw;
+use crate::physics::contact::{ContactGeometry, ContactOutcome, ContactState, contact_force};
+use rayon::prelude::*;
 
 /// A plane wall at the current step.
 #[derive(Clone, Copy, Debug)]
@@ -13,24 +18,53 @@ pub struct WallState {
     pub velocity: Vec3,
 }
 
-/// A sphere–sphere contact (i < j) with its history and this step's bookkeeping.
+/// What one contact did this step, kept for the bookkeeping after integration.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactRecord {
+    /// Unit normal from body i to body j.
+    pub normal: Vec3,
+    /// Distances from the centres of i and j to the contact point.
+    pub arm_i: f64,
+    pub arm_j: f64,
+    pub overlap: f64,
+    /// Force on j (i gets the opposite).
+    pub force: Vec3,
+    pub normal_force: f64,
+    pub viscous_force: Vec3,
+    /// Velocity of j relative to i at the contact point at t - dt/2.
+    pub relative_velocity: Vec3,
+    pub strain_energy: f64,
+    pub shear_strain_energy: f64,
+    pub slip_energy: f64,
+    pub sliding: bool,
+}
+
+impl ContactRecord {
+    fn new(normal: Vec3, arm_i: f64, arm_j: f64, overlap: f64, u: Vec3, out: &ContactOutcome) -> Self {
+        ContactRecord {
+            normal,
+            arm_i,
+            arm_j,
+            overlap,
+            force: out.force_on_j,
+            normal_force: out.normal_force,
+            viscous_force: out.viscous_force,
+            relative_velocity: u,
+            strain_energy: out.strain_energy,
+            shear_strain_energy: out.shear_strain_energy,
+            slip_energy: out.slip_energy,
+            sliding: out.sliding,
+        }
+    }
+}
+
+/// A sphere–sphere contact (i < j) with its history.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Contact {
     pub i: u32,
     pub j: u32,
     pub state: ContactState,
-    /// Energy in the shear spring at the last evaluation; counted as sliding loss when the contact breaks.
-    pub shear_strain_energy: f64,
-    /// Unit normal i -> j, and distances from the centres to the contact point, at this step.
-    pub normal: Vec3,
-    pub arm_i: f64,
-    pub arm_j: f64,
-    pub overlap: f64,
-    pub normal_force: f64,
-    pub sliding: bool,
-    /// Viscous force on j and relative velocity (j w.r.t. i) at t - dt/2, for the dissipation bookkeeping.
-    pub viscous_force: Vec3,
-    pub relative_velocity: Vec3,
+    pub record: ContactRecord,
 }
 
 /// A sphere–wall contact; the wall plays body i, the sphere body j.
@@ -39,13 +73,7 @@ pub struct WallContact {
     pub sphere: u32,
     pub wall: u32,
     pub state: ContactState,
-    pub shear_strain_energy: f64,
-    pub arm: f64,
-    pub overlap: f64,
-    pub normal_force: f64,
-    pub sliding: bool,
-    pub viscous_force: Vec3,
-    pub relative_velocity: Vec3,
+    pub record: ContactRecord,
 }
 
 /// What the force stage sums up.
@@ -59,25 +87,25 @@ pub struct ForceTotals {
 }
 
 impl CpuEngine {
-    /// Rebuild the contact lists from the cell grid, carrying each surviving contact's history (matched by partner
-    /// id: both lists are sorted, so this is a merge) and dropping the history of broken contacts.
-    /// Returns the shear-spring energy of the contacts that broke.
+    /// Rebuild the contact lists from the neighbour list, carrying each surviving contact's history (matched by
+    /// partner id: both lists are sorted, so this is a merge) and dropping the history of broken contacts.
+    /// Returns the shear-spring energy of the contacts that broke: sliding would have released it as the normal
+    /// force vanished, so it is booked as friction loss.
     pub(crate) fn detect_contacts(&mut self) -> f64 {
         self.update_neighbours();
         let s = &self.spheres;
-        // The energy left in the shear springs of broken contacts: sliding would have released it as the normal
-        // force vanished, so it is booked as friction loss.
         let mut released = 0.0;
-        let old = std::mem::take(&mut self.contacts);
+        std::mem::swap(&mut self.contacts, &mut self.previous_contacts);
+        self.contacts.clear();
+        let old = &self.previous_contacts;
         let mut k = 0;
-        self.contacts.reserve(old.len());
         for &(i, j) in &self.neighbours {
             let reach = s.radius[i as usize] + s.radius[j as usize];
             if (s.position[j as usize] - s.position[i as usize]).norm_squared() >= reach * reach {
                 continue;
             }
             while k < old.len() && (old[k].i, old[k].j) < (i, j) {
-                released += old[k].shear_strain_energy;
+                released += old[k].record.shear_strain_energy;
                 k += 1;
             }
             let state = if k < old.len() && (old[k].i, old[k].j) == (i, j) {
@@ -86,9 +114,9 @@ impl CpuEngine {
             } else {
                 ContactState::default()
             };
-            self.contacts.push(Contact { i, j, state, ..Contact::default() });
+            self.contacts.push(Contact { i, j, state, record: ContactRecord::default() });
         }
-        released += old[k..].iter().map(|c| c.shear_strain_energy).sum::<f64>();
+        released += old[k..].iter().map(|c| c.record.shear_strain_energy).sum::<f64>();
 
         let old = std::mem::take(&mut self.wall_contacts);
         let mut k = 0;
@@ -97,7 +125,7 @@ impl CpuEngine {
                 if (p - wall.point).dot(&wall.normal) < *r {
                     let key = (i as u32, w as u32);
                     while k < old.len() && (old[k].sphere, old[k].wall) < key {
-                        released += old[k].shear_strain_energy;
+                        released += old[k].record.shear_strain_energy;
                         k += 1;
                     }
                     let state = if k < old.len() && (old[k].sphere, old[k].wall) == key {
@@ -106,11 +134,11 @@ impl CpuEngine {
                     } else {
                         ContactState::default()
                     };
-                    self.wall_contacts.push(WallContact { sphere: key.0, wall: key.1, state, ..WallContact::default() });
+                    self.wall_contacts.push(WallContact { sphere: key.0, wall: key.1, state, record: ContactRecord::default() });
                 }
             }
         }
-        released += old[k..].iter().map(|c| c.shear_strain_energy).sum::<f64>();
+        released += old[k..].iter().map(|c| c.record.shear_strain_energy).sum::<f64>();
         released
     }
 
@@ -121,7 +149,7 @@ impl CpuEngine {
         let half = 0.5 * self.skin;
         let stale = self.reference_positions.len() != s.len()
             || self.skin == 0.0
-            || s.position.iter().zip(&self.reference_positions).any(|(p, q)| (p - q).norm_squared() > half * half);
+            || s.position.par_iter().zip(&self.reference_positions).any(|(p, q)| (p - q).norm_squared() > half * half);
         if stale {
             self.grid.rebuild(&s.position, &s.radius, self.skin);
             self.grid.pairs_into(&s.position, &s.radius, self.skin, &mut self.neighbours);
@@ -130,107 +158,107 @@ impl CpuEngine {
         }
     }
 
-    /// Contact forces and torques at x(t) with velocities at t - dt/2, summed per sphere in contact order.
+    /// Contact forces and torques at x(t) with velocities at t - dt/2: each contact in parallel, then summed per
+    /// sphere in contact order.
     pub(crate) fn compute_forces(&mut self) -> ForceTotals {
         let dt = self.dt;
+        let nm = self.n_materials;
+        let (s, laws, walls, wall_laws) = (&self.spheres, &self.laws, &self.walls, &self.wall_laws);
+        self.contacts.par_iter_mut().with_min_len(CHUNK).for_each(|c| {
+            let law = &laws[s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
+            c.record = sphere_contact(s, law, c.i as usize, c.j as usize, &mut c.state, dt);
+        });
+        let nw = walls.len();
+        self.wall_contacts.par_iter_mut().with_min_len(CHUNK).for_each(|c| {
+            let i = c.sphere as usize;
+            let law = &wall_laws[s.material[i] as usize * nw + c.wall as usize];
+            c.record = wall_contact(s, law, &walls[c.wall as usize], i, &mut c.state, dt);
+        });
+
         let mut totals = ForceTotals::default();
         let s = &mut self.spheres;
         s.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
-        let mut contacts = std::mem::take(&mut self.contacts);
-        for c in contacts.iter_mut() {
-            let (i, j) = (c.i as usize, c.j as usize);
-            let s = &self.spheres;
-            let d = s.position[j] - s.position[i];
-            let dist = d.norm();
-            let n = d / dist;
-            let overlap = s.radius[i] + s.radius[j] - dist;
-            let (arm_i, arm_j) = (s.radius[i] - 0.5 * overlap, s.radius[j] - 0.5 * overlap);
-            let u = relative_velocity(s.velocity[i], s.spin[i], s.velocity[j], s.spin[j], n, arm_i, arm_j);
-            let geo = ContactGeometry {
-                normal: n,
-                overlap,
-                relative_velocity: u,
-                twist: 0.5 * (s.spin[i] + s.spin[j]).dot(&n) * dt,
-                r_star: s.radius[i] * s.radius[j] / (s.radius[i] + s.radius[j]),
-                m_star: effective_mass(s, i, j),
-            };
-            let law = *self.law(s.material[i], s.material[j]);
-            let out = contact_force(&law, &geo, &mut c.state, dt);
-            let s = &mut self.spheres;
-            s.force[j] += out.force_on_j;
-            s.force[i] -= out.force_on_j;
-            s.torque[i] += (n * arm_i).cross(&(-out.force_on_j));
-            s.torque[j] += (-n * arm_j).cross(&out.force_on_j);
-            c.normal = n;
-            c.arm_i = arm_i;
-            c.arm_j = arm_j;
-            c.overlap = overlap;
-            c.normal_force = out.normal_force;
-            c.sliding = out.sliding;
-            c.viscous_force = out.viscous_force;
-            c.relative_velocity = u;
-            c.shear_strain_energy = out.shear_strain_energy;
-            accumulate(&mut totals, overlap, out.normal_force, out.strain_energy, out.slip_energy);
+        for c in &self.contacts {
+            let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
+            s.force[j] += r.force;
+            s.force[i] -= r.force;
+            s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force));
+            s.torque[j] += (-r.normal * r.arm_j).cross(&r.force);
+            accumulate(&mut totals, r);
         }
-        self.contacts = contacts;
-
-        let mut wall_contacts = std::mem::take(&mut self.wall_contacts);
-        for c in wall_contacts.iter_mut() {
-            let (i, wall) = (c.sphere as usize, self.walls[c.wall as usize]);
-            let s = &self.spheres;
-            let n = wall.normal;
-            let overlap = s.radius[i] - (s.position[i] - wall.point).dot(&n);
-            let arm = s.radius[i] - 0.5 * overlap;
-            let u = relative_velocity(wall.velocity, Vec3::zeros(), s.velocity[i], s.spin[i], n, 0.0, arm);
-            let geo = ContactGeometry {
-                normal: n,
-                overlap,
-                relative_velocity: u,
-                twist: 0.5 * s.spin[i].dot(&n) * dt,
-                r_star: s.radius[i],
-                m_star: s.inertial_mass[i],
-            };
-            let law = *self.wall_law(s.material[i], c.wall);
-            let out = contact_force(&law, &geo, &mut c.state, dt);
-            let s = &mut self.spheres;
-            s.force[i] += out.force_on_j;
-            s.torque[i] += (-n * arm).cross(&out.force_on_j);
-            c.arm = arm;
-            c.overlap = overlap;
-            c.normal_force = out.normal_force;
-            c.sliding = out.sliding;
-            c.viscous_force = out.viscous_force;
-            c.relative_velocity = u;
-            c.shear_strain_energy = out.shear_strain_energy;
-            totals.boundary_work += out.force_on_j.dot(&wall.velocity) * dt;
-            accumulate(&mut totals, overlap, out.normal_force, out.strain_energy, out.slip_energy);
+        for c in &self.wall_contacts {
+            let (i, r) = (c.sphere as usize, &c.record);
+            s.force[i] += r.force;
+            s.torque[i] += (-r.normal * r.arm_j).cross(&r.force);
+            totals.boundary_work += r.force.dot(&self.walls[c.wall as usize].velocity) * dt;
+            accumulate(&mut totals, r);
         }
-        self.wall_contacts = wall_contacts;
         totals
     }
 
     /// Energy taken by the dashpots over this step: -F_visc . u(t) dt, with u(t) the mean of the relative
     /// velocities at t - dt/2 and t + dt/2 (the geometry held at t).
     pub(crate) fn viscous_dissipation(&self) -> f64 {
-        let s = &self.spheres;
-        let mut total = 0.0;
-        for c in &self.contacts {
-            if c.viscous_force != Vec3::zeros() {
-                let (i, j) = (c.i as usize, c.j as usize);
-                let u = relative_velocity(s.velocity[i], s.spin[i], s.velocity[j], s.spin[j], c.normal, c.arm_i, c.arm_j);
-                total -= c.viscous_force.dot(&(0.5 * (u + c.relative_velocity))) * self.dt;
+        let (s, dt) = (&self.spheres, self.dt);
+        let pair = |c: &Contact| -> f64 {
+            let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
+            if r.viscous_force == Vec3::zeros() {
+                return 0.0;
             }
-        }
-        for c in &self.wall_contacts {
-            if c.viscous_force != Vec3::zeros() {
-                let (i, wall) = (c.sphere as usize, &self.walls[c.wall as usize]);
-                let u = relative_velocity(wall.velocity, Vec3::zeros(), s.velocity[i], s.spin[i], wall.normal, 0.0, c.arm);
-                total -= c.viscous_force.dot(&(0.5 * (u + c.relative_velocity))) * self.dt;
+            let u = relative_velocity(s.velocity[i], s.spin[i], s.velocity[j], s.spin[j], r.normal, r.arm_i, r.arm_j);
+            -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
+        };
+        let wall = |c: &WallContact| -> f64 {
+            let (i, r, w) = (c.sphere as usize, &c.record, &self.walls[c.wall as usize]);
+            if r.viscous_force == Vec3::zeros() {
+                return 0.0;
             }
-        }
-        total
+            let u = relative_velocity(w.velocity, Vec3::zeros(), s.velocity[i], s.spin[i], r.normal, 0.0, r.arm_j);
+            -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
+        };
+        // Fixed chunks summed in order: the same result on any number of threads.
+        let parts: Vec<f64> = self.contacts.par_chunks(CHUNK).map(|ch| ch.iter().map(pair).sum::<f64>()).collect();
+        parts.iter().sum::<f64>() + self.wall_contacts.iter().map(wall).sum::<f64>()
     }
+}
+
+/// One sphere–sphere contact at this step.
+fn sphere_contact(s: &Spheres, law: &PairLaw, i: usize, j: usize, state: &mut ContactState, dt: f64) -> ContactRecord {
+    let d = s.position[j] - s.position[i];
+    let dist = d.norm();
+    let n = d / dist;
+    let overlap = s.radius[i] + s.radius[j] - dist;
+    let (arm_i, arm_j) = (s.radius[i] - 0.5 * overlap, s.radius[j] - 0.5 * overlap);
+    let u = relative_velocity(s.velocity[i], s.spin[i], s.velocity[j], s.spin[j], n, arm_i, arm_j);
+    let geo = ContactGeometry {
+        normal: n,
+        overlap,
+        relative_velocity: u,
+        twist: 0.5 * (s.spin[i] + s.spin[j]).dot(&n) * dt,
+        r_star: s.radius[i] * s.radius[j] / (s.radius[i] + s.radius[j]),
+        m_star: effective_mass(s, i, j),
+    };
+    let out = contact_force(law, &geo, state, dt);
+    ContactRecord::new(n, arm_i, arm_j, overlap, u, &out)
+}
+
+/// One sphere–wall contact at this step (the wall is body i, with no spin).
+fn wall_contact(s: &Spheres, law: &PairLaw, wall: &WallState, i: usize, state: &mut ContactState, dt: f64) -> ContactRecord {
+    let n = wall.normal;
+    let overlap = s.radius[i] - (s.position[i] - wall.point).dot(&n);
+    let arm = s.radius[i] - 0.5 * overlap;
+    let u = relative_velocity(wall.velocity, Vec3::zeros(), s.velocity[i], s.spin[i], n, 0.0, arm);
+    let geo = ContactGeometry {
+        normal: n,
+        overlap,
+        relative_velocity: u,
+        twist: 0.5 * s.spin[i].dot(&n) * dt,
+        r_star: s.radius[i],
+        m_star: s.inertial_mass[i],
+    };
+    let out = contact_force(law, &geo, state, dt);
+    ContactRecord::new(n, 0.0, arm, overlap, u, &out)
 }
 
 /// Velocity of body j relative to body i at the contact point; the point lies `arm_i` along n from i's centre
@@ -240,7 +268,7 @@ pub fn relative_velocity(vi: Vec3, wi: Vec3, vj: Vec3, wj: Vec3, n: Vec3, arm_i:
 }
 
 /// m* = m_i m_j / (m_i + m_j) from inertial masses; a fixed sphere counts as infinitely heavy.
-fn effective_mass(s: &super::Spheres, i: usize, j: usize) -> f64 {
+fn effective_mass(s: &Spheres, i: usize, j: usize) -> f64 {
     match (s.fixed[i], s.fixed[j]) {
         (false, false) => s.inertial_mass[i] * s.inertial_mass[j] / (s.inertial_mass[i] + s.inertial_mass[j]),
         (true, false) => s.inertial_mass[j],
@@ -249,10 +277,10 @@ fn effective_mass(s: &super::Spheres, i: usize, j: usize) -> f64 {
     }
 }
 
-fn accumulate(t: &mut ForceTotals, overlap: f64, normal_force: f64, strain: f64, slip: f64) {
-    t.strain_energy += strain;
-    t.slip_energy += slip;
+fn accumulate(t: &mut ForceTotals, r: &ContactRecord) {
+    t.strain_energy += r.strain_energy;
+    t.slip_energy += r.slip_energy;
     t.stats.contacts += 1;
-    t.stats.max_overlap = t.stats.max_overlap.max(overlap);
-    t.stats.max_normal_force = t.stats.max_normal_force.max(normal_force);
+    t.stats.max_overlap = t.stats.max_overlap.max(r.overlap);
+    t.stats.max_normal_force = t.stats.max_normal_force.max(r.normal_force);
 }

@@ -14,6 +14,9 @@ use contacts::{Contact, WallContact};
 pub use energy::Energies;
 use nalgebra::UnitQuaternion;
 
+/// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count.
+pub(crate) const CHUNK: usize = 2048;
+
 /// Why a run had to stop.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
@@ -98,6 +101,8 @@ pub struct CpuEngine {
     wall_laws: Vec<PairLaw>,
     walls: Vec<contacts::WallState>,
     pub(crate) contacts: Vec<Contact>,
+    /// The previous step's contacts (their history is carried over), kept to reuse the allocation.
+    previous_contacts: Vec<Contact>,
     pub(crate) wall_contacts: Vec<WallContact>,
     grid: CellGrid,
     /// Verlet list: candidate pairs within the skin, sorted by (i, j); positions when it was built.
@@ -169,6 +174,7 @@ impl CpuEngine {
             wall_laws,
             walls,
             contacts: Vec::new(),
+            previous_contacts: Vec::new(),
             wall_contacts: Vec::new(),
             grid: CellGrid::default(),
             neighbours: Vec::new(),
@@ -244,7 +250,7 @@ impl CpuEngine {
 
     /// Sphere–sphere contacts as (i, j, overlap, normal force, sliding) at the current step.
     pub fn contact_pairs(&self) -> impl Iterator<Item = (u32, u32, f64, f64, bool)> + '_ {
-        self.contacts.iter().map(|c| (c.i, c.j, c.overlap, c.normal_force, c.sliding))
+        self.contacts.iter().map(|c| (c.i, c.j, c.record.overlap, c.record.normal_force, c.record.sliding))
     }
 
     /// Number of contacts (sphere–sphere and sphere–wall) of each sphere at the current step.
@@ -258,14 +264,6 @@ impl CpuEngine {
             z[c.sphere as usize] += 1;
         }
         z
-    }
-
-    fn law(&self, a: u32, b: u32) -> &PairLaw {
-        &self.laws[a as usize * self.n_materials + b as usize]
-    }
-
-    fn wall_law(&self, material: u32, wall: u32) -> &PairLaw {
-        &self.wall_laws[material as usize * self.walls.len() + wall as usize]
     }
 
     fn check_balance(&mut self) -> Result<(), EngineError> {

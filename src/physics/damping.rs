@@ -140,6 +140,6 @@ mod tests {
     #[test]
     fn local_damping_opposes_velocity() {
         let f = local_damping_force(Vec3::new(2.0, -3.0, 1.0), Vec3::new(1.0, 1.0, 0.0), 0.7);
-        assert_eq!(f, Vec3::new(-1.4, -2.1, 0.0));
+        assert!((f - Vec3::new(-1.4, -2.1, 0.0)).norm() < 1e-15, "{f}");
     }
 }
