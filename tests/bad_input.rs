@@ -43,13 +43,24 @@ fn refuse(from: &str, to: &str) -> (SceneError, String) {
     let path = write(&dir, "bad.toml", &GOOD.replacen(from, to, 1));
     let err = scene::load(&path).expect_err("must be refused");
     let msg = err.to_string();
-    assert!(msg.contains("bad.toml"), "message must name the file: {msg}");
+    assert!(
+        msg.contains("bad.toml"),
+        "message must name the file: {msg}"
+    );
     (err, msg)
 }
 
 fn line_of(msg: &str) -> usize {
-    let after = msg.split("bad.toml:").nth(1).unwrap_or_else(|| panic!("no line in: {msg}"));
-    after.split(':').next().unwrap().parse().unwrap_or_else(|_| panic!("no line in: {msg}"))
+    let after = msg
+        .split("bad.toml:")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no line in: {msg}"));
+    after
+        .split(':')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap_or_else(|_| panic!("no line in: {msg}"))
 }
 
 #[test]
@@ -69,7 +80,10 @@ fn unknown_key() {
 
 #[test]
 fn unknown_key_in_a_sphere() {
-    let (_, msg) = refuse("radius = 0.01\nmaterial = \"grain\"\n\n[[particles.sphere]]", "radiu = 0.01\nmaterial = \"grain\"\n\n[[particles.sphere]]");
+    let (_, msg) = refuse(
+        "radius = 0.01\nmaterial = \"grain\"\n\n[[particles.sphere]]",
+        "radiu = 0.01\nmaterial = \"grain\"\n\n[[particles.sphere]]",
+    );
     assert!(msg.contains("radiu"), "{msg}");
     assert_eq!(line_of(&msg), 15, "{msg}");
 }
@@ -104,7 +118,10 @@ fn zero_density() {
 
 #[test]
 fn material_that_does_not_exist() {
-    let (err, msg) = refuse("material = \"grain\"\n\n[[particles.sphere]]", "material = \"sand\"\n\n[[particles.sphere]]");
+    let (err, msg) = refuse(
+        "material = \"grain\"\n\n[[particles.sphere]]",
+        "material = \"sand\"\n\n[[particles.sphere]]",
+    );
     assert_eq!(err.field(), "particles.sphere[0].material");
     assert!(msg.contains("sand") && msg.contains("grain"), "{msg}");
     assert_eq!(line_of(&msg), 16, "{msg}");
@@ -112,7 +129,10 @@ fn material_that_does_not_exist() {
 
 #[test]
 fn particle_outside_the_walls() {
-    let (err, msg) = refuse("position = [0.05, 0.0, 0.01]", "position = [0.05, 0.0, -0.02]");
+    let (err, msg) = refuse(
+        "position = [0.05, 0.0, 0.01]",
+        "position = [0.05, 0.0, -0.02]",
+    );
     assert_eq!(err.field(), "particles.sphere[1]");
     assert!(msg.contains("walls.plane[0]"), "{msg}");
     assert_eq!(line_of(&msg), 18, "{msg}");
@@ -120,12 +140,22 @@ fn particle_outside_the_walls() {
 
 #[test]
 fn overlapping_beyond_the_allowed_fraction() {
-    let (err, msg) = refuse("position = [0.05, 0.0, 0.01]", "position = [0.019, 0.0, 0.01]");
+    let (err, msg) = refuse(
+        "position = [0.05, 0.0, 0.01]",
+        "position = [0.019, 0.0, 0.01]",
+    );
     assert_eq!(err.field(), "particles.sphere[1]");
-    assert!(msg.contains("particles.sphere[0]") && msg.contains("max_initial_overlap"), "{msg}");
+    assert!(
+        msg.contains("particles.sphere[0]") && msg.contains("max_initial_overlap"),
+        "{msg}"
+    );
     // 0.1 % overlap is within the default 1 %.
     let dir = tempfile::tempdir().unwrap();
-    let ok = GOOD.replacen("position = [0.05, 0.0, 0.01]", "position = [0.01998, 0.0, 0.01]", 1);
+    let ok = GOOD.replacen(
+        "position = [0.05, 0.0, 0.01]",
+        "position = [0.01998, 0.0, 0.01]",
+        1,
+    );
     scene::load(&write(&dir, "ok.toml", &ok)).unwrap();
 }
 
@@ -153,20 +183,45 @@ fn model_parameters_that_do_not_belong() {
 #[test]
 fn csv_errors_name_file_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
-    write(&dir, "p.csv", "x,y,z,radius,material\n0,0,0.01,0.01,grain\n0.05,0,0.01,abc,grain\n");
-    let scene = GOOD.replacen("[[walls.plane]]", "[[particles.csv]]\nfile = \"p.csv\"\n\n[[walls.plane]]", 1);
-    let scene = scene.replacen("position = [0.0, 0.0, 0.01]", "position = [0.1, 0.0, 0.01]", 1);
-    let scene = scene.replacen("position = [0.05, 0.0, 0.01]", "position = [0.2, 0.0, 0.01]", 1);
+    write(
+        &dir,
+        "p.csv",
+        "x,y,z,radius,material\n0,0,0.01,0.01,grain\n0.05,0,0.01,abc,grain\n",
+    );
+    let scene = GOOD.replacen(
+        "[[walls.plane]]",
+        "[[particles.csv]]\nfile = \"p.csv\"\n\n[[walls.plane]]",
+        1,
+    );
+    let scene = scene.replacen(
+        "position = [0.0, 0.0, 0.01]",
+        "position = [0.1, 0.0, 0.01]",
+        1,
+    );
+    let scene = scene.replacen(
+        "position = [0.05, 0.0, 0.01]",
+        "position = [0.2, 0.0, 0.01]",
+        1,
+    );
     let err = scene::load(&write(&dir, "s.toml", &scene)).expect_err("bad csv");
     let msg = err.to_string();
-    assert!(msg.contains("p.csv:3") && msg.contains("radius") && msg.contains("abc"), "{msg}");
+    assert!(
+        msg.contains("p.csv:3") && msg.contains("radius") && msg.contains("abc"),
+        "{msg}"
+    );
     // A good file loads, with its material column.
-    write(&dir, "p.csv", "x,y,z,radius,material\n0,0,0.01,0.01,grain\n0.05,0,0.01,0.01,grain\n");
+    write(
+        &dir,
+        "p.csv",
+        "x,y,z,radius,material\n0,0,0.01,0.01,grain\n0.05,0,0.01,0.01,grain\n",
+    );
     let s = scene::load(&dir.path().join("s.toml")).unwrap();
     assert_eq!(s.spheres.len(), 4);
     // Unknown column.
     write(&dir, "p.csv", "x,y,z,radius,colour\n0,0,0.01,0.01,red\n");
-    let msg = scene::load(&dir.path().join("s.toml")).unwrap_err().to_string();
+    let msg = scene::load(&dir.path().join("s.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("p.csv:1") && msg.contains("colour"), "{msg}");
 }
 

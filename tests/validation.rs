@@ -17,11 +17,19 @@ fn b(x: bool) -> Value {
 fn case_a_two_spheres_head_on() {
     let tmp = tempfile::tempdir().unwrap();
     // (E, nu, rho, delta_max, F_max, t_c)
-    for (e, nu, rho, dmax, fmax, tc) in [(4.8e10, 0.20, 2800.0, 274.11e-6, 10.697e3, 40.34e-6), (2.0e10, 0.25, 2500.0, 368.30e-6, 7.108e3, 54.20e-6)] {
+    for (e, nu, rho, dmax, fmax, tc) in [
+        (4.8e10, 0.20, 2800.0, 274.11e-6, 10.697e3, 40.34e-6),
+        (2.0e10, 0.25, 2500.0, 368.30e-6, 7.108e3, 54.20e-6),
+    ] {
         let scene = load(
             tmp.path(),
             "scenes/validation/case_a.toml",
-            &[("materials[0].youngs_modulus", f(e)), ("materials[0].poisson_ratio", f(nu)), ("materials[0].density", f(rho)), ("simulation.duration", f(1.5 * tc))],
+            &[
+                ("materials[0].youngs_modulus", f(e)),
+                ("materials[0].poisson_ratio", f(nu)),
+                ("materials[0].density", f(rho)),
+                ("simulation.duration", f(1.5 * tc)),
+            ],
         );
         let r = run(&scene);
         eprintln!(
@@ -31,14 +39,31 @@ fn case_a_two_spheres_head_on() {
             rel(r.contact_time(), tc),
             r.dt / tc
         );
-        assert!(rel(r.max("max_overlap"), dmax) < 5e-3, "E={e}: delta_max {} vs {dmax}", r.max("max_overlap"));
-        assert!(rel(r.max("max_normal_force"), fmax) < 5e-3, "E={e}: F_max {} vs {fmax}", r.max("max_normal_force"));
+        assert!(
+            rel(r.max("max_overlap"), dmax) < 5e-3,
+            "E={e}: delta_max {} vs {dmax}",
+            r.max("max_overlap")
+        );
+        assert!(
+            rel(r.max("max_normal_force"), fmax) < 5e-3,
+            "E={e}: F_max {} vs {fmax}",
+            r.max("max_normal_force")
+        );
         let t = r.contact_time();
-        assert!(rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt, "E={e}: t_c {t} vs {tc}");
+        assert!(
+            rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+            "E={e}: t_c {t} vs {tc}"
+        );
         let snap = r.final_snapshot();
         let vx = snap.col("vx");
-        eprintln!("case A E={e}: rebound err {:.2e}", rel(-vx[0], 10.0).max(rel(vx[1], 10.0)));
-        assert!(rel(-vx[0], 10.0) < 1e-4 && rel(vx[1], 10.0) < 1e-4, "E={e}: rebound {vx:?}");
+        eprintln!(
+            "case A E={e}: rebound err {:.2e}",
+            rel(-vx[0], 10.0).max(rel(vx[1], 10.0))
+        );
+        assert!(
+            rel(-vx[0], 10.0) < 1e-4 && rel(vx[1], 10.0) < 1e-4,
+            "E={e}: rebound {vx:?}"
+        );
     }
 }
 
@@ -46,17 +71,36 @@ fn case_a_two_spheres_head_on() {
 #[test]
 fn case_b_sphere_on_rigid_plane() {
     let tmp = tempfile::tempdir().unwrap();
-    for (e, nu, rho, dmax, fmax, tc) in [(7.0e10, 0.30, 2699.0, 49.717e-6, 11.370e3, 731.66e-6), (4.0e10, 0.35, 1800.0, 52.123e-6, 7.233e3, 767.07e-6)] {
+    for (e, nu, rho, dmax, fmax, tc) in [
+        (7.0e10, 0.30, 2699.0, 49.717e-6, 11.370e3, 731.66e-6),
+        (4.0e10, 0.35, 1800.0, 52.123e-6, 7.233e3, 767.07e-6),
+    ] {
         let scene = load(
             tmp.path(),
             "scenes/validation/case_b.toml",
-            &[("materials[0].youngs_modulus", f(e)), ("materials[0].poisson_ratio", f(nu)), ("materials[0].density", f(rho)), ("simulation.duration", f(1.3 * tc))],
+            &[
+                ("materials[0].youngs_modulus", f(e)),
+                ("materials[0].poisson_ratio", f(nu)),
+                ("materials[0].density", f(rho)),
+                ("simulation.duration", f(1.3 * tc)),
+            ],
         );
         let r = run(&scene);
-        assert!(rel(r.max("max_overlap"), dmax) < 5e-3, "E={e}: delta_max {} vs {dmax}", r.max("max_overlap"));
-        assert!(rel(r.max("max_normal_force"), fmax) < 5e-3, "E={e}: F_max {}", r.max("max_normal_force"));
+        assert!(
+            rel(r.max("max_overlap"), dmax) < 5e-3,
+            "E={e}: delta_max {} vs {dmax}",
+            r.max("max_overlap")
+        );
+        assert!(
+            rel(r.max("max_normal_force"), fmax) < 5e-3,
+            "E={e}: F_max {}",
+            r.max("max_normal_force")
+        );
         let t = r.contact_time();
-        assert!(rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt, "E={e}: t_c {t} vs {tc}");
+        assert!(
+            rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+            "E={e}: t_c {t} vs {tc}"
+        );
         let vz = r.final_snapshot().col("vz")[0];
         assert!(rel(vz, 0.2) < 1e-4, "E={e}: rebound {vz}");
     }
@@ -67,7 +111,10 @@ fn case_b_sphere_on_rigid_plane() {
 #[test]
 fn case_c_restitution_calibrated() {
     let tmp = tempfile::tempdir().unwrap();
-    for (e_mod, nu, rho, dmax, fmax, tc) in [(3.8e11, 0.23, 4000.0, 8.0888e-6, 615.35, 6.1045e-6), (1.0e11, 0.25, 7000.0, 17.189e-6, 506.76, 12.972e-6)] {
+    for (e_mod, nu, rho, dmax, fmax, tc) in [
+        (3.8e11, 0.23, 4000.0, 8.0888e-6, 615.35, 6.1045e-6),
+        (1.0e11, 0.25, 7000.0, 17.189e-6, 506.76, 12.972e-6),
+    ] {
         for target in [0.2, 0.4, 0.6, 0.8, 1.0] {
             for clip in [true, false] {
                 let scene = load(
@@ -84,13 +131,30 @@ fn case_c_restitution_calibrated() {
                 );
                 let r = run(&scene);
                 let e = r.final_snapshot().col("vz")[0] / 3.9;
-                eprintln!("case C E={e_mod} target {target} clip {clip}: e err {:.2e}", (e - target).abs());
-                assert!((e - target).abs() < 1e-3, "E={e_mod} target {target} clip {clip}: e = {e}");
+                eprintln!(
+                    "case C E={e_mod} target {target} clip {clip}: e err {:.2e}",
+                    (e - target).abs()
+                );
+                assert!(
+                    (e - target).abs() < 1e-3,
+                    "E={e_mod} target {target} clip {clip}: e = {e}"
+                );
                 if target == 1.0 {
-                    assert!(rel(r.max("max_overlap"), dmax) < 5e-3, "delta_max {}", r.max("max_overlap"));
-                    assert!(rel(r.max("max_normal_force"), fmax) < 5e-3, "F_max {}", r.max("max_normal_force"));
+                    assert!(
+                        rel(r.max("max_overlap"), dmax) < 5e-3,
+                        "delta_max {}",
+                        r.max("max_overlap")
+                    );
+                    assert!(
+                        rel(r.max("max_normal_force"), fmax) < 5e-3,
+                        "F_max {}",
+                        r.max("max_normal_force")
+                    );
                     let t = r.contact_time();
-                    assert!(rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt, "t_c {t} vs {tc}");
+                    assert!(
+                        rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+                        "t_c {t} vs {tc}"
+                    );
                 }
             }
         }
@@ -120,7 +184,10 @@ fn case_c_clipping_table() {
             let scene = wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
             let r = run(&scene);
             let e = r.final_snapshot().col("vz")[0] / 3.9;
-            assert!((e - expected).abs() < 1e-3, "target {target} clip {clip}: e = {e}, expected {expected}");
+            assert!(
+                (e - expected).abs() < 1e-3,
+                "target {target} clip {clip}: e = {e}, expected {expected}"
+            );
         }
     }
 }
@@ -152,14 +219,35 @@ fn case_d_linear_spring_dashpot() {
             assert!(scene.dt <= tc / 50.0);
             let r = run(&scene);
             let e = r.final_snapshot().col("vz")[0];
-            let (e_want, t_want) = if clip { (e_clip, tc_clip) } else { (target, tc) };
-            eprintln!("case D e={target} clip={clip}: e err {:.2e}", (e - e_want).abs());
-            assert!((e - e_want).abs() < 1e-3, "e={target} clip={clip}: measured {e}, expected {e_want}");
+            let (e_want, t_want) = if clip {
+                (e_clip, tc_clip)
+            } else {
+                (target, tc)
+            };
+            eprintln!(
+                "case D e={target} clip={clip}: e err {:.2e}",
+                (e - e_want).abs()
+            );
+            assert!(
+                (e - e_want).abs() < 1e-3,
+                "e={target} clip={clip}: measured {e}, expected {e_want}"
+            );
             // Clipped, the contact ends when the force vanishes, before the overlap does (the table's convention).
-            let t = if clip { r.force_time() } else { r.contact_time() };
-            assert!(rel(t, t_want) < 5e-3, "e={target} clip={clip}: t_c {t} vs {t_want}");
+            let t = if clip {
+                r.force_time()
+            } else {
+                r.contact_time()
+            };
+            assert!(
+                rel(t, t_want) < 5e-3,
+                "e={target} clip={clip}: t_c {t} vs {t_want}"
+            );
             if !clip {
-                assert!(rel(r.max("max_overlap"), dmax) < 5e-3, "e={target}: delta_max {} vs {dmax}", r.max("max_overlap"));
+                assert!(
+                    rel(r.max("max_overlap"), dmax) < 5e-3,
+                    "e={target}: delta_max {} vs {dmax}",
+                    r.max("max_overlap")
+                );
             }
         }
     }
@@ -172,14 +260,33 @@ fn case_d_linear_spring_dashpot() {
 #[test]
 fn case_e_local_damping() {
     let tmp = tempfile::tempdir().unwrap();
-    for (alpha, e_want, tc, dmax) in [(0.0, 1.0, 3.214876e-4, 1.023327e-4), (0.5, 0.577350, 3.585728e-4, 8.355428e-5), (0.7, 0.420084, 4.167615e-4, 7.848558e-5)] {
-        let scene = load(tmp.path(), "scenes/validation/case_e.toml", &[("materials[0].local_damping", f(alpha))]);
+    for (alpha, e_want, tc, dmax) in [
+        (0.0, 1.0, 3.214876e-4, 1.023327e-4),
+        (0.5, 0.577350, 3.585728e-4, 8.355428e-5),
+        (0.7, 0.420084, 4.167615e-4, 7.848558e-5),
+    ] {
+        let scene = load(
+            tmp.path(),
+            "scenes/validation/case_e.toml",
+            &[("materials[0].local_damping", f(alpha))],
+        );
         let r = run(&scene);
         let e = r.final_snapshot().col("vz")[0];
-        eprintln!("case E alpha={alpha}: e err {:.2e}, t_c err {:.2e}", (e - e_want).abs(), rel(r.contact_time(), tc));
-        assert!((e - e_want).abs() < 1e-3, "alpha={alpha}: e {e} vs {e_want}");
+        eprintln!(
+            "case E alpha={alpha}: e err {:.2e}, t_c err {:.2e}",
+            (e - e_want).abs(),
+            rel(r.contact_time(), tc)
+        );
+        assert!(
+            (e - e_want).abs() < 1e-3,
+            "alpha={alpha}: e {e} vs {e_want}"
+        );
         let t = r.contact_time();
         assert!(rel(t, tc) < 1e-2, "alpha={alpha}: t_c {t} vs {tc}");
-        assert!(rel(r.max("max_overlap"), dmax) < 5e-3, "alpha={alpha}: delta_max {}", r.max("max_overlap"));
+        assert!(
+            rel(r.max("max_overlap"), dmax) < 5e-3,
+            "alpha={alpha}: delta_max {}",
+            r.max("max_overlap")
+        );
     }
 }

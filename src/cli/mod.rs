@@ -9,7 +9,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "wgdem", version, about = "Ball-type discrete element method (PFC-style spheres)")]
+#[command(
+    name = "wgdem",
+    version,
+    about = "Ball-type discrete element method (PFC-style spheres)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -47,12 +51,23 @@ pub fn main() -> ExitCode {
 
 fn dispatch(command: Command) -> Result<(), String> {
     match command {
-        Command::Run { scene, backend, out, force } => {
+        Command::Run {
+            scene,
+            backend,
+            out,
+            force,
+        } => {
             if backend != "cpu" {
-                return Err(format!("--backend {backend}: this build has only the \"cpu\" engine"));
+                return Err(format!(
+                    "--backend {backend}: this build has only the \"cpu\" engine"
+                ));
             }
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
-            let opts = run::RunOptions { out, force, progress: true };
+            let opts = run::RunOptions {
+                out,
+                force,
+                progress: true,
+            };
             let report = run::run_scene(&s, &opts).map_err(|e| e.to_string())?;
             let m = &report.summary;
             println!(
@@ -79,14 +94,25 @@ fn dispatch(command: Command) -> Result<(), String> {
 pub fn describe(s: &Scene) -> String {
     let mut out = String::new();
     let fixed = s.spheres.iter().filter(|b| b.fixed).count();
-    let (rmin, rmax) = s.spheres.iter().fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x.radius), b.max(x.radius)));
+    let (rmin, rmax) = s.spheres.iter().fold((f64::INFINITY, 0.0f64), |(a, b), x| {
+        (a.min(x.radius), b.max(x.radius))
+    });
     out += &format!("scene        {}\n", s.file.display());
     out += &format!("backend      cpu (f64 reference)\n");
-    out += &format!("spheres      {} ({} fixed), radius {:.4e} .. {:.4e} m\n", s.spheres.len(), fixed, rmin, rmax);
+    out += &format!(
+        "spheres      {} ({} fixed), radius {:.4e} .. {:.4e} m\n",
+        s.spheres.len(),
+        fixed,
+        rmin,
+        rmax
+    );
     for m in &s.materials {
         let model = match m.model {
             MaterialModel::Linear { kn, ks } => format!("linear kn = {kn:e} N/m, ks = {ks:e} N/m"),
-            MaterialModel::HertzMindlin { youngs_modulus, poisson_ratio } => {
+            MaterialModel::HertzMindlin {
+                youngs_modulus,
+                poisson_ratio,
+            } => {
                 format!("hertz-mindlin E = {youngs_modulus:e} Pa, nu = {poisson_ratio}")
             }
         };
@@ -104,23 +130,46 @@ pub fn describe(s: &Scene) -> String {
     }
     out += &format!("walls        {}", s.walls.len());
     for w in &s.walls {
-        out += &format!("\n             {} (material {})", w.name, s.materials[w.material].name);
+        out += &format!(
+            "\n             {} (material {})",
+            w.name, s.materials[w.material].name
+        );
     }
     out += "\n";
     out += &format!("gravity      {:?} m/s^2\n", s.gravity.as_slice());
-    out += &format!("dt_crit      {:.6e} s{}\n", s.dt_crit, if s.density_scaling { " (after density scaling)" } else { "" });
+    out += &format!(
+        "dt_crit      {:.6e} s{}\n",
+        s.dt_crit,
+        if s.density_scaling {
+            " (after density scaling)"
+        } else {
+            ""
+        }
+    );
     out += &format!(
         "dt           {:.6e} s ({})\n",
         s.dt,
-        if s.dt_auto { format!("auto: {} x dt_crit", s.dt_safety) } else { format!("given: {:.3} x dt_crit", s.dt / s.dt_crit) }
+        if s.dt_auto {
+            format!("auto: {} x dt_crit", s.dt_safety)
+        } else {
+            format!("given: {:.3} x dt_crit", s.dt / s.dt_crit)
+        }
     );
-    out += &format!("steps        {} (simulated time {:.6e} s)\n", s.steps, s.steps as f64 * s.dt);
+    out += &format!(
+        "steps        {} (simulated time {:.6e} s)\n",
+        s.steps,
+        s.steps as f64 * s.dt
+    );
     out += &format!(
         "output       {} every {} steps ({} rows){}\n",
         s.output.dir.display(),
         s.output.every,
         s.steps / s.output.every + 1,
-        if s.output.snapshots { ", particle snapshots" } else { "" }
+        if s.output.snapshots {
+            ", particle snapshots"
+        } else {
+            ""
+        }
     );
     // Contacts per sphere are estimated at 6 (a settled packing has about 4.6 to 6 per sphere).
     let bytes = s.spheres.len() * (cpu::BYTES_PER_SPHERE + 6 * cpu::BYTES_PER_CONTACT / 2);

@@ -49,7 +49,12 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
             break;
         }
         if k % every == 0 || k == scene.steps {
-            series.push(engine.time, engine.step, &engine.energies(), &engine.stats());
+            series.push(
+                engine.time,
+                engine.step,
+                &engine.energies(),
+                &engine.stats(),
+            );
             if scene.output.snapshots || k == scene.steps {
                 output::write_snapshot(&dir, scene, &engine)?;
             }
@@ -64,7 +69,10 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
         if k % 256 == 0 {
             let rate = n * k as f64 / start.elapsed().as_secs_f64().max(1e-9);
             bar.set_position(k);
-            bar.set_message(format!("t = {:.4e} s, {:.3e} particle-steps/s", engine.time, rate));
+            bar.set_message(format!(
+                "t = {:.4e} s, {:.3e} particle-steps/s",
+                engine.time, rate
+            ));
         }
     }
     bar.finish_and_clear();
@@ -102,7 +110,8 @@ fn progress_bar(steps: u64, show: bool) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr());
-    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}") {
+    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}")
+    {
         bar.set_style(style);
     }
     bar

@@ -38,7 +38,9 @@ impl CellGrid {
             hi = Vec3::zeros();
         }
         let extent = hi - lo;
-        let mut cell = (2.0 * r_max + margin).max(extent.max() * 1e-9).max(f64::MIN_POSITIVE);
+        let mut cell = (2.0 * r_max + margin)
+            .max(extent.max() * 1e-9)
+            .max(f64::MIN_POSITIVE);
         let max_cells = 8 * n + 64;
         let dims = loop {
             let d = [0, 1, 2].map(|c| (extent[c] / cell).floor() as usize + 1);
@@ -73,7 +75,8 @@ impl CellGrid {
 
     fn coords(&self, p: &Vec3) -> [usize; 3] {
         // Offsets from the bounding-box corner are >= 0, so truncation is floor (and `as` saturates at 0).
-        [0, 1, 2].map(|c| (((p[c] - self.origin[c]) * self.inv_cell) as usize).min(self.dims[c] - 1))
+        [0, 1, 2]
+            .map(|c| (((p[c] - self.origin[c]) * self.inv_cell) as usize).min(self.dims[c] - 1))
     }
 
     fn cell_index(&self, p: &Vec3) -> usize {
@@ -95,7 +98,13 @@ impl CellGrid {
 
     /// Every pair i < j with |x_i - x_j| < r_i + r_j + margin, sorted by (i, j), into a reused buffer. The grid
     /// must have been built with at least this margin.
-    pub fn pairs_into(&self, positions: &[Vec3], radii: &[f64], margin: f64, out: &mut Vec<(u32, u32)>) {
+    pub fn pairs_into(
+        &self,
+        positions: &[Vec3],
+        radii: &[f64],
+        margin: f64,
+        out: &mut Vec<(u32, u32)>,
+    ) {
         use rayon::prelude::*;
         // Fixed chunks of spheres in parallel, concatenated in order: the same list on any number of threads.
         const CHUNK: usize = 1024;
@@ -119,7 +128,14 @@ impl CellGrid {
     }
 
     /// The partners j > i of sphere i within r_i + r_j + margin, ascending.
-    fn partners_of(&self, i: usize, positions: &[Vec3], radii: &[f64], margin: f64, js: &mut Vec<u32>) {
+    fn partners_of(
+        &self,
+        i: usize,
+        positions: &[Vec3],
+        radii: &[f64],
+        margin: f64,
+        js: &mut Vec<u32>,
+    ) {
         let p = &positions[i];
         let [cx, cy, cz] = self.coords(p);
         js.clear();
@@ -127,7 +143,10 @@ impl CellGrid {
             for y in cy.saturating_sub(1)..=(cy + 1).min(self.dims[1] - 1) {
                 // The three cells x-1..x+1 of a row are contiguous in `order`.
                 let row = self.dims[0] * (y + self.dims[1] * z);
-                let (x0, x1) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.dims[0] - 1));
+                let (x0, x1) = (
+                    row + cx.saturating_sub(1),
+                    row + (cx + 1).min(self.dims[0] - 1),
+                );
                 for &j in &self.order[self.start[x0] as usize..self.start[x1 + 1] as usize] {
                     if (j as usize) > i {
                         let reach = radii[i] + radii[j as usize] + margin;

@@ -40,7 +40,14 @@ pub struct ContactRecord {
 }
 
 impl ContactRecord {
-    fn new(normal: Vec3, arm_i: f64, arm_j: f64, overlap: f64, u: Vec3, out: &ContactOutcome) -> Self {
+    fn new(
+        normal: Vec3,
+        arm_i: f64,
+        arm_j: f64,
+        overlap: f64,
+        u: Vec3,
+        out: &ContactOutcome,
+    ) -> Self {
         ContactRecord {
             normal,
             arm_i,
@@ -114,9 +121,17 @@ impl CpuEngine {
             } else {
                 ContactState::default()
             };
-            self.contacts.push(Contact { i, j, state, record: ContactRecord::default() });
+            self.contacts.push(Contact {
+                i,
+                j,
+                state,
+                record: ContactRecord::default(),
+            });
         }
-        released += old[k..].iter().map(|c| c.record.shear_strain_energy).sum::<f64>();
+        released += old[k..]
+            .iter()
+            .map(|c| c.record.shear_strain_energy)
+            .sum::<f64>();
 
         let old = std::mem::take(&mut self.wall_contacts);
         let mut k = 0;
@@ -134,11 +149,19 @@ impl CpuEngine {
                     } else {
                         ContactState::default()
                     };
-                    self.wall_contacts.push(WallContact { sphere: key.0, wall: key.1, state, record: ContactRecord::default() });
+                    self.wall_contacts.push(WallContact {
+                        sphere: key.0,
+                        wall: key.1,
+                        state,
+                        record: ContactRecord::default(),
+                    });
                 }
             }
         }
-        released += old[k..].iter().map(|c| c.record.shear_strain_energy).sum::<f64>();
+        released += old[k..]
+            .iter()
+            .map(|c| c.record.shear_strain_energy)
+            .sum::<f64>();
         released
     }
 
@@ -149,10 +172,14 @@ impl CpuEngine {
         let half = 0.5 * self.skin;
         let stale = self.reference_positions.len() != s.len()
             || self.skin == 0.0
-            || s.position.par_iter().zip(&self.reference_positions).any(|(p, q)| (p - q).norm_squared() > half * half);
+            || s.position
+                .par_iter()
+                .zip(&self.reference_positions)
+                .any(|(p, q)| (p - q).norm_squared() > half * half);
         if stale {
             self.grid.rebuild(&s.position, &s.radius, self.skin);
-            self.grid.pairs_into(&s.position, &s.radius, self.skin, &mut self.neighbours);
+            self.grid
+                .pairs_into(&s.position, &s.radius, self.skin, &mut self.neighbours);
             self.reference_positions.clone_from(&s.position);
             self.neighbour_builds += 1;
         }
@@ -164,16 +191,23 @@ impl CpuEngine {
         let dt = self.dt;
         let nm = self.n_materials;
         let (s, laws, walls, wall_laws) = (&self.spheres, &self.laws, &self.walls, &self.wall_laws);
-        self.contacts.par_iter_mut().with_min_len(CHUNK).for_each(|c| {
-            let law = &laws[s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
-            c.record = sphere_contact(s, law, c.i as usize, c.j as usize, &mut c.state, dt);
-        });
+        self.contacts
+            .par_iter_mut()
+            .with_min_len(CHUNK)
+            .for_each(|c| {
+                let law = &laws
+                    [s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
+                c.record = sphere_contact(s, law, c.i as usize, c.j as usize, &mut c.state, dt);
+            });
         let nw = walls.len();
-        self.wall_contacts.par_iter_mut().with_min_len(CHUNK).for_each(|c| {
-            let i = c.sphere as usize;
-            let law = &wall_laws[s.material[i] as usize * nw + c.wall as usize];
-            c.record = wall_contact(s, law, &walls[c.wall as usize], i, &mut c.state, dt);
-        });
+        self.wall_contacts
+            .par_iter_mut()
+            .with_min_len(CHUNK)
+            .for_each(|c| {
+                let i = c.sphere as usize;
+                let law = &wall_laws[s.material[i] as usize * nw + c.wall as usize];
+                c.record = wall_contact(s, law, &walls[c.wall as usize], i, &mut c.state, dt);
+            });
 
         let mut totals = ForceTotals::default();
         let s = &mut self.spheres;
@@ -206,7 +240,15 @@ impl CpuEngine {
             if r.viscous_force == Vec3::zeros() {
                 return 0.0;
             }
-            let u = relative_velocity(s.velocity[i], s.spin[i], s.velocity[j], s.spin[j], r.normal, r.arm_i, r.arm_j);
+            let u = relative_velocity(
+                s.velocity[i],
+                s.spin[i],
+                s.velocity[j],
+                s.spin[j],
+                r.normal,
+                r.arm_i,
+                r.arm_j,
+            );
             -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
         };
         let wall = |c: &WallContact| -> f64 {
@@ -214,23 +256,50 @@ impl CpuEngine {
             if r.viscous_force == Vec3::zeros() {
                 return 0.0;
             }
-            let u = relative_velocity(w.velocity, Vec3::zeros(), s.velocity[i], s.spin[i], r.normal, 0.0, r.arm_j);
+            let u = relative_velocity(
+                w.velocity,
+                Vec3::zeros(),
+                s.velocity[i],
+                s.spin[i],
+                r.normal,
+                0.0,
+                r.arm_j,
+            );
             -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
         };
         // Fixed chunks summed in order: the same result on any number of threads.
-        let parts: Vec<f64> = self.contacts.par_chunks(CHUNK).map(|ch| ch.iter().map(pair).sum::<f64>()).collect();
+        let parts: Vec<f64> = self
+            .contacts
+            .par_chunks(CHUNK)
+            .map(|ch| ch.iter().map(pair).sum::<f64>())
+            .collect();
         parts.iter().sum::<f64>() + self.wall_contacts.iter().map(wall).sum::<f64>()
     }
 }
 
 /// One sphere–sphere contact at this step.
-fn sphere_contact(s: &Spheres, law: &PairLaw, i: usize, j: usize, state: &mut ContactState, dt: f64) -> ContactRecord {
+fn sphere_contact(
+    s: &Spheres,
+    law: &PairLaw,
+    i: usize,
+    j: usize,
+    state: &mut ContactState,
+    dt: f64,
+) -> ContactRecord {
     let d = s.position[j] - s.position[i];
     let dist = d.norm();
     let n = d / dist;
     let overlap = s.radius[i] + s.radius[j] - dist;
     let (arm_i, arm_j) = (s.radius[i] - 0.5 * overlap, s.radius[j] - 0.5 * overlap);
-    let u = relative_velocity(s.velocity[i], s.spin[i], s.velocity[j], s.spin[j], n, arm_i, arm_j);
+    let u = relative_velocity(
+        s.velocity[i],
+        s.spin[i],
+        s.velocity[j],
+        s.spin[j],
+        n,
+        arm_i,
+        arm_j,
+    );
     let geo = ContactGeometry {
         normal: n,
         overlap,
@@ -244,11 +313,26 @@ fn sphere_contact(s: &Spheres, law: &PairLaw, i: usize, j: usize, state: &mut Co
 }
 
 /// One sphere–wall contact at this step (the wall is body i, with no spin).
-fn wall_contact(s: &Spheres, law: &PairLaw, wall: &WallState, i: usize, state: &mut ContactState, dt: f64) -> ContactRecord {
+fn wall_contact(
+    s: &Spheres,
+    law: &PairLaw,
+    wall: &WallState,
+    i: usize,
+    state: &mut ContactState,
+    dt: f64,
+) -> ContactRecord {
     let n = wall.normal;
     let overlap = s.radius[i] - (s.position[i] - wall.point).dot(&n);
     let arm = s.radius[i] - 0.5 * overlap;
-    let u = relative_velocity(wall.velocity, Vec3::zeros(), s.velocity[i], s.spin[i], n, 0.0, arm);
+    let u = relative_velocity(
+        wall.velocity,
+        Vec3::zeros(),
+        s.velocity[i],
+        s.spin[i],
+        n,
+        0.0,
+        arm,
+    );
     let geo = ContactGeometry {
         normal: n,
         overlap,
@@ -263,14 +347,24 @@ fn wall_contact(s: &Spheres, law: &PairLaw, wall: &WallState, i: usize, state: &
 
 /// Velocity of body j relative to body i at the contact point; the point lies `arm_i` along n from i's centre
 /// and `arm_j` along -n from j's centre.
-pub fn relative_velocity(vi: Vec3, wi: Vec3, vj: Vec3, wj: Vec3, n: Vec3, arm_i: f64, arm_j: f64) -> Vec3 {
+pub fn relative_velocity(
+    vi: Vec3,
+    wi: Vec3,
+    vj: Vec3,
+    wj: Vec3,
+    n: Vec3,
+    arm_i: f64,
+    arm_j: f64,
+) -> Vec3 {
     (vj + wj.cross(&(-n * arm_j))) - (vi + wi.cross(&(n * arm_i)))
 }
 
 /// m* = m_i m_j / (m_i + m_j) from inertial masses; a fixed sphere counts as infinitely heavy.
 fn effective_mass(s: &Spheres, i: usize, j: usize) -> f64 {
     match (s.fixed[i], s.fixed[j]) {
-        (false, false) => s.inertial_mass[i] * s.inertial_mass[j] / (s.inertial_mass[i] + s.inertial_mass[j]),
+        (false, false) => {
+            s.inertial_mass[i] * s.inertial_mass[j] / (s.inertial_mass[i] + s.inertial_mass[j])
+        }
         (true, false) => s.inertial_mass[j],
         (false, true) => s.inertial_mass[i],
         (true, true) => 0.5 * (s.inertial_mass[i] + s.inertial_mass[j]),

@@ -28,7 +28,8 @@ impl Energies {
 
     /// kinetic + rotational + potential + strain + dissipated - boundary work: constant in an exact integration.
     pub fn total(&self) -> f64 {
-        self.kinetic + self.rotational + self.potential + self.strain + self.dissipated() - self.boundary_work
+        self.kinetic + self.rotational + self.potential + self.strain + self.dissipated()
+            - self.boundary_work
     }
 
     /// The size of the energies in play, to judge the balance residual against.

@@ -34,8 +34,20 @@ impl CpuEngine {
     pub(crate) fn integrate_velocities(&mut self) -> Result<VelocityTotals, EngineError> {
         let (dt, g) = (self.dt, self.gravity);
         let s = &mut self.spheres;
-        let (force, torque, mass, inv_m, inv_i) = (&s.force, &s.torque, &s.mass, &s.inv_inertial_mass, &s.inv_inertia);
-        let (m_in, inertia, fixed, alpha, position) = (&s.inertial_mass, &s.inertia, &s.fixed, &s.local_damping, &s.position);
+        let (force, torque, mass, inv_m, inv_i) = (
+            &s.force,
+            &s.torque,
+            &s.mass,
+            &s.inv_inertial_mass,
+            &s.inv_inertia,
+        );
+        let (m_in, inertia, fixed, alpha, position) = (
+            &s.inertial_mass,
+            &s.inertia,
+            &s.fixed,
+            &s.local_damping,
+            &s.position,
+        );
         let parts: Vec<Result<VelocityTotals, usize>> = s
             .velocity
             .par_chunks_mut(CHUNK)
@@ -56,16 +68,25 @@ impl CpuEngine {
                         continue;
                     }
                     let f = force[i] + g * mass[i];
-                    let fd = if alpha[i] > 0.0 { local_damping_force(f, v0, alpha[i]) } else { Vec3::zeros() };
+                    let fd = if alpha[i] > 0.0 {
+                        local_damping_force(f, v0, alpha[i])
+                    } else {
+                        Vec3::zeros()
+                    };
                     let v1 = v0 + (f + fd) * (inv_m[i] * dt);
-                    let md = if alpha[i] > 0.0 { local_damping_force(torque[i], w0, alpha[i]) } else { Vec3::zeros() };
+                    let md = if alpha[i] > 0.0 {
+                        local_damping_force(torque[i], w0, alpha[i])
+                    } else {
+                        Vec3::zeros()
+                    };
                     let w1 = w0 + (torque[i] + md) * (inv_i[i] * dt);
                     if !(v1.iter().all(|x| x.is_finite()) && w1.iter().all(|x| x.is_finite())) {
                         return Err(i);
                     }
                     vel[k] = v1;
                     spin[k] = w1;
-                    t.local_damping -= (fd.dot(&(0.5 * (v0 + v1))) + md.dot(&(0.5 * (w0 + w1)))) * dt;
+                    t.local_damping -=
+                        (fd.dot(&(0.5 * (v0 + v1))) + md.dot(&(0.5 * (w0 + w1)))) * dt;
                     t.kinetic += 0.25 * m_in[i] * (v0.norm_squared() + v1.norm_squared());
                     t.rotational += 0.25 * inertia[i] * (w0.norm_squared() + w1.norm_squared());
                     t.potential -= mass[i] * g.dot(&position[i]);

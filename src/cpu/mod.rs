@@ -20,10 +20,28 @@ pub(crate) const CHUNK: usize = 2048;
 /// Why a run had to stop.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
-    #[error("step {step} (t = {time:.6e} s): sphere {sphere} has a non-finite {what}; the run is unstable (dt = {dt:.3e} s, dt_crit = {dt_crit:.3e} s)")]
-    NonFinite { step: u64, time: f64, sphere: usize, what: &'static str, dt: f64, dt_crit: f64 },
-    #[error("step {step} (t = {time:.6e} s): energy runaway — the energy balance is off by {residual:.3e} J against {scale:.3e} J in play; dt = {dt:.3e} s is too large (dt_crit = {dt_crit:.3e} s)")]
-    EnergyRunaway { step: u64, time: f64, residual: f64, scale: f64, dt: f64, dt_crit: f64 },
+    #[error(
+        "step {step} (t = {time:.6e} s): sphere {sphere} has a non-finite {what}; the run is unstable (dt = {dt:.3e} s, dt_crit = {dt_crit:.3e} s)"
+    )]
+    NonFinite {
+        step: u64,
+        time: f64,
+        sphere: usize,
+        what: &'static str,
+        dt: f64,
+        dt_crit: f64,
+    },
+    #[error(
+        "step {step} (t = {time:.6e} s): energy runaway — the energy balance is off by {residual:.3e} J against {scale:.3e} J in play; dt = {dt:.3e} s is too large (dt_crit = {dt_crit:.3e} s)"
+    )]
+    EnergyRunaway {
+        step: u64,
+        time: f64,
+        residual: f64,
+        scale: f64,
+        dt: f64,
+        dt_crit: f64,
+    },
 }
 
 /// Contact statistics of one step.
@@ -150,7 +168,8 @@ impl CpuEngine {
             s.inv_inertial_mass.push(1.0 / b.inertial_mass);
             s.inertia.push(b.inertia);
             s.inv_inertia.push(1.0 / b.inertia);
-            s.local_damping.push(scene.materials[b.material].local_damping);
+            s.local_damping
+                .push(scene.materials[b.material].local_damping);
         }
         let n = s.len();
         s.force = vec![Vec3::zeros(); n];
@@ -160,7 +179,12 @@ impl CpuEngine {
         let walls = scene
             .walls
             .iter()
-            .map(|w| contacts::WallState { origin: w.point, point: w.point, normal: w.normal, velocity: w.velocity })
+            .map(|w| contacts::WallState {
+                origin: w.point,
+                point: w.point,
+                normal: w.normal,
+                velocity: w.velocity,
+            })
             .collect();
         CpuEngine {
             spheres: s,
@@ -250,7 +274,15 @@ impl CpuEngine {
 
     /// Sphere–sphere contacts as (i, j, overlap, normal force, sliding) at the current step.
     pub fn contact_pairs(&self) -> impl Iterator<Item = (u32, u32, f64, f64, bool)> + '_ {
-        self.contacts.iter().map(|c| (c.i, c.j, c.record.overlap, c.record.normal_force, c.record.sliding))
+        self.contacts.iter().map(|c| {
+            (
+                c.i,
+                c.j,
+                c.record.overlap,
+                c.record.normal_force,
+                c.record.sliding,
+            )
+        })
     }
 
     /// Number of contacts (sphere–sphere and sphere–wall) of each sphere at the current step.

@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
-    #[error("{dir}: the output directory exists and is not empty; pass --force to write into it, or choose another with --out")]
+    #[error(
+        "{dir}: the output directory exists and is not empty; pass --force to write into it, or choose another with --out"
+    )]
     Exists { dir: PathBuf },
     #[error("{path}: cannot write: {source}")]
     Write {
@@ -20,8 +22,14 @@ pub enum OutputError {
 /// Write `bytes` to `path` through a temporary file in the same directory and a rename, so that readers never
 /// see a half-written file.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let err = |source| OutputError::Write { path: path.to_path_buf(), source };
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("output");
+    let err = |source| OutputError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("output");
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
@@ -37,10 +45,15 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
     if let Ok(mut entries) = std::fs::read_dir(dir) {
         if entries.next().is_some() && !force {
-            return Err(OutputError::Exists { dir: dir.to_path_buf() });
+            return Err(OutputError::Exists {
+                dir: dir.to_path_buf(),
+            });
         }
     }
-    std::fs::create_dir_all(dir).map_err(|source| OutputError::Write { path: dir.to_path_buf(), source })
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })
 }
 
 /// The columns of `series.csv` (documented in the README).
@@ -55,7 +68,10 @@ pub struct Series {
 
 impl Series {
     pub fn new(dir: &Path) -> Self {
-        Series { path: dir.join("series.csv"), text: format!("{SERIES_HEADER}\n") }
+        Series {
+            path: dir.join("series.csv"),
+            text: format!("{SERIES_HEADER}\n"),
+        }
     }
 
     pub fn push(&mut self, time: f64, step: u64, e: &Energies, s: &ContactStats) {
@@ -86,18 +102,28 @@ impl Series {
 }
 
 /// The columns of a particle snapshot.
-pub const SNAPSHOT_HEADER: &str = "id,x,y,z,vx,vy,vz,wx,wy,wz,radius,material,fixed,fx,fy,fz,coordination";
+pub const SNAPSHOT_HEADER: &str =
+    "id,x,y,z,vx,vy,vz,wx,wy,wz,radius,material,fixed,fx,fy,fz,coordination";
 
 /// `particles_NNNNNN.csv` at the current step: positions at t, velocities and spins at t (the mean of the two
 /// half steps), contact force sum, and the number of contacts.
-pub fn write_snapshot(dir: &Path, scene: &Scene, engine: &CpuEngine) -> Result<PathBuf, OutputError> {
+pub fn write_snapshot(
+    dir: &Path,
+    scene: &Scene,
+    engine: &CpuEngine,
+) -> Result<PathBuf, OutputError> {
     let s = &engine.spheres;
     let z = engine.coordination();
     let mut text = String::with_capacity(200 * (s.len() + 1));
     text.push_str(SNAPSHOT_HEADER);
     text.push('\n');
     for i in 0..s.len() {
-        let (p, v, w, f) = (s.position[i], s.velocity_at_step(i), s.spin_at_step(i), s.force[i]);
+        let (p, v, w, f) = (
+            s.position[i],
+            s.velocity_at_step(i),
+            s.spin_at_step(i),
+            s.force[i],
+        );
         let _ = writeln!(
             text,
             "{i},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{:e},{}",
@@ -145,6 +171,7 @@ pub struct Summary {
 
 pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), OutputError> {
     let path = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(summary).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+    let text =
+        serde_json::to_string_pretty(summary).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
     atomic_write(&path, text.as_bytes())
 }

@@ -62,14 +62,22 @@ pub fn rotate_shear(shear: Vec3, normal: Vec3, twist: f64) -> Vec3 {
         return Vec3::zeros();
     }
     let v = projected * (magnitude / p);
-    if twist == 0.0 { v } else { v * twist.cos() + normal.cross(&v) * twist.sin() }
+    if twist == 0.0 {
+        v
+    } else {
+        v * twist.cos() + normal.cross(&v) * twist.sin()
+    }
 }
 
 /// Coulomb limit |T| <= limit: returns the admissible shear force and whether the contact slides.
 pub fn coulomb_limit(trial: Vec3, limit: f64) -> (Vec3, bool) {
     let t = trial.norm();
     if t > limit {
-        let scaled = if t > 0.0 { trial * (limit.max(0.0) / t) } else { Vec3::zeros() };
+        let scaled = if t > 0.0 {
+            trial * (limit.max(0.0) / t)
+        } else {
+            Vec3::zeros()
+        };
         (scaled, true)
     } else {
         (trial, false)
@@ -81,7 +89,11 @@ pub fn coulomb_limit(trial: Vec3, limit: f64) -> (Vec3, bool) {
 /// sticking contact, mu F_n |displacement| for steady sliding.
 pub fn slip_dissipation(before: Vec3, after: Vec3, displacement: Vec3, ks: f64) -> f64 {
     let work = -0.5 * (before + after).dot(&displacement);
-    let stored = if ks > 0.0 { (after.norm_squared() - before.norm_squared()) / (2.0 * ks) } else { 0.0 };
+    let stored = if ks > 0.0 {
+        (after.norm_squared() - before.norm_squared()) / (2.0 * ks)
+    } else {
+        0.0
+    };
     work - stored
 }
 
@@ -129,16 +141,28 @@ pub struct ContactOutcome {
 /// One contact: elastic normal force, normal dashpot (optionally clipped so that the normal force never
 /// attracts), incremental shear spring with history, Coulomb limit mu * F_n(elastic) as in PFC, and a shear
 /// dashpot that is inactive while sliding (PFC's convention).
-pub fn contact_force(law: &PairLaw, geo: &ContactGeometry, state: &mut ContactState, dt: f64) -> ContactOutcome {
+pub fn contact_force(
+    law: &PairLaw,
+    geo: &ContactGeometry,
+    state: &mut ContactState,
+    dt: f64,
+) -> ContactOutcome {
     let n = geo.normal;
     let elastic = match law.model {
         ContactModel::Linear { kn, ks } => linear_normal(kn, ks, geo.overlap),
-        ContactModel::HertzMindlin { e_star, g_star } => hertz_normal(e_star, g_star, geo.r_star, geo.overlap),
+        ContactModel::HertzMindlin { e_star, g_star } => {
+            hertz_normal(e_star, g_star, geo.r_star, geo.overlap)
+        }
     };
     let un = geo.relative_velocity.dot(&n);
     let ut = geo.relative_velocity - n * un;
 
-    let cn = dashpot_coefficient(&law.model, law.damping_ratio_normal, elastic.normal_stiffness, geo.m_star);
+    let cn = dashpot_coefficient(
+        &law.model,
+        law.damping_ratio_normal,
+        elastic.normal_stiffness,
+        geo.m_star,
+    );
     let mut normal_force = elastic.force - cn * un;
     if law.clip_attractive && normal_force < 0.0 {
         normal_force = 0.0;
@@ -149,7 +173,11 @@ pub fn contact_force(law: &PairLaw, geo: &ContactGeometry, state: &mut ContactSt
     let carried = rotate_shear(state.shear, n, geo.twist);
     let displacement = ut * dt;
     let (shear, sliding) = coulomb_limit(carried - displacement * ks, law.friction * elastic.force);
-    let slip_energy = if sliding { slip_dissipation(carried, shear, displacement, ks) } else { 0.0 };
+    let slip_energy = if sliding {
+        slip_dissipation(carried, shear, displacement, ks)
+    } else {
+        0.0
+    };
     state.shear = shear;
 
     let shear_viscous = if sliding || law.damping_ratio_shear == 0.0 {
@@ -157,7 +185,11 @@ pub fn contact_force(law: &PairLaw, geo: &ContactGeometry, state: &mut ContactSt
     } else {
         -ut * dashpot_coefficient(&law.model, law.damping_ratio_shear, ks, geo.m_star)
     };
-    let shear_strain = if ks > 0.0 { shear.norm_squared() / (2.0 * ks) } else { 0.0 };
+    let shear_strain = if ks > 0.0 {
+        shear.norm_squared() / (2.0 * ks)
+    } else {
+        0.0
+    };
     ContactOutcome {
         force_on_j: n * normal_force + shear + shear_viscous,
         normal_force,
@@ -178,10 +210,13 @@ mod tests {
         let (e, g, r) = (1e9, 4e8, 0.01);
         let u = 1e-5;
         let h = 1e-9;
-        let de = (hertz_normal(e, g, r, u + h).strain_energy - hertz_normal(e, g, r, u - h).strain_energy) / (2.0 * h);
+        let de = (hertz_normal(e, g, r, u + h).strain_energy
+            - hertz_normal(e, g, r, u - h).strain_energy)
+            / (2.0 * h);
         let f = hertz_normal(e, g, r, u).force;
         assert!((de - f).abs() / f < 1e-6);
-        let df = (hertz_normal(e, g, r, u + h).force - hertz_normal(e, g, r, u - h).force) / (2.0 * h);
+        let df =
+            (hertz_normal(e, g, r, u + h).force - hertz_normal(e, g, r, u - h).force) / (2.0 * h);
         assert!((df - hertz_normal(e, g, r, u).normal_stiffness).abs() / df < 1e-6);
     }
 

@@ -73,12 +73,18 @@ pub fn damping_ratio_for_restitution(law: NormalLaw, e: f64, clipped: bool) -> R
     while restitution_for_damping_ratio(law, hi, true) > e {
         hi *= 2.0;
         if hi > 64.0 {
-            return Err(format!("restitution {e} cannot be reached with a clipped normal force"));
+            return Err(format!(
+                "restitution {e} cannot be reached with a clipped normal force"
+            ));
         }
     }
     for _ in 0..50 {
         let mid = 0.5 * (lo + hi);
-        if restitution_for_damping_ratio(law, mid, true) > e { lo = mid } else { hi = mid }
+        if restitution_for_damping_ratio(law, mid, true) > e {
+            lo = mid
+        } else {
+            hi = mid
+        }
     }
     Ok(0.5 * (lo + hi))
 }
@@ -116,13 +122,21 @@ mod tests {
         for (e, clipped) in [(0.9, 0.90203), (0.5, 0.55028), (0.1, 0.25273)] {
             let z = damping_ratio_from_restitution(e);
             assert!((restitution_for_damping_ratio(NormalLaw::Linear, z, false) - e).abs() < 1e-5);
-            assert!((restitution_for_damping_ratio(NormalLaw::Linear, z, true) - clipped).abs() < 1e-4);
+            assert!(
+                (restitution_for_damping_ratio(NormalLaw::Linear, z, true) - clipped).abs() < 1e-4
+            );
         }
         // Hertz with the Tsuji-type dashpot (case C): 0.1 -> 0.2527, 0.3 -> 0.3971, 0.7 -> 0.7182, 0.9 -> 0.9020.
         for (e, clipped) in [(0.1, 0.2527), (0.3, 0.3971), (0.7, 0.7182), (0.9, 0.9020)] {
             let z = damping_ratio_from_restitution(e);
-            assert!((restitution_for_damping_ratio(NormalLaw::Hertz, z, false) - e).abs() < 1e-4, "e={e}");
-            assert!((restitution_for_damping_ratio(NormalLaw::Hertz, z, true) - clipped).abs() < 1e-4, "e={e}");
+            assert!(
+                (restitution_for_damping_ratio(NormalLaw::Hertz, z, false) - e).abs() < 1e-4,
+                "e={e}"
+            );
+            assert!(
+                (restitution_for_damping_ratio(NormalLaw::Hertz, z, true) - clipped).abs() < 1e-4,
+                "e={e}"
+            );
         }
     }
 

@@ -8,7 +8,10 @@ pub enum MaterialModel {
     /// Linear springs: `kn`, `ks` are the contact stiffnesses [N/m] of two bodies of this material.
     Linear { kn: f64, ks: f64 },
     /// Hertz–Mindlin from Young's modulus [Pa] and Poisson's ratio.
-    HertzMindlin { youngs_modulus: f64, poisson_ratio: f64 },
+    HertzMindlin {
+        youngs_modulus: f64,
+        poisson_ratio: f64,
+    },
 }
 
 /// A resolved material (the scene layer has already turned restitution into damping ratios).
@@ -33,9 +36,15 @@ pub struct Material {
 /// Contact stiffness model of a pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ContactModel {
-    Linear { kn: f64, ks: f64 },
+    Linear {
+        kn: f64,
+        ks: f64,
+    },
     /// Effective moduli: 1/E* = (1-nu1^2)/E1 + (1-nu2^2)/E2, 1/G* = 2(2-nu1)(1+nu1)/E1 + 2(2-nu2)(1+nu2)/E2.
-    HertzMindlin { e_star: f64, g_star: f64 },
+    HertzMindlin {
+        e_star: f64,
+        g_star: f64,
+    },
 }
 
 /// The contact law between two materials (sphere-sphere, or sphere-wall with the wall's material).
@@ -57,11 +66,20 @@ pub struct PairLaw {
 pub fn mix(a: &Material, b: &Material, rigid_b: bool) -> PairLaw {
     let model = match (a.model, b.model) {
         (MaterialModel::Linear { kn: k1, ks: s1 }, MaterialModel::Linear { kn: k2, ks: s2 }) => {
-            ContactModel::Linear { kn: series(k1, k2), ks: series(s1, s2) }
+            ContactModel::Linear {
+                kn: series(k1, k2),
+                ks: series(s1, s2),
+            }
         }
         (
-            MaterialModel::HertzMindlin { youngs_modulus: e1, poisson_ratio: n1 },
-            MaterialModel::HertzMindlin { youngs_modulus: e2, poisson_ratio: n2 },
+            MaterialModel::HertzMindlin {
+                youngs_modulus: e1,
+                poisson_ratio: n1,
+            },
+            MaterialModel::HertzMindlin {
+                youngs_modulus: e2,
+                poisson_ratio: n2,
+            },
         ) => {
             let (inv_e2, inv_g2) = if rigid_b {
                 (0.0, 0.0)
@@ -70,14 +88,26 @@ pub fn mix(a: &Material, b: &Material, rigid_b: bool) -> PairLaw {
             };
             let inv_e = (1.0 - n1 * n1) / e1 + inv_e2;
             let inv_g = 2.0 * (2.0 - n1) * (1.0 + n1) / e1 + inv_g2;
-            ContactModel::HertzMindlin { e_star: 1.0 / inv_e, g_star: 1.0 / inv_g }
+            ContactModel::HertzMindlin {
+                e_star: 1.0 / inv_e,
+                g_star: 1.0 / inv_g,
+            }
         }
         // Unreachable for validated scenes; fall back to the first material's model so that nothing panics.
         (MaterialModel::Linear { kn, ks }, _) => ContactModel::Linear { kn, ks },
-        (MaterialModel::HertzMindlin { youngs_modulus, poisson_ratio }, _) => {
+        (
+            MaterialModel::HertzMindlin {
+                youngs_modulus,
+                poisson_ratio,
+            },
+            _,
+        ) => {
             let inv_e = 2.0 * (1.0 - poisson_ratio * poisson_ratio) / youngs_modulus;
             let inv_g = 4.0 * (2.0 - poisson_ratio) * (1.0 + poisson_ratio) / youngs_modulus;
-            ContactModel::HertzMindlin { e_star: 1.0 / inv_e, g_star: 1.0 / inv_g }
+            ContactModel::HertzMindlin {
+                e_star: 1.0 / inv_e,
+                g_star: 1.0 / inv_g,
+            }
         }
     };
     PairLaw {
@@ -91,7 +121,11 @@ pub fn mix(a: &Material, b: &Material, rigid_b: bool) -> PairLaw {
 
 /// Series combination scaled so that equal stiffnesses are kept: 2 k1 k2 / (k1 + k2); zero if either is zero.
 fn series(k1: f64, k2: f64) -> f64 {
-    if k1 + k2 > 0.0 { 2.0 * k1 * k2 / (k1 + k2) } else { 0.0 }
+    if k1 + k2 > 0.0 {
+        2.0 * k1 * k2 / (k1 + k2)
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]
@@ -102,7 +136,10 @@ mod tests {
         Material {
             name: "m".into(),
             density: 2500.0,
-            model: MaterialModel::HertzMindlin { youngs_modulus: e, poisson_ratio: nu },
+            model: MaterialModel::HertzMindlin {
+                youngs_modulus: e,
+                poisson_ratio: nu,
+            },
             friction: 0.5,
             damping_ratio_normal: 0.1,
             damping_ratio_shear: 0.0,
@@ -117,12 +154,16 @@ mod tests {
         let m = hertz(4.8e10, 0.2);
         let pair = mix(&m, &m, false);
         let wall = mix(&m, &m, true);
-        let ContactModel::HertzMindlin { e_star, g_star } = pair.model else { panic!("not hertz") };
+        let ContactModel::HertzMindlin { e_star, g_star } = pair.model else {
+            panic!("not hertz")
+        };
         assert!((e_star - 4.8e10 / (2.0 * 0.96)).abs() < 1.0);
         let g = 4.8e10 / 2.4;
         // G* = G / (2 (2 - nu)) for two identical spheres.
         assert!((g_star - g / (2.0 * 1.8)).abs() / g_star < 1e-12);
-        let ContactModel::HertzMindlin { e_star: ew, .. } = wall.model else { panic!("not hertz") };
+        let ContactModel::HertzMindlin { e_star: ew, .. } = wall.model else {
+            panic!("not hertz")
+        };
         assert!((ew - 4.8e10 / 0.96).abs() < 1.0);
     }
 

@@ -3,8 +3,16 @@
 /// PFC's estimate for one sphere with one linear contact: min(sqrt(m/kn), sqrt(I/(ks r^2))).
 /// This is half the stability limit 2 sqrt(m/k) of a single spring-mass; the safety factor covers coordination.
 pub fn critical_step_linear(mass: f64, inertia: f64, radius: f64, kn: f64, ks: f64) -> f64 {
-    let translational = if kn > 0.0 { (mass / kn).sqrt() } else { f64::INFINITY };
-    let rotational = if ks > 0.0 { (inertia / (ks * radius * radius)).sqrt() } else { f64::INFINITY };
+    let translational = if kn > 0.0 {
+        (mass / kn).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    let rotational = if ks > 0.0 {
+        (inertia / (ks * radius * radius)).sqrt()
+    } else {
+        f64::INFINITY
+    };
     translational.min(rotational)
 }
 

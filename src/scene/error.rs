@@ -31,7 +31,12 @@ pub enum SceneError {
     Parse { at: Location, message: String },
     /// A value that parses but is not allowed.
     #[error("{at}: {field} = {value}: {reason}")]
-    Invalid { at: Location, field: String, value: String, reason: String },
+    Invalid {
+        at: Location,
+        field: String,
+        value: String,
+        reason: String,
+    },
 }
 
 impl SceneError {

@@ -157,8 +157,15 @@ pub fn random_fill(
             }
         }
         if !ok {
-            let solid: f64 = placed.iter().map(|s| 4.0 / 3.0 * std::f64::consts::PI * s.1.powi(3)).sum();
-            return Err(FillShortfall { placed: placed.len(), requested: count, packing_fraction: solid / box_volume });
+            let solid: f64 = placed
+                .iter()
+                .map(|s| 4.0 / 3.0 * std::f64::consts::PI * s.1.powi(3))
+                .sum();
+            return Err(FillShortfall {
+                placed: placed.len(),
+                requested: count,
+                packing_fraction: solid / box_volume,
+            });
         }
     }
     Ok(placed)
@@ -189,12 +196,22 @@ mod tests {
             }
         }
         let small = s.iter().filter(|x| x.1 == 0.5).count();
-        assert!((100..200).contains(&small), "number fractions are 1:1, got {small} small of 300");
+        assert!(
+            (100..200).contains(&small),
+            "number fractions are 1:1, got {small} small of 300"
+        );
     }
 
     #[test]
     fn random_fill_reports_a_box_too_small() {
-        let e = random_fill(Vec3::zeros(), Vec3::new(2.0, 2.0, 2.0), 50, &SizeDistribution::Fixed(0.5), 1, 100);
+        let e = random_fill(
+            Vec3::zeros(),
+            Vec3::new(2.0, 2.0, 2.0),
+            50,
+            &SizeDistribution::Fixed(0.5),
+            1,
+            100,
+        );
         let e = e.expect_err("cannot fit 50");
         assert!(e.placed < 50 && e.placed >= 1);
     }

@@ -20,7 +20,9 @@ pub fn line_of(text: &str, field: &str) -> Option<usize> {
         best = Some(v.span().start);
         for i in indices {
             let Some(cur) = value else { break };
-            let DeValue::Array(a) = cur.get_ref() else { break };
+            let DeValue::Array(a) = cur.get_ref() else {
+                break;
+            };
             let Some(item) = a.get(i) else { break };
             value = Some(item);
             best = Some(item.span().start);
@@ -31,7 +33,11 @@ pub fn line_of(text: &str, field: &str) -> Option<usize> {
 
 /// 1-based line of a byte offset.
 pub fn line_at(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// `name[2][0]` -> ("name", [2, 0]).

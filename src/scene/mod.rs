@@ -100,20 +100,30 @@ impl Scene {
 
     /// The contact law between a sphere material and a wall.
     pub fn wall_law(&self, sphere_material: usize, wall: &Wall) -> crate::physics::PairLaw {
-        mix(&self.materials[sphere_material], &self.materials[wall.material], !wall.deformable)
+        mix(
+            &self.materials[sphere_material],
+            &self.materials[wall.material],
+            !wall.deformable,
+        )
     }
 }
 
 /// Read, parse and validate a scene file.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read { file: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        file: path.to_path_buf(),
+        source,
+    })?;
     parse(&text, path)
 }
 
 /// Parse and validate scene text; `path` names the file in messages and anchors relative paths (CSV files).
 pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
     let file: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
-        at: Location { file: path.to_path_buf(), line: e.span().map(|s| locate::line_at(text, s.start)) },
+        at: Location {
+            file: path.to_path_buf(),
+            line: e.span().map(|s| locate::line_at(text, s.start)),
+        },
         message: e.message().to_string(),
     })?;
     Resolver { text, path }.resolve(file)
@@ -136,7 +146,11 @@ struct Group {
 
 impl Provenance {
     fn group(&mut self, label: String, at: Location, csv_lines: Option<Vec<usize>>) -> u32 {
-        self.groups.push(Group { label, at, csv_lines });
+        self.groups.push(Group {
+            label,
+            at,
+            csv_lines,
+        });
         (self.groups.len() - 1) as u32
     }
 
@@ -146,10 +160,15 @@ impl Provenance {
         let group = &self.groups[g as usize];
         match &group.csv_lines {
             Some(lines) => {
-                let at = Location { file: group.at.file.clone(), line: lines.get(k as usize).copied() };
+                let at = Location {
+                    file: group.at.file.clone(),
+                    line: lines.get(k as usize).copied(),
+                };
                 (format!("{} row {}", group.label, k), at)
             }
-            None if group.label.starts_with("particles.sphere") => (group.label.clone(), group.at.clone()),
+            None if group.label.starts_with("particles.sphere") => {
+                (group.label.clone(), group.at.clone())
+            }
             None => (format!("{} sphere {}", group.label, k), group.at.clone()),
         }
     }
@@ -162,19 +181,40 @@ struct Resolver<'a> {
 
 impl Resolver<'_> {
     fn at(&self, field: &str) -> Location {
-        Location { file: self.path.to_path_buf(), line: locate::line_of(self.text, field) }
+        Location {
+            file: self.path.to_path_buf(),
+            line: locate::line_of(self.text, field),
+        }
     }
 
-    fn invalid(&self, field: &str, value: impl std::fmt::Display, reason: impl Into<String>) -> SceneError {
-        SceneError::Invalid { at: self.at(field), field: field.to_string(), value: value.to_string(), reason: reason.into() }
+    fn invalid(
+        &self,
+        field: &str,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> SceneError {
+        SceneError::Invalid {
+            at: self.at(field),
+            field: field.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
     }
 
     fn positive(&self, field: &str, v: f64) -> Result<f64, SceneError> {
-        if v.is_finite() && v > 0.0 { Ok(v) } else { Err(self.invalid(field, v, "must be a positive number")) }
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(field, v, "must be a positive number"))
+        }
     }
 
     fn non_negative(&self, field: &str, v: f64) -> Result<f64, SceneError> {
-        if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(self.invalid(field, v, "must be zero or positive")) }
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(field, v, "must be zero or positive"))
+        }
     }
 
     fn finite3(&self, field: &str, v: [f64; 3]) -> Result<Vec3, SceneError> {
@@ -185,18 +225,36 @@ impl Resolver<'_> {
         }
     }
 
-    fn material_index(&self, field: &str, name: &str, materials: &[Material]) -> Result<usize, SceneError> {
-        materials.iter().position(|m| m.name == name).ok_or_else(|| {
-            let known: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
-            self.invalid(field, format!("\"{name}\""), format!("no such material (defined: {})", known.join(", ")))
-        })
+    fn material_index(
+        &self,
+        field: &str,
+        name: &str,
+        materials: &[Material],
+    ) -> Result<usize, SceneError> {
+        materials
+            .iter()
+            .position(|m| m.name == name)
+            .ok_or_else(|| {
+                let known: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
+                self.invalid(
+                    field,
+                    format!("\"{name}\""),
+                    format!("no such material (defined: {})", known.join(", ")),
+                )
+            })
     }
 
     fn resolve(&self, f: SceneFile) -> Result<Scene, SceneError> {
         let sim = &f.simulation;
         let dimension = match sim.dimension {
             3 => 3,
-            2 => return Err(self.invalid("simulation.dimension", 2, "2D discs are not implemented yet; use 3")),
+            2 => {
+                return Err(self.invalid(
+                    "simulation.dimension",
+                    2,
+                    "2D discs are not implemented yet; use 3",
+                ));
+            }
             d => return Err(self.invalid("simulation.dimension", d, "must be 3 (spheres)")),
         };
         let backend = match sim.backend.as_str() {
@@ -208,7 +266,13 @@ impl Resolver<'_> {
                     "this build has no GPU engine yet; use \"cpu\"",
                 ));
             }
-            other => return Err(self.invalid("simulation.backend", format!("\"{other}\""), "must be \"cpu\"")),
+            other => {
+                return Err(self.invalid(
+                    "simulation.backend",
+                    format!("\"{other}\""),
+                    "must be \"cpu\"",
+                ));
+            }
         };
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let materials = self.materials(&f)?;
@@ -225,13 +289,21 @@ impl Resolver<'_> {
             DtSpec::Seconds(s) => Some(self.positive("simulation.dt", *s)?),
             DtSpec::Word(w) if w == "auto" => None,
             DtSpec::Word(w) => {
-                return Err(self.invalid("simulation.dt", format!("\"{w}\""), "must be \"auto\" or a time step in seconds"));
+                return Err(self.invalid(
+                    "simulation.dt",
+                    format!("\"{w}\""),
+                    "must be \"auto\" or a time step in seconds",
+                ));
             }
         };
         let mut spheres = spheres;
         if sim.density_scaling {
             let Some(dt) = explicit_dt else {
-                return Err(self.invalid("simulation.density_scaling", true, "needs an explicit simulation.dt"));
+                return Err(self.invalid(
+                    "simulation.density_scaling",
+                    true,
+                    "needs an explicit simulation.dt",
+                ));
             };
             // Scale inertia until every sphere's critical step is dt / dt_safety.
             let target = dt / dt_safety;
@@ -261,18 +333,30 @@ impl Resolver<'_> {
             }
             None => {
                 if !dt_crit.is_finite() {
-                    return Err(self.invalid("simulation.dt", "\"auto\"", "needs at least one sphere; give dt in seconds"));
+                    return Err(self.invalid(
+                        "simulation.dt",
+                        "\"auto\"",
+                        "needs at least one sphere; give dt in seconds",
+                    ));
                 }
                 dt_safety * dt_crit
             }
         };
         let steps = match (sim.steps, sim.duration) {
             (Some(_), Some(_)) => {
-                return Err(self.invalid("simulation.duration", sim.duration.unwrap_or(0.0), "give steps or duration, not both"));
+                return Err(self.invalid(
+                    "simulation.duration",
+                    sim.duration.unwrap_or(0.0),
+                    "give steps or duration, not both",
+                ));
             }
             (Some(n), None) if n > 0 => n as u64,
-            (Some(n), None) => return Err(self.invalid("simulation.steps", n, "must be a positive integer")),
-            (None, Some(d)) => (self.positive("simulation.duration", d)? / dt - 1e-9).ceil().max(1.0) as u64,
+            (Some(n), None) => {
+                return Err(self.invalid("simulation.steps", n, "must be a positive integer"));
+            }
+            (None, Some(d)) => (self.positive("simulation.duration", d)? / dt - 1e-9)
+                .ceil()
+                .max(1.0) as u64,
             (None, None) => {
                 return Err(SceneError::Parse {
                     at: self.at("simulation"),
@@ -282,7 +366,9 @@ impl Resolver<'_> {
         };
         let max_initial_overlap = match sim.max_initial_overlap {
             Some(v) if (0.0..1.0).contains(&v) => v,
-            Some(v) => return Err(self.invalid("simulation.max_initial_overlap", v, "must be in [0, 1)")),
+            Some(v) => {
+                return Err(self.invalid("simulation.max_initial_overlap", v, "must be in [0, 1)"));
+            }
             None => DEFAULT_MAX_INITIAL_OVERLAP,
         };
         let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
@@ -314,7 +400,10 @@ impl Resolver<'_> {
 
     fn materials(&self, f: &SceneFile) -> Result<Vec<Material>, SceneError> {
         if f.materials.is_empty() {
-            return Err(SceneError::Parse { at: self.at("materials"), message: "at least one [[materials]] is needed".into() });
+            return Err(SceneError::Parse {
+                at: self.at("materials"),
+                message: "at least one [[materials]] is needed".into(),
+            });
         }
         let mut out: Vec<Material> = Vec::new();
         for (i, m) in f.materials.iter().enumerate() {
@@ -325,12 +414,21 @@ impl Resolver<'_> {
             let density = self.positive(&p("density"), m.density)?;
             let model = match m.model.as_str() {
                 "linear" => {
-                    for (k, v) in [("youngs_modulus", m.youngs_modulus), ("poisson_ratio", m.poisson_ratio)] {
+                    for (k, v) in [
+                        ("youngs_modulus", m.youngs_modulus),
+                        ("poisson_ratio", m.poisson_ratio),
+                    ] {
                         if let Some(v) = v {
-                            return Err(self.invalid(&p(k), v, "belongs to model = \"hertz-mindlin\", not \"linear\""));
+                            return Err(self.invalid(
+                                &p(k),
+                                v,
+                                "belongs to model = \"hertz-mindlin\", not \"linear\"",
+                            ));
                         }
                     }
-                    let kn = m.kn.ok_or_else(|| self.invalid(&p("kn"), "(missing)", "model = \"linear\" needs kn [N/m]"))?;
+                    let kn = m.kn.ok_or_else(|| {
+                        self.invalid(&p("kn"), "(missing)", "model = \"linear\" needs kn [N/m]")
+                    })?;
                     let kn = self.positive(&p("kn"), kn)?;
                     let ks = self.non_negative(&p("ks"), m.ks.unwrap_or(kn))?;
                     MaterialModel::Linear { kn, ks }
@@ -338,23 +436,42 @@ impl Resolver<'_> {
                 "hertz-mindlin" => {
                     for (k, v) in [("kn", m.kn), ("ks", m.ks)] {
                         if let Some(v) = v {
-                            return Err(self.invalid(&p(k), v, "belongs to model = \"linear\", not \"hertz-mindlin\""));
+                            return Err(self.invalid(
+                                &p(k),
+                                v,
+                                "belongs to model = \"linear\", not \"hertz-mindlin\"",
+                            ));
                         }
                     }
                     let e = m.youngs_modulus.ok_or_else(|| {
-                        self.invalid(&p("youngs_modulus"), "(missing)", "model = \"hertz-mindlin\" needs youngs_modulus [Pa]")
+                        self.invalid(
+                            &p("youngs_modulus"),
+                            "(missing)",
+                            "model = \"hertz-mindlin\" needs youngs_modulus [Pa]",
+                        )
                     })?;
                     let e = self.positive(&p("youngs_modulus"), e)?;
                     let nu = m.poisson_ratio.ok_or_else(|| {
-                        self.invalid(&p("poisson_ratio"), "(missing)", "model = \"hertz-mindlin\" needs poisson_ratio")
+                        self.invalid(
+                            &p("poisson_ratio"),
+                            "(missing)",
+                            "model = \"hertz-mindlin\" needs poisson_ratio",
+                        )
                     })?;
                     if !(nu > -1.0 && nu < 0.5) {
                         return Err(self.invalid(&p("poisson_ratio"), nu, "must be in (-1, 0.5)"));
                     }
-                    MaterialModel::HertzMindlin { youngs_modulus: e, poisson_ratio: nu }
+                    MaterialModel::HertzMindlin {
+                        youngs_modulus: e,
+                        poisson_ratio: nu,
+                    }
                 }
                 other => {
-                    return Err(self.invalid(&p("model"), format!("\"{other}\""), "must be \"linear\" or \"hertz-mindlin\""));
+                    return Err(self.invalid(
+                        &p("model"),
+                        format!("\"{other}\""),
+                        "must be \"linear\" or \"hertz-mindlin\"",
+                    ));
                 }
             };
             let friction = self.non_negative(&p("friction"), m.friction)?;
@@ -364,23 +481,37 @@ impl Resolver<'_> {
             };
             let damping_ratio_normal = match (m.restitution, m.damping_ratio_normal) {
                 (Some(_), Some(z)) => {
-                    return Err(self.invalid(&p("damping_ratio_normal"), z, "give restitution or damping_ratio_normal, not both"));
+                    return Err(self.invalid(
+                        &p("damping_ratio_normal"),
+                        z,
+                        "give restitution or damping_ratio_normal, not both",
+                    ));
                 }
-                (Some(e), None) => damping::damping_ratio_for_restitution(law, e, m.clip_attractive)
-                    .map_err(|why| self.invalid(&p("restitution"), e, why))?,
+                (Some(e), None) => {
+                    damping::damping_ratio_for_restitution(law, e, m.clip_attractive)
+                        .map_err(|why| self.invalid(&p("restitution"), e, why))?
+                }
                 (None, Some(z)) => self.non_negative(&p("damping_ratio_normal"), z)?,
                 (None, None) => 0.0,
             };
-            let damping_ratio_shear = self.non_negative(&p("damping_ratio_shear"), m.damping_ratio_shear)?;
+            let damping_ratio_shear =
+                self.non_negative(&p("damping_ratio_shear"), m.damping_ratio_shear)?;
             if !(0.0..1.0).contains(&m.local_damping) {
-                return Err(self.invalid(&p("local_damping"), m.local_damping, "must be in [0, 1)"));
+                return Err(self.invalid(
+                    &p("local_damping"),
+                    m.local_damping,
+                    "must be in [0, 1)",
+                ));
             }
             if let Some(first) = out.first() {
                 if std::mem::discriminant(&first.model) != std::mem::discriminant(&model) {
                     return Err(self.invalid(
                         &p("model"),
                         format!("\"{}\"", m.model),
-                        format!("all materials of a scene share one contact model; \"{}\" differs", first.name),
+                        format!(
+                            "all materials of a scene share one contact model; \"{}\" differs",
+                            first.name
+                        ),
                     ));
                 }
             }
@@ -414,12 +545,18 @@ impl Resolver<'_> {
             ));
         }
         if let Some(r) = radius {
-            return Ok(SizeDistribution::Fixed(self.positive(&format!("{table}.radius"), r)?));
+            return Ok(SizeDistribution::Fixed(
+                self.positive(&format!("{table}.radius"), r)?,
+            ));
         }
         if let Some([a, b]) = range {
             let field = format!("{table}.radius_range");
             if !(a.is_finite() && b.is_finite() && a > 0.0 && b >= a) {
-                return Err(self.invalid(&field, format!("[{a}, {b}]"), "must be [min, max] with 0 < min <= max"));
+                return Err(self.invalid(
+                    &field,
+                    format!("[{a}, {b}]"),
+                    "must be [min, max] with 0 < min <= max",
+                ));
             }
             return Ok(SizeDistribution::Uniform(a, b));
         }
@@ -430,25 +567,46 @@ impl Resolver<'_> {
         }
         for &[r, w] in m {
             if !(r.is_finite() && r > 0.0 && w.is_finite() && w > 0.0) {
-                return Err(self.invalid(&field, format!("[{r}, {w}]"), "radius and number fraction must be positive"));
+                return Err(self.invalid(
+                    &field,
+                    format!("[{r}, {w}]"),
+                    "radius and number fraction must be positive",
+                ));
             }
         }
-        Ok(SizeDistribution::Mix(m.iter().map(|&[r, w]| (r, w)).collect()))
+        Ok(SizeDistribution::Mix(
+            m.iter().map(|&[r, w]| (r, w)).collect(),
+        ))
     }
 
-    fn spheres(&self, f: &SceneFile, materials: &[Material]) -> Result<(Vec<SphereInit>, Provenance), SceneError> {
+    fn spheres(
+        &self,
+        f: &SceneFile,
+        materials: &[Material],
+    ) -> Result<(Vec<SphereInit>, Provenance), SceneError> {
         let mut spheres = Vec::new();
         let mut prov = Provenance::default();
         let push = |spheres: &mut Vec<SphereInit>,
-                        position: Vec3,
-                        radius: f64,
-                        material: usize,
-                        velocity: Vec3,
-                        spin: Vec3,
-                        fixed: bool| {
-            let mass = materials[material].density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+                    position: Vec3,
+                    radius: f64,
+                    material: usize,
+                    velocity: Vec3,
+                    spin: Vec3,
+                    fixed: bool| {
+            let mass =
+                materials[material].density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
             let inertia = 0.4 * mass * radius * radius;
-            spheres.push(SphereInit { position, velocity, spin, radius, material, fixed, mass, inertial_mass: mass, inertia });
+            spheres.push(SphereInit {
+                position,
+                velocity,
+                spin,
+                radius,
+                material,
+                fixed,
+                mass,
+                inertial_mass: mass,
+                inertia,
+            });
         };
         for (i, s) in f.particles.sphere.iter().enumerate() {
             let t = format!("particles.sphere[{i}]");
@@ -457,7 +615,15 @@ impl Resolver<'_> {
             let material = self.material_index(&format!("{t}.material"), &s.material, materials)?;
             let velocity = self.finite3(&format!("{t}.velocity"), s.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), s.spin)?;
-            push(&mut spheres, position, radius, material, velocity, spin, s.fixed);
+            push(
+                &mut spheres,
+                position,
+                radius,
+                material,
+                velocity,
+                spin,
+                s.fixed,
+            );
             let g = prov.group(t.clone(), self.at(&t), None);
             prov.of.push((g, 0));
         }
@@ -470,9 +636,24 @@ impl Resolver<'_> {
             let csv_path = self.path.parent().unwrap_or(Path::new(".")).join(&c.file);
             let rows = particle_csv::read(&csv_path, materials, default_material)?;
             let lines = rows.iter().map(|r| r.line).collect();
-            let g = prov.group(csv_path.display().to_string(), Location { file: csv_path.clone(), line: None }, Some(lines));
+            let g = prov.group(
+                csv_path.display().to_string(),
+                Location {
+                    file: csv_path.clone(),
+                    line: None,
+                },
+                Some(lines),
+            );
             for (k, row) in rows.into_iter().enumerate() {
-                push(&mut spheres, row.position, row.radius, row.material, row.velocity, row.spin, row.fixed);
+                push(
+                    &mut spheres,
+                    row.position,
+                    row.radius,
+                    row.material,
+                    row.velocity,
+                    row.spin,
+                    row.fixed,
+                );
                 prov.of.push((g, k as u32));
             }
         }
@@ -482,7 +663,11 @@ impl Resolver<'_> {
             let mut counts = [0usize; 3];
             for c in 0..3 {
                 if l.counts[c] <= 0 {
-                    return Err(self.invalid(&format!("{t}.counts"), format!("{:?}", l.counts), "must be three positive integers"));
+                    return Err(self.invalid(
+                        &format!("{t}.counts"),
+                        format!("{:?}", l.counts),
+                        "must be three positive integers",
+                    ));
                 }
                 counts[c] = l.counts[c] as usize;
             }
@@ -493,14 +678,20 @@ impl Resolver<'_> {
                 return Err(self.invalid(
                     &format!("{t}.spacing"),
                     spacing,
-                    format!("neighbours may overlap: need spacing >= 2 (max radius + jitter) = {}", 2.0 * (sizes.max_radius() + jitter)),
+                    format!(
+                        "neighbours may overlap: need spacing >= 2 (max radius + jitter) = {}",
+                        2.0 * (sizes.max_radius() + jitter)
+                    ),
                 ));
             }
             let material = self.material_index(&format!("{t}.material"), &l.material, materials)?;
             let velocity = self.finite3(&format!("{t}.velocity"), l.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), l.spin)?;
             let g = prov.group(t.clone(), self.at(&t), None);
-            for (k, (p, r)) in generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes).into_iter().enumerate() {
+            for (k, (p, r)) in generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes)
+                .into_iter()
+                .enumerate()
+            {
                 push(&mut spheres, p, r, material, velocity, spin, l.fixed);
                 prov.of.push((g, k as u32));
             }
@@ -514,14 +705,25 @@ impl Resolver<'_> {
                 return Err(self.invalid(
                     &format!("{t}.box_max"),
                     format!("{:?}", r.box_max),
-                    format!("the box must be wider than the largest diameter {} on every axis", 2.0 * sizes.max_radius()),
+                    format!(
+                        "the box must be wider than the largest diameter {} on every axis",
+                        2.0 * sizes.max_radius()
+                    ),
                 ));
             }
             if r.count < 0 {
-                return Err(self.invalid(&format!("{t}.count"), r.count, "must be zero or positive"));
+                return Err(self.invalid(
+                    &format!("{t}.count"),
+                    r.count,
+                    "must be zero or positive",
+                ));
             }
             if r.max_attempts <= 0 {
-                return Err(self.invalid(&format!("{t}.max_attempts"), r.max_attempts, "must be positive"));
+                return Err(self.invalid(
+                    &format!("{t}.max_attempts"),
+                    r.max_attempts,
+                    "must be positive",
+                ));
             }
             let material = self.material_index(&format!("{t}.material"), &r.material, materials)?;
             let velocity = self.finite3(&format!("{t}.velocity"), r.velocity)?;
@@ -552,7 +754,11 @@ impl Resolver<'_> {
             let t = format!("walls.plane[{i}]");
             let normal = self.finite3(&format!("{t}.normal"), p.normal)?;
             if normal.norm() == 0.0 {
-                return Err(self.invalid(&format!("{t}.normal"), format!("{:?}", p.normal), "must not be zero"));
+                return Err(self.invalid(
+                    &format!("{t}.normal"),
+                    format!("{:?}", p.normal),
+                    "must not be zero",
+                ));
             }
             walls.push(Wall {
                 name: t.clone(),
@@ -568,12 +774,20 @@ impl Resolver<'_> {
             let lo = self.finite3(&format!("{t}.min"), b.min)?;
             let hi = self.finite3(&format!("{t}.max"), b.max)?;
             if (0..3).any(|c| hi[c] <= lo[c]) {
-                return Err(self.invalid(&format!("{t}.max"), format!("{:?}", b.max), "must exceed min on every axis"));
+                return Err(self.invalid(
+                    &format!("{t}.max"),
+                    format!("{:?}", b.max),
+                    "must exceed min on every axis",
+                ));
             }
             const FACES: [&str; 6] = ["-x", "+x", "-y", "+y", "-z", "+z"];
             for o in &b.open {
                 if !FACES.contains(&o.as_str()) {
-                    return Err(self.invalid(&format!("{t}.open"), format!("\"{o}\""), "faces are \"-x\", \"+x\", \"-y\", \"+y\", \"-z\", \"+z\""));
+                    return Err(self.invalid(
+                        &format!("{t}.open"),
+                        format!("\"{o}\""),
+                        "faces are \"-x\", \"+x\", \"-y\", \"+y\", \"-z\", \"+z\"",
+                    ));
                 }
             }
             let material = self.material_index(&format!("{t}.material"), &b.material, materials)?;
@@ -627,12 +841,15 @@ impl Resolver<'_> {
         }
         let positions: Vec<Vec3> = spheres.iter().map(|s| s.position).collect();
         let radii: Vec<f64> = spheres.iter().map(|s| s.radius).collect();
-        for (i, j) in crate::cpu::broad_phase::CellGrid::build(&positions, &radii).pairs(&positions, &radii) {
+        for (i, j) in
+            crate::cpu::broad_phase::CellGrid::build(&positions, &radii).pairs(&positions, &radii)
+        {
             let (a, b) = (&spheres[i as usize], &spheres[j as usize]);
             let overlap = a.radius + b.radius - (a.position - b.position).norm();
             let allowed = max_overlap * a.radius.min(b.radius);
             if overlap > allowed {
-                let ((p_label, p_at), (q_label, q_at)) = (prov.describe(i as usize), prov.describe(j as usize));
+                let ((p_label, p_at), (q_label, q_at)) =
+                    (prov.describe(i as usize), prov.describe(j as usize));
                 return Err(SceneError::Invalid {
                     at: q_at,
                     field: q_label,
@@ -649,9 +866,13 @@ impl Resolver<'_> {
     fn output(&self, f: &SceneFile, steps: u64, dt: f64) -> Result<OutputSpec, SceneError> {
         let o = &f.output;
         let every = match (o.every, o.interval) {
-            (Some(_), Some(i)) => return Err(self.invalid("output.interval", i, "give every or interval, not both")),
+            (Some(_), Some(i)) => {
+                return Err(self.invalid("output.interval", i, "give every or interval, not both"));
+            }
             (Some(n), None) if n > 0 => n as u64,
-            (Some(n), None) => return Err(self.invalid("output.every", n, "must be a positive number of steps")),
+            (Some(n), None) => {
+                return Err(self.invalid("output.every", n, "must be a positive number of steps"));
+            }
             (None, Some(i)) => (self.positive("output.interval", i)? / dt).round().max(1.0) as u64,
             (None, None) => (steps / 100).max(1),
         };
@@ -661,36 +882,72 @@ impl Resolver<'_> {
             for fmt in formats {
                 match fmt.as_str() {
                     "csv" => snapshots = true,
-                    other => return Err(self.invalid("output.formats", format!("\"{other}\""), "supported formats: \"csv\"")),
+                    other => {
+                        return Err(self.invalid(
+                            "output.formats",
+                            format!("\"{other}\""),
+                            "supported formats: \"csv\"",
+                        ));
+                    }
                 }
             }
         }
-        let stem = self.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene");
-        let dir = o.dir.as_ref().map(PathBuf::from).unwrap_or_else(|| PathBuf::from("out").join(stem));
-        Ok(OutputSpec { dir, every, snapshots })
+        let stem = self
+            .path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scene");
+        let dir = o
+            .dir
+            .as_ref()
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from("out").join(stem));
+        Ok(OutputSpec {
+            dir,
+            every,
+            snapshots,
+        })
     }
 }
 
 /// The scene's allowed initial overlap (used before the value is validated, for the lattice spacing check).
 fn self_max_overlap(f: &SceneFile) -> f64 {
-    f.simulation.max_initial_overlap.unwrap_or(DEFAULT_MAX_INITIAL_OVERLAP).clamp(0.0, 1.0)
+    f.simulation
+        .max_initial_overlap
+        .unwrap_or(DEFAULT_MAX_INITIAL_OVERLAP)
+        .clamp(0.0, 1.0)
 }
 
 /// PFC's critical step of one sphere against its stiffest possible partner (any sphere material or wall):
 /// sqrt(m/kn) and sqrt(I/(ks r^2)) for linear springs, the Rayleigh step for Hertz–Mindlin.
-fn sphere_critical_step(s: &SphereInit, materials: &[Material], walls: &[Wall], mass: f64, inertia: f64) -> f64 {
+fn sphere_critical_step(
+    s: &SphereInit,
+    materials: &[Material],
+    walls: &[Wall],
+    mass: f64,
+    inertia: f64,
+) -> f64 {
     let own = &materials[s.material];
     match own.model {
-        MaterialModel::HertzMindlin { youngs_modulus, poisson_ratio } => {
+        MaterialModel::HertzMindlin {
+            youngs_modulus,
+            poisson_ratio,
+        } => {
             // Rayleigh step with the inertial density (density scaling raises it).
             let density = mass / (4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3));
             timestep::rayleigh_step(s.radius, density, youngs_modulus, poisson_ratio)
         }
         MaterialModel::Linear { .. } => {
-            let partners = materials.iter().map(|m| mix(own, m, false)).chain(walls.iter().map(|w| mix(own, &materials[w.material], false)));
+            let partners = materials.iter().map(|m| mix(own, m, false)).chain(
+                walls
+                    .iter()
+                    .map(|w| mix(own, &materials[w.material], false)),
+            );
             partners
                 .map(|law| match law.model {
-                    ContactModel::Linear { kn, ks } => timestep::critical_step_linear(mass, inertia, s.radius, kn, ks),
+                    ContactModel::Linear { kn, ks } => {
+                        timestep::critical_step_linear(mass, inertia, s.radius, kn, ks)
+                    }
                     ContactModel::HertzMindlin { .. } => f64::INFINITY,
                 })
                 .fold(f64::INFINITY, f64::min)

@@ -13,7 +13,10 @@ pub fn repo(path: &str) -> PathBuf {
 /// Split `name[i]` into ("name", Some(i)).
 fn split(part: &str) -> (&str, Option<usize>) {
     match part.find('[') {
-        Some(b) => (&part[..b], Some(part[b + 1..part.len() - 1].parse::<usize>().expect("index"))),
+        Some(b) => (
+            &part[..b],
+            Some(part[b + 1..part.len() - 1].parse::<usize>().expect("index")),
+        ),
         None => (part, None),
     }
 }
@@ -24,7 +27,9 @@ fn parent<'a>(doc: &'a mut toml::Table, key: &str) -> (&'a mut toml::Table, Stri
     let mut table = doc;
     for part in &parts[..parts.len() - 1] {
         let (name, index) = split(part);
-        let entry = table.entry(name.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let entry = table
+            .entry(name.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         let item = match index {
             Some(i) => &mut entry.as_array_mut().expect("array")[i],
             None => entry,
@@ -64,7 +69,10 @@ pub fn scene_file_edit(dir: &Path, file: &str, edits: &[(&str, Option<toml::Valu
 
 /// A scene file with overrides, written into `dir`.
 pub fn scene_file(dir: &Path, file: &str, overrides: &[(&str, toml::Value)]) -> PathBuf {
-    let edits: Vec<(&str, Option<toml::Value>)> = overrides.iter().map(|(k, v)| (*k, Some(v.clone()))).collect();
+    let edits: Vec<(&str, Option<toml::Value>)> = overrides
+        .iter()
+        .map(|(k, v)| (*k, Some(v.clone())))
+        .collect();
     scene_file_edit(dir, file, &edits)
 }
 
@@ -81,15 +89,30 @@ pub struct Table {
 
 impl Table {
     pub fn read(path: &Path) -> Table {
-        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let text =
+            std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let mut lines = text.lines();
-        let header = lines.next().expect("header").split(',').map(String::from).collect();
-        let rows = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+        let header = lines
+            .next()
+            .expect("header")
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows = lines
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect();
         Table { header, rows }
     }
     pub fn col(&self, name: &str) -> Vec<f64> {
-        let k = self.header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
-        self.rows.iter().map(|r| r[k].parse::<f64>().unwrap_or(f64::NAN)).collect()
+        let k = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name}"));
+        self.rows
+            .iter()
+            .map(|r| r[k].parse::<f64>().unwrap_or(f64::NAN))
+            .collect()
     }
 }
 
@@ -109,7 +132,11 @@ impl Run {
         let mut snaps: Vec<PathBuf> = std::fs::read_dir(self.dir.path())
             .expect("dir")
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("particles_")))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("particles_"))
+            })
             .collect();
         snaps.sort();
         Table::read(snaps.last().expect("a snapshot"))
@@ -120,7 +147,9 @@ impl Run {
     }
     /// Largest value of a series column.
     pub fn max(&self, name: &str) -> f64 {
-        self.series(name).into_iter().fold(f64::NEG_INFINITY, f64::max)
+        self.series(name)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
     /// Contact duration: output rows (every step) with contacts, times dt.
     pub fn contact_time(&self) -> f64 {
@@ -128,17 +157,29 @@ impl Run {
     }
     /// Time with a repulsive normal force: output rows (every step) with max_normal_force > 0, times dt.
     pub fn force_time(&self) -> f64 {
-        self.series("max_normal_force").iter().filter(|&&c| c > 0.0).count() as f64 * self.dt
+        self.series("max_normal_force")
+            .iter()
+            .filter(|&&c| c > 0.0)
+            .count() as f64
+            * self.dt
     }
 }
 
 /// Run a loaded scene into a fresh temporary directory.
 pub fn run(scene: &Scene) -> Run {
     let dir = tempfile::tempdir().expect("tempdir");
-    let opts = RunOptions { out: Some(dir.path().to_path_buf()), force: true, progress: false };
+    let opts = RunOptions {
+        out: Some(dir.path().to_path_buf()),
+        force: true,
+        progress: false,
+    };
     run_scene(scene, &opts).unwrap_or_else(|e| panic!("{e}"));
     let series = Table::read(&dir.path().join("series.csv"));
-    Run { dir, series, dt: scene.dt }
+    Run {
+        dir,
+        series,
+        dt: scene.dt,
+    }
 }
 
 /// Relative difference.
