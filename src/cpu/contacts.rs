@@ -83,6 +83,72 @@ pub struct WallContact {
     pub record: ContactRecord,
 }
 
+/// A contact list sorted by key, as the history of the previous step.
+trait Keyed {
+    fn key(&self) -> (u32, u32);
+    fn state(&self) -> ContactState;
+    fn shear_strain_energy(&self) -> f64;
+}
+
+impl Keyed for Contact {
+    fn key(&self) -> (u32, u32) {
+        (self.i, self.j)
+    }
+    fn state(&self) -> ContactState {
+        self.state
+    }
+    fn shear_strain_energy(&self) -> f64 {
+        self.record.shear_strain_energy
+    }
+}
+
+impl Keyed for WallContact {
+    fn key(&self) -> (u32, u32) {
+        (self.sphere, self.wall)
+    }
+    fn state(&self) -> ContactState {
+        self.state
+    }
+    fn shear_strain_energy(&self) -> f64 {
+        self.record.shear_strain_energy
+    }
+}
+
+/// Merges the new contacts (visited in key order) with the previous ones.
+struct Carry<'a, T> {
+    old: &'a [T],
+    next: usize,
+}
+
+impl<'a, T: Keyed> Carry<'a, T> {
+    fn new(old: &'a [T]) -> Self {
+        Carry { old, next: 0 }
+    }
+
+    /// The history of contact `key` if it existed last step, else a fresh one; contacts passed over have broken
+    /// and add their shear-spring energy to `released`.
+    fn take(&mut self, key: (u32, u32), released: &mut f64) -> ContactState {
+        while self.next < self.old.len() && self.old[self.next].key() < key {
+            *released += self.old[self.next].shear_strain_energy();
+            self.next += 1;
+        }
+        if self.next < self.old.len() && self.old[self.next].key() == key {
+            self.next += 1;
+            self.old[self.next - 1].state()
+        } else {
+            ContactState::default()
+        }
+    }
+
+    /// The contacts left over have broken.
+    fn finish(self, released: &mut f64) {
+        *released += self.old[self.next..]
+            .iter()
+            .map(|c| c.shear_strain_energy())
+            .sum::<f64>();
+    }
+}
+
 /// What the force stage sums up.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ForceTotals {
@@ -104,64 +170,37 @@ impl CpuEngine {
         let mut released = 0.0;
         std::mem::swap(&mut self.contacts, &mut self.previous_contacts);
         self.contacts.clear();
-        let old = &self.previous_contacts;
-        let mut k = 0;
+        let mut old = Carry::new(&self.previous_contacts);
         for &(i, j) in &self.neighbours {
             let reach = s.radius[i as usize] + s.radius[j as usize];
-            if (s.position[j as usize] - s.position[i as usize]).norm_squared() >= reach * reach {
-                continue;
+            if (s.position[j as usize] - s.position[i as usize]).norm_squared() < reach * reach {
+                let state = old.take((i, j), &mut released);
+                self.contacts.push(Contact {
+                    i,
+                    j,
+                    state,
+                    record: ContactRecord::default(),
+                });
             }
-            while k < old.len() && (old[k].i, old[k].j) < (i, j) {
-                released += old[k].record.shear_strain_energy;
-                k += 1;
-            }
-            let state = if k < old.len() && (old[k].i, old[k].j) == (i, j) {
-                k += 1;
-                old[k - 1].state
-            } else {
-                ContactState::default()
-            };
-            self.contacts.push(Contact {
-                i,
-                j,
-                state,
-                record: ContactRecord::default(),
-            });
         }
-        released += old[k..]
-            .iter()
-            .map(|c| c.record.shear_strain_energy)
-            .sum::<f64>();
+        old.finish(&mut released);
 
-        let old = std::mem::take(&mut self.wall_contacts);
-        let mut k = 0;
+        let previous = std::mem::take(&mut self.wall_contacts);
+        let mut old = Carry::new(&previous);
         for (i, (p, r)) in s.position.iter().zip(&s.radius).enumerate() {
             for (w, wall) in self.walls.iter().enumerate() {
                 if (p - wall.point).dot(&wall.normal) < *r {
-                    let key = (i as u32, w as u32);
-                    while k < old.len() && (old[k].sphere, old[k].wall) < key {
-                        released += old[k].record.shear_strain_energy;
-                        k += 1;
-                    }
-                    let state = if k < old.len() && (old[k].sphere, old[k].wall) == key {
-                        k += 1;
-                        old[k - 1].state
-                    } else {
-                        ContactState::default()
-                    };
+                    let state = old.take((i as u32, w as u32), &mut released);
                     self.wall_contacts.push(WallContact {
-                        sphere: key.0,
-                        wall: key.1,
+                        sphere: i as u32,
+                        wall: w as u32,
                         state,
                         record: ContactRecord::default(),
                     });
                 }
             }
         }
-        released += old[k..]
-            .iter()
-            .map(|c| c.record.shear_strain_energy)
-            .sum::<f64>();
+        old.finish(&mut released);
         released
     }
 
