@@ -265,6 +265,7 @@ fn a_blow_up_stops_loudly_and_keeps_its_output() {
         out: Some(out.clone()),
         force: false,
         progress: false,
+        backend: Some(wgdem::scene::Backend::Cpu),
     };
     let err = wgdem::cli::run::run_scene(&s, &opts)
         .expect_err("must blow up")

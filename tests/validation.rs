@@ -1,7 +1,8 @@
 //! Published verification cases A–E of ../shared/validation/README.md, each a scene file in scenes/validation/
-//! run through the same path as `wgdem run`, with the tolerances given there.
+//! run through the same path as `wgdem run`, with the tolerances given there — on the CPU reference and on the GPU
+//! engine (every backend `common::gpu_kinds` finds).
 mod common;
-use common::{load, rel, run};
+use common::{load, rel, runs};
 use toml::Value;
 
 fn f(x: f64) -> Value {
@@ -31,39 +32,41 @@ fn case_a_two_spheres_head_on() {
                 ("simulation.duration", f(1.5 * tc)),
             ],
         );
-        let r = run(&scene);
-        eprintln!(
-            "case A E={e}: delta_max err {:.2e}, F_max err {:.2e}, t_c err {:.2e}, dt/t_c {:.4}",
-            rel(r.max("max_overlap"), dmax),
-            rel(r.max("max_normal_force"), fmax),
-            rel(r.contact_time(), tc),
-            r.dt / tc
-        );
-        assert!(
-            rel(r.max("max_overlap"), dmax) < 5e-3,
-            "E={e}: delta_max {} vs {dmax}",
-            r.max("max_overlap")
-        );
-        assert!(
-            rel(r.max("max_normal_force"), fmax) < 5e-3,
-            "E={e}: F_max {} vs {fmax}",
-            r.max("max_normal_force")
-        );
-        let t = r.contact_time();
-        assert!(
-            rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-            "E={e}: t_c {t} vs {tc}"
-        );
-        let snap = r.final_snapshot();
-        let vx = snap.col("vx");
-        eprintln!(
-            "case A E={e}: rebound err {:.2e}",
-            rel(-vx[0], 10.0).max(rel(vx[1], 10.0))
-        );
-        assert!(
-            rel(-vx[0], 10.0) < 1e-4 && rel(vx[1], 10.0) < 1e-4,
-            "E={e}: rebound {vx:?}"
-        );
+        for r in runs(&scene) {
+            let who = &r.label;
+            eprintln!(
+                "{who} case A E={e}: delta_max err {:.2e}, F_max err {:.2e}, t_c err {:.2e}, dt/t_c {:.4}",
+                rel(r.max("max_overlap"), dmax),
+                rel(r.max("max_normal_force"), fmax),
+                rel(r.contact_time(), tc),
+                r.dt / tc
+            );
+            assert!(
+                rel(r.max("max_overlap"), dmax) < 5e-3,
+                "{who} E={e}: delta_max {} vs {dmax}",
+                r.max("max_overlap")
+            );
+            assert!(
+                rel(r.max("max_normal_force"), fmax) < 5e-3,
+                "{who} E={e}: F_max {} vs {fmax}",
+                r.max("max_normal_force")
+            );
+            let t = r.contact_time();
+            assert!(
+                rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+                "{who} E={e}: t_c {t} vs {tc}"
+            );
+            let snap = r.final_snapshot();
+            let vx = snap.col("vx");
+            eprintln!(
+                "{who} case A E={e}: rebound err {:.2e}",
+                rel(-vx[0], 10.0).max(rel(vx[1], 10.0))
+            );
+            assert!(
+                rel(-vx[0], 10.0) < 1e-4 && rel(vx[1], 10.0) < 1e-4,
+                "{who} E={e}: rebound {vx:?}"
+            );
+        }
     }
 }
 
@@ -85,24 +88,26 @@ fn case_b_sphere_on_rigid_plane() {
                 ("simulation.duration", f(1.3 * tc)),
             ],
         );
-        let r = run(&scene);
-        assert!(
-            rel(r.max("max_overlap"), dmax) < 5e-3,
-            "E={e}: delta_max {} vs {dmax}",
-            r.max("max_overlap")
-        );
-        assert!(
-            rel(r.max("max_normal_force"), fmax) < 5e-3,
-            "E={e}: F_max {}",
-            r.max("max_normal_force")
-        );
-        let t = r.contact_time();
-        assert!(
-            rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-            "E={e}: t_c {t} vs {tc}"
-        );
-        let vz = r.final_snapshot().col("vz")[0];
-        assert!(rel(vz, 0.2) < 1e-4, "E={e}: rebound {vz}");
+        for r in runs(&scene) {
+            let who = &r.label;
+            assert!(
+                rel(r.max("max_overlap"), dmax) < 5e-3,
+                "{who} E={e}: delta_max {} vs {dmax}",
+                r.max("max_overlap")
+            );
+            assert!(
+                rel(r.max("max_normal_force"), fmax) < 5e-3,
+                "{who} E={e}: F_max {}",
+                r.max("max_normal_force")
+            );
+            let t = r.contact_time();
+            assert!(
+                rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+                "{who} E={e}: t_c {t} vs {tc}"
+            );
+            let vz = r.final_snapshot().col("vz")[0];
+            assert!(rel(vz, 0.2) < 1e-4, "{who} E={e}: rebound {vz}");
+        }
     }
 }
 
@@ -129,32 +134,34 @@ fn case_c_restitution_calibrated() {
                         ("simulation.duration", f(2.0 * tc)),
                     ],
                 );
-                let r = run(&scene);
-                let e = r.final_snapshot().col("vz")[0] / 3.9;
-                eprintln!(
-                    "case C E={e_mod} target {target} clip {clip}: e err {:.2e}",
-                    (e - target).abs()
-                );
-                assert!(
-                    (e - target).abs() < 1e-3,
-                    "E={e_mod} target {target} clip {clip}: e = {e}"
-                );
-                if target == 1.0 {
-                    assert!(
-                        rel(r.max("max_overlap"), dmax) < 5e-3,
-                        "delta_max {}",
-                        r.max("max_overlap")
+                for r in runs(&scene) {
+                    let who = &r.label;
+                    let e = r.final_snapshot().col("vz")[0] / 3.9;
+                    eprintln!(
+                        "{who} case C E={e_mod} target {target} clip {clip}: e err {:.2e}",
+                        (e - target).abs()
                     );
                     assert!(
-                        rel(r.max("max_normal_force"), fmax) < 5e-3,
-                        "F_max {}",
-                        r.max("max_normal_force")
+                        (e - target).abs() < 1e-3,
+                        "{who} E={e_mod} target {target} clip {clip}: e = {e}"
                     );
-                    let t = r.contact_time();
-                    assert!(
-                        rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-                        "t_c {t} vs {tc}"
-                    );
+                    if target == 1.0 {
+                        assert!(
+                            rel(r.max("max_overlap"), dmax) < 5e-3,
+                            "delta_max {}",
+                            r.max("max_overlap")
+                        );
+                        assert!(
+                            rel(r.max("max_normal_force"), fmax) < 5e-3,
+                            "F_max {}",
+                            r.max("max_normal_force")
+                        );
+                        let t = r.contact_time();
+                        assert!(
+                            rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+                            "{who} t_c {t} vs {tc}"
+                        );
+                    }
                 }
             }
         }
@@ -182,12 +189,14 @@ fn case_c_clipping_table() {
                 ],
             );
             let scene = wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-            let r = run(&scene);
-            let e = r.final_snapshot().col("vz")[0] / 3.9;
-            assert!(
-                (e - expected).abs() < 1e-3,
-                "target {target} clip {clip}: e = {e}, expected {expected}"
-            );
+            for r in runs(&scene) {
+                let who = &r.label;
+                let e = r.final_snapshot().col("vz")[0] / 3.9;
+                assert!(
+                    (e - expected).abs() < 1e-3,
+                    "{who} target {target} clip {clip}: e = {e}, expected {expected}"
+                );
+            }
         }
     }
 }
@@ -217,43 +226,47 @@ fn case_d_linear_spring_dashpot() {
             );
             let scene = wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
             assert!(scene.dt <= tc / 50.0);
-            let r = run(&scene);
-            let e = r.final_snapshot().col("vz")[0];
-            let (e_want, t_want) = if clip {
-                (e_clip, tc_clip)
-            } else {
-                (target, tc)
-            };
-            eprintln!(
-                "case D e={target} clip={clip}: e err {:.2e}",
-                (e - e_want).abs()
-            );
-            assert!(
-                (e - e_want).abs() < 1e-3,
-                "e={target} clip={clip}: measured {e}, expected {e_want}"
-            );
-            // Clipped, the contact ends when the force vanishes, before the overlap does (the table's convention).
-            let t = if clip {
-                r.force_time()
-            } else {
-                r.contact_time()
-            };
-            assert!(
-                rel(t, t_want) < 5e-3,
-                "e={target} clip={clip}: t_c {t} vs {t_want}"
-            );
-            if !clip {
-                assert!(
-                    rel(r.max("max_overlap"), dmax) < 5e-3,
-                    "e={target}: delta_max {} vs {dmax}",
-                    r.max("max_overlap")
+            for r in runs(&scene) {
+                let who = &r.label;
+                let e = r.final_snapshot().col("vz")[0];
+                let (e_want, t_want) = if clip {
+                    (e_clip, tc_clip)
+                } else {
+                    (target, tc)
+                };
+                eprintln!(
+                    "{who} case D e={target} clip={clip}: e err {:.2e}",
+                    (e - e_want).abs()
                 );
+                assert!(
+                    (e - e_want).abs() < 1e-3,
+                    "{who} e={target} clip={clip}: measured {e}, expected {e_want}"
+                );
+                // Clipped, the contact ends when the force vanishes, before the overlap does (the table's convention).
+                let t = if clip {
+                    r.force_time()
+                } else {
+                    r.contact_time()
+                };
+                assert!(
+                    rel(t, t_want) < 5e-3,
+                    "{who} e={target} clip={clip}: t_c {t} vs {t_want}"
+                );
+                if !clip {
+                    assert!(
+                        rel(r.max("max_overlap"), dmax) < 5e-3,
+                        "{who} e={target}: delta_max {} vs {dmax}",
+                        r.max("max_overlap")
+                    );
+                }
             }
         }
     }
     // The scene file itself asks for restitution 0.5, force allowed to attract.
-    let r = run(&load(tmp.path(), "scenes/validation/case_d.toml", &[]));
-    assert!((r.final_snapshot().col("vz")[0] - 0.5).abs() < 1e-3);
+    for r in runs(&load(tmp.path(), "scenes/validation/case_d.toml", &[])) {
+        let who = &r.label;
+        assert!((r.final_snapshot().col("vz")[0] - 0.5).abs() < 1e-3);
+    }
 }
 
 /// Case E: local damping on the linear wall contact. e within 1e-3, t_c within 1 %, delta_max within 0.5 %.
@@ -270,23 +283,25 @@ fn case_e_local_damping() {
             "scenes/validation/case_e.toml",
             &[("materials[0].local_damping", f(alpha))],
         );
-        let r = run(&scene);
-        let e = r.final_snapshot().col("vz")[0];
-        eprintln!(
-            "case E alpha={alpha}: e err {:.2e}, t_c err {:.2e}",
-            (e - e_want).abs(),
-            rel(r.contact_time(), tc)
-        );
-        assert!(
-            (e - e_want).abs() < 1e-3,
-            "alpha={alpha}: e {e} vs {e_want}"
-        );
-        let t = r.contact_time();
-        assert!(rel(t, tc) < 1e-2, "alpha={alpha}: t_c {t} vs {tc}");
-        assert!(
-            rel(r.max("max_overlap"), dmax) < 5e-3,
-            "alpha={alpha}: delta_max {}",
-            r.max("max_overlap")
-        );
+        for r in runs(&scene) {
+            let who = &r.label;
+            let e = r.final_snapshot().col("vz")[0];
+            eprintln!(
+                "{who} case E alpha={alpha}: e err {:.2e}, t_c err {:.2e}",
+                (e - e_want).abs(),
+                rel(r.contact_time(), tc)
+            );
+            assert!(
+                (e - e_want).abs() < 1e-3,
+                "{who} alpha={alpha}: e {e} vs {e_want}"
+            );
+            let t = r.contact_time();
+            assert!(rel(t, tc) < 1e-2, "{who} alpha={alpha}: t_c {t} vs {tc}");
+            assert!(
+                rel(r.max("max_overlap"), dmax) < 5e-3,
+                "{who} alpha={alpha}: delta_max {}",
+                r.max("max_overlap")
+            );
+        }
     }
 }

@@ -3,7 +3,7 @@ pub mod run;
 
 use crate::cpu;
 use crate::physics::material::MaterialModel;
-use crate::scene::{self, Scene};
+use crate::scene::{self, Backend, Scene};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,9 +24,9 @@ enum Command {
     /// Run a scene and write series.csv, particle snapshots and summary.json.
     Run {
         scene: PathBuf,
-        /// Engine; only "cpu" in this build.
-        #[arg(long, default_value = "cpu")]
-        backend: String,
+        /// Engine: auto (the GPU on a hardware adapter, else the CPU), cpu or gpu [default: the scene's backend].
+        #[arg(long)]
+        backend: Option<String>,
         /// Output directory (default: the scene's output.dir, else out/<scene name>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -36,6 +36,8 @@ enum Command {
     },
     /// Validate a scene and print what a run would do.
     Check { scene: PathBuf },
+    /// Print the GPU adapter, its limits and optional features.
+    Info,
 }
 
 pub fn main() -> ExitCode {
@@ -57,25 +59,32 @@ fn dispatch(command: Command) -> Result<(), String> {
             out,
             force,
         } => {
-            if backend != "cpu" {
-                return Err(format!(
-                    "--backend {backend}: this build has only the \"cpu\" engine"
-                ));
-            }
+            let backend = match backend.as_deref() {
+                None => None,
+                Some(b) => Some(
+                    Backend::parse(b)
+                        .ok_or_else(|| format!("--backend {b}: must be auto, cpu or gpu"))?,
+                ),
+            };
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
             let opts = run::RunOptions {
                 out,
                 force,
                 progress: true,
+                backend,
             };
             let report = run::run_scene(&s, &opts).map_err(|e| e.to_string())?;
+            if let Some(note) = &report.note {
+                eprintln!("note: {note}");
+            }
             let m = &report.summary;
             println!(
-                "{}: {} spheres, {} steps of {:.3e} s in {:.2} s ({:.3e} particle-steps/s); output in {}",
+                "{}: {} spheres, {} steps of {:.3e} s on {} in {:.2} s ({:.3e} particle-steps/s); output in {}",
                 scene.display(),
                 m.spheres,
                 m.steps_done,
                 m.dt,
+                m.backend,
                 m.wall_time_s,
                 m.particle_steps_per_s,
                 report.dir.display()
@@ -85,6 +94,11 @@ fn dispatch(command: Command) -> Result<(), String> {
         Command::Check { scene } => {
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
             print!("{}", describe(&s));
+            Ok(())
+        }
+        Command::Info => {
+            let ctx = crate::gpu::GpuContext::new().map_err(|e| e.to_string())?;
+            print!("{}", ctx.describe());
             Ok(())
         }
     }
@@ -98,7 +112,10 @@ pub fn describe(s: &Scene) -> String {
         (a.min(x.radius), b.max(x.radius))
     });
     out += &format!("scene        {}\n", s.file.display());
-    out += &format!("backend      cpu (f64 reference)\n");
+    out += &format!(
+        "backend      {:?} (auto: the GPU on a hardware adapter, else the f64 CPU reference)\n",
+        s.backend
+    );
     out += &format!(
         "spheres      {} ({} fixed), radius {:.4e} .. {:.4e} m\n",
         s.spheres.len(),

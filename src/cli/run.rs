@@ -1,7 +1,9 @@
 //! The run loop shared by `wgdem run` and the tests: engine steps, outputs at intervals, progress, faults.
-use crate::cpu::{CpuEngine, EngineError};
+use crate::cpu::CpuEngine;
+use crate::engine::{Engine, EngineError};
+use crate::gpu::{GpuContext, GpuEngine, GpuError};
 use crate::io::output::{self, OutputError, Series, Summary};
-use crate::scene::Scene;
+use crate::scene::{Backend, Scene};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -14,12 +16,16 @@ pub struct RunOptions {
     pub force: bool,
     /// Show a progress bar (only drawn when stderr is a terminal).
     pub progress: bool,
+    /// Engine (overrides the scene's `simulation.backend`).
+    pub backend: Option<Backend>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error(transparent)]
     Output(#[from] OutputError),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
     #[error("{error}\nthe run stopped; what it wrote up to then is in {dir}")]
     Engine { error: EngineError, dir: PathBuf },
 }
@@ -29,13 +35,52 @@ pub enum RunError {
 pub struct RunReport {
     pub dir: PathBuf,
     pub summary: Summary,
+    /// A line about the engine choice worth telling the user (software adapter, no adapter).
+    pub note: Option<String>,
+}
+
+/// The engine for a scene: `gpu` needs an adapter; `auto` takes the GPU only on a hardware adapter.
+pub fn make_engine(
+    scene: &Scene,
+    backend: Backend,
+) -> Result<(Box<dyn Engine>, Option<String>), GpuError> {
+    match backend {
+        Backend::Cpu => Ok((Box::new(CpuEngine::new(scene)), None)),
+        Backend::Gpu => Ok((Box::new(GpuEngine::new(scene, GpuContext::new()?)?), None)),
+        Backend::Auto => match GpuContext::new() {
+            Ok(ctx) if !ctx.is_software() => Ok((Box::new(GpuEngine::new(scene, ctx)?), None)),
+            Ok(ctx) => Ok((
+                Box::new(CpuEngine::new(scene)),
+                Some(format!(
+                    "only a software GPU adapter ({}) is present: running on the cpu engine; --backend gpu forces it",
+                    ctx.info.name
+                )),
+            )),
+            Err(e) => Ok((
+                Box::new(CpuEngine::new(scene)),
+                Some(format!("no GPU adapter: running on the cpu engine ({e})")),
+            )),
+        },
+    }
 }
 
 /// Run a scene to the end, writing `series.csv`, snapshots and `summary.json` into the output directory.
 pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError> {
     let dir = opts.out.clone().unwrap_or_else(|| scene.output.dir.clone());
     output::prepare_dir(&dir, opts.force)?;
-    let mut engine = CpuEngine::new(scene);
+    let (engine, note) = make_engine(scene, opts.backend.unwrap_or(scene.backend))?;
+    run_with(scene, opts, engine, note)
+}
+
+/// `run_scene` with a given engine (tests pick the GPU adapter this way).
+pub fn run_with(
+    scene: &Scene,
+    opts: &RunOptions,
+    mut engine: Box<dyn Engine>,
+    note: Option<String>,
+) -> Result<RunReport, RunError> {
+    let dir = opts.out.clone().unwrap_or_else(|| scene.output.dir.clone());
+    output::prepare_dir(&dir, opts.force)?;
     let mut series = Series::new(&dir);
     let bar = progress_bar(scene.steps, opts.progress);
     let start = Instant::now();
@@ -43,20 +88,27 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
     let n = scene.spheres.len() as f64;
     let every = scene.output.every;
     let mut failure = None;
+    let mut last = None;
+    let mut done = 0;
     for k in 0..=scene.steps {
         if let Err(e) = engine.step_one() {
             failure = Some(e);
             break;
         }
         if k % every == 0 || k == scene.steps {
-            series.push(
-                engine.time,
-                engine.step,
-                &engine.energies(),
-                &engine.stats(),
-            );
-            if scene.output.snapshots || k == scene.steps {
-                output::write_snapshot(&dir, scene, &engine)?;
+            let snapshot = scene.output.snapshots || k == scene.steps;
+            match engine.observe(snapshot) {
+                Ok(obs) => {
+                    series.push(obs.time, obs.step, &obs.energies, &obs.stats);
+                    if snapshot {
+                        output::write_snapshot(&dir, scene, &obs)?;
+                    }
+                    last = Some(obs.energies);
+                }
+                Err(e) => {
+                    failure = Some(e);
+                    break;
+                }
             }
             if last_flush.elapsed() > Duration::from_secs(2) {
                 series.flush()?;
@@ -65,30 +117,31 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
         }
         if k < scene.steps {
             engine.step_two();
+            done = k + 1;
         }
         if k % 256 == 0 {
             let rate = n * k as f64 / start.elapsed().as_secs_f64().max(1e-9);
             bar.set_position(k);
             bar.set_message(format!(
                 "t = {:.4e} s, {:.3e} particle-steps/s",
-                engine.time, rate
+                k as f64 * scene.dt,
+                rate
             ));
         }
     }
     bar.finish_and_clear();
     series.flush()?;
     let wall = start.elapsed().as_secs_f64();
-    let done = engine.step;
-    let energies = engine.energies();
+    let energies = last.unwrap_or_default();
     let summary = Summary {
         scene: scene.file.display().to_string(),
-        backend: "cpu".into(),
+        backend: engine.label(),
         spheres: scene.spheres.len(),
         steps: scene.steps,
         steps_done: done,
         dt: scene.dt,
         dt_crit: scene.dt_crit,
-        simulated_time: engine.time,
+        simulated_time: done as f64 * scene.dt,
         wall_time_s: wall,
         particle_steps_per_s: n * done as f64 / wall.max(1e-9),
         status: match &failure {
@@ -100,7 +153,7 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
     };
     output::write_summary(&dir, &summary)?;
     match failure {
-        None => Ok(RunReport { dir, summary }),
+        None => Ok(RunReport { dir, summary, note }),
         Some(error) => Err(RunError::Engine { error, dir }),
     }
 }

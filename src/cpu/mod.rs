@@ -7,6 +7,8 @@ pub mod energy;
 pub mod integrate;
 
 use crate::Vec3;
+pub use crate::engine::EngineError;
+use crate::engine::{Engine, Observation, SphereRow};
 use crate::physics::PairLaw;
 use crate::scene::Scene;
 use broad_phase::CellGrid;
@@ -16,33 +18,6 @@ use nalgebra::UnitQuaternion;
 
 /// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count.
 pub(crate) const CHUNK: usize = 2048;
-
-/// Why a run had to stop.
-#[derive(Debug, thiserror::Error)]
-pub enum EngineError {
-    #[error(
-        "step {step} (t = {time:.6e} s): sphere {sphere} has a non-finite {what}; the run is unstable (dt = {dt:.3e} s, dt_crit = {dt_crit:.3e} s)"
-    )]
-    NonFinite {
-        step: u64,
-        time: f64,
-        sphere: usize,
-        what: &'static str,
-        dt: f64,
-        dt_crit: f64,
-    },
-    #[error(
-        "step {step} (t = {time:.6e} s): energy runaway — the energy balance is off by {residual:.3e} J against {scale:.3e} J in play; dt = {dt:.3e} s is too large (dt_crit = {dt_crit:.3e} s)"
-    )]
-    EnergyRunaway {
-        step: u64,
-        time: f64,
-        residual: f64,
-        scale: f64,
-        dt: f64,
-        dt_crit: f64,
-    },
-}
 
 /// Contact statistics of one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -319,5 +294,44 @@ impl CpuEngine {
             });
         }
         Ok(())
+    }
+}
+
+impl Engine for CpuEngine {
+    fn step_one(&mut self) -> Result<(), EngineError> {
+        CpuEngine::step_one(self)
+    }
+
+    fn step_two(&mut self) {
+        CpuEngine::step_two(self)
+    }
+
+    fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
+        let rows = if spheres {
+            let z = self.coordination();
+            let s = &self.spheres;
+            (0..s.len())
+                .map(|i| SphereRow {
+                    position: s.position[i],
+                    velocity: s.velocity_at_step(i),
+                    spin: s.spin_at_step(i),
+                    force: s.force[i],
+                    coordination: z[i],
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Observation {
+            step: self.step,
+            time: self.time,
+            energies: self.report,
+            stats: self.stats,
+            spheres: rows,
+        })
+    }
+
+    fn label(&self) -> String {
+        "cpu".into()
     }
 }

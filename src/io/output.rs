@@ -1,5 +1,6 @@
 //! Atomic file writing and the writers of `series.csv`, `particles_NNNNNN.csv` and `summary.json`.
-use crate::cpu::{ContactStats, CpuEngine, Energies};
+use crate::cpu::{ContactStats, Energies};
+use crate::engine::Observation;
 use crate::scene::Scene;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -105,25 +106,19 @@ impl Series {
 pub const SNAPSHOT_HEADER: &str =
     "id,x,y,z,vx,vy,vz,wx,wy,wz,radius,material,fixed,fx,fy,fz,coordination";
 
-/// `particles_NNNNNN.csv` at the current step: positions at t, velocities and spins at t (the mean of the two
+/// `particles_NNNNNN.csv` at the observed step: positions at t, velocities and spins at t (the mean of the two
 /// half steps), contact force sum, and the number of contacts.
 pub fn write_snapshot(
     dir: &Path,
     scene: &Scene,
-    engine: &CpuEngine,
+    obs: &Observation,
 ) -> Result<PathBuf, OutputError> {
-    let s = &engine.spheres;
-    let z = engine.coordination();
-    let mut text = String::with_capacity(200 * (s.len() + 1));
+    let mut text = String::with_capacity(200 * (obs.spheres.len() + 1));
     text.push_str(SNAPSHOT_HEADER);
     text.push('\n');
-    for i in 0..s.len() {
-        let (p, v, w, f) = (
-            s.position[i],
-            s.velocity_at_step(i),
-            s.spin_at_step(i),
-            s.force[i],
-        );
+    for (i, row) in obs.spheres.iter().enumerate() {
+        let (p, v, w, f) = (row.position, row.velocity, row.spin, row.force);
+        let b = &scene.spheres[i];
         let _ = writeln!(
             text,
             "{i},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{:e},{}",
@@ -136,16 +131,16 @@ pub fn write_snapshot(
             w.x,
             w.y,
             w.z,
-            s.radius[i],
-            scene.materials[s.material[i] as usize].name,
-            s.fixed[i] as u8,
+            b.radius,
+            scene.materials[b.material].name,
+            b.fixed as u8,
             f.x,
             f.y,
             f.z,
-            z[i]
+            row.coordination
         );
     }
-    let path = dir.join(format!("particles_{:06}.csv", engine.step));
+    let path = dir.join(format!("particles_{:06}.csv", obs.step));
     atomic_write(&path, text.as_bytes())?;
     Ok(path)
 }

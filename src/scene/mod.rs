@@ -54,9 +54,26 @@ pub struct Wall {
     pub deformable: bool,
 }
 
+/// Which engine runs a scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Backend {
+    /// The f64 CPU reference.
     Cpu,
+    /// The wgpu engine (fails without an adapter).
+    Gpu,
+    /// The GPU on a hardware adapter, else the CPU.
+    Auto,
+}
+
+impl Backend {
+    pub fn parse(word: &str) -> Option<Backend> {
+        match word {
+            "cpu" => Some(Backend::Cpu),
+            "gpu" => Some(Backend::Gpu),
+            "auto" => Some(Backend::Auto),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -257,23 +274,13 @@ impl Resolver<'_> {
             }
             d => return Err(self.invalid("simulation.dimension", d, "must be 3 (spheres)")),
         };
-        let backend = match sim.backend.as_str() {
-            "cpu" => Backend::Cpu,
-            "gpu" => {
-                return Err(self.invalid(
-                    "simulation.backend",
-                    "\"gpu\"",
-                    "this build has no GPU engine yet; use \"cpu\"",
-                ));
-            }
-            other => {
-                return Err(self.invalid(
-                    "simulation.backend",
-                    format!("\"{other}\""),
-                    "must be \"cpu\"",
-                ));
-            }
-        };
+        let backend = Backend::parse(&sim.backend).ok_or_else(|| {
+            self.invalid(
+                "simulation.backend",
+                format!("\"{}\"", sim.backend),
+                "must be \"auto\", \"cpu\" or \"gpu\"",
+            )
+        })?;
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let materials = self.materials(&f)?;
         let (spheres, provenance) = self.spheres(&f, &materials)?;

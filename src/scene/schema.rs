@@ -50,7 +50,7 @@ fn default_dt() -> DtSpec {
     DtSpec::Word("auto".into())
 }
 fn default_backend() -> String {
-    "cpu".into()
+    "auto".into()
 }
 
 #[derive(Debug, Deserialize)]

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use wgdem::cli::run::{RunOptions, run_scene};
+use wgdem::cli::run::RunOptions;
 use wgdem::scene::{self, Scene};
 
 pub fn repo(path: &str) -> PathBuf {
@@ -121,6 +121,8 @@ pub struct Run {
     pub dir: tempfile::TempDir,
     pub series: Table,
     pub dt: f64,
+    /// The engine it ran on.
+    pub label: String,
 }
 
 impl Run {
@@ -165,21 +167,79 @@ impl Run {
     }
 }
 
-/// Run a loaded scene into a fresh temporary directory.
-pub fn run(scene: &Scene) -> Run {
+/// An engine to run tests on.
+#[derive(Clone, Copy, Debug)]
+pub enum Kind {
+    Cpu,
+    Gpu(wgpu::Backends),
+}
+
+/// The GPU backends to test: the one `WGPU_BACKEND` names, else Vulkan (lavapipe) and GL (llvmpipe). Each must
+/// have an adapter; outside CI a missing one is reported and skipped, in CI (CI=true) it fails the test.
+pub fn gpu_kinds() -> Vec<Kind> {
+    let wanted = match wgpu::Backends::from_env() {
+        Some(b) => vec![b],
+        None => vec![wgpu::Backends::VULKAN, wgpu::Backends::GL],
+    };
+    let mut kinds = Vec::new();
+    for b in wanted {
+        match wgdem::gpu::GpuContext::with_backends(b) {
+            Ok(_) => kinds.push(Kind::Gpu(b)),
+            Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+                panic!("no GPU adapter for {b:?} in CI: {e}")
+            }
+            Err(e) => eprintln!("skipping the GPU on {b:?}: {e}"),
+        }
+    }
+    kinds
+}
+
+/// The CPU reference and every GPU backend to test.
+pub fn kinds() -> Vec<Kind> {
+    let mut k = vec![Kind::Cpu];
+    k.extend(gpu_kinds());
+    k
+}
+
+pub fn engine(scene: &Scene, kind: Kind) -> Box<dyn wgdem::engine::Engine> {
+    match kind {
+        Kind::Cpu => Box::new(wgdem::cpu::CpuEngine::new(scene)),
+        Kind::Gpu(b) => {
+            let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap_or_else(|e| panic!("{e}"));
+            Box::new(wgdem::gpu::GpuEngine::new(scene, ctx).unwrap_or_else(|e| panic!("{e}")))
+        }
+    }
+}
+
+/// Run a loaded scene on one engine into a fresh temporary directory.
+pub fn run_on(scene: &Scene, kind: Kind) -> Run {
     let dir = tempfile::tempdir().expect("tempdir");
     let opts = RunOptions {
         out: Some(dir.path().to_path_buf()),
         force: true,
         progress: false,
+        ..Default::default()
     };
-    run_scene(scene, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let e = engine(scene, kind);
+    let label = e.label();
+    wgdem::cli::run::run_with(scene, &opts, e, None).unwrap_or_else(|e| panic!("{label}: {e}"));
     let series = Table::read(&dir.path().join("series.csv"));
     Run {
         dir,
         series,
         dt: scene.dt,
+        label,
     }
+}
+
+/// Run a loaded scene on the CPU reference.
+pub fn run(scene: &Scene) -> Run {
+    run_on(scene, Kind::Cpu)
+}
+
+/// Run a loaded scene on every engine.
+pub fn runs(scene: &Scene) -> Vec<Run> {
+    kinds().into_iter().map(|k| run_on(scene, k)).collect()
 }
 
 /// Relative difference.

@@ -1,0 +1,124 @@
+// Stage `contacts`: per-sphere contact lists of variable length (count, prefix sum, fill), each sorted by partner
+// id, with the tangential history carried over from the previous step's list by partner id. A list that would
+// exceed the capacity raises the overflow flag and writes nothing (the host grows it and redoes the steps).
+// Rust: `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
+//! include shared/params.wgsl
+//! include shared/status.wgsl
+//! include shared/grid.wgsl
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(3) var<storage, read> sorted: array<u32>;
+// n + 1 entries: counts, scanned in place into offsets (entry n = total).
+@group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
+@group(0) @binding(5) var<storage, read_write> partners: array<u32>;
+@group(0) @binding(6) var<storage, read_write> history: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> old_offsets: array<u32>;
+@group(0) @binding(8) var<storage, read> old_partners: array<u32>;
+@group(0) @binding(9) var<storage, read> old_history: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> status: Status;
+@group(0) @binding(11) var<storage, read> pos_lo: array<vec4<f32>>;
+
+fn touching(i: u32, j: u32) -> bool {
+    let a = pos[i];
+    let b = pos[j];
+    let d = separation(a.xyz, pos_lo[i].xyz, b.xyz, pos_lo[j].xyz);
+    let reach = a.w + b.w;
+    return dot(d, d) < reach * reach;
+}
+
+// Visits the partners of sphere i cell by cell; writes them from `write_at` when `write` is set.
+fn visit(i: u32, write: bool, write_at: u32) -> u32 {
+    let c = vec3<i32>(cell_coords(pos[i].xyz));
+    let dims = vec3<i32>(params.grid_dims.xyz);
+    var count = 0u;
+    for (var dz = -1; dz <= 1; dz = dz + 1) {
+        for (var dy = -1; dy <= 1; dy = dy + 1) {
+            for (var dx = -1; dx <= 1; dx = dx + 1) {
+                let q = c + vec3<i32>(dx, dy, dz);
+                if (any(q < vec3<i32>(0)) || any(q >= dims)) {
+                    continue;
+                }
+                let cell = cell_linear(vec3<u32>(q));
+                for (var k = cell_start[cell]; k < cell_start[cell + 1u]; k = k + 1u) {
+                    let j = sorted[k];
+                    if (j != i && touching(i, j)) {
+                        if (write) {
+                            partners[write_at + count] = j;
+                        }
+                        count = count + 1u;
+                    }
+                }
+            }
+        }
+    }
+    return count;
+}
+
+@compute @workgroup_size(64)
+fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = thread_index(gid);
+    if (i == 0u) {
+        offsets[params.n] = 0u;
+    }
+    if (i >= params.n) {
+        return;
+    }
+    offsets[i] = visit(i, false, 0u);
+}
+
+@compute @workgroup_size(64)
+fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = thread_index(gid);
+    let total = offsets[params.n];
+    if (i == 0u) {
+        atomicStore(&status.contacts, total);
+        atomicMax(&status.max_contacts, total);
+    }
+    if (total > params.capacity) {
+        if (i == 0u) {
+            atomicStore(&status.overflow, 1u);
+        }
+        return;
+    }
+    if (i >= params.n) {
+        return;
+    }
+    let s = offsets[i];
+    let e = s + visit(i, true, s);
+    // Sort by partner id (insertion sort: lists are short).
+    for (var a = s + 1u; a < e; a = a + 1u) {
+        let v = partners[a];
+        var b = a;
+        loop {
+            if (b <= s || partners[b - 1u] <= v) {
+                break;
+            }
+            partners[b] = partners[b - 1u];
+            b = b - 1u;
+        }
+        partners[b] = v;
+    }
+    // Carry the history of surviving contacts: binary search of the old list of i.
+    let os = old_offsets[i];
+    let oe = old_offsets[i + 1u];
+    for (var k = s; k < e; k = k + 1u) {
+        let j = partners[k];
+        var lo = os;
+        var hi = oe;
+        while (lo < hi) {
+            let mid = (lo + hi) / 2u;
+            if (old_partners[mid] < j) {
+                lo = mid + 1u;
+            } else {
+                hi = mid;
+            }
+        }
+        var h = vec4<f32>(0.0);
+        if (lo < oe && old_partners[lo] == j) {
+            h = old_history[lo];
+        }
+        history[k] = h;
+    }
+}

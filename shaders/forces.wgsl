@@ -1,0 +1,130 @@
+// Stage `forces`: each sphere gathers the forces and torques of its own contacts (spheres and walls) without
+// float atomics. Every pair is computed in the canonical orientation (lower id = body i), so both partners get
+// exactly opposite forces and identical histories. Rust: `gpu::forces` (CPU twin: `cpu::contacts`).
+//! include shared/params.wgsl
+//! include shared/contact.wgsl
+
+// Twin of Rust `gpu::layout::GpuWall`.
+struct Wall {
+    // xyz = position at t = 0.
+    origin: vec4<f32>,
+    // xyz = unit normal into the domain.
+    normal: vec4<f32>,
+    // xyz = constant velocity.
+    velocity: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> spin: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> props: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> material: array<u32>;
+// n_materials^2 sphere laws, then n_materials * n_walls wall laws.
+@group(0) @binding(6) var<storage, read> laws: array<Law>;
+@group(0) @binding(7) var<storage, read> walls: array<Wall>;
+@group(0) @binding(8) var<storage, read> offsets: array<u32>;
+@group(0) @binding(9) var<storage, read> partners: array<u32>;
+@group(0) @binding(10) var<storage, read_write> history: array<vec4<f32>>;
+// n * n_walls entries: xyz = shear history, w = 1 while in contact.
+@group(0) @binding(11) var<storage, read_write> wall_history: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read_write> force: array<vec4<f32>>;
+@group(0) @binding(13) var<storage, read_write> torque: array<vec4<f32>>;
+// x = contacts, y = largest overlap, z = largest normal force, w = strain energy share.
+@group(0) @binding(14) var<storage, read_write> diag: array<vec4<f32>>;
+@group(0) @binding(15) var<storage, read> status: StatusView;
+// Low parts of the positions (see `separation`).
+@group(0) @binding(16) var<storage, read> pos_lo: array<vec4<f32>>;
+
+const FIXED: u32 = 0x80000000u;
+
+fn relative_velocity(vi: vec3<f32>, wi: vec3<f32>, vj: vec3<f32>, wj: vec3<f32>, n: vec3<f32>, arm_i: f32, arm_j: f32) -> vec3<f32> {
+    return (vj + cross(wj, -n * arm_j)) - (vi + cross(wi, n * arm_i));
+}
+
+fn effective_mass(i: u32, j: u32) -> f32 {
+    let mi = props[i].z;
+    let mj = props[j].z;
+    let fi = (material[i] & FIXED) != 0u;
+    let fj = (material[j] & FIXED) != 0u;
+    if (fi && fj) {
+        return 0.5 * (mi + mj);
+    }
+    if (fi) {
+        return mj;
+    }
+    if (fj) {
+        return mi;
+    }
+    return mi * mj / (mi + mj);
+}
+
+@compute @workgroup_size(64)
+fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let me = thread_index(gid);
+    if (me >= params.n) {
+        return;
+    }
+    let dt = params.gravity.w;
+    let nm = params.n_materials;
+    var f = vec3<f32>(0.0);
+    var t = vec3<f32>(0.0);
+    var d = vec4<f32>(0.0);
+    for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
+        let other = partners[k];
+        let i = min(me, other);
+        let j = max(me, other);
+        let pi = pos[i];
+        let pj = pos[j];
+        let dv = separation(pi.xyz, pos_lo[i].xyz, pj.xyz, pos_lo[j].xyz);
+        let dist = length(dv);
+        let n = dv / dist;
+        let overlap = pi.w + pj.w - dist;
+        let arm_i = pi.w - 0.5 * overlap;
+        let arm_j = pj.w - 0.5 * overlap;
+        let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
+        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
+        let law = laws[(material[i] & ~FIXED) * nm + (material[j] & ~FIXED)];
+        let out = contact_force(law, geo, history[k].xyz, dt);
+        history[k] = vec4<f32>(out.shear, 0.0);
+        if (me == j) {
+            f = f + out.force_on_j;
+            t = t + cross(-n * arm_j, out.force_on_j);
+        } else {
+            f = f - out.force_on_j;
+            t = t + cross(n * arm_i, -out.force_on_j);
+        }
+        d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * out.strain_energy);
+    }
+    let p = pos[me];
+    let mat = material[me] & ~FIXED;
+    let time = f32(status.step) * dt;
+    for (var w = 0u; w < params.n_walls; w = w + 1u) {
+        let wall = walls[w];
+        let n = wall.normal.xyz;
+        let point = wall.origin.xyz + wall.velocity.xyz * time;
+        // r - (x - point).n with x = hi + lo: the large parts cancel exactly near contact, then lo corrects.
+        let overlap = (p.w - dot(p.xyz - point, n)) - dot(pos_lo[me].xyz, n);
+        let slot = me * params.n_walls + w;
+        if (overlap <= 0.0) {
+            wall_history[slot] = vec4<f32>(0.0);
+            continue;
+        }
+        let arm = p.w - 0.5 * overlap;
+        let u = relative_velocity(wall.velocity.xyz, vec3<f32>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
+        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz, n) * dt, p.w, props[me].z);
+        let law = laws[nm * nm + mat * params.n_walls + w];
+        var before = vec3<f32>(0.0);
+        if (wall_history[slot].w > 0.5) {
+            before = wall_history[slot].xyz;
+        }
+        let out = contact_force(law, geo, before, dt);
+        wall_history[slot] = vec4<f32>(out.shear, 1.0);
+        f = f + out.force_on_j;
+        t = t + cross(-n * arm, out.force_on_j);
+        d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy);
+    }
+    force[me] = vec4<f32>(f, 0.0);
+    torque[me] = vec4<f32>(t, 0.0);
+    diag[me] = d;
+}

@@ -1,0 +1,60 @@
+// Stage `scan`: exclusive prefix sum of u32 counts in blocks of 256, with block sums scanned level by level.
+// Rust: `gpu::scan` (dispatch and CPU twin `gpu::scan::twin`).
+
+// Twin of Rust `gpu::layout::GpuScanParams`.
+struct ScanParams {
+    count: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(0) var<uniform> sp: ScanParams;
+@group(0) @binding(1) var<storage, read_write> data: array<u32>;
+@group(0) @binding(2) var<storage, read_write> block_sums: array<u32>;
+
+var<workgroup> tile: array<u32, 256>;
+
+@compute @workgroup_size(256)
+fn scan_blocks(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let block = wid.x + wid.y * groups.x;
+    let i = block * 256u + lid.x;
+    var v = 0u;
+    if (i < sp.count) {
+        v = data[i];
+    }
+    tile[lid.x] = v;
+    workgroupBarrier();
+    for (var offset = 1u; offset < 256u; offset = offset * 2u) {
+        var t = 0u;
+        if (lid.x >= offset) {
+            t = tile[lid.x - offset];
+        }
+        workgroupBarrier();
+        tile[lid.x] = tile[lid.x] + t;
+        workgroupBarrier();
+    }
+    if (i < sp.count) {
+        data[i] = tile[lid.x] - v;
+    }
+    if (lid.x == 255u && block * 256u < sp.count) {
+        block_sums[block] = tile[255u];
+    }
+}
+
+@compute @workgroup_size(256)
+fn scan_add(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let block = wid.x + wid.y * groups.x;
+    let i = block * 256u + lid.x;
+    if (i < sp.count) {
+        data[i] = data[i] + block_sums[block];
+    }
+}

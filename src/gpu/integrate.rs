@@ -1,0 +1,25 @@
+//! Stage `integrate` (`shaders/integrate.wgsl`): step one (velocities, local damping, gravity, fixed spheres) and
+//! step two (positions, orientations). CPU twin: `cpu::integrate`.
+use super::GpuError;
+use super::kernel::{Slot, Stage};
+
+pub const SLOTS: [Slot; 13] = [
+    Slot::Uniform,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::Read,
+    Slot::Read,
+    Slot::Read,
+    Slot::Read,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+];
+pub const ENTRIES: [&str; 2] = ["integrate_velocities", "advance_positions"];
+
+pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
+    Stage::new(device, "integrate", &SLOTS, &ENTRIES, &[])
+}

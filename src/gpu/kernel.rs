@@ -1,0 +1,131 @@
+//! Kernels apart from buffers (wgmath style): a `Stage` is one WGSL file with its explicit bind-group layout and
+//! one pipeline per entry point; `dispatch` runs one entry point over a number of threads.
+use super::GpuError;
+use std::collections::HashMap;
+
+/// How a stage binds a buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slot {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// Threads per row of a two-dimensional dispatch (WGSL `Params::row_threads`), for workgroups of 64.
+pub const ROW_THREADS: u32 = 65535 * 64;
+
+pub struct Stage {
+    pub name: &'static str,
+    layout: wgpu::BindGroupLayout,
+    pipelines: HashMap<&'static str, wgpu::ComputePipeline>,
+}
+
+impl Stage {
+    pub fn new(
+        device: &wgpu::Device,
+        name: &'static str,
+        slots: &[Slot],
+        entries: &[&'static str],
+        constants: &[(&str, f64)],
+    ) -> Result<Stage, GpuError> {
+        let source = super::shader::source(name).map_err(GpuError::Shader)?;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(name),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = slots
+            .iter()
+            .enumerate()
+            .map(|(k, slot)| wgpu::BindGroupLayoutEntry {
+                binding: k as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match slot {
+                        Slot::Uniform => wgpu::BufferBindingType::Uniform,
+                        Slot::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                        Slot::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(name),
+            entries: &layout_entries,
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(name),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let mut pipelines = HashMap::new();
+        for &entry in entries {
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    zero_initialize_workgroup_memory: true,
+                },
+                cache: None,
+            });
+            pipelines.insert(entry, pipeline);
+        }
+        Ok(Stage {
+            name,
+            layout,
+            pipelines,
+        })
+    }
+
+    /// A bind group with `buffers[k]` at binding k.
+    pub fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(k, b)| wgpu::BindGroupEntry {
+                binding: k as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(self.name),
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    /// Run `entry` over `threads` threads of workgroups of `workgroup`.
+    pub fn dispatch(
+        &self,
+        pass: &mut wgpu::ComputePass<'_>,
+        entry: &str,
+        group: &wgpu::BindGroup,
+        threads: u32,
+        workgroup: u32,
+    ) {
+        let Some(pipeline) = self.pipelines.get(entry) else {
+            return;
+        };
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, group, &[]);
+        let (x, y) = workgroups(threads, workgroup);
+        if x > 0 {
+            pass.dispatch_workgroups(x, y, 1);
+        }
+    }
+}
+
+/// Workgroup counts for `threads` threads: one row of up to 65,535 groups, more rows if needed.
+pub fn workgroups(threads: u32, workgroup: u32) -> (u32, u32) {
+    let groups = threads.div_ceil(workgroup);
+    if groups <= 65535 {
+        (groups, 1)
+    } else {
+        (65535, groups.div_ceil(65535))
+    }
+}

@@ -1,0 +1,204 @@
+//! The structs shared with WGSL, byte for byte: `#[repr(C)]`, `Pod`, 4-byte scalars and 16-byte vectors, named
+//! padding, a size assertion beside each. Each names its WGSL twin; `tests/gpu_layout.rs` checks them with naga.
+use bytemuck::{Pod, Zeroable};
+
+/// WGSL twin: `Params` in `shaders/shared/params.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuParams {
+    pub n: u32,
+    pub n_walls: u32,
+    pub n_materials: u32,
+    pub capacity: u32,
+    /// Cells along x, y, z; w = total cells.
+    pub grid_dims: [u32; 4],
+    /// xyz = lower corner; w = 1 / cell edge.
+    pub grid_origin: [f32; 4],
+    /// xyz = gravity; w = dt.
+    pub gravity: [f32; 4],
+    pub row_threads: u32,
+    /// Exactly 1.0 (keeps the compiler from simplifying error-free sums away).
+    pub unit: f32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+const _: () = assert!(std::mem::size_of::<GpuParams>() == 80);
+
+/// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in `shaders/shared/params.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuStatus {
+    /// Steps completed on the device.
+    pub step: u32,
+    /// Set when a contact list did not fit its capacity.
+    pub overflow: u32,
+    /// Directed contact entries (each sphere–sphere contact twice) at the last detection.
+    pub contacts: u32,
+    /// The most entries any detection needed since the status was reset.
+    pub max_contacts: u32,
+}
+const _: () = assert!(std::mem::size_of::<GpuStatus>() == 16);
+
+/// WGSL twin: `Law` in `shaders/shared/contact.wgsl` (a resolved `physics::PairLaw`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuLaw {
+    /// Linear: kn; Hertz–Mindlin: E*.
+    pub k_normal: f32,
+    /// Linear: ks; Hertz–Mindlin: G*.
+    pub k_shear: f32,
+    pub friction: f32,
+    pub damping_ratio_normal: f32,
+    pub damping_ratio_shear: f32,
+    /// 1.0 when the normal force is clipped at zero.
+    pub clip_attractive: f32,
+    pub _pad0: f32,
+    pub _pad1: f32,
+}
+const _: () = assert!(std::mem::size_of::<GpuLaw>() == 32);
+
+/// WGSL twin: `Wall` in `shaders/forces.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuWall {
+    /// xyz = position at t = 0.
+    pub origin: [f32; 4],
+    /// xyz = unit normal into the domain.
+    pub normal: [f32; 4],
+    /// xyz = constant velocity.
+    pub velocity: [f32; 4],
+}
+const _: () = assert!(std::mem::size_of::<GpuWall>() == 48);
+
+/// WGSL twin: `ScanParams` in `shaders/scan.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuScanParams {
+    pub count: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+const _: () = assert!(std::mem::size_of::<GpuScanParams>() == 16);
+
+/// Field offsets of each struct, for the layout test against naga's reflection of the WGSL twins.
+pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
+    use std::mem::offset_of;
+    vec![
+        (
+            "Params",
+            vec![
+                ("n", offset_of!(GpuParams, n)),
+                ("n_walls", offset_of!(GpuParams, n_walls)),
+                ("n_materials", offset_of!(GpuParams, n_materials)),
+                ("capacity", offset_of!(GpuParams, capacity)),
+                ("grid_dims", offset_of!(GpuParams, grid_dims)),
+                ("grid_origin", offset_of!(GpuParams, grid_origin)),
+                ("gravity", offset_of!(GpuParams, gravity)),
+                ("row_threads", offset_of!(GpuParams, row_threads)),
+                ("unit", offset_of!(GpuParams, unit)),
+                ("_pad1", offset_of!(GpuParams, _pad1)),
+                ("_pad2", offset_of!(GpuParams, _pad2)),
+            ],
+        ),
+        (
+            "StatusView",
+            vec![
+                ("step", offset_of!(GpuStatus, step)),
+                ("overflow", offset_of!(GpuStatus, overflow)),
+                ("contacts", offset_of!(GpuStatus, contacts)),
+                ("max_contacts", offset_of!(GpuStatus, max_contacts)),
+            ],
+        ),
+        (
+            "Law",
+            vec![
+                ("k_normal", offset_of!(GpuLaw, k_normal)),
+                ("k_shear", offset_of!(GpuLaw, k_shear)),
+                ("friction", offset_of!(GpuLaw, friction)),
+                (
+                    "damping_ratio_normal",
+                    offset_of!(GpuLaw, damping_ratio_normal),
+                ),
+                (
+                    "damping_ratio_shear",
+                    offset_of!(GpuLaw, damping_ratio_shear),
+                ),
+                ("clip_attractive", offset_of!(GpuLaw, clip_attractive)),
+                ("_pad0", offset_of!(GpuLaw, _pad0)),
+                ("_pad1", offset_of!(GpuLaw, _pad1)),
+            ],
+        ),
+        (
+            "Wall",
+            vec![
+                ("origin", offset_of!(GpuWall, origin)),
+                ("normal", offset_of!(GpuWall, normal)),
+                ("velocity", offset_of!(GpuWall, velocity)),
+            ],
+        ),
+        (
+            "ProbeInput",
+            vec![
+                ("normal_overlap", offset_of!(GpuProbeInput, normal_overlap)),
+                ("velocity_twist", offset_of!(GpuProbeInput, velocity_twist)),
+                ("shear", offset_of!(GpuProbeInput, shear)),
+                ("misc", offset_of!(GpuProbeInput, misc)),
+            ],
+        ),
+        (
+            "ProbeOutput",
+            vec![
+                ("force", offset_of!(GpuProbeOutput, force)),
+                ("viscous", offset_of!(GpuProbeOutput, viscous)),
+                ("shear", offset_of!(GpuProbeOutput, shear)),
+                ("extra", offset_of!(GpuProbeOutput, extra)),
+            ],
+        ),
+        (
+            "ScanParams",
+            vec![
+                ("count", offset_of!(GpuScanParams, count)),
+                ("_pad0", offset_of!(GpuScanParams, _pad0)),
+                ("_pad1", offset_of!(GpuScanParams, _pad1)),
+                ("_pad2", offset_of!(GpuScanParams, _pad2)),
+            ],
+        ),
+    ]
+}
+
+/// Sizes of the structs, by WGSL name.
+pub fn sizes() -> Vec<(&'static str, usize)> {
+    vec![
+        ("Params", std::mem::size_of::<GpuParams>()),
+        ("StatusView", std::mem::size_of::<GpuStatus>()),
+        ("Law", std::mem::size_of::<GpuLaw>()),
+        ("Wall", std::mem::size_of::<GpuWall>()),
+        ("ScanParams", std::mem::size_of::<GpuScanParams>()),
+        ("ProbeInput", std::mem::size_of::<GpuProbeInput>()),
+        ("ProbeOutput", std::mem::size_of::<GpuProbeOutput>()),
+    ]
+}
+
+/// WGSL twin: `ProbeInput` in `shaders/contact_law_probe.wgsl` (test kernel of the contact law).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuProbeInput {
+    pub normal_overlap: [f32; 4],
+    pub velocity_twist: [f32; 4],
+    pub shear: [f32; 4],
+    /// R*, m*, dt, law index.
+    pub misc: [f32; 4],
+}
+const _: () = assert!(std::mem::size_of::<GpuProbeInput>() == 64);
+
+/// WGSL twin: `ProbeOutput` in `shaders/contact_law_probe.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuProbeOutput {
+    pub force: [f32; 4],
+    pub viscous: [f32; 4],
+    pub shear: [f32; 4],
+    pub extra: [f32; 4],
+}
+const _: () = assert!(std::mem::size_of::<GpuProbeOutput>() == 64);

@@ -1,0 +1,940 @@
+//! The wgpu engine: the same scene on WGSL compute shaders, f32 structure-of-arrays buffers, every stage on the
+//! device. The host reads back only to observe (output steps) and to check the contact-list capacity every
+//! `CHECK_EVERY` steps. Stages: `hash`, `scan`, `contacts`, `forces`, `integrate` (one WGSL file each).
+pub mod contacts;
+pub mod context;
+pub mod forces;
+pub mod hash;
+pub mod integrate;
+pub mod kernel;
+pub mod layout;
+pub mod scan;
+pub mod shader;
+
+use crate::Vec3;
+use crate::cpu::{ContactStats, Energies};
+use crate::engine::{Engine, EngineError, Observation, SphereRow};
+use crate::physics::material::ContactModel;
+use crate::scene::Scene;
+pub use context::GpuContext;
+use kernel::{ROW_THREADS, Stage};
+use layout::{GpuLaw, GpuParams, GpuStatus, GpuWall};
+use scan::ScanPlan;
+use wgpu::util::DeviceExt;
+
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error(
+        "no GPU adapter found ({0}). Install a Vulkan driver (Debian/Ubuntu: apt-get install -y mesa-vulkan-drivers libvulkan1) or run with WGPU_BACKEND=gl, or use --backend cpu"
+    )]
+    NoAdapter(String),
+    #[error("the GPU adapter refused a device: {0}")]
+    Device(String),
+    #[error("shader: {0}")]
+    Shader(String),
+    #[error(
+        "{what}: the scene needs {needed} but the adapter fits at most {fits} ({limit}); use a smaller scene or --backend cpu"
+    )]
+    TooLarge {
+        what: String,
+        needed: u64,
+        fits: u64,
+        limit: String,
+    },
+    #[error("reading back from the GPU failed: {0}")]
+    Readback(String),
+}
+
+/// Steps between checks of the contact-list capacity (a small read-back and, on overflow, a replay).
+pub const CHECK_EVERY: u64 = 512;
+/// Steps encoded per queue submission.
+const SUBMIT_EVERY: u64 = 32;
+
+const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
+    .union(wgpu::BufferUsages::COPY_SRC)
+    .union(wgpu::BufferUsages::COPY_DST);
+
+/// One half of the double-buffered contact lists.
+struct Lists {
+    offsets: wgpu::Buffer,
+    partners: wgpu::Buffer,
+    history: wgpu::Buffer,
+}
+
+/// The per-sphere state buffers (structure of arrays, f32).
+struct SphereBuffers {
+    /// xyz = position (high part), w = radius.
+    pos: wgpu::Buffer,
+    /// xyz = low part of the position: x = hi + lo to about 48 bits.
+    pos_lo: wgpu::Buffer,
+    /// xyz = velocity, w = 1 / inertial mass.
+    vel: wgpu::Buffer,
+    /// xyz = spin, w = 1 / inertia.
+    spin: wgpu::Buffer,
+    vel_before: wgpu::Buffer,
+    spin_before: wgpu::Buffer,
+    force: wgpu::Buffer,
+    torque: wgpu::Buffer,
+    /// gravitational mass, alpha, inertial mass, inertia.
+    props: wgpu::Buffer,
+    /// material | fixed << 31.
+    material: wgpu::Buffer,
+    orient: wgpu::Buffer,
+    /// contacts, largest overlap, largest normal force, strain energy share.
+    diag: wgpu::Buffer,
+    cell_of: wgpu::Buffer,
+    sorted: wgpu::Buffer,
+}
+
+struct Stages {
+    hash: Stage,
+    scan: Stage,
+    contacts: Stage,
+    forces: Stage,
+    integrate: Stage,
+}
+
+struct Groups {
+    hash: wgpu::BindGroup,
+    cell_scan: ScanPlan,
+    contacts: [wgpu::BindGroup; 2],
+    list_scan: [ScanPlan; 2],
+    forces: [wgpu::BindGroup; 2],
+    integrate: wgpu::BindGroup,
+}
+
+pub struct GpuEngine {
+    ctx: GpuContext,
+    n: u32,
+    cells: u32,
+    params: GpuParams,
+    params_buf: wgpu::Buffer,
+    status: wgpu::Buffer,
+    spheres: SphereBuffers,
+    cell_count: wgpu::Buffer,
+    cell_start: wgpu::Buffer,
+    lists: [Lists; 2],
+    wall_history: wgpu::Buffer,
+    laws: wgpu::Buffer,
+    walls: wgpu::Buffer,
+    stages: Stages,
+    groups: Groups,
+    /// The list half the next detection writes.
+    parity: usize,
+    encoder: Option<wgpu::CommandEncoder>,
+    pending: u64,
+    step: u64,
+    dt: f64,
+    dt_crit: f64,
+    gravity: Vec3,
+    /// Real masses and inertias (f64) for the energies.
+    mass: Vec<f64>,
+    inertial_mass: Vec<f64>,
+    inertia: Vec<f64>,
+    fixed: Vec<bool>,
+    backup: Backup,
+    /// Times the contact lists overflowed and steps were replayed.
+    pub replays: u64,
+}
+
+/// A copy of the state at the start of step `step`, to replay from when a contact list overflowed.
+struct Backup {
+    step: u64,
+    parity: usize,
+    buffers: Vec<wgpu::Buffer>,
+    /// Requested at the next step one.
+    due: bool,
+}
+
+fn buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage: STORAGE,
+        mapped_at_creation: false,
+    })
+}
+
+fn buffer_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    let mut data = bytes.to_vec();
+    data.resize(bytes.len().max(16), 0);
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: &data,
+        usage: STORAGE,
+    })
+}
+
+fn v4(v: Vec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+impl GpuEngine {
+    pub fn new(scene: &Scene, ctx: GpuContext) -> Result<Self, GpuError> {
+        let device = &ctx.device;
+        let n = scene.spheres.len();
+        let nw = scene.walls.len();
+        let nm = scene.materials.len();
+        let binding = ctx.limits.max_storage_buffer_binding_size;
+        let fits = binding / 16;
+        if n as u64 > fits || (n * nw.max(1)) as u64 > fits {
+            return Err(GpuError::TooLarge {
+                what: "spheres".into(),
+                needed: (n * nw.max(1)) as u64,
+                fits,
+                limit: format!(
+                    "max_storage_buffer_binding_size {binding} B / 16 B per sphere and wall"
+                ),
+            });
+        }
+        let r_max = scene.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        // The grid covers the initial spheres and the wall points, plus a diameter; spheres leaving it are
+        // clamped into its boundary cells (still found, only slower).
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        for p in scene
+            .spheres
+            .iter()
+            .map(|s| s.position)
+            .chain(scene.walls.iter().map(|w| w.point))
+        {
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+        if n == 0 {
+            lo = Vec3::zeros();
+            hi = Vec3::zeros();
+        }
+        lo -= Vec3::repeat(2.0 * r_max);
+        hi += Vec3::repeat(2.0 * r_max);
+        let extent = hi - lo;
+        let mut cell = (2.0 * r_max).max(extent.max() * 1e-6).max(1e-30) * (1.0 + 1e-6);
+        let max_cells = (8 * n + 64).min(fits as usize - 1);
+        let dims = loop {
+            let d = [0, 1, 2].map(|c| (extent[c] / cell).floor() as u32 + 1);
+            if d.iter().map(|&x| x as usize).product::<usize>() <= max_cells {
+                break d;
+            }
+            cell *= 1.26;
+        };
+        let cells = dims[0] * dims[1] * dims[2];
+        let capacity = (8 * n as u64 + 1024).min(fits) as u32;
+        let params = GpuParams {
+            n: n as u32,
+            n_walls: nw as u32,
+            n_materials: nm as u32,
+            capacity,
+            grid_dims: [dims[0], dims[1], dims[2], cells],
+            grid_origin: [lo.x as f32, lo.y as f32, lo.z as f32, (1.0 / cell) as f32],
+            gravity: v4(scene.gravity, scene.dt),
+            row_threads: ROW_THREADS,
+            unit: 1.0,
+            ..Default::default()
+        };
+        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let status = buffer_init(device, "status", bytemuck::bytes_of(&GpuStatus::default()));
+
+        let s = &scene.spheres;
+        let map = |f: &dyn Fn(&crate::scene::SphereInit) -> [f32; 4]| -> Vec<[f32; 4]> {
+            s.iter().map(f).collect()
+        };
+        let pos = map(&|b| v4(b.position, b.radius));
+        let pos_lo: Vec<[f32; 4]> =
+            s.iter().zip(&pos).map(|(b, hi)| [0, 1, 2, 3].map(|k| if k < 3 { (b.position[k] - hi[k] as f64) as f32 } else { 0.0 })).collect();
+        let vel = map(&|b| v4(b.velocity, 1.0 / b.inertial_mass));
+        let spin = map(&|b| v4(b.spin, 1.0 / b.inertia));
+        let props = map(&|b| {
+            [
+                b.mass as f32,
+                scene.materials[b.material].local_damping as f32,
+                b.inertial_mass as f32,
+                b.inertia as f32,
+            ]
+        });
+        let material: Vec<u32> = s
+            .iter()
+            .map(|b| b.material as u32 | if b.fixed { 1 << 31 } else { 0 })
+            .collect();
+        let orient = vec![[0.0f32, 0.0, 0.0, 1.0]; n];
+        let bytes4 = |v: &Vec<[f32; 4]>| bytemuck::cast_slice::<[f32; 4], u8>(v).to_vec();
+        let spheres = SphereBuffers {
+            pos: buffer_init(device, "pos", &bytes4(&pos)),
+            pos_lo: buffer_init(device, "pos_lo", &bytes4(&pos_lo)),
+            vel: buffer_init(device, "vel", &bytes4(&vel)),
+            spin: buffer_init(device, "spin", &bytes4(&spin)),
+            vel_before: buffer_init(device, "vel_before", &bytes4(&vel)),
+            spin_before: buffer_init(device, "spin_before", &bytes4(&spin)),
+            force: buffer(device, "force", 16 * n as u64),
+            torque: buffer(device, "torque", 16 * n as u64),
+            props: buffer_init(device, "props", &bytes4(&props)),
+            material: buffer_init(device, "material", bytemuck::cast_slice(&material)),
+            orient: buffer_init(device, "orient", &bytes4(&orient)),
+            diag: buffer(device, "diag", 16 * n as u64),
+            cell_of: buffer(device, "cell_of", 4 * n as u64),
+            sorted: buffer(device, "sorted", 4 * n as u64),
+        };
+        let cell_count = buffer(device, "cell_count", 4 * (cells as u64 + 1));
+        let cell_start = buffer(device, "cell_start", 4 * (cells as u64 + 1));
+        let lists = [
+            Self::lists(device, n, capacity),
+            Self::lists(device, n, capacity),
+        ];
+        let wall_history = buffer(device, "wall_history", 16 * (n * nw) as u64);
+
+        let mut laws: Vec<GpuLaw> = Vec::with_capacity(nm * nm + nm * nw);
+        let gpu_law = |l: crate::physics::PairLaw| {
+            let (k_normal, k_shear) = match l.model {
+                ContactModel::Linear { kn, ks } => (kn, ks),
+                ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
+            };
+            GpuLaw {
+                k_normal: k_normal as f32,
+                k_shear: k_shear as f32,
+                friction: l.friction as f32,
+                damping_ratio_normal: l.damping_ratio_normal as f32,
+                damping_ratio_shear: l.damping_ratio_shear as f32,
+                clip_attractive: if l.clip_attractive { 1.0 } else { 0.0 },
+                ..Default::default()
+            }
+        };
+        for a in 0..nm {
+            for b in 0..nm {
+                laws.push(gpu_law(scene.pair_law(a, b)));
+            }
+        }
+        for m in 0..nm {
+            for w in &scene.walls {
+                laws.push(gpu_law(scene.wall_law(m, w)));
+            }
+        }
+        let mut walls: Vec<GpuWall> = scene
+            .walls
+            .iter()
+            .map(|w| GpuWall { origin: v4(w.point, 0.0), normal: v4(w.normal, 0.0), velocity: v4(w.velocity, 0.0) })
+            .collect();
+        if walls.is_empty() {
+            // Bindings cannot be empty; the shader never reads it (n_walls = 0).
+            walls.push(GpuWall::default());
+        }
+        let laws = buffer_init(device, "laws", bytemuck::cast_slice(&laws));
+        let walls = buffer_init(device, "walls", bytemuck::cast_slice(&walls));
+
+        let hertz = scene.materials.iter().any(|m| {
+            matches!(
+                m.model,
+                crate::physics::material::MaterialModel::HertzMindlin { .. }
+            )
+        });
+        let stages = Stages {
+            hash: hash::stage(device)?,
+            scan: scan::stage(device)?,
+            contacts: contacts::stage(device)?,
+            forces: forces::stage(device, hertz)?,
+            integrate: integrate::stage(device)?,
+        };
+        let mut engine = GpuEngine {
+            groups: Self::groups_placeholder(
+                device,
+                &stages,
+                &params_buf,
+                &spheres,
+                &cell_count,
+                &cell_start,
+                &lists,
+                &status,
+                &wall_history,
+                &laws,
+                &walls,
+                n,
+                cells,
+            ),
+            ctx,
+            n: n as u32,
+            cells,
+            params,
+            params_buf,
+            status,
+            spheres,
+            cell_count,
+            cell_start,
+            lists,
+            wall_history,
+            laws,
+            walls,
+            stages,
+            parity: 0,
+            encoder: None,
+            pending: 0,
+            step: 0,
+            dt: scene.dt,
+            dt_crit: scene.dt_crit,
+            gravity: scene.gravity,
+            mass: s.iter().map(|b| b.mass).collect(),
+            inertial_mass: s.iter().map(|b| b.inertial_mass).collect(),
+            inertia: s.iter().map(|b| b.inertia).collect(),
+            fixed: s.iter().map(|b| b.fixed).collect(),
+            backup: Backup {
+                step: 0,
+                parity: 0,
+                buffers: Vec::new(),
+                due: true,
+            },
+            replays: 0,
+        };
+        engine.backup.buffers = engine
+            .backup_sources()
+            .iter()
+            .map(|b| engine.mirror(b))
+            .collect();
+        Ok(engine)
+    }
+
+    fn lists(device: &wgpu::Device, n: usize, capacity: u32) -> Lists {
+        Lists {
+            offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
+            partners: buffer(device, "partners", 4 * capacity as u64),
+            history: buffer(device, "history", 16 * capacity as u64),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn groups_placeholder(
+        device: &wgpu::Device,
+        st: &Stages,
+        params: &wgpu::Buffer,
+        s: &SphereBuffers,
+        cell_count: &wgpu::Buffer,
+        cell_start: &wgpu::Buffer,
+        lists: &[Lists; 2],
+        status: &wgpu::Buffer,
+        wall_history: &wgpu::Buffer,
+        laws: &wgpu::Buffer,
+        walls: &wgpu::Buffer,
+        n: usize,
+        cells: u32,
+    ) -> Groups {
+        let contacts = |p: usize| {
+            let (new, old) = (&lists[p], &lists[1 - p]);
+            st.contacts.bind(
+                device,
+                &[
+                    params,
+                    &s.pos,
+                    cell_start,
+                    &s.sorted,
+                    &new.offsets,
+                    &new.partners,
+                    &new.history,
+                    &old.offsets,
+                    &old.partners,
+                    &old.history,
+                    status,
+                    &s.pos_lo,
+                ],
+            )
+        };
+        let forces = |p: usize| {
+            let l = &lists[p];
+            st.forces.bind(
+                device,
+                &[
+                    params,
+                    &s.pos,
+                    &s.vel,
+                    &s.spin,
+                    &s.props,
+                    &s.material,
+                    laws,
+                    walls,
+                    &l.offsets,
+                    &l.partners,
+                    &l.history,
+                    wall_history,
+                    &s.force,
+                    &s.torque,
+                    &s.diag,
+                    status,
+                    &s.pos_lo,
+                ],
+            )
+        };
+        Groups {
+            hash: st.hash.bind(
+                device,
+                &[
+                    params, &s.pos, &s.cell_of, cell_count, cell_start, &s.sorted,
+                ],
+            ),
+            cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1),
+            contacts: [contacts(0), contacts(1)],
+            list_scan: [
+                ScanPlan::new(device, &st.scan, &lists[0].offsets, n as u32 + 1),
+                ScanPlan::new(device, &st.scan, &lists[1].offsets, n as u32 + 1),
+            ],
+            forces: [forces(0), forces(1)],
+            integrate: st.integrate.bind(
+                device,
+                &[
+                    params,
+                    &s.pos,
+                    &s.vel,
+                    &s.spin,
+                    &s.vel_before,
+                    &s.spin_before,
+                    &s.force,
+                    &s.torque,
+                    &s.props,
+                    &s.material,
+                    &s.orient,
+                    status,
+                    &s.pos_lo,
+                ],
+            ),
+        }
+    }
+
+    fn rebuild_groups(&mut self) {
+        self.groups = Self::groups_placeholder(
+            &self.ctx.device,
+            &self.stages,
+            &self.params_buf,
+            &self.spheres,
+            &self.cell_count,
+            &self.cell_start,
+            &self.lists,
+            &self.status,
+            &self.wall_history,
+            &self.laws,
+            &self.walls,
+            self.n as usize,
+            self.cells,
+        );
+    }
+
+    /// The buffers a replay needs: the state at the start of a step.
+    fn backup_sources(&self) -> Vec<wgpu::Buffer> {
+        let s = &self.spheres;
+        let mut v = vec![
+            s.pos.clone(),
+            s.vel.clone(),
+            s.spin.clone(),
+            s.orient.clone(),
+            self.wall_history.clone(),
+            self.status.clone(),
+        ];
+        for l in &self.lists {
+            v.extend([l.offsets.clone(), l.partners.clone(), l.history.clone()]);
+        }
+        v
+    }
+
+    fn mirror(&self, b: &wgpu::Buffer) -> wgpu::Buffer {
+        buffer(&self.ctx.device, "backup", b.size())
+    }
+
+    fn encoder(&mut self) -> &mut wgpu::CommandEncoder {
+        self.encoder.get_or_insert_with(|| {
+            self.ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("steps"),
+                })
+        })
+    }
+
+    fn submit(&mut self) {
+        if let Some(e) = self.encoder.take() {
+            self.ctx.queue.submit([e.finish()]);
+        }
+        self.pending = 0;
+    }
+
+    /// Encode step one: hash, contacts, forces, velocities.
+    fn encode_step_one(&mut self) {
+        if self.backup.due {
+            let sources = self.backup_sources();
+            let targets = std::mem::take(&mut self.backup.buffers);
+            let enc = self.encoder();
+            for (src, dst) in sources.iter().zip(&targets) {
+                enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size().min(dst.size()));
+            }
+            self.backup.buffers = targets;
+            self.backup.step = self.step;
+            self.backup.parity = self.parity;
+            self.backup.due = false;
+        }
+        let (n, cells, p) = (self.n, self.cells, self.parity);
+        let enc = self.encoder.get_or_insert_with(|| {
+            self.ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("steps"),
+                })
+        });
+        let (st, g) = (&self.stages, &self.groups);
+        enc.clear_buffer(&self.cell_count, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("hash"),
+                timestamp_writes: None,
+            });
+            st.hash.dispatch(&mut pass, "hash_count", &g.hash, n, 64);
+        }
+        enc.copy_buffer_to_buffer(&self.cell_count, 0, &self.cell_start, 0, None);
+        enc.clear_buffer(&self.cell_count, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("scan"),
+                timestamp_writes: None,
+            });
+            g.cell_scan.encode(&st.scan, &mut pass);
+            st.hash.dispatch(&mut pass, "hash_scatter", &g.hash, n, 64);
+            st.hash
+                .dispatch(&mut pass, "hash_sort_cells", &g.hash, cells, 64);
+            st.contacts
+                .dispatch(&mut pass, "contacts_count", &g.contacts[p], n.max(1), 64);
+            g.list_scan[p].encode(&st.scan, &mut pass);
+            st.contacts
+                .dispatch(&mut pass, "contacts_fill", &g.contacts[p], n.max(1), 64);
+            st.forces.dispatch(&mut pass, "forces", &g.forces[p], n, 64);
+            st.integrate
+                .dispatch(&mut pass, "integrate_velocities", &g.integrate, n, 64);
+        }
+    }
+
+    /// Encode step two: positions and orientations, the device step counter.
+    fn encode_step_two(&mut self) {
+        let n = self.n;
+        let enc = self.encoder.get_or_insert_with(|| {
+            self.ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("steps"),
+                })
+        });
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("integrate"),
+            timestamp_writes: None,
+        });
+        self.stages.integrate.dispatch(
+            &mut pass,
+            "advance_positions",
+            &self.groups.integrate,
+            n.max(1),
+            64,
+        );
+        drop(pass);
+        self.parity = 1 - self.parity;
+        self.step += 1;
+        self.pending += 1;
+    }
+
+    /// Read buffers back (waits for the device).
+    fn read(&mut self, buffers: &[&wgpu::Buffer]) -> Result<Vec<Vec<u8>>, GpuError> {
+        let total: u64 = buffers.iter().map(|b| b.size()).sum();
+        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: total.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut offset = 0;
+        let enc = self.encoder.get_or_insert_with(|| {
+            self.ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("read"),
+                })
+        });
+        for b in buffers {
+            enc.copy_buffer_to_buffer(b, 0, &staging, offset, b.size());
+            offset += b.size();
+        }
+        self.submit();
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let mut out = Vec::new();
+        let mut offset = 0usize;
+        for b in buffers {
+            out.push(view[offset..offset + b.size() as usize].to_vec());
+            offset += b.size() as usize;
+        }
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// Check the contact lists: on overflow grow them, restore the backup and replay up to where we were
+    /// (`mid_step`: the current step's step one had been run too). Then a new backup is due.
+    fn check(&mut self, mid_step: bool) -> Result<(), GpuError> {
+        loop {
+            let status_buf = self.status.clone();
+            let bytes = self.read(&[&status_buf])?;
+            let status: GpuStatus = bytemuck::pod_read_unaligned(&bytes[0][..16]);
+            if status.overflow == 0 {
+                self.backup.due = !mid_step;
+                return Ok(());
+            }
+            let needed =
+                (status.max_contacts as u64 * 3 / 2 + 1024).max(2 * self.params.capacity as u64);
+            let fits = self.ctx.limits.max_storage_buffer_binding_size / 16;
+            if status.max_contacts as u64 > fits {
+                return Err(GpuError::TooLarge {
+                    what: "contact entries".into(),
+                    needed: status.max_contacts as u64,
+                    fits,
+                    limit: "max_storage_buffer_binding_size / 16 B".into(),
+                });
+            }
+            self.grow(needed.min(fits) as u32);
+            let target = self.step;
+            self.restore();
+            while self.step < target {
+                self.encode_step_one();
+                self.encode_step_two();
+            }
+            if mid_step {
+                self.encode_step_one();
+            }
+            self.replays += 1;
+        }
+    }
+
+    fn grow(&mut self, capacity: u32) {
+        let device = &self.ctx.device;
+        self.params.capacity = capacity;
+        self.params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&self.params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        self.lists = [
+            Self::lists(device, self.n as usize, capacity),
+            Self::lists(device, self.n as usize, capacity),
+        ];
+        self.rebuild_groups();
+    }
+
+    fn restore(&mut self) {
+        let targets = self.backup_sources();
+        let sources = std::mem::take(&mut self.backup.buffers);
+        let enc = self.encoder();
+        for (src, dst) in sources.iter().zip(&targets) {
+            enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size().min(dst.size()));
+        }
+        // Backups for the new, larger buffers.
+        self.backup.buffers = targets.iter().map(|b| self.mirror(b)).collect();
+        self.submit();
+        self.step = self.backup.step;
+        self.parity = self.backup.parity;
+        self.backup.due = true;
+    }
+
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Device memory of the engine's buffers [bytes].
+    pub fn memory_bytes(&self) -> u64 {
+        let s = &self.spheres;
+        let mut total = 0;
+        for b in [
+            &s.pos,
+            &s.vel,
+            &s.spin,
+            &s.vel_before,
+            &s.spin_before,
+            &s.force,
+            &s.torque,
+            &s.props,
+            &s.material,
+            &s.orient,
+            &s.diag,
+            &s.cell_of,
+            &s.sorted,
+        ] {
+            total += b.size();
+        }
+        total += self.cell_count.size() + self.cell_start.size() + self.wall_history.size();
+        for l in &self.lists {
+            total += l.offsets.size() + l.partners.size() + l.history.size();
+        }
+        total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
+    }
+
+    /// Raw read-back of the stage outputs, for the stage-twin tests: (cell_of, cell_start, sorted, offsets,
+    /// partners) after the last step one.
+    pub fn read_lists(
+        &mut self,
+    ) -> Result<(Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>), GpuError> {
+        let p = 1 - self.parity_after_step_one();
+        let l = &self.lists[p];
+        let bufs = [
+            self.spheres.cell_of.clone(),
+            self.cell_start.clone(),
+            self.spheres.sorted.clone(),
+            l.offsets.clone(),
+            l.partners.clone(),
+        ];
+        let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
+        let raw = self.read(&refs)?;
+        let u = |b: &Vec<u8>| bytemuck::cast_slice::<u8, u32>(b).to_vec();
+        let n = self.n as usize;
+        let mut cell_of = u(&raw[0]);
+        cell_of.truncate(n);
+        let mut start = u(&raw[1]);
+        start.truncate(self.cells as usize + 1);
+        let mut sorted = u(&raw[2]);
+        sorted.truncate(n);
+        let mut offsets = u(&raw[3]);
+        offsets.truncate(n + 1);
+        let total = offsets.last().copied().unwrap_or(0) as usize;
+        let mut partners = u(&raw[4]);
+        partners.truncate(total);
+        Ok((cell_of, start, sorted, offsets, partners))
+    }
+
+    /// The list half written by the most recent step one (before its step two flips the parity).
+    fn parity_after_step_one(&self) -> usize {
+        1 - self.parity
+    }
+
+    pub fn params(&self) -> &GpuParams {
+        &self.params
+    }
+
+    /// Per-sphere force and torque after the last step one (f32 widened to f64).
+    pub fn read_forces(&mut self) -> Result<(Vec<Vec3>, Vec<Vec3>), GpuError> {
+        let bufs = [self.spheres.force.clone(), self.spheres.torque.clone()];
+        let raw = self.read(&[&bufs[0], &bufs[1]])?;
+        let v = |b: &Vec<u8>| -> Vec<Vec3> {
+            bytemuck::cast_slice::<u8, [f32; 4]>(b)
+                .iter()
+                .take(self.n as usize)
+                .map(|q| Vec3::new(q[0] as f64, q[1] as f64, q[2] as f64))
+                .collect()
+        };
+        Ok((v(&raw[0]), v(&raw[1])))
+    }
+}
+
+impl Engine for GpuEngine {
+    fn step_one(&mut self) -> Result<(), EngineError> {
+        self.encode_step_one();
+        Ok(())
+    }
+
+    fn step_two(&mut self) {
+        self.encode_step_two();
+        if self.pending >= SUBMIT_EVERY {
+            self.submit();
+        }
+        if self.step - self.backup.step >= CHECK_EVERY {
+            // A failed check surfaces at the next observation, which checks again.
+            let _ = self.check(false);
+        }
+    }
+
+    fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
+        self.check(true)
+            .map_err(|e| EngineError::Gpu(e.to_string()))?;
+        let s = &self.spheres;
+        let bufs = [
+            s.pos.clone(),
+            s.pos_lo.clone(),
+            s.vel.clone(),
+            s.spin.clone(),
+            s.vel_before.clone(),
+            s.spin_before.clone(),
+            s.force.clone(),
+            s.diag.clone(),
+            self.status.clone(),
+        ];
+        let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
+        let raw = self
+            .read(&refs)
+            .map_err(|e| EngineError::Gpu(e.to_string()))?;
+        let q = |k: usize| -> &[[f32; 4]] { bytemuck::cast_slice::<u8, [f32; 4]>(&raw[k]) };
+        let (pos, pos_lo, vel, spin, vel0, spin0, force, diag) = (q(0), q(1), q(2), q(3), q(4), q(5), q(6), q(7));
+        let v3 = |a: &[f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let time = self.step as f64 * self.dt;
+        let mut e = Energies {
+            viscous: f64::NAN,
+            local_damping: f64::NAN,
+            friction: f64::NAN,
+            boundary_work: f64::NAN,
+            ..Energies::default()
+        };
+        let mut stats = ContactStats::default();
+        let mut directed = 0.0;
+        let mut rows = Vec::with_capacity(if spheres { self.n as usize } else { 0 });
+        for i in 0..self.n as usize {
+            let p = v3(&pos[i]) + v3(&pos_lo[i]);
+            let (v1, w1, v0, w0) = (v3(&vel[i]), v3(&spin[i]), v3(&vel0[i]), v3(&spin0[i]));
+            if !(p
+                .iter()
+                .chain(v1.iter())
+                .chain(w1.iter())
+                .all(|x| x.is_finite()))
+            {
+                return Err(EngineError::NonFinite {
+                    step: self.step,
+                    time,
+                    sphere: i,
+                    what: "position or velocity",
+                    dt: self.dt,
+                    dt_crit: self.dt_crit,
+                });
+            }
+            if !self.fixed[i] {
+                e.kinetic += 0.25 * self.inertial_mass[i] * (v0.norm_squared() + v1.norm_squared());
+                e.rotational += 0.25 * self.inertia[i] * (w0.norm_squared() + w1.norm_squared());
+                e.potential -= self.mass[i] * self.gravity.dot(&p);
+            }
+            let d = diag[i];
+            e.strain += d[3] as f64;
+            directed += d[0] as f64;
+            stats.max_overlap = stats.max_overlap.max(d[1] as f64);
+            stats.max_normal_force = stats.max_normal_force.max(d[2] as f64);
+            if spheres {
+                rows.push(SphereRow {
+                    position: p,
+                    velocity: 0.5 * (v0 + v1),
+                    spin: 0.5 * (w0 + w1),
+                    force: v3(&force[i]),
+                    coordination: d[0] as u32,
+                });
+            }
+        }
+        // Sphere–sphere contacts are seen from both partners, wall contacts once.
+        let status: GpuStatus = bytemuck::pod_read_unaligned(&raw[8][..16]);
+        let entries = status.contacts as f64;
+        stats.contacts = (entries / 2.0 + (directed - entries)).round() as usize;
+        Ok(Observation {
+            step: self.step,
+            time,
+            energies: e,
+            stats,
+            spheres: rows,
+        })
+    }
+
+    fn label(&self) -> String {
+        format!("gpu ({}, {:?})", self.ctx.info.name, self.ctx.info.backend)
+    }
+}

@@ -1,0 +1,86 @@
+//! Stage `scan` (`shaders/scan.wgsl`): exclusive prefix sum in place, in blocks of 256 with the block sums scanned
+//! level by level. CPU twin: `twin`.
+use super::GpuError;
+use super::kernel::{Slot, Stage};
+use super::layout::GpuScanParams;
+use wgpu::util::DeviceExt;
+
+pub const SLOTS: [Slot; 3] = [Slot::Uniform, Slot::ReadWrite, Slot::ReadWrite];
+pub const ENTRIES: [&str; 2] = ["scan_blocks", "scan_add"];
+
+pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
+    Stage::new(device, "scan", &SLOTS, &ENTRIES, &[])
+}
+
+struct Level {
+    group: wgpu::BindGroup,
+    count: u32,
+    _params: wgpu::Buffer,
+    _sums: wgpu::Buffer,
+}
+
+/// The dispatches that scan one buffer of `count` u32 in place.
+pub struct ScanPlan {
+    levels: Vec<Level>,
+}
+
+impl ScanPlan {
+    pub fn new(device: &wgpu::Device, stage: &Stage, data: &wgpu::Buffer, count: u32) -> ScanPlan {
+        let mut levels = Vec::new();
+        let mut count = count.max(1);
+        let mut sums_of: Option<wgpu::Buffer> = None;
+        loop {
+            let blocks = count.div_ceil(256);
+            let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("scan params"),
+                contents: bytemuck::bytes_of(&GpuScanParams {
+                    count,
+                    ..Default::default()
+                }),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let sums = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("scan block sums"),
+                size: 4 * blocks.max(1) as u64,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            });
+            let target = sums_of.as_ref().unwrap_or(data);
+            let group = stage.bind(device, &[&params, target, &sums]);
+            let next = sums.clone();
+            levels.push(Level {
+                group,
+                count,
+                _params: params,
+                _sums: sums,
+            });
+            if blocks <= 1 {
+                break;
+            }
+            sums_of = Some(next);
+            count = blocks;
+        }
+        ScanPlan { levels }
+    }
+
+    pub fn encode(&self, stage: &Stage, pass: &mut wgpu::ComputePass<'_>) {
+        for l in &self.levels {
+            stage.dispatch(pass, "scan_blocks", &l.group, l.count, 256);
+        }
+        for l in self.levels.iter().rev().skip(1) {
+            stage.dispatch(pass, "scan_add", &l.group, l.count, 256);
+        }
+    }
+}
+
+/// CPU twin: exclusive prefix sum.
+pub fn twin(data: &[u32]) -> Vec<u32> {
+    let mut acc = 0u32;
+    data.iter()
+        .map(|&v| {
+            let out = acc;
+            acc = acc.wrapping_add(v);
+            out
+        })
+        .collect()
+}

@@ -1,0 +1,73 @@
+//! CPU-only checks of the WGSL (no adapter needed): every stage and every variant (override constants) parses and
+//! validates with naga, and each Rust GPU struct has the size and field offsets naga computes for its WGSL twin.
+use wgdem::gpu::{layout, shader};
+
+fn parse(stage: &str) -> naga::Module {
+    let src = shader::source(stage).unwrap_or_else(|e| panic!("{e}"));
+    naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("{stage}: {}", e.emit_to_string(&src)))
+}
+
+#[test]
+fn every_shader_variant_validates() {
+    for (stage, constants) in shader::variants() {
+        let module = parse(stage);
+        let mut validator = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        );
+        let info = validator
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{stage}: {e:?}"));
+        let mut map = naga::back::PipelineConstants::default();
+        for (k, v) in &constants {
+            map.insert(k.to_string(), *v);
+        }
+        let (resolved, _) =
+            naga::back::pipeline_constants::process_overrides(&module, &info, None, &map)
+                .unwrap_or_else(|e| panic!("{stage} {constants:?}: {e:?}"));
+        validator
+            .validate_resolved_overrides(&resolved)
+            .unwrap_or_else(|e| panic!("{stage} {constants:?}: {e:?}"));
+        assert!(
+            !resolved.entry_points.is_empty(),
+            "{stage} has entry points"
+        );
+    }
+}
+
+#[test]
+fn rust_structs_match_their_wgsl_twins() {
+    // Where each twin is declared.
+    let home = [
+        ("Params", "hash"),
+        ("StatusView", "hash"),
+        ("Law", "forces"),
+        ("Wall", "forces"),
+        ("ScanParams", "scan"),
+        ("ProbeInput", "contact_law_probe"),
+        ("ProbeOutput", "contact_law_probe"),
+    ];
+    let sizes = layout::sizes();
+    for (name, fields) in layout::offsets() {
+        let stage = home.iter().find(|h| h.0 == name).map(|h| h.1).unwrap();
+        let module = parse(stage);
+        let (ty, span) = module
+            .types
+            .iter()
+            .find_map(|(_, t)| match &t.inner {
+                naga::TypeInner::Struct { members, span } if t.name.as_deref() == Some(name) => {
+                    Some((members.clone(), *span))
+                }
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("no struct {name} in {stage}.wgsl"));
+        let size = sizes.iter().find(|s| s.0 == name).unwrap().1;
+        assert_eq!(span as usize, size, "{name}: size");
+        assert_eq!(ty.len(), fields.len(), "{name}: field count");
+        for (member, (field, offset)) in ty.iter().zip(&fields) {
+            assert_eq!(member.name.as_deref(), Some(*field), "{name}: field order");
+            assert_eq!(member.offset as usize, *offset, "{name}.{field}: offset");
+        }
+    }
+}
