@@ -171,6 +171,11 @@ fn v4(v: Vec3, w: f64) -> [f32; 4] {
 
 impl GpuEngine {
     pub fn new(scene: &Scene, ctx: GpuContext) -> Result<Self, GpuError> {
+        Self::with_capacity(scene, ctx, None)
+    }
+
+    /// As `new`, with the initial contact-list capacity (directed entries) given; it grows when exceeded.
+    pub fn with_capacity(scene: &Scene, ctx: GpuContext, capacity: Option<u32>) -> Result<Self, GpuError> {
         let device = &ctx.device;
         let n = scene.spheres.len();
         let nw = scene.walls.len();
@@ -217,7 +222,7 @@ impl GpuEngine {
             cell *= 1.26;
         };
         let cells = dims[0] * dims[1] * dims[2];
-        let capacity = (8 * n as u64 + 1024).min(fits) as u32;
+        let capacity = capacity.map(|c| c.max(1) as u64).unwrap_or(8 * n as u64 + 1024).min(fits) as u32;
         let params = GpuParams {
             n: n as u32,
             n_walls: nw as u32,
@@ -519,6 +524,7 @@ impl GpuEngine {
         let s = &self.spheres;
         let mut v = vec![
             s.pos.clone(),
+            s.pos_lo.clone(),
             s.vel.clone(),
             s.spin.clone(),
             s.orient.clone(),
@@ -707,6 +713,9 @@ impl GpuEngine {
             while self.step < target {
                 self.encode_step_one();
                 self.encode_step_two();
+                if self.pending >= SUBMIT_EVERY {
+                    self.submit();
+                }
             }
             if mid_step {
                 self.encode_step_one();

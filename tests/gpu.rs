@@ -1,0 +1,296 @@
+//! The GPU engine against its CPU twins and the f64 reference, on every software backend (`common::gpu_kinds`):
+//! stage twins exactly, the WGSL contact law against the Rust one, one-step forces on a dense packing, a long
+//! pour-and-settle statistically, determinism, and the contact-list overflow replay.
+mod common;
+use common::{Kind, gpu_kinds, load};
+use wgdem::Vec3;
+use wgdem::cpu::CpuEngine;
+use wgdem::engine::Engine;
+use wgdem::gpu::{GpuContext, GpuEngine};
+use wgdem::scene::Scene;
+use wgdem::scene::generate::{SizeDistribution, Stream};
+
+fn context(kind: Kind) -> GpuContext {
+    match kind {
+        Kind::Gpu(b) => GpuContext::with_backends(b).unwrap_or_else(|e| panic!("{e}")),
+        Kind::Cpu => unreachable!(),
+    }
+}
+
+/// A scene whose spheres are replaced by a dense jittered lattice (overlaps of about 1-5 %), random velocities
+/// and spins, `offset` added to every position.
+fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> Scene {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut scene = load(
+        tmp.path(),
+        "scenes/checks/cloud_elastic.toml",
+        &[("materials[0].friction", toml::Value::Float(friction)), ("materials[0].restitution", toml::Value::Float(0.5))],
+    );
+    let r = 1.0e-3;
+    let sizes = SizeDistribution::Uniform(r / ratio, r);
+    let mut rng = Stream::new(42);
+    let mut spheres = Vec::new();
+    let template = scene.spheres[0].clone();
+    let count = n_side[0] * n_side[1] * n_side[2];
+    // Polydisperse: random centres in a cube dense enough for several contacts per sphere.
+    let side = (count as f64).cbrt() * 1.1 * r;
+    for k in 0..n_side[2] {
+        for j in 0..n_side[1] {
+            for i in 0..n_side[0] {
+                let radius = if ratio == 1.0 { r * (0.99 + 0.02 * rng.next_f64()) } else { sizes.draw(&mut rng) };
+                let p = if ratio == 1.0 {
+                    // Spacing 1.94 r: neighbours of radius ~r overlap by about 3 %, jitter spreads it to 1-5 %.
+                    Vec3::new(i as f64, j as f64, k as f64) * (1.94 * r) + Vec3::from_fn(|_, _| 0.01 * r * (2.0 * rng.next_f64() - 1.0))
+                } else {
+                    Vec3::from_fn(|_, _| side * rng.next_f64())
+                };
+                let mass = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+                spheres.push(wgdem::scene::SphereInit {
+                    position: p + Vec3::repeat(offset),
+                    velocity: Vec3::from_fn(|_, _| 0.05 * (2.0 * rng.next_f64() - 1.0)),
+                    spin: Vec3::from_fn(|_, _| 50.0 * (2.0 * rng.next_f64() - 1.0)),
+                    radius,
+                    mass,
+                    inertial_mass: mass,
+                    inertia: 0.4 * mass * radius * radius,
+                    ..template.clone()
+                });
+            }
+        }
+    }
+    scene.spheres = spheres;
+    scene
+}
+
+/// Hash (cell of each sphere, cell starts, sorted order) equals its CPU twin exactly; each sphere's contact list
+/// equals the reference broad phase as a set, on packings with size ratios 1:1 and 1:10. Pairs within f32 rounding
+/// of touching (|gap| < 1e-6 of the reach) may differ and are counted.
+#[test]
+fn stage_twins_match_exactly() {
+    for kind in gpu_kinds() {
+        for (ratio, sides) in [(1.0, [16, 16, 16]), (10.0, [20, 20, 10])] {
+            let scene = dense_packing(sides, ratio, 0.3, 0.0);
+            let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
+            gpu.step_one().unwrap();
+            let (cell_of, start, sorted, offsets, partners) = gpu.read_lists().unwrap();
+            let hi: Vec<[f32; 3]> = scene.spheres.iter().map(|s| [0, 1, 2].map(|k| s.position[k] as f32)).collect();
+            let (cell_twin, start_twin, sorted_twin) = wgdem::gpu::hash::twin(&hi, gpu.params());
+            assert_eq!(cell_of, cell_twin, "cell of each sphere");
+            assert_eq!(start, start_twin, "cell starts");
+            assert_eq!(sorted, sorted_twin, "sorted order");
+
+            let positions: Vec<Vec3> = scene.spheres.iter().map(|s| s.position).collect();
+            let radii: Vec<f64> = scene.spheres.iter().map(|s| (s.radius as f32) as f64).collect();
+            let twin = wgdem::gpu::contacts::twin(&positions, &radii);
+            let mut borderline = 0;
+            let mut total = 0;
+            for i in 0..positions.len() {
+                let gpu_list = &partners[offsets[i] as usize..offsets[i + 1] as usize];
+                assert!(gpu_list.windows(2).all(|w| w[0] < w[1]), "list of {i} sorted by partner");
+                total += gpu_list.len();
+                if gpu_list != twin[i].as_slice() {
+                    for j in gpu_list.iter().filter(|j| !twin[i].contains(j)).chain(twin[i].iter().filter(|j| !gpu_list.contains(j))) {
+                        let reach = radii[i] + radii[*j as usize];
+                        let gap = (positions[i] - positions[*j as usize]).norm() - reach;
+                        assert!(gap.abs() < 1e-6 * reach, "sphere {i}: partner {j} differs with gap {gap:e}");
+                        borderline += 1;
+                    }
+                }
+            }
+            eprintln!("ratio 1:{ratio}: {} spheres, {total} list entries, {borderline} borderline", positions.len());
+            assert!(total > 4 * positions.len(), "a dense packing");
+        }
+    }
+}
+
+/// The WGSL contact law (shaders/shared/contact.wgsl via the probe kernel) against `physics::contact_force`, for
+/// linear and Hertz laws with and without clipping, sticking and sliding: within 2e-5 of each output's scale.
+#[test]
+fn wgsl_contact_law_matches_rust() {
+    use wgdem::gpu::kernel::{Slot, Stage};
+    use wgdem::gpu::layout::{GpuLaw, GpuProbeInput, GpuProbeOutput};
+    use wgdem::physics::contact::{ContactGeometry, ContactState, contact_force};
+    use wgdem::physics::material::{ContactModel, PairLaw};
+    use wgpu::util::DeviceExt;
+    for kind in gpu_kinds() {
+        for hertz in [false, true] {
+            let ctx = context(kind);
+            let dev = &ctx.device;
+            let model = if hertz { ContactModel::HertzMindlin { e_star: 3.0e9, g_star: 1.2e9 } } else { ContactModel::Linear { kn: 1.0e5, ks: 4.0e4 } };
+            let laws: Vec<PairLaw> = [(0.5, 0.2, 0.1, false), (0.3, 0.6, 0.0, true), (0.0, 0.0, 0.0, false)]
+                .iter()
+                .map(|&(mu, zn, zs, clip)| PairLaw { model, friction: mu, damping_ratio_normal: zn, damping_ratio_shear: zs, clip_attractive: clip })
+                .collect();
+            let gpu_laws: Vec<GpuLaw> = laws
+                .iter()
+                .map(|l| {
+                    let (a, b) = match l.model {
+                        ContactModel::Linear { kn, ks } => (kn, ks),
+                        ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
+                    };
+                    GpuLaw {
+                        k_normal: a as f32,
+                        k_shear: b as f32,
+                        friction: l.friction as f32,
+                        damping_ratio_normal: l.damping_ratio_normal as f32,
+                        damping_ratio_shear: l.damping_ratio_shear as f32,
+                        clip_attractive: if l.clip_attractive { 1.0 } else { 0.0 },
+                        ..Default::default()
+                    }
+                })
+                .collect();
+            let mut rng = Stream::new(7);
+            let mut u = || 2.0 * rng.next_f64() - 1.0;
+            let inputs: Vec<GpuProbeInput> = (0..600)
+                .map(|k| {
+                    let n = Vec3::new(u(), u(), u()).normalize();
+                    let shear = Vec3::new(u(), u(), u()) * if k % 3 == 0 { 0.0 } else { 0.5 };
+                    GpuProbeInput {
+                        normal_overlap: [n.x as f32, n.y as f32, n.z as f32, (1e-5 * (1.0 + u())) as f32 + 1e-7],
+                        velocity_twist: [u() as f32, u() as f32, u() as f32, (0.01 * u()) as f32],
+                        shear: [shear.x as f32, shear.y as f32, shear.z as f32, 0.0],
+                        misc: [5e-4, 1e-5, 1e-6, (k % laws.len()) as f32],
+                    }
+                })
+                .collect();
+            let stage = Stage::new(dev, "contact_law_probe", &[Slot::Read, Slot::Read, Slot::ReadWrite], &["contact_law_probe"], &[("HERTZ", if hertz { 1.0 } else { 0.0 })]).unwrap();
+            let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+            let lb = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&gpu_laws), usage });
+            let ib = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&inputs), usage });
+            let size = (inputs.len() * std::mem::size_of::<GpuProbeOutput>()) as u64;
+            let ob = dev.create_buffer(&wgpu::BufferDescriptor { label: None, size, usage, mapped_at_creation: false });
+            let rb = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let group = stage.bind(dev, &[&lb, &ib, &ob]);
+            let mut enc = dev.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                stage.dispatch(&mut pass, "contact_law_probe", &group, inputs.len() as u32, 64);
+            }
+            enc.copy_buffer_to_buffer(&ob, 0, &rb, 0, size);
+            ctx.queue.submit([enc.finish()]);
+            rb.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
+            dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+            let out: Vec<GpuProbeOutput> = bytemuck::cast_slice(&rb.get_mapped_range(..).unwrap()).to_vec();
+            let (mut sliding, mut sticking) = (0, 0);
+            for (c, o) in inputs.iter().zip(&out) {
+                let v = |a: [f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+                let geo = ContactGeometry {
+                    normal: v(c.normal_overlap),
+                    overlap: c.normal_overlap[3] as f64,
+                    relative_velocity: v(c.velocity_twist),
+                    twist: c.velocity_twist[3] as f64,
+                    r_star: c.misc[0] as f64,
+                    m_star: c.misc[1] as f64,
+                };
+                let mut state = ContactState { shear: v(c.shear) };
+                let r = contact_force(&laws[c.misc[3] as usize], &geo, &mut state, c.misc[2] as f64);
+                let scale = r.force_on_j.norm().max(r.normal_force.abs()).max(1e-12);
+                let close = |a: Vec3, b: Vec3| (a - b).norm() <= 2e-5 * scale;
+                assert!(close(v(o.force), r.force_on_j), "hertz {hertz}: force {:?} vs {}", o.force, r.force_on_j);
+                assert!((o.force[3] as f64 - r.normal_force).abs() <= 2e-5 * scale, "normal force");
+                assert!(close(v(o.viscous), r.viscous_force), "viscous force");
+                assert!(close(v(o.shear), state.shear), "history");
+                assert!((o.viscous[3] as f64 - r.strain_energy).abs() <= 2e-5 * r.strain_energy.abs().max(1e-18) + 1e-18, "strain energy");
+                assert_eq!(o.extra[1] > 0.5, r.sliding, "sliding flag");
+                if r.sliding { sliding += 1 } else { sticking += 1 }
+            }
+            assert!(sliding > 50 && sticking > 50, "both regimes: {sliding} sliding, {sticking} sticking");
+        }
+    }
+}
+
+/// Per-sphere force and torque of the GPU after 20 steps from the same state (so that tangential history is
+/// established), against the f64 reference: within 1e-3 of the largest force (and torque), on a 10,648-sphere dense
+/// packing with friction where contacts both stick and slide; and again 1 km from the origin, where double-f32
+/// positions keep the same accuracy.
+#[test]
+fn one_step_forces_match_the_reference() {
+    for kind in gpu_kinds() {
+        for offset in [0.0, 1.0e3] {
+            let scene = dense_packing([22, 22, 22], 1.0, 0.02, offset);
+            let mut cpu = CpuEngine::new(&scene);
+            let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
+            for _ in 0..20 {
+                cpu.advance().unwrap();
+                Engine::step_one(&mut gpu).unwrap();
+                Engine::step_two(&mut gpu);
+            }
+            cpu.step_one().unwrap();
+            Engine::step_one(&mut gpu).unwrap();
+            let (f, t) = gpu.read_forces().unwrap();
+            let fmax = cpu.spheres.force.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let tmax = cpu.spheres.torque.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let ferr = (0..f.len()).map(|i| (f[i] - cpu.spheres.force[i]).norm()).fold(0.0, f64::max) / fmax;
+            let terr = (0..t.len()).map(|i| (t[i] - cpu.spheres.torque[i]).norm()).fold(0.0, f64::max) / tmax;
+            let sliding = cpu.contact_pairs().filter(|c| c.4).count();
+            let total = cpu.contact_pairs().count();
+            eprintln!("{kind:?} offset {offset} m: {} spheres, {total} contacts ({sliding} sliding): worst force error {ferr:.2e}, torque {terr:.2e} of the largest", f.len());
+            assert!(sliding * 10 > total && sliding * 10 < 9 * total, "a mix of sticking and sliding: {sliding} of {total}");
+            assert!(ferr < 1e-3 && terr < 1e-3, "force error {ferr:e}, torque error {terr:e}");
+        }
+    }
+}
+
+/// Packing fraction of the lower half of the bed, and mean coordination, from a final snapshot.
+fn bed_measures(r: &common::Run, area: f64) -> (f64, f64) {
+    let s = r.final_snapshot();
+    let (z, rad, coord) = (s.col("z"), s.col("radius"), s.col("coordination"));
+    let top = z.iter().zip(&rad).map(|(z, r)| z + r).fold(0.0, f64::max);
+    let cut = 0.5 * top;
+    let solid: f64 = z.iter().zip(&rad).filter(|(z, _)| **z < cut).map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+    (solid / (area * cut), coord.iter().sum::<f64>() / coord.len() as f64)
+}
+
+/// 5,000 spheres pour and settle: the GPU's final packing fraction is within 1 % and its mean coordination within
+/// 2 % of the CPU run's, and its kinetic energy stays within 10 % of the CPU's peak at every output.
+#[test]
+fn long_run_settles_like_the_reference() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = load(tmp.path(), "scenes/checks/settle_5k.toml", &[]);
+    let cpu = common::run_on(&scene, Kind::Cpu);
+    let area = 0.048 * 0.06;
+    let (phi_c, z_c) = bed_measures(&cpu, area);
+    let ke_c = cpu.series("kinetic_energy");
+    let peak = ke_c.iter().cloned().fold(0.0, f64::max);
+    for kind in gpu_kinds() {
+        let gpu = common::run_on(&scene, kind);
+        let (phi_g, z_g) = bed_measures(&gpu, area);
+        let ke_g = gpu.series("kinetic_energy");
+        let band = ke_c.iter().zip(&ke_g).map(|(c, g)| (c - g).abs()).fold(0.0, f64::max) / peak;
+        eprintln!("{}: packing {phi_g:.4} vs {phi_c:.4}, coordination {z_g:.3} vs {z_c:.3}, KE band {band:.3e} of the peak", gpu.label);
+        assert!((phi_g - phi_c).abs() < 0.01 * phi_c, "packing fraction {phi_g} vs {phi_c}");
+        assert!((z_g - z_c).abs() < 0.02 * z_c, "coordination {z_g} vs {z_c}");
+        assert!(band < 0.1, "kinetic energy history off by {band} of the peak");
+    }
+}
+
+/// Two GPU runs of one scene on one adapter end in bitwise-identical states; a run that starts with a contact-list
+/// capacity far too small overflows, is replayed with larger lists, and ends identical too.
+#[test]
+fn gpu_runs_are_deterministic_and_survive_overflow() {
+    let scene = dense_packing([10, 10, 10], 1.0, 0.3, 0.0);
+    const STEPS: usize = 513;
+    for kind in gpu_kinds() {
+        let run = |capacity: Option<u32>| {
+            let mut e = GpuEngine::with_capacity(&scene, context(kind), capacity).unwrap();
+            for _ in 0..STEPS {
+                Engine::step_one(&mut e).unwrap();
+                Engine::step_two(&mut e);
+            }
+            Engine::step_one(&mut e).unwrap();
+            let obs = e.observe(true).unwrap();
+            (obs.spheres, e.replays)
+        };
+        let (a, _) = run(None);
+        let (b, _) = run(None);
+        let (c, replays) = run(Some(8));
+        assert!(a == b, "two runs differ");
+        assert!(replays > 0, "the small capacity must have overflowed");
+        assert!(a == c, "the replayed run differs");
+    }
+}
