@@ -294,3 +294,42 @@ fn gpu_runs_are_deterministic_and_survive_overflow() {
         assert!(a == c, "the replayed run differs");
     }
 }
+
+/// A scene larger than the adapter's storage bindings is refused with the number that fits — never a wgpu
+/// validation panic. (Here: per-sphere wall history of 1,000 spheres x 9,000 walls exceeds a 128 MiB binding.)
+#[test]
+fn too_large_a_scene_is_refused_with_what_fits() {
+    for kind in gpu_kinds() {
+        let ctx = context(kind);
+        let fits = ctx.limits.max_storage_buffer_binding_size / 16;
+        let mut scene = dense_packing([10, 10, 10], 1.0, 0.3, 0.0);
+        let walls_needed = (fits / 1000 + 10) as usize;
+        let wall = wgdem::scene::Wall {
+            name: "far".into(),
+            point: Vec3::new(0.0, 0.0, -1.0),
+            normal: Vec3::new(0.0, 0.0, 1.0),
+            velocity: Vec3::zeros(),
+            material: 0,
+            deformable: false,
+        };
+        scene.walls = vec![wall; walls_needed];
+        let msg = match GpuEngine::new(&scene, ctx) {
+            Ok(_) => panic!("must be refused"),
+            Err(e) => e.to_string(),
+        };
+        assert!(msg.contains(&fits.to_string()), "{msg}");
+    }
+}
+
+/// Device memory per sphere of the GPU engine on the 5k settle scene (reported, and bounded: 2 kB per sphere).
+#[test]
+fn memory_per_sphere_is_bounded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = load(tmp.path(), "scenes/checks/settle_5k.toml", &[]);
+    for kind in gpu_kinds() {
+        let e = GpuEngine::new(&scene, context(kind)).unwrap();
+        let per = e.memory_bytes() as f64 / scene.spheres.len() as f64;
+        eprintln!("{kind:?}: {:.0} B of device memory per sphere ({} spheres, 6 walls)", per, scene.spheres.len());
+        assert!(per < 2048.0, "{per} B per sphere");
+    }
+}
