@@ -65,4 +65,12 @@ pub trait Engine {
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError>;
     /// "cpu", or "gpu (<adapter>, <backend>)".
     fn label(&self) -> String;
+    /// Neighbour-list rebuilds so far (engines that rebuild every step report 0).
+    fn neighbour_builds(&self) -> u64 {
+        0
+    }
+    /// Memory held by the engine's state [bytes] (device memory for the GPU).
+    fn memory_bytes(&self) -> u64 {
+        0
+    }
 }

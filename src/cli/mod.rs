@@ -1,4 +1,5 @@
 //! The `wgdem` command: `run` a scene, `check` a scene without running it.
+pub mod bench;
 pub mod run;
 
 use crate::cpu;
@@ -38,6 +39,32 @@ enum Command {
     Check { scene: PathBuf },
     /// Print the GPU adapter, its limits and optional features.
     Info,
+    /// Time the standard benchmark scene of ../shared/bench (settle, warm up, median of repeats).
+    Bench {
+        /// cpu, gpu, or both.
+        #[arg(long, default_value = "cpu")]
+        backend: String,
+        /// Sphere counts, comma-separated (1e4 style allowed).
+        #[arg(long, default_value = "1e4")]
+        n: String,
+        /// Timed steps per repeat [default: 2000 for 10k, 1000 for 100k, 200 beyond].
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Settling steps before timing.
+        #[arg(long, default_value_t = 3000)]
+        settle: u64,
+        /// CPU threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Where to write the CSV.
+        #[arg(long, default_value = "bench.csv")]
+        csv: PathBuf,
+    },
 }
 
 pub fn main() -> ExitCode {
@@ -94,6 +121,36 @@ fn dispatch(command: Command) -> Result<(), String> {
         Command::Check { scene } => {
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
             print!("{}", describe(&s));
+            Ok(())
+        }
+        Command::Bench { backend, n, steps, settle, threads, repeats, json, csv } => {
+            if let Some(t) = threads {
+                rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| format!("--threads {t}: {e}"))?;
+            }
+            let sizes: Vec<usize> = n
+                .split(',')
+                .map(|w| w.trim().parse::<f64>().map(|x| x as usize).map_err(|_| format!("--n: not a number: {w}")))
+                .collect::<Result<_, _>>()?;
+            let gpus: Vec<bool> = match backend.as_str() {
+                "cpu" => vec![false],
+                "gpu" => vec![true],
+                "both" => vec![false, true],
+                other => return Err(format!("--backend {other}: must be cpu, gpu or both")),
+            };
+            let mut results = Vec::new();
+            for &size in &sizes {
+                for &gpu in &gpus {
+                    let s = steps.unwrap_or_else(|| bench::default_steps(size));
+                    results.push(bench::run(size, gpu, settle, s, repeats)?);
+                }
+            }
+            crate::io::atomic_write(&csv, bench::csv(&results).as_bytes()).map_err(|e| e.to_string())?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&results).map_err(|e| e.to_string())?);
+            } else {
+                print!("{}", bench::table(&results));
+                eprintln!("CSV: {}", csv.display());
+            }
             Ok(())
         }
         Command::Info => {

@@ -334,4 +334,15 @@ impl Engine for CpuEngine {
     fn label(&self) -> String {
         "cpu".into()
     }
+
+    fn neighbour_builds(&self) -> u64 {
+        self.neighbour_builds
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        let contacts = (self.contacts.capacity() + self.previous_contacts.capacity()) * std::mem::size_of::<Contact>()
+            + self.wall_contacts.capacity() * std::mem::size_of::<WallContact>();
+        let neighbours = self.neighbours.capacity() * 8 + self.reference_positions.capacity() * 24;
+        (self.spheres.len() * BYTES_PER_SPHERE + contacts + neighbours + self.grid.cell_count() * 4) as u64
+    }
 }

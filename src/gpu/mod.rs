@@ -754,6 +754,11 @@ impl GpuEngine {
         self.backup.due = true;
     }
 
+    /// Compute dispatches per step: eight kernels plus the two prefix sums.
+    pub fn dispatches_per_step(&self) -> u32 {
+        8 + self.groups.cell_scan.dispatches() + self.groups.list_scan[0].dispatches()
+    }
+
     pub fn context(&self) -> &GpuContext {
         &self.ctx
     }
@@ -945,5 +950,9 @@ impl Engine for GpuEngine {
 
     fn label(&self) -> String {
         format!("gpu ({}, {:?})", self.ctx.info.name, self.ctx.info.backend)
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        GpuEngine::memory_bytes(self)
     }
 }

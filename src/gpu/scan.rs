@@ -63,6 +63,11 @@ impl ScanPlan {
         ScanPlan { levels }
     }
 
+    /// Dispatches per scan: one per level up, one per level back down but the top.
+    pub fn dispatches(&self) -> u32 {
+        2 * self.levels.len() as u32 - 1
+    }
+
     pub fn encode(&self, stage: &Stage, pass: &mut wgpu::ComputePass<'_>) {
         for l in &self.levels {
             stage.dispatch(pass, "scan_blocks", &l.group, l.count, 256);

@@ -1,0 +1,210 @@
+//! `wgdem bench`: the standard benchmark scene of ../shared/bench (the same input LAMMPS runs), settled, then timed.
+use crate::cpu::CpuEngine;
+use crate::engine::Engine;
+use crate::gpu::{GpuContext, GpuEngine};
+use crate::scene::{self, Scene};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What one benchmark size measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchResult {
+    pub backend: String,
+    pub n: usize,
+    pub threads: usize,
+    pub settle_steps: u64,
+    pub timed_steps: u64,
+    pub repeats: usize,
+    /// Median over the repeats, and every repeat.
+    pub particle_steps_per_s: f64,
+    pub repeat_rates: Vec<f64>,
+    /// Sphere–sphere plus sphere–wall contacts per sphere, counted twice per sphere pair (coordination).
+    pub contacts_per_sphere: f64,
+    /// Neighbour-list rebuilds during the timed steps (CPU; the GPU rebuilds its lists every step).
+    pub neighbour_rebuilds: u64,
+    pub memory_bytes_per_sphere: f64,
+    /// GPU only: compute dispatches per step.
+    pub dispatches_per_step: Option<u32>,
+}
+
+/// The lattice of the standard scene for N spheres: 25 layers, nx x ny columns (10k = 20 x 20, 100k = 50 x 80,
+/// 1M = 200 x 200; other sizes square).
+pub fn lattice_for(n: usize) -> [usize; 3] {
+    match n {
+        10_000 => [20, 20, 25],
+        100_000 => [50, 80, 25],
+        1_000_000 => [200, 200, 25],
+        _ => {
+            let side = ((n as f64 / 25.0).sqrt().round() as usize).max(1);
+            [side, side, 25]
+        }
+    }
+}
+
+/// The standard benchmark scene (../shared/bench/README.md) as scene-file text.
+pub fn scene_text(counts: [usize; 3], steps: u64) -> String {
+    let a = 1.2e-3;
+    let [nx, ny, nz] = counts;
+    format!(
+        r#"# The standard benchmark scene of ../shared/bench/README.md, {n} spheres.
+[simulation]
+steps = {steps}
+dt = 4.576456e-5
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "glass"
+density = 2500.0
+model = "linear"
+kn = 100.0
+ks = 28.571428571428573
+friction = 0.5
+damping_ratio_normal = 0.215454
+damping_ratio_shear = 0.201532
+
+[[particles.lattice]]
+origin = [0.0, 0.0, 0.0]
+counts = [{nx}, {ny}, {nz}]
+spacing = {a:e}
+radius = 0.5e-3
+jitter = 0.05e-3
+seed = 12345
+material = "glass"
+
+[[walls.box]]
+min = [0.0, 0.0, 0.0]
+max = [{x:e}, {y:e}, {z:e}]
+material = "glass"
+
+[output]
+formats = []
+"#,
+        n = nx * ny * nz,
+        x = nx as f64 * a,
+        y = ny as f64 * a,
+        z = 2.0 * nz as f64 * a,
+    )
+}
+
+/// The standard scene for about `n` spheres.
+pub fn scene(n: usize) -> Result<Scene, String> {
+    let text = scene_text(lattice_for(n), 1);
+    scene::parse(&text, std::path::Path::new("bench.toml")).map_err(|e| e.to_string())
+}
+
+/// The protocol's timed steps: 2000 (10k), 1000 (100k), 200 (1M); in between by N.
+pub fn default_steps(n: usize) -> u64 {
+    if n <= 10_000 {
+        2000
+    } else if n <= 100_000 {
+        1000
+    } else {
+        200
+    }
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() { 0.0 } else { s[s.len() / 2] }
+}
+
+/// Settle, warm up, then time `repeats` runs of `steps` steps.
+pub fn run(n: usize, gpu: bool, settle: u64, steps: u64, repeats: usize) -> Result<BenchResult, String> {
+    let scene = scene(n)?;
+    let n = scene.spheres.len();
+    let threads = rayon::current_num_threads();
+    let (mut engine, backend, memory, dispatches): (Box<dyn Engine>, String, f64, Option<u32>) = if gpu {
+        let e = GpuEngine::new(&scene, GpuContext::new().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+        let mem = e.memory_bytes() as f64 / n as f64;
+        let d = e.dispatches_per_step();
+        let label = e.label();
+        (Box::new(e), label, mem, Some(d))
+    } else {
+        let e = CpuEngine::new(&scene);
+        (Box::new(e), format!("cpu ({threads} threads)"), 0.0, None)
+    };
+    let full = |e: &mut Box<dyn Engine>, k: u64| -> Result<(), String> {
+        for _ in 0..k {
+            e.step_one().map_err(|e| e.to_string())?;
+            e.step_two();
+        }
+        Ok(())
+    };
+    full(&mut engine, settle)?;
+    full(&mut engine, (steps / 10).max(1))?;
+    engine.step_one().map_err(|e| e.to_string())?;
+    let before = engine.observe(true).map_err(|e| e.to_string())?;
+    engine.step_two();
+    let rebuilds_before = engine.neighbour_builds();
+    let mut rates = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let t = Instant::now();
+        full(&mut engine, steps)?;
+        // Wait for the device: an observation reads back.
+        engine.step_one().map_err(|e| e.to_string())?;
+        engine.observe(false).map_err(|e| e.to_string())?;
+        engine.step_two();
+        rates.push(n as f64 * (steps + 1) as f64 / t.elapsed().as_secs_f64());
+    }
+    let coordination = before.spheres.iter().map(|s| s.coordination as f64).sum::<f64>() / n as f64;
+    let memory = if gpu { memory } else { engine.memory_bytes() as f64 / n as f64 };
+    Ok(BenchResult {
+        backend,
+        n,
+        threads,
+        settle_steps: settle,
+        timed_steps: steps,
+        repeats: repeats.max(1),
+        particle_steps_per_s: median(&rates),
+        repeat_rates: rates,
+        contacts_per_sphere: coordination,
+        neighbour_rebuilds: engine.neighbour_builds() - rebuilds_before,
+        memory_bytes_per_sphere: memory,
+        dispatches_per_step: dispatches,
+    })
+}
+
+/// The table `wgdem bench` prints.
+pub fn table(results: &[BenchResult]) -> String {
+    let mut out = format!(
+        "{:<44} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10}\n",
+        "backend", "N", "steps", "particle-st/s", "contacts", "rebuilds", "B/sphere", "dispatch"
+    );
+    for r in results {
+        out += &format!(
+            "{:<44} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10}\n",
+            r.backend,
+            r.n,
+            r.timed_steps,
+            r.particle_steps_per_s,
+            r.contacts_per_sphere,
+            r.neighbour_rebuilds,
+            r.memory_bytes_per_sphere,
+            r.dispatches_per_step.map(|d| d.to_string()).unwrap_or_else(|| "-".into())
+        );
+    }
+    out
+}
+
+/// The CSV `wgdem bench` writes.
+pub fn csv(results: &[BenchResult]) -> String {
+    let mut out = String::from("backend,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step\n");
+    for r in results {
+        out += &format!(
+            "\"{}\",{},{},{},{},{},{:e},{},{},{},{}\n",
+            r.backend,
+            r.n,
+            r.threads,
+            r.settle_steps,
+            r.timed_steps,
+            r.repeats,
+            r.particle_steps_per_s,
+            r.contacts_per_sphere,
+            r.neighbour_rebuilds,
+            r.memory_bytes_per_sphere,
+            r.dispatches_per_step.map(|d| d.to_string()).unwrap_or_default()
+        );
+    }
+    out
+}

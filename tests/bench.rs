@@ -1,0 +1,43 @@
+//! The benchmark scene built by `wgdem bench` is the one ../shared/bench defines (and the one in scenes/).
+mod common;
+use wgdem::cli::bench;
+
+/// splitmix64 written out again from ../shared/bench/README.md, independently of the library's.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E3779B97F4A7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+    z ^ (z >> 31)
+}
+
+#[test]
+fn bench_scene_follows_the_definition() {
+    for (n, dims) in [(10_000usize, [20usize, 20, 25]), (100_000, [50, 80, 25])] {
+        assert_eq!(bench::lattice_for(n), dims);
+        let s = bench::scene(n).unwrap();
+        assert_eq!(s.spheres.len(), n);
+        let (d, a) = (1.0e-3, 1.2e-3);
+        for id in [0usize, 1, dims[0], n / 2, n - 1] {
+            let idx = [id % dims[0], (id / dims[0]) % dims[1], id / (dims[0] * dims[1])];
+            for c in 0..3 {
+                let u = (splitmix64(12345 + 3 * id as u64 + c as u64) >> 11) as f64 / (1u64 << 53) as f64;
+                let want = (idx[c] as f64 + 0.5) * a + 0.05 * d * (2.0 * u - 1.0);
+                assert!((s.spheres[id].position[c] - want).abs() < 1e-15, "sphere {id} axis {c}");
+            }
+            assert_eq!(s.spheres[id].radius, 0.5e-3);
+        }
+        // m = 1.308997e-6 kg, dt = 0.2 t_crit with t_crit = 2 sqrt(m / kn).
+        assert!((s.spheres[0].mass - 1.308997e-6).abs() < 1e-12);
+        assert!((s.dt - 0.2 * 2.0 * (s.spheres[0].mass / 100.0f64).sqrt()).abs() < 1e-10);
+        // Six walls: the box [0, nx a] x [0, ny a] x [0, 2 nz a].
+        assert_eq!(s.walls.len(), 6);
+        let top = s.walls.iter().map(|w| w.point.z).fold(0.0, f64::max);
+        assert!((top - 2.0 * 25.0 * a).abs() < 1e-12);
+    }
+    // The scene file in scenes/ is the same scene.
+    let tmp = tempfile::tempdir().unwrap();
+    let file = common::load(tmp.path(), "scenes/bench_10k.toml", &[]);
+    let built = bench::scene(10_000).unwrap();
+    assert!(file.spheres.iter().zip(&built.spheres).all(|(a, b)| a.position == b.position && a.radius == b.radius));
+    assert_eq!(file.dt, built.dt);
+}
