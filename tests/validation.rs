@@ -264,8 +264,8 @@ fn case_d_linear_spring_dashpot() {
     }
     // The scene file itself asks for restitution 0.5, force allowed to attract.
     for r in runs(&load(tmp.path(), "scenes/validation/case_d.toml", &[])) {
-        let who = &r.label;
-        assert!((r.final_snapshot().col("vz")[0] - 0.5).abs() < 1e-3);
+        let e = r.final_snapshot().col("vz")[0];
+        assert!((e - 0.5).abs() < 1e-3, "{}: e = {e}", r.label);
     }
 }
 

@@ -29,7 +29,7 @@ pub fn restitution_for_damping_ratio(law: NormalLaw, zeta: f64, clipped: bool) -
         };
         if clipped { f.max(0.0) } else { f }
     };
-    let h = 2e-4;
+    let h = 1e-3;
     let (mut x, mut v) = (0.0f64, 1.0f64);
     for _ in 0..1_000_000 {
         let a1 = -force(x, v);
@@ -78,7 +78,8 @@ pub fn damping_ratio_for_restitution(law: NormalLaw, e: f64, clipped: bool) -> R
             ));
         }
     }
-    for _ in 0..50 {
+    // 36 halvings: zeta to about 1e-11, far below what the restitution tolerance needs.
+    for _ in 0..36 {
         let mid = 0.5 * (lo + hi);
         if restitution_for_damping_ratio(law, mid, true) > e {
             lo = mid

@@ -19,6 +19,8 @@ use std::path::{Path, PathBuf};
 pub const DEFAULT_DT_SAFETY: f64 = 0.1;
 /// Default Verlet skin as a fraction of the largest diameter (LAMMPS' usual 0.1 d).
 pub const DEFAULT_SKIN_FRACTION: f64 = 0.1;
+/// The most spheres a scene may hold (a guard against a mistyped count, far above what fits in memory).
+pub const MAX_SPHERES: usize = 100_000_000;
 /// Default largest initial overlap, as a fraction of the smaller radius.
 pub const DEFAULT_MAX_INITIAL_OVERLAP: f64 = 0.01;
 
@@ -641,6 +643,9 @@ impl Resolver<'_> {
                 None => None,
             };
             let csv_path = self.path.parent().unwrap_or(Path::new(".")).join(&c.file);
+            if !csv_path.is_file() {
+                return Err(self.invalid(&format!("{t}.file"), format!("\"{}\"", c.file), format!("no such file: {}", csv_path.display())));
+            }
             let rows = particle_csv::read(&csv_path, materials, default_material)?;
             let lines = rows.iter().map(|r| r.line).collect();
             let g = prov.group(
@@ -677,6 +682,14 @@ impl Resolver<'_> {
                     ));
                 }
                 counts[c] = l.counts[c] as usize;
+            }
+            let total = counts.iter().try_fold(1usize, |acc, &c| acc.checked_mul(c));
+            if total.is_none_or(|t| t > MAX_SPHERES) {
+                return Err(self.invalid(
+                    &format!("{t}.counts"),
+                    format!("{:?}", l.counts),
+                    format!("more than {MAX_SPHERES} spheres"),
+                ));
             }
             let spacing = self.positive(&format!("{t}.spacing"), l.spacing)?;
             let jitter = self.non_negative(&format!("{t}.jitter"), l.jitter)?;
@@ -717,6 +730,9 @@ impl Resolver<'_> {
                         2.0 * sizes.max_radius()
                     ),
                 ));
+            }
+            if r.count > MAX_SPHERES as i64 {
+                return Err(self.invalid(&format!("{t}.count"), r.count, format!("more than {MAX_SPHERES} spheres")));
             }
             if r.count < 0 {
                 return Err(self.invalid(
