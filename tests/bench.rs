@@ -18,11 +18,19 @@ fn bench_scene_follows_the_definition() {
         assert_eq!(s.spheres.len(), n);
         let (d, a) = (1.0e-3, 1.2e-3);
         for id in [0usize, 1, dims[0], n / 2, n - 1] {
-            let idx = [id % dims[0], (id / dims[0]) % dims[1], id / (dims[0] * dims[1])];
+            let idx = [
+                id % dims[0],
+                (id / dims[0]) % dims[1],
+                id / (dims[0] * dims[1]),
+            ];
             for c in 0..3 {
-                let u = (splitmix64(12345 + 3 * id as u64 + c as u64) >> 11) as f64 / (1u64 << 53) as f64;
+                let u = (splitmix64(12345 + 3 * id as u64 + c as u64) >> 11) as f64
+                    / (1u64 << 53) as f64;
                 let want = (idx[c] as f64 + 0.5) * a + 0.05 * d * (2.0 * u - 1.0);
-                assert!((s.spheres[id].position[c] - want).abs() < 1e-15, "sphere {id} axis {c}");
+                assert!(
+                    (s.spheres[id].position[c] - want).abs() < 1e-15,
+                    "sphere {id} axis {c}"
+                );
             }
             assert_eq!(s.spheres[id].radius, 0.5e-3);
         }
@@ -38,6 +46,11 @@ fn bench_scene_follows_the_definition() {
     let tmp = tempfile::tempdir().unwrap();
     let file = common::load(tmp.path(), "scenes/bench_10k.toml", &[]);
     let built = bench::scene(10_000).unwrap();
-    assert!(file.spheres.iter().zip(&built.spheres).all(|(a, b)| a.position == b.position && a.radius == b.radius));
+    assert!(
+        file.spheres
+            .iter()
+            .zip(&built.spheres)
+            .all(|(a, b)| a.position == b.position && a.radius == b.radius)
+    );
     assert_eq!(file.dt, built.dt);
 }

@@ -33,7 +33,9 @@ kn = 1.0
 
 #[test]
 fn no_spheres_runs_and_auto_dt_is_refused() {
-    let (_d, s) = scene_from(&format!("[simulation]\nsteps = 20\ndt = 1.0e-5\ngravity = [0.0, 0.0, -9.81]\n{MATERIAL}"));
+    let (_d, s) = scene_from(&format!(
+        "[simulation]\nsteps = 20\ndt = 1.0e-5\ngravity = [0.0, 0.0, -9.81]\n{MATERIAL}"
+    ));
     for kind in kinds() {
         let r = run_on(&s, kind);
         assert_eq!(r.max("contacts"), 0.0, "{}", r.label);
@@ -59,8 +61,16 @@ fn one_sphere_falls_freely() {
         let snap = r.final_snapshot();
         let (vz, z) = (snap.col("vz")[0], snap.col("z")[0]);
         // At t = 0.1 s, with the given velocity taken at t = -dt/2: v(t) = -g (t + dt/2), x(t) = 1 - g t^2/2 - g t dt/2.
-        let tol = if matches!(kind, common::Kind::Cpu) { 1e-9 } else { 1e-4 };
-        assert!(rel(vz, -9.81 * (0.1 + 0.5e-4)) < tol, "{}: vz {vz}", r.label);
+        let tol = if matches!(kind, common::Kind::Cpu) {
+            1e-9
+        } else {
+            1e-4
+        };
+        assert!(
+            rel(vz, -9.81 * (0.1 + 0.5e-4)) < tol,
+            "{}: vz {vz}",
+            r.label
+        );
         let zt = 1.0 - 0.5 * 9.81 * 0.01 - 0.5 * 9.81 * 0.1 * 1e-4;
         assert!((z - zt).abs() < tol * (1.0 - zt), "{}: z {z}", r.label);
     }
@@ -81,7 +91,12 @@ fn all_fixed_spheres_do_not_move() {
         let snap = r.final_snapshot();
         let x = snap.col("x");
         assert_eq!(x[0], 0.0, "{}", r.label);
-        assert!((x[1] - (0.0015 + 0.01 * 100.0 * 1e-4)).abs() < 1e-12, "{}: {}", r.label, x[1]);
+        assert!(
+            (x[1] - (0.0015 + 0.01 * 100.0 * 1e-4)).abs() < 1e-12,
+            "{}: {}",
+            r.label,
+            x[1]
+        );
         assert!(r.max("contacts") >= 1.0, "{}: they overlap", r.label);
     }
 }
@@ -100,7 +115,11 @@ fn exactly_touching_spheres_stay_at_rest() {
         assert_eq!(r.max("contacts"), 0.0, "{}", r.label);
         let snap = r.final_snapshot();
         let x = snap.col("x");
-        assert!(x[0].abs() < 1e-15 && (x[1] - 0.002).abs() < 1e-15, "{}: {x:?}", r.label);
+        assert!(
+            x[0].abs() < 1e-15 && (x[1] - 0.002).abs() < 1e-15,
+            "{}: {x:?}",
+            r.label
+        );
     }
 }
 
@@ -110,21 +129,48 @@ fn exactly_touching_spheres_stay_at_rest() {
 fn case_a_far_from_the_origin() {
     let tmp = tempfile::tempdir().unwrap();
     for offset in [1.0e2, 1.0e4] {
-        let at = |x: f64| Value::Array(vec![Value::Float(offset + x), Value::Float(offset), Value::Float(offset)]);
+        let at = |x: f64| {
+            Value::Array(vec![
+                Value::Float(offset + x),
+                Value::Float(offset),
+                Value::Float(offset),
+            ])
+        };
         let scene = load(
             tmp.path(),
             "scenes/validation/case_a.toml",
-            &[("particles.sphere[0].position", at(-0.010)), ("particles.sphere[1].position", at(0.010))],
+            &[
+                ("particles.sphere[0].position", at(-0.010)),
+                ("particles.sphere[1].position", at(0.010)),
+            ],
         );
         for kind in kinds() {
             let r = run_on(&scene, kind);
             let (dmax, fmax, tc) = (274.11e-6, 10.697e3, 40.34e-6);
-            assert!(rel(r.max("max_overlap"), dmax) < 5e-3, "{} at {offset} m: delta_max {}", r.label, r.max("max_overlap"));
-            assert!(rel(r.max("max_normal_force"), fmax) < 5e-3, "{} at {offset} m: F_max {}", r.label, r.max("max_normal_force"));
+            assert!(
+                rel(r.max("max_overlap"), dmax) < 5e-3,
+                "{} at {offset} m: delta_max {}",
+                r.label,
+                r.max("max_overlap")
+            );
+            assert!(
+                rel(r.max("max_normal_force"), fmax) < 5e-3,
+                "{} at {offset} m: F_max {}",
+                r.label,
+                r.max("max_normal_force")
+            );
             let t = r.contact_time();
-            assert!(rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt, "{} at {offset} m: t_c {t}", r.label);
+            assert!(
+                rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+                "{} at {offset} m: t_c {t}",
+                r.label
+            );
             let vx = r.final_snapshot().col("vx");
-            assert!(rel(-vx[0], 10.0) < 1e-4 && rel(vx[1], 10.0) < 1e-4, "{} at {offset} m: rebound {vx:?}", r.label);
+            assert!(
+                rel(-vx[0], 10.0) < 1e-4 && rel(vx[1], 10.0) < 1e-4,
+                "{} at {offset} m: rebound {vx:?}",
+                r.label
+            );
         }
     }
 }

@@ -65,10 +65,32 @@ every = 5
 const CSV: &str = "x,y,z,radius,vx,vy,vz,material,fixed\n0.5,0.5,0.02,0.01,0,0,0,grain,0\n0.5,0.53,0.02,0.01,0,0,1,steel,1\n";
 
 const VALUES: [&str; 22] = [
-    "-1", "0", "1", "1e308", "-1e308", "nan", "inf", "\"x\"", "\"\"", "true", "[1, 2]", "[]", "[[1, 2]]", "{}", "1e9",
-    "0.5", "\"auto\"", "\"linear\"", "\"hertz-mindlin\"", "[0.0, 0.0, 1e9]", "3", "-0.0",
+    "-1",
+    "0",
+    "1",
+    "1e308",
+    "-1e308",
+    "nan",
+    "inf",
+    "\"x\"",
+    "\"\"",
+    "true",
+    "[1, 2]",
+    "[]",
+    "[[1, 2]]",
+    "{}",
+    "1e9",
+    "0.5",
+    "\"auto\"",
+    "\"linear\"",
+    "\"hertz-mindlin\"",
+    "[0.0, 0.0, 1e9]",
+    "3",
+    "-0.0",
 ];
-const CELLS: [&str; 12] = ["", "-1", "0", "nan", "inf", "abc", "1e308", "grain", "steel", "2", "true", "0.01"];
+const CELLS: [&str; 12] = [
+    "", "-1", "0", "nan", "inf", "abc", "1e308", "grain", "steel", "2", "true", "0.01",
+];
 
 fn pick<'a>(rng: &mut Stream, items: &[&'a str]) -> &'a str {
     items[(rng.next_f64() * items.len() as f64) as usize % items.len()]
@@ -106,7 +128,10 @@ fn mutate_scene(rng: &mut Stream) -> String {
 }
 
 fn mutate_csv(rng: &mut Stream) -> String {
-    let mut rows: Vec<Vec<String>> = CSV.lines().map(|l| l.split(',').map(String::from).collect()).collect();
+    let mut rows: Vec<Vec<String>> = CSV
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
     for _ in 0..1 + (rng.next_f64() * 3.0) as usize {
         let r = (rng.next_f64() * rows.len() as f64) as usize % rows.len();
         match (rng.next_f64() * 4.0) as usize {
@@ -123,7 +148,10 @@ fn mutate_csv(rng: &mut Stream) -> String {
             }
         }
     }
-    rows.iter().map(|r| r.join(",")).collect::<Vec<_>>().join("\n")
+    rows.iter()
+        .map(|r| r.join(","))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 #[test]
@@ -148,7 +176,10 @@ fn mutated_scene_files_never_panic() {
             Ok(Err(e)) => {
                 let msg = e.to_string();
                 let names_file = msg.contains("scene.toml") || msg.contains("p.csv");
-                assert!(names_file && msg.len() > 20, "mutation {k}: vague message {msg:?}\n{text}");
+                assert!(
+                    names_file && msg.len() > 20,
+                    "mutation {k}: vague message {msg:?}\n{text}"
+                );
                 refused += 1;
             }
             Err(_) => panic!("mutation {k} panicked the loader:\n{text}"),
@@ -172,7 +203,10 @@ fn mutated_particle_csvs_never_panic() {
             Ok(Ok(_)) => accepted += 1,
             Ok(Err(e)) => {
                 let msg = e.to_string();
-                assert!(msg.contains("p.csv") || msg.contains("scene.toml"), "csv mutation {k}: vague message {msg:?}\n{text}");
+                assert!(
+                    msg.contains("p.csv") || msg.contains("scene.toml"),
+                    "csv mutation {k}: vague message {msg:?}\n{text}"
+                );
                 refused += 1;
             }
             Err(_) => panic!("csv mutation {k} panicked the loader:\n{text}"),

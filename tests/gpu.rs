@@ -24,7 +24,10 @@ fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> 
     let mut scene = load(
         tmp.path(),
         "scenes/checks/cloud_elastic.toml",
-        &[("materials[0].friction", toml::Value::Float(friction)), ("materials[0].restitution", toml::Value::Float(0.5))],
+        &[
+            ("materials[0].friction", toml::Value::Float(friction)),
+            ("materials[0].restitution", toml::Value::Float(0.5)),
+        ],
     );
     let r = 1.0e-3;
     let sizes = SizeDistribution::Uniform(r / ratio, r);
@@ -37,10 +40,15 @@ fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> 
     for k in 0..n_side[2] {
         for j in 0..n_side[1] {
             for i in 0..n_side[0] {
-                let radius = if ratio == 1.0 { r * (0.99 + 0.02 * rng.next_f64()) } else { sizes.draw(&mut rng) };
+                let radius = if ratio == 1.0 {
+                    r * (0.99 + 0.02 * rng.next_f64())
+                } else {
+                    sizes.draw(&mut rng)
+                };
                 let p = if ratio == 1.0 {
                     // Spacing 1.94 r: neighbours of radius ~r overlap by about 3 %, jitter spreads it to 1-5 %.
-                    Vec3::new(i as f64, j as f64, k as f64) * (1.94 * r) + Vec3::from_fn(|_, _| 0.01 * r * (2.0 * rng.next_f64() - 1.0))
+                    Vec3::new(i as f64, j as f64, k as f64) * (1.94 * r)
+                        + Vec3::from_fn(|_, _| 0.01 * r * (2.0 * rng.next_f64() - 1.0))
                 } else {
                     Vec3::from_fn(|_, _| side * rng.next_f64())
                 };
@@ -72,32 +80,60 @@ fn stage_twins_match_exactly() {
             let scene = dense_packing(sides, ratio, 0.3, 0.0);
             let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
             gpu.step_one().unwrap();
-            let (cell_of, start, sorted, offsets, partners) = gpu.read_lists().unwrap();
-            let hi: Vec<[f32; 3]> = scene.spheres.iter().map(|s| [0, 1, 2].map(|k| s.position[k] as f32)).collect();
+            let out = gpu.read_lists().unwrap();
+            let (cell_of, start, sorted, offsets, partners) = (
+                out.cell_of,
+                out.cell_start,
+                out.sorted,
+                out.offsets,
+                out.partners,
+            );
+            let hi: Vec<[f32; 3]> = scene
+                .spheres
+                .iter()
+                .map(|s| [0, 1, 2].map(|k| s.position[k] as f32))
+                .collect();
             let (cell_twin, start_twin, sorted_twin) = wgdem::gpu::hash::twin(&hi, gpu.params());
             assert_eq!(cell_of, cell_twin, "cell of each sphere");
             assert_eq!(start, start_twin, "cell starts");
             assert_eq!(sorted, sorted_twin, "sorted order");
 
             let positions: Vec<Vec3> = scene.spheres.iter().map(|s| s.position).collect();
-            let radii: Vec<f64> = scene.spheres.iter().map(|s| (s.radius as f32) as f64).collect();
+            let radii: Vec<f64> = scene
+                .spheres
+                .iter()
+                .map(|s| (s.radius as f32) as f64)
+                .collect();
             let twin = wgdem::gpu::contacts::twin(&positions, &radii);
             let mut borderline = 0;
             let mut total = 0;
             for i in 0..positions.len() {
                 let gpu_list = &partners[offsets[i] as usize..offsets[i + 1] as usize];
-                assert!(gpu_list.windows(2).all(|w| w[0] < w[1]), "list of {i} sorted by partner");
+                assert!(
+                    gpu_list.windows(2).all(|w| w[0] < w[1]),
+                    "list of {i} sorted by partner"
+                );
                 total += gpu_list.len();
                 if gpu_list != twin[i].as_slice() {
-                    for j in gpu_list.iter().filter(|j| !twin[i].contains(j)).chain(twin[i].iter().filter(|j| !gpu_list.contains(j))) {
+                    for j in gpu_list
+                        .iter()
+                        .filter(|j| !twin[i].contains(j))
+                        .chain(twin[i].iter().filter(|j| !gpu_list.contains(j)))
+                    {
                         let reach = radii[i] + radii[*j as usize];
                         let gap = (positions[i] - positions[*j as usize]).norm() - reach;
-                        assert!(gap.abs() < 1e-6 * reach, "sphere {i}: partner {j} differs with gap {gap:e}");
+                        assert!(
+                            gap.abs() < 1e-6 * reach,
+                            "sphere {i}: partner {j} differs with gap {gap:e}"
+                        );
                         borderline += 1;
                     }
                 }
             }
-            eprintln!("ratio 1:{ratio}: {} spheres, {total} list entries, {borderline} borderline", positions.len());
+            eprintln!(
+                "ratio 1:{ratio}: {} spheres, {total} list entries, {borderline} borderline",
+                positions.len()
+            );
             assert!(total > 4 * positions.len(), "a dense packing");
         }
     }
@@ -116,11 +152,31 @@ fn wgsl_contact_law_matches_rust() {
         for hertz in [false, true] {
             let ctx = context(kind);
             let dev = &ctx.device;
-            let model = if hertz { ContactModel::HertzMindlin { e_star: 3.0e9, g_star: 1.2e9 } } else { ContactModel::Linear { kn: 1.0e5, ks: 4.0e4 } };
-            let laws: Vec<PairLaw> = [(0.5, 0.2, 0.1, false), (0.3, 0.6, 0.0, true), (0.0, 0.0, 0.0, false)]
-                .iter()
-                .map(|&(mu, zn, zs, clip)| PairLaw { model, friction: mu, damping_ratio_normal: zn, damping_ratio_shear: zs, clip_attractive: clip })
-                .collect();
+            let model = if hertz {
+                ContactModel::HertzMindlin {
+                    e_star: 3.0e9,
+                    g_star: 1.2e9,
+                }
+            } else {
+                ContactModel::Linear {
+                    kn: 1.0e5,
+                    ks: 4.0e4,
+                }
+            };
+            let laws: Vec<PairLaw> = [
+                (0.5, 0.2, 0.1, false),
+                (0.3, 0.6, 0.0, true),
+                (0.0, 0.0, 0.0, false),
+            ]
+            .iter()
+            .map(|&(mu, zn, zs, clip)| PairLaw {
+                model,
+                friction: mu,
+                damping_ratio_normal: zn,
+                damping_ratio_shear: zs,
+                clip_attractive: clip,
+            })
+            .collect();
             let gpu_laws: Vec<GpuLaw> = laws
                 .iter()
                 .map(|l| {
@@ -146,19 +202,44 @@ fn wgsl_contact_law_matches_rust() {
                     let n = Vec3::new(u(), u(), u()).normalize();
                     let shear = Vec3::new(u(), u(), u()) * if k % 3 == 0 { 0.0 } else { 0.5 };
                     GpuProbeInput {
-                        normal_overlap: [n.x as f32, n.y as f32, n.z as f32, (1e-5 * (1.0 + u())) as f32 + 1e-7],
+                        normal_overlap: [
+                            n.x as f32,
+                            n.y as f32,
+                            n.z as f32,
+                            (1e-5 * (1.0 + u())) as f32 + 1e-7,
+                        ],
                         velocity_twist: [u() as f32, u() as f32, u() as f32, (0.01 * u()) as f32],
                         shear: [shear.x as f32, shear.y as f32, shear.z as f32, 0.0],
                         misc: [5e-4, 1e-5, 1e-6, (k % laws.len()) as f32],
                     }
                 })
                 .collect();
-            let stage = Stage::new(dev, "contact_law_probe", &[Slot::Read, Slot::Read, Slot::ReadWrite], &["contact_law_probe"], &[("HERTZ", if hertz { 1.0 } else { 0.0 })]).unwrap();
+            let stage = Stage::new(
+                dev,
+                "contact_law_probe",
+                &[Slot::Read, Slot::Read, Slot::ReadWrite],
+                &["contact_law_probe"],
+                &[("HERTZ", if hertz { 1.0 } else { 0.0 })],
+            )
+            .unwrap();
             let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
-            let lb = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&gpu_laws), usage });
-            let ib = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&inputs), usage });
+            let lb = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents: bytemuck::cast_slice(&gpu_laws),
+                usage,
+            });
+            let ib = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents: bytemuck::cast_slice(&inputs),
+                usage,
+            });
             let size = (inputs.len() * std::mem::size_of::<GpuProbeOutput>()) as u64;
-            let ob = dev.create_buffer(&wgpu::BufferDescriptor { label: None, size, usage, mapped_at_creation: false });
+            let ob = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size,
+                usage,
+                mapped_at_creation: false,
+            });
             let rb = dev.create_buffer(&wgpu::BufferDescriptor {
                 label: None,
                 size,
@@ -169,13 +250,20 @@ fn wgsl_contact_law_matches_rust() {
             let mut enc = dev.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                stage.dispatch(&mut pass, "contact_law_probe", &group, inputs.len() as u32, 64);
+                stage.dispatch(
+                    &mut pass,
+                    "contact_law_probe",
+                    &group,
+                    inputs.len() as u32,
+                    64,
+                );
             }
             enc.copy_buffer_to_buffer(&ob, 0, &rb, 0, size);
             ctx.queue.submit([enc.finish()]);
             rb.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
             dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
-            let out: Vec<GpuProbeOutput> = bytemuck::cast_slice(&rb.get_mapped_range(..).unwrap()).to_vec();
+            let out: Vec<GpuProbeOutput> =
+                bytemuck::cast_slice(&rb.get_mapped_range(..).unwrap()).to_vec();
             let (mut sliding, mut sticking) = (0, 0);
             for (c, o) in inputs.iter().zip(&out) {
                 let v = |a: [f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
@@ -188,18 +276,42 @@ fn wgsl_contact_law_matches_rust() {
                     m_star: c.misc[1] as f64,
                 };
                 let mut state = ContactState { shear: v(c.shear) };
-                let r = contact_force(&laws[c.misc[3] as usize], &geo, &mut state, c.misc[2] as f64);
+                let r = contact_force(
+                    &laws[c.misc[3] as usize],
+                    &geo,
+                    &mut state,
+                    c.misc[2] as f64,
+                );
                 let scale = r.force_on_j.norm().max(r.normal_force.abs()).max(1e-12);
                 let close = |a: Vec3, b: Vec3| (a - b).norm() <= 2e-5 * scale;
-                assert!(close(v(o.force), r.force_on_j), "hertz {hertz}: force {:?} vs {}", o.force, r.force_on_j);
-                assert!((o.force[3] as f64 - r.normal_force).abs() <= 2e-5 * scale, "normal force");
+                assert!(
+                    close(v(o.force), r.force_on_j),
+                    "hertz {hertz}: force {:?} vs {}",
+                    o.force,
+                    r.force_on_j
+                );
+                assert!(
+                    (o.force[3] as f64 - r.normal_force).abs() <= 2e-5 * scale,
+                    "normal force"
+                );
                 assert!(close(v(o.viscous), r.viscous_force), "viscous force");
                 assert!(close(v(o.shear), state.shear), "history");
-                assert!((o.viscous[3] as f64 - r.strain_energy).abs() <= 2e-5 * r.strain_energy.abs().max(1e-18) + 1e-18, "strain energy");
+                assert!(
+                    (o.viscous[3] as f64 - r.strain_energy).abs()
+                        <= 2e-5 * r.strain_energy.abs().max(1e-18) + 1e-18,
+                    "strain energy"
+                );
                 assert_eq!(o.extra[1] > 0.5, r.sliding, "sliding flag");
-                if r.sliding { sliding += 1 } else { sticking += 1 }
+                if r.sliding {
+                    sliding += 1
+                } else {
+                    sticking += 1
+                }
             }
-            assert!(sliding > 50 && sticking > 50, "both regimes: {sliding} sliding, {sticking} sticking");
+            assert!(
+                sliding > 50 && sticking > 50,
+                "both regimes: {sliding} sliding, {sticking} sticking"
+            );
         }
     }
 }
@@ -223,15 +335,40 @@ fn one_step_forces_match_the_reference() {
             cpu.step_one().unwrap();
             Engine::step_one(&mut gpu).unwrap();
             let (f, t) = gpu.read_forces().unwrap();
-            let fmax = cpu.spheres.force.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            let tmax = cpu.spheres.torque.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            let ferr = (0..f.len()).map(|i| (f[i] - cpu.spheres.force[i]).norm()).fold(0.0, f64::max) / fmax;
-            let terr = (0..t.len()).map(|i| (t[i] - cpu.spheres.torque[i]).norm()).fold(0.0, f64::max) / tmax;
+            let fmax = cpu
+                .spheres
+                .force
+                .iter()
+                .map(|v| v.norm())
+                .fold(0.0, f64::max);
+            let tmax = cpu
+                .spheres
+                .torque
+                .iter()
+                .map(|v| v.norm())
+                .fold(0.0, f64::max);
+            let ferr = (0..f.len())
+                .map(|i| (f[i] - cpu.spheres.force[i]).norm())
+                .fold(0.0, f64::max)
+                / fmax;
+            let terr = (0..t.len())
+                .map(|i| (t[i] - cpu.spheres.torque[i]).norm())
+                .fold(0.0, f64::max)
+                / tmax;
             let sliding = cpu.contact_pairs().filter(|c| c.4).count();
             let total = cpu.contact_pairs().count();
-            eprintln!("{kind:?} offset {offset} m: {} spheres, {total} contacts ({sliding} sliding): worst force error {ferr:.2e}, torque {terr:.2e} of the largest", f.len());
-            assert!(sliding * 10 > total && sliding * 10 < 9 * total, "a mix of sticking and sliding: {sliding} of {total}");
-            assert!(ferr < 1e-3 && terr < 1e-3, "force error {ferr:e}, torque error {terr:e}");
+            eprintln!(
+                "{kind:?} offset {offset} m: {} spheres, {total} contacts ({sliding} sliding): worst force error {ferr:.2e}, torque {terr:.2e} of the largest",
+                f.len()
+            );
+            assert!(
+                sliding * 10 > total && sliding * 10 < 9 * total,
+                "a mix of sticking and sliding: {sliding} of {total}"
+            );
+            assert!(
+                ferr < 1e-3 && terr < 1e-3,
+                "force error {ferr:e}, torque error {terr:e}"
+            );
         }
     }
 }
@@ -242,8 +379,16 @@ fn bed_measures(r: &common::Run, area: f64) -> (f64, f64) {
     let (z, rad, coord) = (s.col("z"), s.col("radius"), s.col("coordination"));
     let top = z.iter().zip(&rad).map(|(z, r)| z + r).fold(0.0, f64::max);
     let cut = 0.5 * top;
-    let solid: f64 = z.iter().zip(&rad).filter(|(z, _)| **z < cut).map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
-    (solid / (area * cut), coord.iter().sum::<f64>() / coord.len() as f64)
+    let solid: f64 = z
+        .iter()
+        .zip(&rad)
+        .filter(|(z, _)| **z < cut)
+        .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
+    (
+        solid / (area * cut),
+        coord.iter().sum::<f64>() / coord.len() as f64,
+    )
 }
 
 /// 5,000 spheres pour and settle: the GPU's final packing fraction is within 1 % and its mean coordination within
@@ -261,11 +406,28 @@ fn long_run_settles_like_the_reference() {
         let gpu = common::run_on(&scene, kind);
         let (phi_g, z_g) = bed_measures(&gpu, area);
         let ke_g = gpu.series("kinetic_energy");
-        let band = ke_c.iter().zip(&ke_g).map(|(c, g)| (c - g).abs()).fold(0.0, f64::max) / peak;
-        eprintln!("{}: packing {phi_g:.4} vs {phi_c:.4}, coordination {z_g:.3} vs {z_c:.3}, KE band {band:.3e} of the peak", gpu.label);
-        assert!((phi_g - phi_c).abs() < 0.01 * phi_c, "packing fraction {phi_g} vs {phi_c}");
-        assert!((z_g - z_c).abs() < 0.02 * z_c, "coordination {z_g} vs {z_c}");
-        assert!(band < 0.1, "kinetic energy history off by {band} of the peak");
+        let band = ke_c
+            .iter()
+            .zip(&ke_g)
+            .map(|(c, g)| (c - g).abs())
+            .fold(0.0, f64::max)
+            / peak;
+        eprintln!(
+            "{}: packing {phi_g:.4} vs {phi_c:.4}, coordination {z_g:.3} vs {z_c:.3}, KE band {band:.3e} of the peak",
+            gpu.label
+        );
+        assert!(
+            (phi_g - phi_c).abs() < 0.01 * phi_c,
+            "packing fraction {phi_g} vs {phi_c}"
+        );
+        assert!(
+            (z_g - z_c).abs() < 0.02 * z_c,
+            "coordination {z_g} vs {z_c}"
+        );
+        assert!(
+            band < 0.1,
+            "kinetic energy history off by {band} of the peak"
+        );
     }
 }
 
@@ -329,7 +491,11 @@ fn memory_per_sphere_is_bounded() {
     for kind in gpu_kinds() {
         let e = GpuEngine::new(&scene, context(kind)).unwrap();
         let per = e.memory_bytes() as f64 / scene.spheres.len() as f64;
-        eprintln!("{kind:?}: {:.0} B of device memory per sphere ({} spheres, 6 walls)", per, scene.spheres.len());
+        eprintln!(
+            "{kind:?}: {:.0} B of device memory per sphere ({} spheres, 6 walls)",
+            per,
+            scene.spheres.len()
+        );
         assert!(per < 2048.0, "{per} B per sphere");
     }
 }

@@ -110,20 +110,28 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// Settle, warm up, then time `repeats` runs of `steps` steps.
-pub fn run(n: usize, gpu: bool, settle: u64, steps: u64, repeats: usize) -> Result<BenchResult, String> {
+pub fn run(
+    n: usize,
+    gpu: bool,
+    settle: u64,
+    steps: u64,
+    repeats: usize,
+) -> Result<BenchResult, String> {
     let scene = scene(n)?;
     let n = scene.spheres.len();
     let threads = rayon::current_num_threads();
-    let (mut engine, backend, memory, dispatches): (Box<dyn Engine>, String, f64, Option<u32>) = if gpu {
-        let e = GpuEngine::new(&scene, GpuContext::new().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
-        let mem = e.memory_bytes() as f64 / n as f64;
-        let d = e.dispatches_per_step();
-        let label = e.label();
-        (Box::new(e), label, mem, Some(d))
-    } else {
-        let e = CpuEngine::new(&scene);
-        (Box::new(e), format!("cpu ({threads} threads)"), 0.0, None)
-    };
+    let (mut engine, backend, memory, dispatches): (Box<dyn Engine>, String, f64, Option<u32>) =
+        if gpu {
+            let e = GpuEngine::new(&scene, GpuContext::new().map_err(|e| e.to_string())?)
+                .map_err(|e| e.to_string())?;
+            let mem = e.memory_bytes() as f64 / n as f64;
+            let d = e.dispatches_per_step();
+            let label = e.label();
+            (Box::new(e), label, mem, Some(d))
+        } else {
+            let e = CpuEngine::new(&scene);
+            (Box::new(e), format!("cpu ({threads} threads)"), 0.0, None)
+        };
     let full = |e: &mut Box<dyn Engine>, k: u64| -> Result<(), String> {
         for _ in 0..k {
             e.step_one().map_err(|e| e.to_string())?;
@@ -147,8 +155,17 @@ pub fn run(n: usize, gpu: bool, settle: u64, steps: u64, repeats: usize) -> Resu
         engine.step_two();
         rates.push(n as f64 * (steps + 1) as f64 / t.elapsed().as_secs_f64());
     }
-    let coordination = before.spheres.iter().map(|s| s.coordination as f64).sum::<f64>() / n as f64;
-    let memory = if gpu { memory } else { engine.memory_bytes() as f64 / n as f64 };
+    let coordination = before
+        .spheres
+        .iter()
+        .map(|s| s.coordination as f64)
+        .sum::<f64>()
+        / n as f64;
+    let memory = if gpu {
+        memory
+    } else {
+        engine.memory_bytes() as f64 / n as f64
+    };
     Ok(BenchResult {
         backend,
         n,
@@ -181,7 +198,9 @@ pub fn table(results: &[BenchResult]) -> String {
             r.contacts_per_sphere,
             r.neighbour_rebuilds,
             r.memory_bytes_per_sphere,
-            r.dispatches_per_step.map(|d| d.to_string()).unwrap_or_else(|| "-".into())
+            r.dispatches_per_step
+                .map(|d| d.to_string())
+                .unwrap_or_else(|| "-".into())
         );
     }
     out
@@ -189,7 +208,9 @@ pub fn table(results: &[BenchResult]) -> String {
 
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
-    let mut out = String::from("backend,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step\n");
+    let mut out = String::from(
+        "backend,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step\n",
+    );
     for r in results {
         out += &format!(
             "\"{}\",{},{},{},{},{},{:e},{},{},{},{}\n",
@@ -203,7 +224,9 @@ pub fn csv(results: &[BenchResult]) -> String {
             r.contacts_per_sphere,
             r.neighbour_rebuilds,
             r.memory_bytes_per_sphere,
-            r.dispatches_per_step.map(|d| d.to_string()).unwrap_or_default()
+            r.dispatches_per_step
+                .map(|d| d.to_string())
+                .unwrap_or_default()
         );
     }
     out

@@ -123,13 +123,30 @@ fn dispatch(command: Command) -> Result<(), String> {
             print!("{}", describe(&s));
             Ok(())
         }
-        Command::Bench { backend, n, steps, settle, threads, repeats, json, csv } => {
+        Command::Bench {
+            backend,
+            n,
+            steps,
+            settle,
+            threads,
+            repeats,
+            json,
+            csv,
+        } => {
             if let Some(t) = threads {
-                rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| format!("--threads {t}: {e}"))?;
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build_global()
+                    .map_err(|e| format!("--threads {t}: {e}"))?;
             }
             let sizes: Vec<usize> = n
                 .split(',')
-                .map(|w| w.trim().parse::<f64>().map(|x| x as usize).map_err(|_| format!("--n: not a number: {w}")))
+                .map(|w| {
+                    w.trim()
+                        .parse::<f64>()
+                        .map(|x| x as usize)
+                        .map_err(|_| format!("--n: not a number: {w}"))
+                })
                 .collect::<Result<_, _>>()?;
             let gpus: Vec<bool> = match backend.as_str() {
                 "cpu" => vec![false],
@@ -144,9 +161,13 @@ fn dispatch(command: Command) -> Result<(), String> {
                     results.push(bench::run(size, gpu, settle, s, repeats)?);
                 }
             }
-            crate::io::atomic_write(&csv, bench::csv(&results).as_bytes()).map_err(|e| e.to_string())?;
+            crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())
+                .map_err(|e| e.to_string())?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&results).map_err(|e| e.to_string())?);
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&results).map_err(|e| e.to_string())?
+                );
             } else {
                 print!("{}", bench::table(&results));
                 eprintln!("CSV: {}", csv.display());

@@ -340,9 +340,11 @@ impl Engine for CpuEngine {
     }
 
     fn memory_bytes(&self) -> u64 {
-        let contacts = (self.contacts.capacity() + self.previous_contacts.capacity()) * std::mem::size_of::<Contact>()
+        let contacts = (self.contacts.capacity() + self.previous_contacts.capacity())
+            * std::mem::size_of::<Contact>()
             + self.wall_contacts.capacity() * std::mem::size_of::<WallContact>();
         let neighbours = self.neighbours.capacity() * 8 + self.reference_positions.capacity() * 24;
-        (self.spheres.len() * BYTES_PER_SPHERE + contacts + neighbours + self.grid.cell_count() * 4) as u64
+        (self.spheres.len() * BYTES_PER_SPHERE + contacts + neighbours + self.grid.cell_count() * 4)
+            as u64
     }
 }

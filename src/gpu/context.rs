@@ -60,7 +60,14 @@ impl GpuContext {
                 slot.get_or_insert_with(|| e.to_string());
             }
         }));
-        Ok(GpuContext { errors, adapter, device, queue, info, limits })
+        Ok(GpuContext {
+            errors,
+            adapter,
+            device,
+            queue,
+            info,
+            limits,
+        })
     }
 
     /// The first error the device reported, if any.
@@ -75,7 +82,7 @@ impl GpuContext {
 
     /// The largest number of spheres whose buffers fit one storage binding, at `entries` contact entries per sphere.
     pub fn max_spheres(&self, entries_per_sphere: u64) -> u64 {
-        let binding = self.limits.max_storage_buffer_binding_size as u64;
+        let binding = self.limits.max_storage_buffer_binding_size;
         let per_sphere = (binding / 16).min(binding / (16 * entries_per_sphere.max(1)));
         let groups = self.limits.max_compute_workgroups_per_dimension as u64;
         per_sphere.min(groups * groups * 64)

@@ -54,6 +54,17 @@ const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
     .union(wgpu::BufferUsages::COPY_DST);
 
+/// What the hash and contacts stages produced (read back for the stage-twin tests).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageOutputs {
+    pub cell_of: Vec<u32>,
+    pub cell_start: Vec<u32>,
+    pub sorted: Vec<u32>,
+    /// n + 1 list offsets (CSR) and the partners.
+    pub offsets: Vec<u32>,
+    pub partners: Vec<u32>,
+}
+
 /// One half of the double-buffered contact lists.
 struct Lists {
     offsets: wgpu::Buffer,
@@ -175,7 +186,11 @@ impl GpuEngine {
     }
 
     /// As `new`, with the initial contact-list capacity (directed entries) given; it grows when exceeded.
-    pub fn with_capacity(scene: &Scene, ctx: GpuContext, capacity: Option<u32>) -> Result<Self, GpuError> {
+    pub fn with_capacity(
+        scene: &Scene,
+        ctx: GpuContext,
+        capacity: Option<u32>,
+    ) -> Result<Self, GpuError> {
         let device = &ctx.device;
         let n = scene.spheres.len();
         let nw = scene.walls.len();
@@ -222,7 +237,10 @@ impl GpuEngine {
             cell *= 1.26;
         };
         let cells = dims[0] * dims[1] * dims[2];
-        let capacity = capacity.map(|c| c.max(1) as u64).unwrap_or(8 * n as u64 + 1024).min(fits) as u32;
+        let capacity = capacity
+            .map(|c| c.max(1) as u64)
+            .unwrap_or(8 * n as u64 + 1024)
+            .min(fits) as u32;
         let params = GpuParams {
             n: n as u32,
             n_walls: nw as u32,
@@ -247,8 +265,19 @@ impl GpuEngine {
             s.iter().map(f).collect()
         };
         let pos = map(&|b| v4(b.position, b.radius));
-        let pos_lo: Vec<[f32; 4]> =
-            s.iter().zip(&pos).map(|(b, hi)| [0, 1, 2, 3].map(|k| if k < 3 { (b.position[k] - hi[k] as f64) as f32 } else { 0.0 })).collect();
+        let pos_lo: Vec<[f32; 4]> = s
+            .iter()
+            .zip(&pos)
+            .map(|(b, hi)| {
+                [0, 1, 2, 3].map(|k| {
+                    if k < 3 {
+                        (b.position[k] - hi[k] as f64) as f32
+                    } else {
+                        0.0
+                    }
+                })
+            })
+            .collect();
         let vel = map(&|b| v4(b.velocity, 1.0 / b.inertial_mass));
         let spin = map(&|b| v4(b.spin, 1.0 / b.inertia));
         let props = map(&|b| {
@@ -318,7 +347,11 @@ impl GpuEngine {
         let mut walls: Vec<GpuWall> = scene
             .walls
             .iter()
-            .map(|w| GpuWall { origin: v4(w.point, 0.0), normal: v4(w.normal, 0.0), velocity: v4(w.velocity, 0.0) })
+            .map(|w| GpuWall {
+                origin: v4(w.point, 0.0),
+                normal: v4(w.normal, 0.0),
+                velocity: v4(w.velocity, 0.0),
+            })
             .collect();
         if walls.is_empty() {
             // Bindings cannot be empty; the shader never reads it (n_walls = 0).
@@ -341,7 +374,7 @@ impl GpuEngine {
             integrate: integrate::stage(device)?,
         };
         let mut engine = GpuEngine {
-            groups: Self::groups_placeholder(
+            groups: Self::make_groups(
                 device,
                 &stages,
                 &params_buf,
@@ -406,7 +439,7 @@ impl GpuEngine {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn groups_placeholder(
+    fn make_groups(
         device: &wgpu::Device,
         st: &Stages,
         params: &wgpu::Buffer,
@@ -502,7 +535,7 @@ impl GpuEngine {
     }
 
     fn rebuild_groups(&mut self) {
-        self.groups = Self::groups_placeholder(
+        self.groups = Self::make_groups(
             &self.ctx.device,
             &self.stages,
             &self.params_buf,
@@ -791,13 +824,10 @@ impl GpuEngine {
         total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
     }
 
-    /// Raw read-back of the stage outputs, for the stage-twin tests: (cell_of, cell_start, sorted, offsets,
-    /// partners) after the last step one.
-    pub fn read_lists(
-        &mut self,
-    ) -> Result<(Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>), GpuError> {
-        let p = 1 - self.parity_after_step_one();
-        let l = &self.lists[p];
+    /// Raw read-back of the stage outputs after the last step one, for the stage-twin tests.
+    pub fn read_lists(&mut self) -> Result<StageOutputs, GpuError> {
+        // Between step one and step two, the parity still names the half step one wrote.
+        let l = &self.lists[self.parity];
         let bufs = [
             self.spheres.cell_of.clone(),
             self.cell_start.clone(),
@@ -807,25 +837,23 @@ impl GpuEngine {
         ];
         let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
         let raw = self.read(&refs)?;
-        let u = |b: &Vec<u8>| bytemuck::cast_slice::<u8, u32>(b).to_vec();
+        let u = |b: &Vec<u8>, len: usize| -> Vec<u32> {
+            bytemuck::cast_slice::<u8, u32>(b)
+                .iter()
+                .take(len)
+                .copied()
+                .collect()
+        };
         let n = self.n as usize;
-        let mut cell_of = u(&raw[0]);
-        cell_of.truncate(n);
-        let mut start = u(&raw[1]);
-        start.truncate(self.cells as usize + 1);
-        let mut sorted = u(&raw[2]);
-        sorted.truncate(n);
-        let mut offsets = u(&raw[3]);
-        offsets.truncate(n + 1);
+        let offsets = u(&raw[3], n + 1);
         let total = offsets.last().copied().unwrap_or(0) as usize;
-        let mut partners = u(&raw[4]);
-        partners.truncate(total);
-        Ok((cell_of, start, sorted, offsets, partners))
-    }
-
-    /// The list half written by the most recent step one (before its step two flips the parity).
-    fn parity_after_step_one(&self) -> usize {
-        1 - self.parity
+        Ok(StageOutputs {
+            cell_of: u(&raw[0], n),
+            cell_start: u(&raw[1], self.cells as usize + 1),
+            sorted: u(&raw[2], n),
+            partners: u(&raw[4], total),
+            offsets,
+        })
     }
 
     pub fn params(&self) -> &GpuParams {
@@ -884,7 +912,8 @@ impl Engine for GpuEngine {
             .read(&refs)
             .map_err(|e| EngineError::Gpu(e.to_string()))?;
         let q = |k: usize| -> &[[f32; 4]] { bytemuck::cast_slice::<u8, [f32; 4]>(&raw[k]) };
-        let (pos, pos_lo, vel, spin, vel0, spin0, force, diag) = (q(0), q(1), q(2), q(3), q(4), q(5), q(6), q(7));
+        let (pos, pos_lo, vel, spin, vel0, spin0, force, diag) =
+            (q(0), q(1), q(2), q(3), q(4), q(5), q(6), q(7));
         let v3 = |a: &[f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
         let time = self.step as f64 * self.dt;
         let mut e = Energies {

@@ -44,12 +44,13 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// Create the output directory; refuse a non-empty existing one unless `force`.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
-    if let Ok(mut entries) = std::fs::read_dir(dir) {
-        if entries.next().is_some() && !force {
-            return Err(OutputError::Exists {
-                dir: dir.to_path_buf(),
-            });
-        }
+    if let Ok(mut entries) = std::fs::read_dir(dir)
+        && entries.next().is_some()
+        && !force
+    {
+        return Err(OutputError::Exists {
+            dir: dir.to_path_buf(),
+        });
     }
     std::fs::create_dir_all(dir).map_err(|source| OutputError::Write {
         path: dir.to_path_buf(),

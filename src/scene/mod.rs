@@ -512,17 +512,17 @@ impl Resolver<'_> {
                     "must be in [0, 1)",
                 ));
             }
-            if let Some(first) = out.first() {
-                if std::mem::discriminant(&first.model) != std::mem::discriminant(&model) {
-                    return Err(self.invalid(
-                        &p("model"),
-                        format!("\"{}\"", m.model),
-                        format!(
-                            "all materials of a scene share one contact model; \"{}\" differs",
-                            first.name
-                        ),
-                    ));
-                }
+            if let Some(first) = out.first()
+                && std::mem::discriminant(&first.model) != std::mem::discriminant(&model)
+            {
+                return Err(self.invalid(
+                    &p("model"),
+                    format!("\"{}\"", m.model),
+                    format!(
+                        "all materials of a scene share one contact model; \"{}\" differs",
+                        first.name
+                    ),
+                ));
             }
             out.push(Material {
                 name: m.name.clone(),
@@ -644,7 +644,11 @@ impl Resolver<'_> {
             };
             let csv_path = self.path.parent().unwrap_or(Path::new(".")).join(&c.file);
             if !csv_path.is_file() {
-                return Err(self.invalid(&format!("{t}.file"), format!("\"{}\"", c.file), format!("no such file: {}", csv_path.display())));
+                return Err(self.invalid(
+                    &format!("{t}.file"),
+                    format!("\"{}\"", c.file),
+                    format!("no such file: {}", csv_path.display()),
+                ));
             }
             let rows = particle_csv::read(&csv_path, materials, default_material)?;
             let lines = rows.iter().map(|r| r.line).collect();
@@ -732,7 +736,11 @@ impl Resolver<'_> {
                 ));
             }
             if r.count > MAX_SPHERES as i64 {
-                return Err(self.invalid(&format!("{t}.count"), r.count, format!("more than {MAX_SPHERES} spheres")));
+                return Err(self.invalid(
+                    &format!("{t}.count"),
+                    r.count,
+                    format!("more than {MAX_SPHERES} spheres"),
+                ));
             }
             if r.count < 0 {
                 return Err(self.invalid(
