@@ -177,24 +177,7 @@ fn wgsl_contact_law_matches_rust() {
                 clip_attractive: clip,
             })
             .collect();
-            let gpu_laws: Vec<GpuLaw> = laws
-                .iter()
-                .map(|l| {
-                    let (a, b) = match l.model {
-                        ContactModel::Linear { kn, ks } => (kn, ks),
-                        ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
-                    };
-                    GpuLaw {
-                        k_normal: a as f32,
-                        k_shear: b as f32,
-                        friction: l.friction as f32,
-                        damping_ratio_normal: l.damping_ratio_normal as f32,
-                        damping_ratio_shear: l.damping_ratio_shear as f32,
-                        clip_attractive: if l.clip_attractive { 1.0 } else { 0.0 },
-                        ..Default::default()
-                    }
-                })
-                .collect();
+            let gpu_laws: Vec<GpuLaw> = laws.iter().map(GpuLaw::from).collect();
             let mut rng = Stream::new(7);
             let mut u = || 2.0 * rng.next_f64() - 1.0;
             let inputs: Vec<GpuProbeInput> = (0..600)

@@ -57,6 +57,25 @@ pub struct GpuLaw {
 }
 const _: () = assert!(std::mem::size_of::<GpuLaw>() == 32);
 
+impl From<&crate::physics::PairLaw> for GpuLaw {
+    fn from(l: &crate::physics::PairLaw) -> Self {
+        use crate::physics::ContactModel;
+        let (k_normal, k_shear) = match l.model {
+            ContactModel::Linear { kn, ks } => (kn, ks),
+            ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
+        };
+        GpuLaw {
+            k_normal: k_normal as f32,
+            k_shear: k_shear as f32,
+            friction: l.friction as f32,
+            damping_ratio_normal: l.damping_ratio_normal as f32,
+            damping_ratio_shear: l.damping_ratio_shear as f32,
+            clip_attractive: if l.clip_attractive { 1.0 } else { 0.0 },
+            ..Default::default()
+        }
+    }
+}
+
 /// WGSL twin: `Wall` in `shaders/forces.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]

@@ -14,7 +14,6 @@ pub mod shader;
 use crate::Vec3;
 use crate::cpu::{ContactStats, Energies};
 use crate::engine::{Engine, EngineError, Observation, SphereRow};
-use crate::physics::material::ContactModel;
 use crate::scene::Scene;
 pub use context::GpuContext;
 use kernel::{ROW_THREADS, Stage};
@@ -95,6 +94,27 @@ struct SphereBuffers {
     diag: wgpu::Buffer,
     cell_of: wgpu::Buffer,
     sorted: wgpu::Buffer,
+}
+
+impl SphereBuffers {
+    fn all(&self) -> [&wgpu::Buffer; 14] {
+        [
+            &self.pos,
+            &self.pos_lo,
+            &self.vel,
+            &self.spin,
+            &self.vel_before,
+            &self.spin_before,
+            &self.force,
+            &self.torque,
+            &self.props,
+            &self.material,
+            &self.orient,
+            &self.diag,
+            &self.cell_of,
+            &self.sorted,
+        ]
+    }
 }
 
 struct Stages {
@@ -319,29 +339,14 @@ impl GpuEngine {
         let wall_history = buffer(device, "wall_history", 16 * (n * nw) as u64);
 
         let mut laws: Vec<GpuLaw> = Vec::with_capacity(nm * nm + nm * nw);
-        let gpu_law = |l: crate::physics::PairLaw| {
-            let (k_normal, k_shear) = match l.model {
-                ContactModel::Linear { kn, ks } => (kn, ks),
-                ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
-            };
-            GpuLaw {
-                k_normal: k_normal as f32,
-                k_shear: k_shear as f32,
-                friction: l.friction as f32,
-                damping_ratio_normal: l.damping_ratio_normal as f32,
-                damping_ratio_shear: l.damping_ratio_shear as f32,
-                clip_attractive: if l.clip_attractive { 1.0 } else { 0.0 },
-                ..Default::default()
-            }
-        };
         for a in 0..nm {
             for b in 0..nm {
-                laws.push(gpu_law(scene.pair_law(a, b)));
+                laws.push(GpuLaw::from(&scene.pair_law(a, b)));
             }
         }
         for m in 0..nm {
             for w in &scene.walls {
-                laws.push(gpu_law(scene.wall_law(m, w)));
+                laws.push(GpuLaw::from(&scene.wall_law(m, w)));
             }
         }
         let mut walls: Vec<GpuWall> = scene
@@ -800,21 +805,7 @@ impl GpuEngine {
     pub fn memory_bytes(&self) -> u64 {
         let s = &self.spheres;
         let mut total = 0;
-        for b in [
-            &s.pos,
-            &s.vel,
-            &s.spin,
-            &s.vel_before,
-            &s.spin_before,
-            &s.force,
-            &s.torque,
-            &s.props,
-            &s.material,
-            &s.orient,
-            &s.diag,
-            &s.cell_of,
-            &s.sorted,
-        ] {
+        for b in s.all() {
             total += b.size();
         }
         total += self.cell_count.size() + self.cell_start.size() + self.wall_history.size();
