@@ -73,4 +73,8 @@ pub trait Engine {
     fn memory_bytes(&self) -> u64 {
         0
     }
+    /// The complete state at a step boundary, for a checkpoint (None: this engine cannot be checkpointed yet).
+    fn save_state(&self) -> Option<crate::io::checkpoint::CpuState> {
+        None
+    }
 }

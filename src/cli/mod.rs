@@ -34,7 +34,12 @@ enum Command {
         /// Write into an existing, non-empty output directory.
         #[arg(long)]
         force: bool,
+        /// Write DIR/checkpoint.json every this many steps (CPU engine); `wgdem resume DIR` continues from it.
+        #[arg(long)]
+        checkpoint_every: Option<u64>,
     },
+    /// Continue a run from the checkpoint.json in its output directory.
+    Resume { dir: PathBuf },
     /// Validate a scene and print what a run would do.
     Check { scene: PathBuf },
     /// Print the GPU adapter, its limits and optional features.
@@ -80,12 +85,13 @@ pub fn main() -> ExitCode {
 
 fn dispatch(command: Command) -> Result<(), String> {
     match command {
-        Command::Run {
-            scene,
-            backend,
-            out,
-            force,
-        } => {
+        Command::Resume { dir } => {
+            let opts = run::RunOptions { out: Some(dir.clone()), progress: true, ..Default::default() };
+            let report = run::resume(&dir, &opts).map_err(|e| e.to_string())?;
+            println!("{}: resumed, {} steps done; output in {}", dir.display(), report.summary.steps_done, report.dir.display());
+            Ok(())
+        }
+        Command::Run { scene, backend, out, force, checkpoint_every } => {
             let backend = match backend.as_deref() {
                 None => None,
                 Some(b) => Some(
@@ -94,12 +100,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                 ),
             };
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
-            let opts = run::RunOptions {
-                out,
-                force,
-                progress: true,
-                backend,
-            };
+            let opts = run::RunOptions { out, force, progress: true, backend, checkpoint_every };
             let report = run::run_scene(&s, &opts).map_err(|e| e.to_string())?;
             if let Some(note) = &report.note {
                 eprintln!("note: {note}");

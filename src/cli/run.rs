@@ -18,6 +18,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Engine (overrides the scene's `simulation.backend`).
     pub backend: Option<Backend>,
+    /// Write `checkpoint.json` every this many steps (CPU engine).
+    pub checkpoint_every: Option<u64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -28,6 +30,10 @@ pub enum RunError {
     Gpu(#[from] GpuError),
     #[error("{error}\nthe run stopped; what it wrote up to then is in {dir}")]
     Engine { error: EngineError, dir: PathBuf },
+    #[error(transparent)]
+    Checkpoint(#[from] crate::io::checkpoint::CheckpointError),
+    #[error("--checkpoint-every: the {0} engine cannot write checkpoints yet; use --backend cpu")]
+    NoCheckpoint(String),
 }
 
 /// What a finished run leaves behind.
@@ -76,12 +82,41 @@ pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError
 pub fn run_with(
     scene: &Scene,
     opts: &RunOptions,
-    mut engine: Box<dyn Engine>,
+    engine: Box<dyn Engine>,
     note: Option<String>,
 ) -> Result<RunReport, RunError> {
     let dir = opts.out.clone().unwrap_or_else(|| scene.output.dir.clone());
     output::prepare_dir(&dir, opts.force)?;
-    let mut series = Series::new(&dir);
+    let series = Series::new(&dir);
+    run_loop(scene, &dir, opts, engine, note, 0, series)
+}
+
+/// Continue the run whose output directory holds `checkpoint.json`, to the end of its scene.
+pub fn resume(dir: &std::path::Path, opts: &RunOptions) -> Result<RunReport, RunError> {
+    use crate::io::checkpoint::{self, CheckpointError};
+    let cp = checkpoint::read(dir)?;
+    let path = checkpoint::path_in(dir);
+    let scene = crate::scene::parse(&cp.scene_text, &cp.scene_file)
+        .map_err(|e| CheckpointError::Mismatch { path: path.clone(), message: format!("its scene no longer loads: {e}") })?;
+    let mut engine = CpuEngine::new(&scene);
+    engine.restore_state(&cp.state).map_err(|message| CheckpointError::Mismatch { path, message })?;
+    let series = Series::resume(dir, cp.state.step)?;
+    run_loop(&scene, dir, opts, Box::new(engine), None, cp.state.step, series)
+}
+
+fn run_loop(
+    scene: &Scene,
+    dir: &std::path::Path,
+    opts: &RunOptions,
+    mut engine: Box<dyn Engine>,
+    note: Option<String>,
+    first: u64,
+    mut series: Series,
+) -> Result<RunReport, RunError> {
+    let dir = dir.to_path_buf();
+    if opts.checkpoint_every.is_some() && engine.save_state().is_none() {
+        return Err(RunError::NoCheckpoint(engine.label()));
+    }
     let bar = progress_bar(scene.steps, opts.progress);
     let start = Instant::now();
     let mut last_flush = Instant::now();
@@ -89,8 +124,23 @@ pub fn run_with(
     let every = scene.output.every;
     let mut failure = None;
     let mut last = None;
-    let mut done = 0;
-    for k in 0..=scene.steps {
+    let mut done = first;
+    for k in first..=scene.steps {
+        if let Some(every) = opts.checkpoint_every.filter(|&e| e > 0) {
+            if k > first && k % every == 0 && k < scene.steps {
+                if let Some(state) = engine.save_state() {
+                    let cp = crate::io::checkpoint::Checkpoint {
+                        format_version: crate::io::checkpoint::FORMAT_VERSION,
+                        scene_file: scene.file.clone(),
+                        scene_text: scene.text.clone(),
+                        engine: engine.label(),
+                        state,
+                    };
+                    series.flush()?;
+                    crate::io::checkpoint::write(&dir, &cp)?;
+                }
+            }
+        }
         if let Err(e) = engine.step_one() {
             failure = Some(e);
             break;
@@ -120,7 +170,7 @@ pub fn run_with(
             done = k + 1;
         }
         if k % 256 == 0 {
-            let rate = n * k as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            let rate = n * (k - first) as f64 / start.elapsed().as_secs_f64().max(1e-9);
             bar.set_position(k);
             bar.set_message(format!(
                 "t = {:.4e} s, {:.3e} particle-steps/s",
@@ -143,7 +193,7 @@ pub fn run_with(
         dt_crit: scene.dt_crit,
         simulated_time: done as f64 * scene.dt,
         wall_time_s: wall,
-        particle_steps_per_s: n * done as f64 / wall.max(1e-9),
+        particle_steps_per_s: n * (done - first) as f64 / wall.max(1e-9),
         status: match &failure {
             None => "completed".into(),
             Some(e) => format!("failed: {e}"),

@@ -1,9 +1,9 @@
 //! Energy bookkeeping of the reference engine: the balance of stored, dissipated and supplied energy.
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Energies at one step [J]. Kinetic energies are the mean of the two half-step values around the step;
 /// dissipation and boundary work are cumulative since the start.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Energies {
     pub kinetic: f64,
     pub rotational: f64,

@@ -297,6 +297,78 @@ impl CpuEngine {
     }
 }
 
+impl CpuEngine {
+    /// The complete state at the start of the current step (after step two), for a checkpoint.
+    pub fn save_state(&self) -> crate::io::checkpoint::CpuState {
+        let s = &self.spheres;
+        let v3 = |v: &Vec3| [v.x, v.y, v.z];
+        crate::io::checkpoint::CpuState {
+            step: self.step,
+            position: s.position.iter().map(v3).collect(),
+            velocity: s.velocity.iter().map(v3).collect(),
+            spin: s.spin.iter().map(v3).collect(),
+            orientation: s.orientation.iter().map(|q| [q.i, q.j, q.k, q.w]).collect(),
+            contacts: self.contacts.iter().map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy)).collect(),
+            wall_contacts: self
+                .wall_contacts
+                .iter()
+                .map(|c| (c.sphere, c.wall, v3(&c.state.shear), c.record.shear_strain_energy))
+                .collect(),
+            cumulative: self.cumulative,
+            initial_total: self.initial_total,
+            initial_potential: self.initial_potential,
+            max_scale: self.max_scale,
+        }
+    }
+
+    /// Continue from a saved state of the same scene; the neighbour list is rebuilt (results do not depend on when).
+    pub fn restore_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
+        let n = self.spheres.len();
+        if [st.position.len(), st.velocity.len(), st.spin.len(), st.orientation.len()].iter().any(|&l| l != n) {
+            return Err(format!("the checkpoint holds {} spheres, the scene {n}", st.position.len()));
+        }
+        let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
+        if st.contacts.iter().any(|c| bad(c.0, c.1, n)) || st.wall_contacts.iter().any(|c| bad(c.0, c.1, self.walls.len())) {
+            return Err("a contact names a sphere or wall the scene does not have".into());
+        }
+        let s = &mut self.spheres;
+        for i in 0..n {
+            s.position[i] = Vec3::from(st.position[i]);
+            s.velocity[i] = Vec3::from(st.velocity[i]);
+            s.spin[i] = Vec3::from(st.spin[i]);
+            let q = st.orientation[i];
+            s.orientation[i] = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
+        }
+        let state = |f: [f64; 3]| crate::physics::ContactState { shear: Vec3::from(f) };
+        self.contacts = st
+            .contacts
+            .iter()
+            .map(|c| {
+                let mut k = Contact { i: c.0, j: c.1, state: state(c.2), ..Contact::default() };
+                k.record.shear_strain_energy = c.3;
+                k
+            })
+            .collect();
+        self.wall_contacts = st
+            .wall_contacts
+            .iter()
+            .map(|c| {
+                let mut k = WallContact { sphere: c.0, wall: c.1, state: state(c.2), ..WallContact::default() };
+                k.record.shear_strain_energy = c.3;
+                k
+            })
+            .collect();
+        self.step = st.step;
+        self.time = st.step as f64 * self.dt;
+        self.cumulative = st.cumulative;
+        self.initial_total = st.initial_total;
+        self.initial_potential = st.initial_potential;
+        self.max_scale = st.max_scale;
+        self.reference_positions.clear();
+        Ok(())
+    }
+}
+
 impl Engine for CpuEngine {
     fn step_one(&mut self) -> Result<(), EngineError> {
         CpuEngine::step_one(self)
@@ -337,6 +409,10 @@ impl Engine for CpuEngine {
 
     fn neighbour_builds(&self) -> u64 {
         self.neighbour_builds
+    }
+
+    fn save_state(&self) -> Option<crate::io::checkpoint::CpuState> {
+        Some(CpuEngine::save_state(self))
     }
 
     fn memory_bytes(&self) -> u64 {

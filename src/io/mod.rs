@@ -1,3 +1,4 @@
-//! Outputs of a run: `series.csv`, particle snapshots, `summary.json` — every file written atomically.
+//! Outputs of a run: `series.csv`, particle snapshots, `summary.json`, checkpoints — every file written atomically.
+pub mod checkpoint;
 pub mod output;
 pub use output::{OutputError, atomic_write};

@@ -76,6 +76,21 @@ impl Series {
         }
     }
 
+    /// The rows an earlier run wrote before `step` (for a resumed run).
+    pub fn resume(dir: &Path, step: u64) -> Result<Self, OutputError> {
+        let path = dir.join("series.csv");
+        let text = std::fs::read_to_string(&path).map_err(|source| OutputError::Write { path: path.clone(), source })?;
+        let mut kept = format!("{SERIES_HEADER}\n");
+        for line in text.lines().skip(1) {
+            let row_step = line.split(',').nth(1).and_then(|s| s.parse::<u64>().ok());
+            if row_step.is_some_and(|s| s < step) {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        Ok(Series { path, text: kept })
+    }
+
     pub fn push(&mut self, time: f64, step: u64, e: &Energies, s: &ContactStats) {
         let _ = writeln!(
             self.text,

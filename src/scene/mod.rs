@@ -91,6 +91,8 @@ pub struct OutputSpec {
 #[derive(Clone, Debug)]
 pub struct Scene {
     pub file: PathBuf,
+    /// The scene file's text (kept for checkpoints).
+    pub text: String,
     pub dimension: u32,
     pub gravity: Vec3,
     pub backend: Backend,
@@ -389,6 +391,7 @@ impl Resolver<'_> {
         let output = self.output(&f, steps, dt)?;
         Ok(Scene {
             file: self.path.to_path_buf(),
+            text: self.text.to_string(),
             dimension,
             gravity,
             backend,

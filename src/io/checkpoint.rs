@@ -1,0 +1,84 @@
+//! Checkpoints: the complete state of a run (spheres, contact histories, walls' clock, step, energy books) and the
+//! scene it came from, in `checkpoint.json`, written atomically; `wgdem resume DIR` continues from it.
+use super::output::{OutputError, atomic_write};
+use crate::cpu::Energies;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Checkpoints of another format version are refused.
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format_version: u32,
+    /// The scene file as given, and its text (re-parsed on resume; CSV paths stay relative to the file).
+    pub scene_file: PathBuf,
+    pub scene_text: String,
+    /// "cpu"; other engines cannot be checkpointed yet.
+    pub engine: String,
+    pub state: CpuState,
+}
+
+/// The state of the CPU engine at the start of step `step`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CpuState {
+    pub step: u64,
+    pub position: Vec<[f64; 3]>,
+    /// Velocities and spins at t - dt/2.
+    pub velocity: Vec<[f64; 3]>,
+    pub spin: Vec<[f64; 3]>,
+    /// Quaternions (i, j, k, w).
+    pub orientation: Vec<[f64; 4]>,
+    /// Sphere–sphere contacts: i, j, shear force on j, energy in the shear spring.
+    pub contacts: Vec<(u32, u32, [f64; 3], f64)>,
+    /// Sphere–wall contacts: sphere, wall, shear force, energy in the shear spring.
+    pub wall_contacts: Vec<(u32, u32, [f64; 3], f64)>,
+    /// Cumulative dissipation and boundary work.
+    pub cumulative: Energies,
+    pub initial_total: Option<f64>,
+    pub initial_potential: f64,
+    pub max_scale: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: cannot read the checkpoint: {source}")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a wgdem checkpoint: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: checkpoint format version {found}, this wgdem reads version {FORMAT_VERSION}")]
+    Version { path: PathBuf, found: u32 },
+    #[error("{path}: {message}")]
+    Mismatch { path: PathBuf, message: String },
+    #[error(transparent)]
+    Write(#[from] OutputError),
+}
+
+pub fn path_in(dir: &Path) -> PathBuf {
+    dir.join("checkpoint.json")
+}
+
+pub fn write(dir: &Path, checkpoint: &Checkpoint) -> Result<(), CheckpointError> {
+    let text = serde_json::to_string(checkpoint).map_err(|e| CheckpointError::Parse { path: path_in(dir), message: e.to_string() })?;
+    atomic_write(&path_in(dir), text.as_bytes())?;
+    Ok(())
+}
+
+pub fn read(dir: &Path) -> Result<Checkpoint, CheckpointError> {
+    let path = path_in(dir);
+    let text = std::fs::read_to_string(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?;
+    // The version first, so that an incompatible layout is named as such.
+    #[derive(Deserialize)]
+    struct Version {
+        format_version: u32,
+    }
+    let v: Version = serde_json::from_str(&text).map_err(|e| CheckpointError::Parse { path: path.clone(), message: e.to_string() })?;
+    if v.format_version != FORMAT_VERSION {
+        return Err(CheckpointError::Version { path, found: v.format_version });
+    }
+    serde_json::from_str(&text).map_err(|e| CheckpointError::Parse { path, message: e.to_string() })
+}
