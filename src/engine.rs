@@ -73,8 +73,8 @@ pub trait Engine {
     fn memory_bytes(&self) -> u64 {
         0
     }
-    /// The complete state at a step boundary, for a checkpoint (None: this engine cannot be checkpointed yet).
-    fn save_state(&self) -> Option<crate::io::checkpoint::CpuState> {
-        None
-    }
+    /// The complete state at a step boundary (after step two), for a checkpoint.
+    fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError>;
+    /// Continue from a saved state of the same scene, at a step boundary.
+    fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String>;
 }

@@ -32,8 +32,6 @@ pub enum RunError {
     Engine { error: EngineError, dir: PathBuf },
     #[error(transparent)]
     Checkpoint(#[from] crate::io::checkpoint::CheckpointError),
-    #[error("--checkpoint-every: the {0} engine cannot write checkpoints yet; use --backend cpu")]
-    NoCheckpoint(String),
 }
 
 /// What a finished run leaves behind.
@@ -91,17 +89,44 @@ pub fn run_with(
     run_loop(scene, &dir, opts, engine, note, 0, series)
 }
 
-/// Continue the run whose output directory holds `checkpoint.json`, to the end of its scene.
+/// Continue the run whose output directory holds `checkpoint.json`, to the end of its scene, on the kind of engine
+/// that wrote it (the GPU from `WGPU_BACKEND`'s choice of adapter).
 pub fn resume(dir: &std::path::Path, opts: &RunOptions) -> Result<RunReport, RunError> {
-    use crate::io::checkpoint::{self, CheckpointError};
-    let cp = checkpoint::read(dir)?;
-    let path = checkpoint::path_in(dir);
-    let scene = crate::scene::parse(&cp.scene_text, &cp.scene_file)
-        .map_err(|e| CheckpointError::Mismatch { path: path.clone(), message: format!("its scene no longer loads: {e}") })?;
-    let mut engine = CpuEngine::new(&scene);
-    engine.restore_state(&cp.state).map_err(|message| CheckpointError::Mismatch { path, message })?;
-    let series = Series::resume(dir, cp.state.step)?;
-    run_loop(&scene, dir, opts, Box::new(engine), None, cp.state.step, series)
+    let cp = crate::io::checkpoint::read(dir)?;
+    let scene = checkpoint_scene(dir, &cp)?;
+    let engine: Box<dyn Engine> = match cp.state {
+        crate::io::checkpoint::EngineState::Cpu(_) => Box::new(CpuEngine::new(&scene)),
+        crate::io::checkpoint::EngineState::Gpu(_) => Box::new(GpuEngine::new(&scene, GpuContext::new()?)?),
+    };
+    resume_with(dir, opts, &scene, &cp, engine)
+}
+
+/// The scene a checkpoint came from.
+pub fn checkpoint_scene(dir: &std::path::Path, cp: &crate::io::checkpoint::Checkpoint) -> Result<Scene, RunError> {
+    crate::scene::parse(&cp.scene_text, &cp.scene_file).map_err(|e| {
+        crate::io::checkpoint::CheckpointError::Mismatch {
+            path: crate::io::checkpoint::path_in(dir),
+            message: format!("its scene no longer loads: {e}"),
+        }
+        .into()
+    })
+}
+
+/// `resume` with a fresh engine for the checkpoint's scene (tests pick the GPU adapter this way).
+pub fn resume_with(
+    dir: &std::path::Path,
+    opts: &RunOptions,
+    scene: &Scene,
+    cp: &crate::io::checkpoint::Checkpoint,
+    mut engine: Box<dyn Engine>,
+) -> Result<RunReport, RunError> {
+    engine.restore_state(&cp.state).map_err(|message| crate::io::checkpoint::CheckpointError::Mismatch {
+        path: crate::io::checkpoint::path_in(dir),
+        message,
+    })?;
+    let step = cp.state.step();
+    let series = Series::resume(dir, step)?;
+    run_loop(scene, dir, opts, engine, None, step, series)
 }
 
 fn run_loop(
@@ -114,9 +139,6 @@ fn run_loop(
     mut series: Series,
 ) -> Result<RunReport, RunError> {
     let dir = dir.to_path_buf();
-    if opts.checkpoint_every.is_some() && engine.save_state().is_none() {
-        return Err(RunError::NoCheckpoint(engine.label()));
-    }
     let bar = progress_bar(scene.steps, opts.progress);
     let start = Instant::now();
     let mut last_flush = Instant::now();
@@ -128,16 +150,22 @@ fn run_loop(
     for k in first..=scene.steps {
         if let Some(every) = opts.checkpoint_every.filter(|&e| e > 0) {
             if k > first && k % every == 0 && k < scene.steps {
-                if let Some(state) = engine.save_state() {
-                    let cp = crate::io::checkpoint::Checkpoint {
-                        format_version: crate::io::checkpoint::FORMAT_VERSION,
-                        scene_file: scene.file.clone(),
-                        scene_text: scene.text.clone(),
-                        engine: engine.label(),
-                        state,
-                    };
-                    series.flush()?;
-                    crate::io::checkpoint::write(&dir, &cp)?;
+                match engine.save_state() {
+                    Ok(state) => {
+                        let cp = crate::io::checkpoint::Checkpoint {
+                            format_version: crate::io::checkpoint::FORMAT_VERSION,
+                            scene_file: scene.file.clone(),
+                            scene_text: scene.text.clone(),
+                            engine: engine.label(),
+                            state,
+                        };
+                        series.flush()?;
+                        crate::io::checkpoint::write(&dir, &cp)?;
+                    }
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
+                    }
                 }
             }
         }

@@ -411,8 +411,15 @@ impl Engine for CpuEngine {
         self.neighbour_builds
     }
 
-    fn save_state(&self) -> Option<crate::io::checkpoint::CpuState> {
-        Some(CpuEngine::save_state(self))
+    fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError> {
+        Ok(crate::io::checkpoint::EngineState::Cpu(CpuEngine::save_state(self)))
+    }
+
+    fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {
+        match state {
+            crate::io::checkpoint::EngineState::Cpu(s) => CpuEngine::restore_state(self, s),
+            _ => Err("the checkpoint was written by the GPU engine; resume it with --backend gpu".into()),
+        }
     }
 
     fn memory_bytes(&self) -> u64 {

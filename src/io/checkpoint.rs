@@ -14,9 +14,38 @@ pub struct Checkpoint {
     /// The scene file as given, and its text (re-parsed on resume; CSV paths stay relative to the file).
     pub scene_file: PathBuf,
     pub scene_text: String,
-    /// "cpu"; other engines cannot be checkpointed yet.
+    /// The engine's label when it was written.
     pub engine: String,
-    pub state: CpuState,
+    pub state: EngineState,
+}
+
+/// An engine's state; a checkpoint resumes on the same kind of engine.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum EngineState {
+    Cpu(CpuState),
+    Gpu(GpuState),
+}
+
+impl EngineState {
+    pub fn step(&self) -> u64 {
+        match self {
+            EngineState::Cpu(s) => s.step,
+            EngineState::Gpu(s) => s.step,
+        }
+    }
+}
+
+/// The GPU engine's device state at the start of step `step`: its buffers word for word (f32 bits kept exactly).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GpuState {
+    pub step: u64,
+    /// Which half of the double-buffered contact lists the next step writes.
+    pub parity: usize,
+    /// Contact-list capacity (directed entries).
+    pub capacity: u32,
+    /// (buffer name, its 32-bit words).
+    pub buffers: Vec<(String, Vec<u32>)>,
 }
 
 /// The state of the CPU engine at the start of step `step`.
