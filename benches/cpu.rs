@@ -18,7 +18,10 @@ fn settled() -> CpuEngine {
 
 fn hot_paths(c: &mut Criterion) {
     let mut engine = settled();
-    let (pos, rad) = (engine.spheres.position.clone(), engine.spheres.radius.clone());
+    let (pos, rad) = (
+        engine.spheres.position.clone(),
+        engine.spheres.radius.clone(),
+    );
     let mut grid = CellGrid::default();
     let mut pairs = Vec::new();
     c.bench_function("broad_phase/10k grid + pairs (skin 0.1 d)", |b| {
@@ -40,9 +43,18 @@ fn hot_paths(c: &mut Criterion) {
     };
     c.bench_function("contact_force/linear with history", |b| {
         let mut state = ContactState::default();
-        b.iter(|| black_box(contact_force(&law, black_box(&geo), &mut state, 4.576456e-5)))
+        b.iter(|| {
+            black_box(contact_force(
+                &law,
+                black_box(&geo),
+                &mut state,
+                4.576456e-5,
+            ))
+        })
     });
-    c.bench_function("step/10k settled bed (forces + integration)", |b| b.iter(|| engine.advance().expect("stable")));
+    c.bench_function("step/10k settled bed (forces + integration)", |b| {
+        b.iter(|| engine.advance().expect("stable"))
+    });
 }
 
 criterion_group! {

@@ -74,6 +74,7 @@ enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    run::install_signal_handler();
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
@@ -86,12 +87,27 @@ pub fn main() -> ExitCode {
 fn dispatch(command: Command) -> Result<(), String> {
     match command {
         Command::Resume { dir } => {
-            let opts = run::RunOptions { out: Some(dir.clone()), progress: true, ..Default::default() };
+            let opts = run::RunOptions {
+                out: Some(dir.clone()),
+                progress: true,
+                ..Default::default()
+            };
             let report = run::resume(&dir, &opts).map_err(|e| e.to_string())?;
-            println!("{}: resumed, {} steps done; output in {}", dir.display(), report.summary.steps_done, report.dir.display());
+            println!(
+                "{}: resumed, {} steps done; output in {}",
+                dir.display(),
+                report.summary.steps_done,
+                report.dir.display()
+            );
             Ok(())
         }
-        Command::Run { scene, backend, out, force, checkpoint_every } => {
+        Command::Run {
+            scene,
+            backend,
+            out,
+            force,
+            checkpoint_every,
+        } => {
             let backend = match backend.as_deref() {
                 None => None,
                 Some(b) => Some(
@@ -100,7 +116,13 @@ fn dispatch(command: Command) -> Result<(), String> {
                 ),
             };
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
-            let opts = run::RunOptions { out, force, progress: true, backend, checkpoint_every };
+            let opts = run::RunOptions {
+                out,
+                force,
+                progress: true,
+                backend,
+                checkpoint_every,
+            };
             let report = run::run_scene(&s, &opts).map_err(|e| e.to_string())?;
             if let Some(note) = &report.note {
                 eprintln!("note: {note}");

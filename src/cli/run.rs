@@ -6,7 +6,22 @@ use crate::io::output::{self, OutputError, Series, Summary};
 use crate::scene::{Backend, Scene};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Set by SIGINT/SIGTERM (see `install_signal_handler`) or `request_stop`: the run loop writes a checkpoint at the
+/// next step boundary and stops.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Ask a running loop to checkpoint and stop at the next step boundary.
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Route SIGINT and SIGTERM to `request_stop` (the `wgdem` command does this once).
+pub fn install_signal_handler() {
+    let _ = ctrlc::set_handler(request_stop);
+}
 
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -32,6 +47,10 @@ pub enum RunError {
     Engine { error: EngineError, dir: PathBuf },
     #[error(transparent)]
     Checkpoint(#[from] crate::io::checkpoint::CheckpointError),
+    #[error(
+        "interrupted at step {step}: a checkpoint is in {dir}; continue with `wgdem resume {dir}`"
+    )]
+    Interrupted { step: u64, dir: PathBuf },
 }
 
 /// What a finished run leaves behind.
@@ -96,13 +115,18 @@ pub fn resume(dir: &std::path::Path, opts: &RunOptions) -> Result<RunReport, Run
     let scene = checkpoint_scene(dir, &cp)?;
     let engine: Box<dyn Engine> = match cp.state {
         crate::io::checkpoint::EngineState::Cpu(_) => Box::new(CpuEngine::new(&scene)),
-        crate::io::checkpoint::EngineState::Gpu(_) => Box::new(GpuEngine::new(&scene, GpuContext::new()?)?),
+        crate::io::checkpoint::EngineState::Gpu(_) => {
+            Box::new(GpuEngine::new(&scene, GpuContext::new()?)?)
+        }
     };
     resume_with(dir, opts, &scene, &cp, engine)
 }
 
 /// The scene a checkpoint came from.
-pub fn checkpoint_scene(dir: &std::path::Path, cp: &crate::io::checkpoint::Checkpoint) -> Result<Scene, RunError> {
+pub fn checkpoint_scene(
+    dir: &std::path::Path,
+    cp: &crate::io::checkpoint::Checkpoint,
+) -> Result<Scene, RunError> {
     crate::scene::parse(&cp.scene_text, &cp.scene_file).map_err(|e| {
         crate::io::checkpoint::CheckpointError::Mismatch {
             path: crate::io::checkpoint::path_in(dir),
@@ -120,9 +144,11 @@ pub fn resume_with(
     cp: &crate::io::checkpoint::Checkpoint,
     mut engine: Box<dyn Engine>,
 ) -> Result<RunReport, RunError> {
-    engine.restore_state(&cp.state).map_err(|message| crate::io::checkpoint::CheckpointError::Mismatch {
-        path: crate::io::checkpoint::path_in(dir),
-        message,
+    engine.restore_state(&cp.state).map_err(|message| {
+        crate::io::checkpoint::CheckpointError::Mismatch {
+            path: crate::io::checkpoint::path_in(dir),
+            message,
+        }
     })?;
     let step = cp.state.step();
     let series = Series::resume(dir, step)?;
@@ -147,9 +173,18 @@ fn run_loop(
     let mut failure = None;
     let mut last = None;
     let mut done = first;
+    let mut interrupted = None;
     for k in first..=scene.steps {
-        if let Some(every) = opts.checkpoint_every.filter(|&e| e > 0) {
-            if k > first && k % every == 0 && k < scene.steps {
+        let stop = STOP.swap(false, Ordering::SeqCst) && k < scene.steps;
+        if stop {
+            interrupted = Some(k);
+        }
+        if let Some(every) =
+            opts.checkpoint_every
+                .filter(|&e| e > 0)
+                .or(if stop { Some(1) } else { None })
+        {
+            if (stop || (k > first && k % every == 0)) && k < scene.steps {
                 match engine.save_state() {
                     Ok(state) => {
                         let cp = crate::io::checkpoint::Checkpoint {
@@ -168,6 +203,9 @@ fn run_loop(
                     }
                 }
             }
+        }
+        if stop {
+            break;
         }
         if let Err(e) = engine.step_one() {
             failure = Some(e);
@@ -222,17 +260,22 @@ fn run_loop(
         simulated_time: done as f64 * scene.dt,
         wall_time_s: wall,
         particle_steps_per_s: n * (done - first) as f64 / wall.max(1e-9),
-        status: match &failure {
-            None => "completed".into(),
-            Some(e) => format!("failed: {e}"),
+        status: match (&failure, interrupted) {
+            (Some(e), _) => format!("failed: {e}"),
+            (None, Some(step)) => format!(
+                "interrupted at step {step}; resume with `wgdem resume {}`",
+                dir.display()
+            ),
+            (None, None) => "completed".into(),
         },
         final_energies: energies,
         final_total_energy: energies.total(),
     };
     output::write_summary(&dir, &summary)?;
-    match failure {
-        None => Ok(RunReport { dir, summary, note }),
-        Some(error) => Err(RunError::Engine { error, dir }),
+    match (failure, interrupted) {
+        (Some(error), _) => Err(RunError::Engine { error, dir }),
+        (None, Some(step)) => Err(RunError::Interrupted { step, dir }),
+        (None, None) => Ok(RunReport { dir, summary, note }),
     }
 }
 

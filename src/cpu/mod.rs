@@ -308,11 +308,22 @@ impl CpuEngine {
             velocity: s.velocity.iter().map(v3).collect(),
             spin: s.spin.iter().map(v3).collect(),
             orientation: s.orientation.iter().map(|q| [q.i, q.j, q.k, q.w]).collect(),
-            contacts: self.contacts.iter().map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy)).collect(),
+            contacts: self
+                .contacts
+                .iter()
+                .map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy))
+                .collect(),
             wall_contacts: self
                 .wall_contacts
                 .iter()
-                .map(|c| (c.sphere, c.wall, v3(&c.state.shear), c.record.shear_strain_energy))
+                .map(|c| {
+                    (
+                        c.sphere,
+                        c.wall,
+                        v3(&c.state.shear),
+                        c.record.shear_strain_energy,
+                    )
+                })
                 .collect(),
             cumulative: self.cumulative,
             initial_total: self.initial_total,
@@ -324,11 +335,27 @@ impl CpuEngine {
     /// Continue from a saved state of the same scene; the neighbour list is rebuilt (results do not depend on when).
     pub fn restore_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
         let n = self.spheres.len();
-        if [st.position.len(), st.velocity.len(), st.spin.len(), st.orientation.len()].iter().any(|&l| l != n) {
-            return Err(format!("the checkpoint holds {} spheres, the scene {n}", st.position.len()));
+        if [
+            st.position.len(),
+            st.velocity.len(),
+            st.spin.len(),
+            st.orientation.len(),
+        ]
+        .iter()
+        .any(|&l| l != n)
+        {
+            return Err(format!(
+                "the checkpoint holds {} spheres, the scene {n}",
+                st.position.len()
+            ));
         }
         let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
-        if st.contacts.iter().any(|c| bad(c.0, c.1, n)) || st.wall_contacts.iter().any(|c| bad(c.0, c.1, self.walls.len())) {
+        if st.contacts.iter().any(|c| bad(c.0, c.1, n))
+            || st
+                .wall_contacts
+                .iter()
+                .any(|c| bad(c.0, c.1, self.walls.len()))
+        {
             return Err("a contact names a sphere or wall the scene does not have".into());
         }
         let s = &mut self.spheres;
@@ -337,14 +364,22 @@ impl CpuEngine {
             s.velocity[i] = Vec3::from(st.velocity[i]);
             s.spin[i] = Vec3::from(st.spin[i]);
             let q = st.orientation[i];
-            s.orientation[i] = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
+            s.orientation[i] =
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
         }
-        let state = |f: [f64; 3]| crate::physics::ContactState { shear: Vec3::from(f) };
+        let state = |f: [f64; 3]| crate::physics::ContactState {
+            shear: Vec3::from(f),
+        };
         self.contacts = st
             .contacts
             .iter()
             .map(|c| {
-                let mut k = Contact { i: c.0, j: c.1, state: state(c.2), ..Contact::default() };
+                let mut k = Contact {
+                    i: c.0,
+                    j: c.1,
+                    state: state(c.2),
+                    ..Contact::default()
+                };
                 k.record.shear_strain_energy = c.3;
                 k
             })
@@ -353,7 +388,12 @@ impl CpuEngine {
             .wall_contacts
             .iter()
             .map(|c| {
-                let mut k = WallContact { sphere: c.0, wall: c.1, state: state(c.2), ..WallContact::default() };
+                let mut k = WallContact {
+                    sphere: c.0,
+                    wall: c.1,
+                    state: state(c.2),
+                    ..WallContact::default()
+                };
                 k.record.shear_strain_energy = c.3;
                 k
             })
@@ -412,13 +452,17 @@ impl Engine for CpuEngine {
     }
 
     fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError> {
-        Ok(crate::io::checkpoint::EngineState::Cpu(CpuEngine::save_state(self)))
+        Ok(crate::io::checkpoint::EngineState::Cpu(
+            CpuEngine::save_state(self),
+        ))
     }
 
     fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {
         match state {
             crate::io::checkpoint::EngineState::Cpu(s) => CpuEngine::restore_state(self, s),
-            _ => Err("the checkpoint was written by the GPU engine; resume it with --backend gpu".into()),
+            _ => Err(
+                "the checkpoint was written by the GPU engine; resume it with --backend gpu".into(),
+            ),
         }
     }
 

@@ -801,7 +801,18 @@ impl GpuEngine {
     fn state_buffers_at(&self, parity: usize) -> (Vec<&'static str>, Vec<wgpu::Buffer>) {
         let s = &self.spheres;
         let old = &self.lists[1 - parity];
-        let names = vec!["pos", "pos_lo", "vel", "spin", "orient", "wall_history", "status", "offsets", "partners", "history"];
+        let names = vec![
+            "pos",
+            "pos_lo",
+            "vel",
+            "spin",
+            "orient",
+            "wall_history",
+            "status",
+            "offsets",
+            "partners",
+            "history",
+        ];
         let bufs = vec![
             s.pos.clone(),
             s.pos_lo.clone(),
@@ -1007,17 +1018,25 @@ impl Engine for GpuEngine {
         let (names, buffers) = self.state_buffers();
         let refs: Vec<&wgpu::Buffer> = buffers.iter().collect();
         let raw = self.read(&refs).map_err(gpu)?;
-        Ok(crate::io::checkpoint::EngineState::Gpu(crate::io::checkpoint::GpuState {
-            step: self.step,
-            parity: self.parity,
-            capacity: self.params.capacity,
-            buffers: names.iter().zip(raw).map(|(n, b)| (n.to_string(), bytemuck::cast_slice::<u8, u32>(&b).to_vec())).collect(),
-        }))
+        Ok(crate::io::checkpoint::EngineState::Gpu(
+            crate::io::checkpoint::GpuState {
+                step: self.step,
+                parity: self.parity,
+                capacity: self.params.capacity,
+                buffers: names
+                    .iter()
+                    .zip(raw)
+                    .map(|(n, b)| (n.to_string(), bytemuck::cast_slice::<u8, u32>(&b).to_vec()))
+                    .collect(),
+            },
+        ))
     }
 
     fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {
         let crate::io::checkpoint::EngineState::Gpu(st) = state else {
-            return Err("the checkpoint was written by the CPU engine; resume it with --backend cpu".into());
+            return Err(
+                "the checkpoint was written by the CPU engine; resume it with --backend cpu".into(),
+            );
         };
         self.submit();
         if st.capacity > self.params.capacity {
@@ -1025,12 +1044,20 @@ impl Engine for GpuEngine {
         }
         let (names, buffers) = self.state_buffers_at(st.parity);
         if names.len() != st.buffers.len() {
-            return Err(format!("the checkpoint holds {} device buffers, this engine {}", st.buffers.len(), names.len()));
+            return Err(format!(
+                "the checkpoint holds {} device buffers, this engine {}",
+                st.buffers.len(),
+                names.len()
+            ));
         }
         for ((name, buf), (saved_name, words)) in names.iter().zip(&buffers).zip(&st.buffers) {
             let bytes: &[u8] = bytemuck::cast_slice(words);
             if *name != saved_name.as_str() || bytes.len() as u64 > buf.size() {
-                return Err(format!("device buffer {saved_name} ({} B) does not fit this scene's {name} ({} B)", bytes.len(), buf.size()));
+                return Err(format!(
+                    "device buffer {saved_name} ({} B) does not fit this scene's {name} ({} B)",
+                    bytes.len(),
+                    buf.size()
+                ));
             }
             self.ctx.queue.write_buffer(buf, 0, bytes);
         }

@@ -92,22 +92,37 @@ pub fn path_in(dir: &Path) -> PathBuf {
 }
 
 pub fn write(dir: &Path, checkpoint: &Checkpoint) -> Result<(), CheckpointError> {
-    let text = serde_json::to_string(checkpoint).map_err(|e| CheckpointError::Parse { path: path_in(dir), message: e.to_string() })?;
+    let text = serde_json::to_string(checkpoint).map_err(|e| CheckpointError::Parse {
+        path: path_in(dir),
+        message: e.to_string(),
+    })?;
     atomic_write(&path_in(dir), text.as_bytes())?;
     Ok(())
 }
 
 pub fn read(dir: &Path) -> Result<Checkpoint, CheckpointError> {
     let path = path_in(dir);
-    let text = std::fs::read_to_string(&path).map_err(|source| CheckpointError::Read { path: path.clone(), source })?;
+    let text = std::fs::read_to_string(&path).map_err(|source| CheckpointError::Read {
+        path: path.clone(),
+        source,
+    })?;
     // The version first, so that an incompatible layout is named as such.
     #[derive(Deserialize)]
     struct Version {
         format_version: u32,
     }
-    let v: Version = serde_json::from_str(&text).map_err(|e| CheckpointError::Parse { path: path.clone(), message: e.to_string() })?;
+    let v: Version = serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
     if v.format_version != FORMAT_VERSION {
-        return Err(CheckpointError::Version { path, found: v.format_version });
+        return Err(CheckpointError::Version {
+            path,
+            found: v.format_version,
+        });
     }
-    serde_json::from_str(&text).map_err(|e| CheckpointError::Parse { path, message: e.to_string() })
+    serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
+        path,
+        message: e.to_string(),
+    })
 }

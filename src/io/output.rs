@@ -79,7 +79,10 @@ impl Series {
     /// The rows an earlier run wrote before `step` (for a resumed run).
     pub fn resume(dir: &Path, step: u64) -> Result<Self, OutputError> {
         let path = dir.join("series.csv");
-        let text = std::fs::read_to_string(&path).map_err(|source| OutputError::Write { path: path.clone(), source })?;
+        let text = std::fs::read_to_string(&path).map_err(|source| OutputError::Write {
+            path: path.clone(),
+            source,
+        })?;
         let mut kept = format!("{SERIES_HEADER}\n");
         for line in text.lines().skip(1) {
             let row_step = line.split(',').nth(1).and_then(|s| s.parse::<u64>().ok());
