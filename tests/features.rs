@@ -266,6 +266,7 @@ fn a_blow_up_stops_loudly_and_keeps_its_output() {
         force: false,
         progress: false,
         backend: Some(wgdem::scene::Backend::Cpu),
+        ..Default::default()
     };
     let err = wgdem::cli::run::run_scene(&s, &opts)
         .expect_err("must blow up")
