@@ -146,24 +146,12 @@ fn case_a_far_from_the_origin() {
         );
         for kind in kinds() {
             let r = run_on(&scene, kind);
-            let (dmax, fmax, tc) = (274.11e-6, 10.697e3, 40.34e-6);
-            assert!(
-                rel(r.max("max_overlap"), dmax) < 5e-3,
-                "{} at {offset} m: delta_max {}",
-                r.label,
-                r.max("max_overlap")
-            );
-            assert!(
-                rel(r.max("max_normal_force"), fmax) < 5e-3,
-                "{} at {offset} m: F_max {}",
-                r.label,
-                r.max("max_normal_force")
-            );
-            let t = r.contact_time();
-            assert!(
-                rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-                "{} at {offset} m: t_c {t}",
-                r.label
+            common::assert_impact(
+                &r,
+                &format!("case A at {offset} m"),
+                274.11e-6,
+                10.697e3,
+                40.34e-6,
             );
             let vx = r.final_snapshot().col("vx");
             assert!(

@@ -34,28 +34,7 @@ fn case_a_two_spheres_head_on() {
         );
         for r in runs(&scene) {
             let who = &r.label;
-            eprintln!(
-                "{who} case A E={e}: delta_max err {:.2e}, F_max err {:.2e}, t_c err {:.2e}, dt/t_c {:.4}",
-                rel(r.max("max_overlap"), dmax),
-                rel(r.max("max_normal_force"), fmax),
-                rel(r.contact_time(), tc),
-                r.dt / tc
-            );
-            assert!(
-                rel(r.max("max_overlap"), dmax) < 5e-3,
-                "{who} E={e}: delta_max {} vs {dmax}",
-                r.max("max_overlap")
-            );
-            assert!(
-                rel(r.max("max_normal_force"), fmax) < 5e-3,
-                "{who} E={e}: F_max {} vs {fmax}",
-                r.max("max_normal_force")
-            );
-            let t = r.contact_time();
-            assert!(
-                rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-                "{who} E={e}: t_c {t} vs {tc}"
-            );
+            common::assert_impact(&r, &format!("case A E={e}"), dmax, fmax, tc);
             let snap = r.final_snapshot();
             let vx = snap.col("vx");
             eprintln!(
@@ -90,21 +69,7 @@ fn case_b_sphere_on_rigid_plane() {
         );
         for r in runs(&scene) {
             let who = &r.label;
-            assert!(
-                rel(r.max("max_overlap"), dmax) < 5e-3,
-                "{who} E={e}: delta_max {} vs {dmax}",
-                r.max("max_overlap")
-            );
-            assert!(
-                rel(r.max("max_normal_force"), fmax) < 5e-3,
-                "{who} E={e}: F_max {}",
-                r.max("max_normal_force")
-            );
-            let t = r.contact_time();
-            assert!(
-                rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-                "{who} E={e}: t_c {t} vs {tc}"
-            );
+            common::assert_impact(&r, &format!("case B E={e}"), dmax, fmax, tc);
             let vz = r.final_snapshot().col("vz")[0];
             assert!(rel(vz, 0.2) < 1e-4, "{who} E={e}: rebound {vz}");
         }
@@ -146,21 +111,7 @@ fn case_c_restitution_calibrated() {
                         "{who} E={e_mod} target {target} clip {clip}: e = {e}"
                     );
                     if target == 1.0 {
-                        assert!(
-                            rel(r.max("max_overlap"), dmax) < 5e-3,
-                            "delta_max {}",
-                            r.max("max_overlap")
-                        );
-                        assert!(
-                            rel(r.max("max_normal_force"), fmax) < 5e-3,
-                            "F_max {}",
-                            r.max("max_normal_force")
-                        );
-                        let t = r.contact_time();
-                        assert!(
-                            rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
-                            "{who} t_c {t} vs {tc}"
-                        );
+                        common::assert_impact(&r, &format!("case C E={e_mod}"), dmax, fmax, tc);
                     }
                 }
             }

@@ -557,18 +557,23 @@ impl GpuEngine {
         );
     }
 
-    /// The buffers a replay needs: the state at the start of a step.
-    fn backup_sources(&self) -> Vec<wgpu::Buffer> {
+    /// The per-sphere and status buffers of the state at a step boundary, by name.
+    fn core_state(&self) -> Vec<(&'static str, wgpu::Buffer)> {
         let s = &self.spheres;
-        let mut v = vec![
-            s.pos.clone(),
-            s.pos_lo.clone(),
-            s.vel.clone(),
-            s.spin.clone(),
-            s.orient.clone(),
-            self.wall_history.clone(),
-            self.status.clone(),
-        ];
+        vec![
+            ("pos", s.pos.clone()),
+            ("pos_lo", s.pos_lo.clone()),
+            ("vel", s.vel.clone()),
+            ("spin", s.spin.clone()),
+            ("orient", s.orient.clone()),
+            ("wall_history", self.wall_history.clone()),
+            ("status", self.status.clone()),
+        ]
+    }
+
+    /// The buffers a replay needs: the state at the start of a step, with both list halves.
+    fn backup_sources(&self) -> Vec<wgpu::Buffer> {
+        let mut v: Vec<wgpu::Buffer> = self.core_state().into_iter().map(|(_, b)| b).collect();
         for l in &self.lists {
             v.extend([l.offsets.clone(), l.partners.clone(), l.history.clone()]);
         }
@@ -799,33 +804,14 @@ impl GpuEngine {
     }
 
     fn state_buffers_at(&self, parity: usize) -> (Vec<&'static str>, Vec<wgpu::Buffer>) {
-        let s = &self.spheres;
         let old = &self.lists[1 - parity];
-        let names = vec![
-            "pos",
-            "pos_lo",
-            "vel",
-            "spin",
-            "orient",
-            "wall_history",
-            "status",
-            "offsets",
-            "partners",
-            "history",
-        ];
-        let bufs = vec![
-            s.pos.clone(),
-            s.pos_lo.clone(),
-            s.vel.clone(),
-            s.spin.clone(),
-            s.orient.clone(),
-            self.wall_history.clone(),
-            self.status.clone(),
-            old.offsets.clone(),
-            old.partners.clone(),
-            old.history.clone(),
-        ];
-        (names, bufs)
+        let mut named = self.core_state();
+        named.extend([
+            ("offsets", old.offsets.clone()),
+            ("partners", old.partners.clone()),
+            ("history", old.history.clone()),
+        ]);
+        named.into_iter().unzip()
     }
 
     /// Compute dispatches per step: eight kernels plus the two prefix sums.

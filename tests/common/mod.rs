@@ -246,3 +246,35 @@ pub fn runs(scene: &Scene) -> Vec<Run> {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
+
+/// The kinematics tolerances of ../shared/validation cases A-C: delta_max and F_max within 0.5 %, contact time
+/// within 1 % or 2 dt.
+pub fn assert_impact(r: &Run, what: &str, dmax: f64, fmax: f64, tc: f64) {
+    let (d, f, t) = (
+        r.max("max_overlap"),
+        r.max("max_normal_force"),
+        r.contact_time(),
+    );
+    eprintln!(
+        "{} {what}: delta_max err {:.2e}, F_max err {:.2e}, t_c err {:.2e}",
+        r.label,
+        rel(d, dmax),
+        rel(f, fmax),
+        rel(t, tc)
+    );
+    assert!(
+        rel(d, dmax) < 5e-3,
+        "{} {what}: delta_max {d} vs {dmax}",
+        r.label
+    );
+    assert!(
+        rel(f, fmax) < 5e-3,
+        "{} {what}: F_max {f} vs {fmax}",
+        r.label
+    );
+    assert!(
+        rel(t, tc) < 1e-2 || (t - tc).abs() <= 2.0 * r.dt,
+        "{} {what}: t_c {t} vs {tc}",
+        r.label
+    );
+}
