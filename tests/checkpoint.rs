@@ -11,7 +11,9 @@ fn files(dir: &std::path::Path) -> (String, String) {
     let mut snaps: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.to_string_lossy().contains("particles_"))
+        .filter(|p| {
+            p.to_string_lossy().contains("particles_") && p.to_string_lossy().ends_with(".csv")
+        })
         .collect();
     snaps.sort();
     (

@@ -213,11 +213,14 @@ fn run_loop(
         }
         if k % every == 0 || k == scene.steps {
             let snapshot = scene.output.snapshots || k == scene.steps;
-            match engine.observe(snapshot) {
+            match engine.observe(snapshot || scene.output.vtk) {
                 Ok(obs) => {
                     series.push(obs.time, obs.step, &obs.energies, &obs.stats);
                     if snapshot {
                         output::write_snapshot(&dir, scene, &obs)?;
+                    }
+                    if scene.output.vtk {
+                        crate::io::vtk::write_snapshot(&dir, scene, &obs)?;
                     }
                     last = Some(obs.energies);
                 }

@@ -1,4 +1,5 @@
 //! Outputs of a run: `series.csv`, particle snapshots, `summary.json`, checkpoints — every file written atomically.
 pub mod checkpoint;
 pub mod output;
+pub mod vtk;
 pub use output::{OutputError, atomic_write};

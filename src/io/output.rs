@@ -44,13 +44,33 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// Create the output directory; refuse a non-empty existing one unless `force`.
 pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
-    if let Ok(mut entries) = std::fs::read_dir(dir)
-        && entries.next().is_some()
-        && !force
-    {
-        return Err(OutputError::Exists {
-            dir: dir.to_path_buf(),
-        });
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        let paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        if !paths.is_empty() && !force {
+            return Err(OutputError::Exists {
+                dir: dir.to_path_buf(),
+            });
+        }
+        // --force: remove what an earlier run wrote, so that no stale snapshot is taken for this run's.
+        for p in paths {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            let snapshot = name.starts_with("particles_")
+                && (name.ends_with(".csv") || name.ends_with(".vtu"));
+            if snapshot
+                || [
+                    "series.csv",
+                    "summary.json",
+                    "particles.pvd",
+                    "checkpoint.json",
+                ]
+                .contains(&name)
+            {
+                std::fs::remove_file(&p).map_err(|source| OutputError::Write {
+                    path: p.clone(),
+                    source,
+                })?;
+            }
+        }
     }
     std::fs::create_dir_all(dir).map_err(|source| OutputError::Write {
         path: dir.to_path_buf(),

@@ -85,6 +85,8 @@ pub struct OutputSpec {
     pub every: u64,
     /// Write `particles_NNNNNN.csv` snapshots.
     pub snapshots: bool,
+    /// Write `particles_NNNNNN.vtu` snapshots and `particles.pvd`.
+    pub vtk: bool,
 }
 
 /// A validated scene.
@@ -910,17 +912,18 @@ impl Resolver<'_> {
             (None, Some(i)) => (self.positive("output.interval", i)? / dt).round().max(1.0) as u64,
             (None, None) => (steps / 100).max(1),
         };
-        let mut snapshots = true;
+        let (mut snapshots, mut vtk) = (true, false);
         if let Some(formats) = &o.formats {
             snapshots = false;
             for fmt in formats {
                 match fmt.as_str() {
                     "csv" => snapshots = true,
+                    "vtk" => vtk = true,
                     other => {
                         return Err(self.invalid(
                             "output.formats",
                             format!("\"{other}\""),
-                            "supported formats: \"csv\"",
+                            "supported formats: \"csv\", \"vtk\"",
                         ));
                     }
                 }
@@ -940,6 +943,7 @@ impl Resolver<'_> {
             dir,
             every,
             snapshots,
+            vtk,
         })
     }
 }

@@ -137,7 +137,7 @@ impl Run {
             .filter(|p| {
                 p.file_name()
                     .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with("particles_"))
+                    .is_some_and(|n| n.starts_with("particles_") && n.ends_with(".csv"))
             })
             .collect();
         snaps.sort();
