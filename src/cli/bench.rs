@@ -120,18 +120,19 @@ pub fn run(
     let scene = scene(n)?;
     let n = scene.spheres.len();
     let threads = rayon::current_num_threads();
-    let (mut engine, backend, memory, dispatches): (Box<dyn Engine>, String, f64, Option<u32>) =
-        if gpu {
-            let e = GpuEngine::new(&scene, GpuContext::new().map_err(|e| e.to_string())?)
-                .map_err(|e| e.to_string())?;
-            let mem = e.memory_bytes() as f64 / n as f64;
-            let d = e.dispatches_per_step();
-            let label = e.label();
-            (Box::new(e), label, mem, Some(d))
-        } else {
-            let e = CpuEngine::new(&scene);
-            (Box::new(e), format!("cpu ({threads} threads)"), 0.0, None)
-        };
+    let (mut engine, backend, dispatches): (Box<dyn Engine>, String, Option<u32>) = if gpu {
+        let e = GpuEngine::new(&scene, GpuContext::new().map_err(|e| e.to_string())?)
+            .map_err(|e| e.to_string())?;
+        let d = e.dispatches_per_step();
+        let label = e.label();
+        (Box::new(e), label, Some(d))
+    } else {
+        (
+            Box::new(CpuEngine::new(&scene)),
+            format!("cpu ({threads} threads)"),
+            None,
+        )
+    };
     let full = |e: &mut Box<dyn Engine>, k: u64| -> Result<(), String> {
         for _ in 0..k {
             e.step_one().map_err(|e| e.to_string())?;
@@ -161,11 +162,8 @@ pub fn run(
         .map(|s| s.coordination as f64)
         .sum::<f64>()
         / n as f64;
-    let memory = if gpu {
-        memory
-    } else {
-        engine.memory_bytes() as f64 / n as f64
-    };
+    // After the run, so that grown contact lists count.
+    let memory = engine.memory_bytes() as f64 / n as f64;
     Ok(BenchResult {
         backend,
         n,

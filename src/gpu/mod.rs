@@ -819,10 +819,6 @@ impl GpuEngine {
         8 + self.groups.cell_scan.dispatches() + self.groups.list_scan[0].dispatches()
     }
 
-    pub fn context(&self) -> &GpuContext {
-        &self.ctx
-    }
-
     /// Device memory of the engine's buffers [bytes].
     pub fn memory_bytes(&self) -> u64 {
         let s = &self.spheres;

@@ -66,12 +66,12 @@ pub fn write_snapshot(
     };
     vtk.export(&tmp).map_err(|e| err(e.to_string()))?;
     std::fs::rename(&tmp, &path).map_err(|e| err(e.to_string()))?;
-    update_series(dir, obs.time, &name)?;
+    update_series(dir)?;
     Ok(path)
 }
 
 /// Rewrite `particles.pvd` with every `particles_*.vtu` in the directory, by step.
-fn update_series(dir: &Path, _time: f64, _latest: &str) -> Result<(), OutputError> {
+fn update_series(dir: &Path) -> Result<(), OutputError> {
     let mut entries: Vec<(u64, String)> = std::fs::read_dir(dir)
         .map_err(|source| OutputError::Write {
             path: dir.to_path_buf(),
