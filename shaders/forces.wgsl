@@ -20,9 +20,13 @@ struct Wall {
 @group(0) @binding(3) var<storage, read> spin: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> props: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> material: array<u32>;
-// n_materials^2 sphere laws, then n_materials * n_walls wall laws.
-@group(0) @binding(6) var<storage, read> laws: array<Law>;
-@group(0) @binding(7) var<storage, read> walls: array<Wall>;
+// The scene's tables as vec4 rows (one buffer, so that the stage fits 16 storage bindings): n_materials^2 sphere
+// laws then n_materials * n_walls wall laws (2 rows each, Rust `GpuLaw`), then the walls (3 rows each, `GpuWall`).
+@group(0) @binding(6) var<storage, read> tables: array<vec4<f32>>;
+// Per-contact forces, kept by the recording variant (Rust `GpuEngine::contacts`): with RECORD_PAIRS, one row per
+// list entry (xyz = force on the partner with the higher id, w = 1 when sliding); with RECORD_WALLS, after them,
+// one row per sphere and wall (xyz = force on the sphere, w = 0 no contact, 1 sticking, 2 sliding).
+@group(0) @binding(7) var<storage, read_write> record: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read> offsets: array<u32>;
 @group(0) @binding(9) var<storage, read> partners: array<u32>;
 @group(0) @binding(10) var<storage, read_write> history: array<vec4<f32>>;
@@ -35,6 +39,26 @@ struct Wall {
 @group(0) @binding(15) var<storage, read> status: StatusView;
 // Low parts of the positions (see `separation`).
 @group(0) @binding(16) var<storage, read> pos_lo: array<vec4<f32>>;
+
+// Keep per-contact forces in `record` for the contact network, the measurements and the wall forces; compiled out
+// of the variant that runs on the steps nobody observes.
+override RECORD_PAIRS: bool = false;
+override RECORD_WALLS: bool = false;
+
+fn law_at(k: u32) -> Law {
+    let a = tables[2u * k];
+    let b = tables[2u * k + 1u];
+    return Law(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
+}
+
+fn wall_at(w: u32) -> Wall {
+    let base = 2u * params.n_materials * (params.n_materials + params.n_walls) + 3u * w;
+    return Wall(tables[base], tables[base + 1u], tables[base + 2u]);
+}
+
+fn wall_record_base() -> u32 {
+    return select(0u, params.capacity, RECORD_PAIRS);
+}
 
 const FIXED: u32 = 0x80000000u;
 
@@ -84,9 +108,12 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let arm_j = pj.w - 0.5 * overlap;
         let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
-        let law = laws[(material[i] & ~FIXED) * nm + (material[j] & ~FIXED)];
+        let law = law_at((material[i] & ~FIXED) * nm + (material[j] & ~FIXED));
         let out = contact_force(law, geo, history[k].xyz, dt);
         history[k] = vec4<f32>(out.shear, 0.0);
+        if (RECORD_PAIRS) {
+            record[k] = vec4<f32>(out.force_on_j, select(0.0, 1.0, out.sliding));
+        }
         if (me == j) {
             f = f + out.force_on_j;
             t = t + cross(-n * arm_j, out.force_on_j);
@@ -100,7 +127,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     let mat = material[me] & ~FIXED;
     let time = f32(status.step) * dt;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        let wall = walls[w];
+        let wall = wall_at(w);
         let n = wall.normal.xyz;
         let point = wall.origin.xyz + wall.velocity.xyz * time;
         // r - (x - point).n with x = hi + lo: the large parts cancel exactly near contact, then lo corrects.
@@ -108,18 +135,24 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let slot = me * params.n_walls + w;
         if (overlap <= 0.0) {
             wall_history[slot] = vec4<f32>(0.0);
+            if (RECORD_WALLS) {
+                record[wall_record_base() + slot] = vec4<f32>(0.0);
+            }
             continue;
         }
         let arm = p.w - 0.5 * overlap;
         let u = relative_velocity(wall.velocity.xyz, vec3<f32>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz, n) * dt, p.w, props[me].z);
-        let law = laws[nm * nm + mat * params.n_walls + w];
+        let law = law_at(nm * nm + mat * params.n_walls + w);
         var before = vec3<f32>(0.0);
         if (wall_history[slot].w > 0.5) {
             before = wall_history[slot].xyz;
         }
         let out = contact_force(law, geo, before, dt);
         wall_history[slot] = vec4<f32>(out.shear, 1.0);
+        if (RECORD_WALLS) {
+            record[wall_record_base() + slot] = vec4<f32>(out.force_on_j, select(1.0, 2.0, out.sliding));
+        }
         f = f + out.force_on_j;
         t = t + cross(-n * arm, out.force_on_j);
         d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy);

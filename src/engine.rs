@@ -18,18 +18,64 @@ pub enum EngineError {
         dt_crit: f64,
     },
     #[error(
-        "step {step} (t = {time:.6e} s): energy runaway — the energy balance is off by {residual:.3e} J against {scale:.3e} J in play; dt = {dt:.3e} s is too large (dt_crit = {dt_crit:.3e} s)"
+        "step {step} (t = {time:.6e} s): energy runaway — the energy balance is off by {residual:.3e} J against {scale:.3e} J in play, sphere {sphere} moving fastest ({speed:.3e} m/s); dt = {dt:.3e} s is too large (dt_crit = {dt_crit:.3e} s)"
     )]
     EnergyRunaway {
         step: u64,
         time: f64,
+        sphere: usize,
+        speed: f64,
         residual: f64,
         scale: f64,
         dt: f64,
         dt_crit: f64,
     },
+    #[error(
+        "step {step} (t = {time:.6e} s): sphere {sphere} left the domain at {position}; the domain is {domain} (simulation.domain); a sphere thrown out like this means an unstable step (dt = {dt:.3e} s, dt_crit = {dt_crit:.3e} s) or a pass through a wall"
+    )]
+    LeftDomain {
+        step: u64,
+        time: f64,
+        sphere: usize,
+        position: String,
+        domain: String,
+        dt: f64,
+        dt_crit: f64,
+    },
     #[error("GPU engine: {0}")]
     Gpu(String),
+}
+
+/// Where the engines are when they check the state: step, time, dt and dt_crit (for the error messages).
+#[derive(Clone, Copy, Debug)]
+pub struct Clock {
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+    pub dt_crit: f64,
+}
+
+/// The first sphere outside the domain, as an error.
+pub fn check_domain(
+    domain: &crate::scene::Domain,
+    clock: Clock,
+    positions: impl Iterator<Item = Vec3>,
+) -> Result<(), EngineError> {
+    let fmt = |v: &Vec3| format!("({:.6e}, {:.6e}, {:.6e}) m", v.x, v.y, v.z);
+    for (i, p) in positions.enumerate() {
+        if !domain.contains(&p) {
+            return Err(EngineError::LeftDomain {
+                step: clock.step,
+                time: clock.time,
+                sphere: i,
+                position: fmt(&p),
+                domain: format!("{} to {}", fmt(&domain.min), fmt(&domain.max)),
+                dt: clock.dt,
+                dt_crit: clock.dt_crit,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// One sphere as written to a snapshot.
@@ -42,6 +88,39 @@ pub struct SphereRow {
     /// Contact force sum.
     pub force: Vec3,
     pub coordination: u32,
+}
+
+/// What body j of a contact is: a sphere (i < j) or a wall (the wall is then body i and `i` names the sphere).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Partner {
+    Sphere(u32),
+    Wall(u32),
+}
+
+/// One contact at an observed step (the contact network and the measurements are made of these).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactRow {
+    /// The sphere with the lower id (the only sphere of a wall contact).
+    pub i: u32,
+    pub partner: Partner,
+    pub point: Vec3,
+    /// Unit normal from body i to body j (for a wall contact: the wall's normal, towards the sphere).
+    pub normal: Vec3,
+    pub overlap: f64,
+    /// Total contact force (spring, dashpot, friction) on body j; body i gets the opposite.
+    pub force: Vec3,
+    pub sliding: bool,
+}
+
+impl ContactRow {
+    /// Normal force on body j along the normal (positive when the contact pushes the bodies apart).
+    pub fn normal_force(&self) -> f64 {
+        self.force.dot(&self.normal)
+    }
+    /// The tangential part of the force on body j.
+    pub fn shear_force(&self) -> Vec3 {
+        self.force - self.normal * self.normal_force()
+    }
 }
 
 /// The state at one step, as outputs need it.
@@ -63,6 +142,10 @@ pub trait Engine {
     fn step_two(&mut self);
     /// The state at the current step, valid after `step_one`; `spheres` asks for the per-sphere rows.
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError>;
+    /// Ask the next `step_one` to keep per-contact forces for `contacts` (engines that always keep them ignore it).
+    fn record_next_step(&mut self) {}
+    /// Every contact at the current step (after a `step_one` that was asked to record).
+    fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError>;
     /// "cpu", or "gpu (<adapter>, <backend>)".
     fn label(&self) -> String;
     /// Neighbour-list rebuilds so far (engines that rebuild every step report 0).

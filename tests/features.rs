@@ -6,11 +6,7 @@ use wgdem::cpu::CpuEngine;
 use wgdem::scene::{self, Scene};
 
 fn scene_from(text: &str) -> (tempfile::TempDir, Scene) {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("scene.toml");
-    std::fs::write(&path, text).unwrap();
-    let s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    (dir, s)
+    common::scene_text(text)
 }
 
 fn run_engine(s: &Scene) -> CpuEngine {

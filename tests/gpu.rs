@@ -456,6 +456,7 @@ fn too_large_a_scene_is_refused_with_what_fits() {
             velocity: Vec3::zeros(),
             material: 0,
             deformable: false,
+            bounds: None,
         };
         scene.walls = vec![wall; walls_needed];
         let msg = match GpuEngine::new(&scene, ctx) {

@@ -45,6 +45,7 @@ fn rust_structs_match_their_wgsl_twins() {
         ("Law", "forces"),
         ("Wall", "forces"),
         ("ScanParams", "scan"),
+        ("Camera", "render"),
         ("ProbeInput", "contact_law_probe"),
         ("ProbeOutput", "contact_law_probe"),
     ];
@@ -69,5 +70,20 @@ fn rust_structs_match_their_wgsl_twins() {
             assert_eq!(member.name.as_deref(), Some(*field), "{name}: field order");
             assert_eq!(member.offset as usize, *offset, "{name}.{field}: offset");
         }
+    }
+}
+
+/// llvmpipe over GL offers 16 storage buffers per stage (the smallest of the adapters tested); a stage with more
+/// fails to build there. Counted from the WGSL itself.
+#[test]
+fn every_stage_fits_sixteen_storage_buffers() {
+    for stage in shader::STAGES {
+        let module = parse(stage);
+        let storage = module
+            .global_variables
+            .iter()
+            .filter(|(_, g)| matches!(g.space, naga::AddressSpace::Storage { .. }))
+            .count();
+        assert!(storage <= 16, "{stage}: {storage} storage buffers");
     }
 }

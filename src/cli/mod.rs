@@ -1,5 +1,7 @@
-//! The `wgdem` command: `run` a scene, `check` a scene without running it.
+//! The `wgdem` command: `run` a scene, `check` it without running, `resume` a run, `render` its snapshots, `info`
+//! about the GPU, `bench` the standard scene.
 pub mod bench;
+pub mod render;
 pub mod run;
 
 use crate::cpu;
@@ -44,6 +46,44 @@ enum Command {
     Check { scene: PathBuf },
     /// Print the GPU adapter, its limits and optional features.
     Info,
+    /// Draw a run's particle snapshots to PNG (headless, wgpu): the last one, --step N, or --every one.
+    Render {
+        /// A run's output directory, or one particles_NNNNNN.csv.
+        path: PathBuf,
+        #[arg(long)]
+        step: Option<u64>,
+        /// Draw every snapshot (a frame sequence, particles_NNNNNN.png).
+        #[arg(long)]
+        every: bool,
+        /// The picture (one snapshot) or the folder of frames [default: beside the snapshots].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Camera position x,y,z [default: the scene's render.eye, else framing every sphere].
+        #[arg(long)]
+        eye: Option<String>,
+        /// Point looked at, x,y,z.
+        #[arg(long)]
+        target: Option<String>,
+        /// Up direction, x,y,z [default: 0,0,1].
+        #[arg(long)]
+        up: Option<String>,
+        /// Vertical field of view in degrees [default: 40].
+        #[arg(long)]
+        fov: Option<f64>,
+        #[arg(long)]
+        width: Option<u32>,
+        #[arg(long)]
+        height: Option<u32>,
+        /// speed, radius, material, coordination, force or z [default: speed].
+        #[arg(long)]
+        colour_by: Option<String>,
+        /// The scene whose [render] table to use [default: the one summary.json names].
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Draw on the CPU even when a GPU adapter is present.
+        #[arg(long)]
+        cpu: bool,
+    },
     /// Time the standard benchmark scene of ../shared/bench (settle, warm up, median of repeats).
     Bench {
         /// cpu, gpu, or both.
@@ -86,6 +126,46 @@ pub fn main() -> ExitCode {
 
 fn dispatch(command: Command) -> Result<(), String> {
     match command {
+        Command::Render {
+            path,
+            step,
+            every,
+            out,
+            eye,
+            target,
+            up,
+            fov,
+            width,
+            height,
+            colour_by,
+            scene,
+            cpu,
+        } => {
+            let v =
+                |flag: &str, t: Option<String>| t.map(|t| render::parse_vec3(flag, &t)).transpose();
+            let opts = render::RenderOptions {
+                step,
+                every,
+                out,
+                eye: v("--eye", eye).map_err(|e| e.to_string())?,
+                target: v("--target", target).map_err(|e| e.to_string())?,
+                up: v("--up", up).map_err(|e| e.to_string())?,
+                fov,
+                width,
+                height,
+                colour_by,
+                scene,
+                cpu,
+            };
+            let (written, note) = render::render(&path, &opts).map_err(|e| e.to_string())?;
+            if let Some(note) = note {
+                eprintln!("note: {note}");
+            }
+            for p in &written {
+                println!("{}", p.display());
+            }
+            Ok(())
+        }
         Command::Resume { dir } => {
             let opts = run::RunOptions {
                 out: Some(dir.clone()),

@@ -43,8 +43,13 @@ pub enum RunError {
     Output(#[from] OutputError),
     #[error(transparent)]
     Gpu(#[from] GpuError),
-    #[error("{error}\nthe run stopped; what it wrote up to then is in {dir}")]
-    Engine { error: EngineError, dir: PathBuf },
+    #[error("{error}\nthe run stopped; what it wrote up to then is in {dir}{checkpoint}")]
+    Engine {
+        error: Box<EngineError>,
+        dir: PathBuf,
+        /// Empty, or where the last good checkpoint is.
+        checkpoint: String,
+    },
     #[error(transparent)]
     Checkpoint(#[from] crate::io::checkpoint::CheckpointError),
     #[error(
@@ -104,7 +109,7 @@ pub fn run_with(
 ) -> Result<RunReport, RunError> {
     let dir = opts.out.clone().unwrap_or_else(|| scene.output.dir.clone());
     output::prepare_dir(&dir, opts.force)?;
-    let series = Series::new(&dir);
+    let series = Series::new(&dir, scene);
     run_loop(scene, &dir, opts, engine, note, 0, series)
 }
 
@@ -151,7 +156,7 @@ pub fn resume_with(
         }
     })?;
     let step = cp.state.step();
-    let series = Series::resume(dir, step)?;
+    let series = Series::resume(dir, scene, step)?;
     run_loop(scene, dir, opts, engine, None, step, series)
 }
 
@@ -174,65 +179,65 @@ fn run_loop(
     let mut last = None;
     let mut done = first;
     let mut interrupted = None;
+    let mut last_checkpoint = (first > 0).then_some(first);
+    let wants_contacts = !scene.walls.is_empty() || scene.output.needs_pair_contacts();
     for k in first..=scene.steps {
         let stop = STOP.swap(false, Ordering::SeqCst) && k < scene.steps;
         if stop {
             interrupted = Some(k);
         }
-        if let Some(every) =
-            opts.checkpoint_every
-                .filter(|&e| e > 0)
-                .or(if stop { Some(1) } else { None })
-        {
-            if (stop || (k > first && k % every == 0)) && k < scene.steps {
-                match engine.save_state() {
-                    Ok(state) => {
-                        let cp = crate::io::checkpoint::Checkpoint {
-                            format_version: crate::io::checkpoint::FORMAT_VERSION,
-                            scene_file: scene.file.clone(),
-                            scene_text: scene.text.clone(),
-                            engine: engine.label(),
-                            state,
-                        };
-                        series.flush()?;
-                        crate::io::checkpoint::write(&dir, &cp)?;
-                    }
-                    Err(e) => {
-                        failure = Some(e);
-                        break;
-                    }
-                }
-            }
-        }
-        if stop {
-            break;
-        }
-        if let Err(e) = engine.step_one() {
-            failure = Some(e);
-            break;
-        }
-        if k % every == 0 || k == scene.steps {
-            let snapshot = scene.output.snapshots || k == scene.steps;
-            match engine.observe(snapshot || scene.output.vtk) {
-                Ok(obs) => {
-                    series.push(obs.time, obs.step, &obs.energies, &obs.stats);
-                    if snapshot {
-                        output::write_snapshot(&dir, scene, &obs)?;
-                    }
-                    if scene.output.vtk {
-                        crate::io::vtk::write_snapshot(&dir, scene, &obs)?;
-                    }
-                    last = Some(obs.energies);
-                }
+        let due = opts
+            .checkpoint_every
+            .is_some_and(|e| e > 0 && k > first && k % e == 0)
+            && k < scene.steps;
+        // The state at this step boundary, written as a checkpoint once it has passed this step's checks (an
+        // interrupt writes it at once: the step before passed them).
+        let pending = if due || stop {
+            match engine.save_state() {
+                Ok(state) => Some(state),
                 Err(e) => {
                     failure = Some(e);
                     break;
                 }
             }
+        } else {
+            None
+        };
+        if stop {
+            if let Some(state) = pending {
+                write_checkpoint(scene, &dir, engine.as_ref(), state, &series)?;
+            }
+            break;
+        }
+        let observed = k % every == 0 || k == scene.steps;
+        if observed && wants_contacts {
+            engine.record_next_step();
+        }
+        if let Err(e) = engine.step_one() {
+            failure = Some(e);
+            break;
+        }
+        if observed {
+            match observe(scene, &dir, engine.as_mut(), k, &mut series) {
+                Ok(e) => last = Some(e),
+                Err(Fault::Engine(e)) => {
+                    failure = Some(e);
+                    break;
+                }
+                Err(Fault::Output(e)) => return Err(e.into()),
+            }
             if last_flush.elapsed() > Duration::from_secs(2) {
                 series.flush()?;
                 last_flush = Instant::now();
             }
+        }
+        if let Some(state) = pending {
+            if !observed && let Err(e) = engine.observe(false) {
+                failure = Some(e);
+                break;
+            }
+            write_checkpoint(scene, &dir, engine.as_ref(), state, &series)?;
+            last_checkpoint = Some(k);
         }
         if k < scene.steps {
             engine.step_two();
@@ -273,13 +278,98 @@ fn run_loop(
         },
         final_energies: energies,
         final_total_energy: energies.total(),
+        walls: scene.walls.iter().map(|w| w.name.clone()).collect(),
     };
     output::write_summary(&dir, &summary)?;
     match (failure, interrupted) {
-        (Some(error), _) => Err(RunError::Engine { error, dir }),
+        (Some(error), _) => Err(RunError::Engine {
+            error: Box::new(error),
+            checkpoint: last_checkpoint
+                .map(|s| {
+                    format!(
+                        "; the last good checkpoint (step {s}) is kept in {}",
+                        crate::io::checkpoint::path_in(&dir).display()
+                    )
+                })
+                .unwrap_or_default(),
+            dir,
+        }),
         (None, Some(step)) => Err(RunError::Interrupted { step, dir }),
         (None, None) => Ok(RunReport { dir, summary, note }),
     }
+}
+
+/// Write `checkpoint.json` (after flushing `series.csv`, so that a resumed run finds every row before it).
+fn write_checkpoint(
+    scene: &Scene,
+    dir: &std::path::Path,
+    engine: &dyn Engine,
+    state: crate::io::checkpoint::EngineState,
+    series: &Series,
+) -> Result<(), RunError> {
+    let cp = crate::io::checkpoint::Checkpoint {
+        format_version: crate::io::checkpoint::FORMAT_VERSION,
+        scene_file: scene.file.clone(),
+        scene_text: scene.text.clone(),
+        engine: engine.label(),
+        state,
+    };
+    series.flush()?;
+    crate::io::checkpoint::write(dir, &cp)?;
+    Ok(())
+}
+
+/// Why an observation stopped the run.
+enum Fault {
+    Engine(EngineError),
+    Output(OutputError),
+}
+
+/// One output step: a `series.csv` row, and the snapshots the scene asks for. Returns the energies.
+fn observe(
+    scene: &Scene,
+    dir: &std::path::Path,
+    engine: &mut dyn Engine,
+    k: u64,
+    series: &mut Series,
+) -> Result<crate::cpu::Energies, Fault> {
+    let o = &scene.output;
+    let snapshot = o.snapshots || k == scene.steps;
+    let rows = snapshot || o.vtk || o.lammps || !o.regions.is_empty() || o.contacts;
+    let obs = engine.observe(rows).map_err(Fault::Engine)?;
+    let contacts = if !scene.walls.is_empty() || o.needs_pair_contacts() {
+        engine.contacts().map_err(Fault::Engine)?
+    } else {
+        Vec::new()
+    };
+    let extras = output::series_extras(scene, &obs, &contacts);
+    series.push(obs.time, obs.step, &obs.energies, &obs.stats, &extras);
+    let out = |r: Result<PathBuf, OutputError>| r.map(|_| ()).map_err(Fault::Output);
+    if snapshot {
+        out(output::write_snapshot(dir, scene, &obs))?;
+    }
+    if o.lammps {
+        out(output::write_lammps_dump(dir, scene, &obs))?;
+    }
+    if o.contacts {
+        out(output::write_contacts(dir, obs.step, &contacts))?;
+    }
+    if o.vtk {
+        out(crate::io::vtk::write_snapshot(dir, scene, &obs))?;
+        if !scene.walls.is_empty() {
+            let forces: Vec<crate::Vec3> = extras[..3 * scene.walls.len()]
+                .chunks(3)
+                .map(|f| crate::Vec3::new(f[0], f[1], f[2]))
+                .collect();
+            out(crate::io::vtk::write_walls(
+                dir, scene, obs.step, obs.time, &forces,
+            ))?;
+        }
+        if o.contacts {
+            out(crate::io::vtk::write_contacts(dir, &obs, &contacts))?;
+        }
+    }
+    Ok(obs.energies)
 }
 
 fn progress_bar(steps: u64, show: bool) -> ProgressBar {

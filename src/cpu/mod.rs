@@ -8,7 +8,7 @@ pub mod integrate;
 
 use crate::Vec3;
 pub use crate::engine::EngineError;
-use crate::engine::{Engine, Observation, SphereRow};
+use crate::engine::{ContactRow, Engine, Observation, Partner, SphereRow};
 use crate::physics::PairLaw;
 use crate::scene::Scene;
 use broad_phase::CellGrid;
@@ -112,6 +112,7 @@ pub struct CpuEngine {
     max_scale: f64,
     stats: ContactStats,
     report: Energies,
+    domain: crate::scene::Domain,
 }
 
 impl CpuEngine {
@@ -187,6 +188,7 @@ impl CpuEngine {
             max_scale: 0.0,
             stats: ContactStats::default(),
             report: Energies::default(),
+            domain: scene.domain,
         }
     }
 
@@ -284,9 +286,21 @@ impl CpuEngine {
         // A stable run keeps the residual a small fraction of the energy in play; an unstable one makes energy
         // from nothing, so the residual approaches everything in play.
         if self.max_scale > 0.0 && residual > 0.5 * self.max_scale && self.step > 10 {
+            let (sphere, speed) = self
+                .spheres
+                .velocity
+                .iter()
+                .map(|v| v.norm())
+                .enumerate()
+                .fold(
+                    (0, 0.0),
+                    |best, (i, v)| if v > best.1 { (i, v) } else { best },
+                );
             return Err(EngineError::EnergyRunaway {
                 step: self.step,
                 time: self.time,
+                sphere,
+                speed,
                 residual,
                 scale: self.max_scale,
                 dt: self.dt,
@@ -419,6 +433,13 @@ impl Engine for CpuEngine {
     }
 
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
+        let clock = crate::engine::Clock {
+            step: self.step,
+            time: self.time,
+            dt: self.dt,
+            dt_crit: self.dt_crit,
+        };
+        crate::engine::check_domain(&self.domain, clock, self.spheres.position.iter().copied())?;
         let rows = if spheres {
             let z = self.coordination();
             let s = &self.spheres;
@@ -441,6 +462,29 @@ impl Engine for CpuEngine {
             stats: self.stats,
             spheres: rows,
         })
+    }
+
+    fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError> {
+        let s = &self.spheres;
+        let pairs = self.contacts.iter().map(|c| ContactRow {
+            i: c.i,
+            partner: Partner::Sphere(c.j),
+            point: s.position[c.i as usize] + c.record.normal * c.record.arm_i,
+            normal: c.record.normal,
+            overlap: c.record.overlap,
+            force: c.record.force,
+            sliding: c.record.sliding,
+        });
+        let walls = self.wall_contacts.iter().map(|c| ContactRow {
+            i: c.sphere,
+            partner: Partner::Wall(c.wall),
+            point: s.position[c.sphere as usize] - c.record.normal * c.record.arm_j,
+            normal: c.record.normal,
+            overlap: c.record.overlap,
+            force: c.record.force,
+            sliding: c.record.sliding,
+        });
+        Ok(pairs.chain(walls).collect())
     }
 
     fn label(&self) -> String {

@@ -3,6 +3,8 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
+/// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners, history, wall_history,
+/// force, torque, diag, status, pos_lo (see `shaders/forces.wgsl`).
 pub const SLOTS: [Slot; 17] = [
     Slot::Uniform,
     Slot::Read,
@@ -11,7 +13,7 @@ pub const SLOTS: [Slot; 17] = [
     Slot::Read,
     Slot::Read,
     Slot::Read,
-    Slot::Read,
+    Slot::ReadWrite,
     Slot::Read,
     Slot::Read,
     Slot::ReadWrite,
@@ -24,13 +26,35 @@ pub const SLOTS: [Slot; 17] = [
 ];
 pub const ENTRIES: [&str; 1] = ["forces"];
 
-/// The forces stage specialised for the scene's contact model (override constant HERTZ).
-pub fn stage(device: &wgpu::Device, hertz: bool) -> Result<Stage, GpuError> {
-    Stage::new(
-        device,
-        "forces",
-        &SLOTS,
-        &ENTRIES,
-        &[("HERTZ", if hertz { 1.0 } else { 0.0 })],
-    )
+/// Which per-contact forces the recording variant keeps (override constants RECORD_PAIRS, RECORD_WALLS).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Record {
+    pub pairs: bool,
+    pub walls: bool,
+}
+
+impl Record {
+    pub fn any(&self) -> bool {
+        self.pairs || self.walls
+    }
+}
+
+/// The override constants of one variant.
+pub fn constants(hertz: bool, record: Record) -> Vec<(&'static str, f64)> {
+    let b = |x: bool| if x { 1.0 } else { 0.0 };
+    vec![
+        ("HERTZ", b(hertz)),
+        ("RECORD_PAIRS", b(record.pairs)),
+        ("RECORD_WALLS", b(record.walls)),
+    ]
+}
+
+/// The forces stage specialised for the scene's contact model (HERTZ): variant 0 records nothing; variant 1,
+/// built only when the scene's outputs need per-contact forces, records what `record` names.
+pub fn stage(device: &wgpu::Device, hertz: bool, record: Record) -> Result<Stage, GpuError> {
+    let mut variants = vec![constants(hertz, Record::default())];
+    if record.any() {
+        variants.push(constants(hertz, record));
+    }
+    Stage::with_variants(device, "forces", &SLOTS, &ENTRIES, &variants)
 }

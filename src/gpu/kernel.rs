@@ -17,7 +17,8 @@ pub const ROW_THREADS: u32 = 65535 * 64;
 pub struct Stage {
     pub name: &'static str,
     layout: wgpu::BindGroupLayout,
-    pipelines: HashMap<&'static str, wgpu::ComputePipeline>,
+    /// Pipelines by (entry point, variant): one variant per set of override constants.
+    pipelines: HashMap<(&'static str, usize), wgpu::ComputePipeline>,
 }
 
 impl Stage {
@@ -27,6 +28,18 @@ impl Stage {
         slots: &[Slot],
         entries: &[&'static str],
         constants: &[(&str, f64)],
+    ) -> Result<Stage, GpuError> {
+        Self::with_variants(device, name, slots, entries, &[constants.to_vec()])
+    }
+
+    /// A stage with one pipeline per entry point and variant (a set of override constants); all variants share
+    /// the bind-group layout, so one bind group serves them all.
+    pub fn with_variants(
+        device: &wgpu::Device,
+        name: &'static str,
+        slots: &[Slot],
+        entries: &[&'static str],
+        variants: &[Vec<(&str, f64)>],
     ) -> Result<Stage, GpuError> {
         let source = super::shader::source(name).map_err(GpuError::Shader)?;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -61,19 +74,21 @@ impl Stage {
             immediate_size: 0,
         });
         let mut pipelines = HashMap::new();
-        for &entry in entries {
-            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pipeline_layout),
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants,
-                    zero_initialize_workgroup_memory: true,
-                },
-                cache: None,
-            });
-            pipelines.insert(entry, pipeline);
+        for (v, constants) in variants.iter().enumerate() {
+            for &entry in entries {
+                let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(entry),
+                    layout: Some(&pipeline_layout),
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants,
+                        zero_initialize_workgroup_memory: true,
+                    },
+                    cache: None,
+                });
+                pipelines.insert((entry, v), pipeline);
+            }
         }
         Ok(Stage {
             name,
@@ -103,12 +118,25 @@ impl Stage {
     pub fn dispatch(
         &self,
         pass: &mut wgpu::ComputePass<'_>,
-        entry: &str,
+        entry: &'static str,
         group: &wgpu::BindGroup,
         threads: u32,
         workgroup: u32,
     ) {
-        let Some(pipeline) = self.pipelines.get(entry) else {
+        self.dispatch_variant(pass, entry, 0, group, threads, workgroup)
+    }
+
+    /// `dispatch` of variant `variant` (the index into `with_variants`' list).
+    pub fn dispatch_variant(
+        &self,
+        pass: &mut wgpu::ComputePass<'_>,
+        entry: &'static str,
+        variant: usize,
+        group: &wgpu::BindGroup,
+        threads: u32,
+        workgroup: u32,
+    ) {
+        let Some(pipeline) = self.pipelines.get(&(entry, variant)) else {
             return;
         };
         pass.set_pipeline(pipeline);

@@ -100,6 +100,20 @@ pub struct GpuScanParams {
 }
 const _: () = assert!(std::mem::size_of::<GpuScanParams>() == 16);
 
+/// WGSL twin: `Camera` in `shaders/render.wgsl`. Positions are relative to the camera target (f32 stays accurate).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct GpuCamera {
+    /// Column-major projection times view (depth in [0, 1]).
+    pub view_proj: [[f32; 4]; 4],
+    pub eye: [f32; 4],
+    pub right: [f32; 4],
+    pub up: [f32; 4],
+    /// xyz = unit direction the light comes from.
+    pub light: [f32; 4],
+}
+const _: () = assert!(std::mem::size_of::<GpuCamera>() == 128);
+
 /// Field offsets of each struct, for the layout test against naga's reflection of the WGSL twins.
 pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
     use std::mem::offset_of;
@@ -175,6 +189,16 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
             ],
         ),
         (
+            "Camera",
+            vec![
+                ("view_proj", offset_of!(GpuCamera, view_proj)),
+                ("eye", offset_of!(GpuCamera, eye)),
+                ("right", offset_of!(GpuCamera, right)),
+                ("up", offset_of!(GpuCamera, up)),
+                ("light", offset_of!(GpuCamera, light)),
+            ],
+        ),
+        (
             "ScanParams",
             vec![
                 ("count", offset_of!(GpuScanParams, count)),
@@ -194,6 +218,7 @@ pub fn sizes() -> Vec<(&'static str, usize)> {
         ("Law", std::mem::size_of::<GpuLaw>()),
         ("Wall", std::mem::size_of::<GpuWall>()),
         ("ScanParams", std::mem::size_of::<GpuScanParams>()),
+        ("Camera", std::mem::size_of::<GpuCamera>()),
         ("ProbeInput", std::mem::size_of::<GpuProbeInput>()),
         ("ProbeOutput", std::mem::size_of::<GpuProbeOutput>()),
     ]

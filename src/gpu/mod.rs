@@ -8,12 +8,13 @@ pub mod hash;
 pub mod integrate;
 pub mod kernel;
 pub mod layout;
+pub mod render;
 pub mod scan;
 pub mod shader;
 
 use crate::Vec3;
 use crate::cpu::{ContactStats, Energies};
-use crate::engine::{Engine, EngineError, Observation, SphereRow};
+use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner, SphereRow};
 use crate::scene::Scene;
 pub use context::GpuContext;
 use kernel::{ROW_THREADS, Stage};
@@ -42,6 +43,8 @@ pub enum GpuError {
     },
     #[error("reading back from the GPU failed: {0}")]
     Readback(String),
+    #[error("the GPU device reported an error (results after it are not trusted): {0}")]
+    Validation(String),
 }
 
 /// Steps between checks of the contact-list capacity (a small read-back and, on overflow, a replay).
@@ -146,8 +149,19 @@ pub struct GpuEngine {
     cell_start: wgpu::Buffer,
     lists: [Lists; 2],
     wall_history: wgpu::Buffer,
-    laws: wgpu::Buffer,
-    walls: wgpu::Buffer,
+    /// Laws and walls as `shaders/forces.wgsl` reads them.
+    tables: wgpu::Buffer,
+    /// What the recording variant of `forces` keeps, and where (a 16-byte stand-in when nothing is recorded).
+    record: forces::Record,
+    record_out: wgpu::Buffer,
+    /// The next step one runs the recording variant.
+    recording: bool,
+    /// The step whose contacts `pair_out` and `wall_out` hold.
+    recorded_step: Option<u64>,
+    n_walls: usize,
+    domain: crate::scene::Domain,
+    /// Wall point at t = 0, normal and velocity (f64, for the contact geometry).
+    wall_geometry: Vec<(Vec3, Vec3, Vec3)>,
     stages: Stages,
     groups: Groups,
     /// The list half the next detection writes.
@@ -362,9 +376,19 @@ impl GpuEngine {
             // Bindings cannot be empty; the shader never reads it (n_walls = 0).
             walls.push(GpuWall::default());
         }
-        let laws = buffer_init(device, "laws", bytemuck::cast_slice(&laws));
-        let walls = buffer_init(device, "walls", bytemuck::cast_slice(&walls));
+        let mut tables: Vec<u8> = bytemuck::cast_slice(&laws).to_vec();
+        tables.extend_from_slice(bytemuck::cast_slice(&walls));
+        let tables = buffer_init(device, "tables", &tables);
 
+        let record = forces::Record {
+            pairs: scene.output.needs_pair_contacts(),
+            walls: nw > 0,
+        };
+        let record_out = buffer(
+            device,
+            "record",
+            Self::record_size(record, capacity, n * nw),
+        );
         let hertz = scene.materials.iter().any(|m| {
             matches!(
                 m.model,
@@ -375,7 +399,7 @@ impl GpuEngine {
             hash: hash::stage(device)?,
             scan: scan::stage(device)?,
             contacts: contacts::stage(device)?,
-            forces: forces::stage(device, hertz)?,
+            forces: forces::stage(device, hertz, record)?,
             integrate: integrate::stage(device)?,
         };
         let mut engine = GpuEngine {
@@ -389,8 +413,8 @@ impl GpuEngine {
                 &lists,
                 &status,
                 &wall_history,
-                &laws,
-                &walls,
+                &tables,
+                &record_out,
                 n,
                 cells,
             ),
@@ -405,8 +429,18 @@ impl GpuEngine {
             cell_start,
             lists,
             wall_history,
-            laws,
-            walls,
+            tables,
+            record,
+            record_out,
+            recording: false,
+            recorded_step: None,
+            n_walls: nw,
+            domain: scene.domain,
+            wall_geometry: scene
+                .walls
+                .iter()
+                .map(|w| (w.point, w.normal, w.velocity))
+                .collect(),
             stages,
             parity: 0,
             encoder: None,
@@ -432,7 +466,19 @@ impl GpuEngine {
             .iter()
             .map(|b| engine.mirror(b))
             .collect();
+        // Pipelines and bind groups are validated as they are made: a refusal (a limit of this adapter, say) is
+        // reported now instead of as silently wrong results later.
+        if let Some(e) = engine.ctx.take_error() {
+            return Err(GpuError::Validation(e));
+        }
         Ok(engine)
+    }
+
+    /// Bytes of the record buffer: a row per list entry (pairs), then per sphere and wall (walls).
+    fn record_size(record: forces::Record, capacity: u32, sphere_walls: usize) -> u64 {
+        let rows = if record.pairs { capacity as u64 } else { 0 }
+            + if record.walls { sphere_walls as u64 } else { 0 };
+        16 * rows.max(1)
     }
 
     fn lists(device: &wgpu::Device, n: usize, capacity: u32) -> Lists {
@@ -454,8 +500,8 @@ impl GpuEngine {
         lists: &[Lists; 2],
         status: &wgpu::Buffer,
         wall_history: &wgpu::Buffer,
-        laws: &wgpu::Buffer,
-        walls: &wgpu::Buffer,
+        tables: &wgpu::Buffer,
+        record: &wgpu::Buffer,
         n: usize,
         cells: u32,
     ) -> Groups {
@@ -490,8 +536,8 @@ impl GpuEngine {
                     &s.spin,
                     &s.props,
                     &s.material,
-                    laws,
-                    walls,
+                    tables,
+                    record,
                     &l.offsets,
                     &l.partners,
                     &l.history,
@@ -550,8 +596,8 @@ impl GpuEngine {
             &self.lists,
             &self.status,
             &self.wall_history,
-            &self.laws,
-            &self.walls,
+            &self.tables,
+            &self.record_out,
             self.n as usize,
             self.cells,
         );
@@ -616,6 +662,9 @@ impl GpuEngine {
             self.backup.due = false;
         }
         let (n, cells, p) = (self.n, self.cells, self.parity);
+        if self.recording {
+            self.recorded_step = Some(self.step);
+        }
         let enc = self.encoder.get_or_insert_with(|| {
             self.ctx
                 .device
@@ -648,7 +697,9 @@ impl GpuEngine {
             g.list_scan[p].encode(&st.scan, &mut pass);
             st.contacts
                 .dispatch(&mut pass, "contacts_fill", &g.contacts[p], n.max(1), 64);
-            st.forces.dispatch(&mut pass, "forces", &g.forces[p], n, 64);
+            let variant = usize::from(self.recording && self.record.any());
+            st.forces
+                .dispatch_variant(&mut pass, "forces", variant, &g.forces[p], n, 64);
             st.integrate
                 .dispatch(&mut pass, "integrate_velocities", &g.integrate, n, 64);
         }
@@ -714,6 +765,9 @@ impl GpuEngine {
         rx.recv()
             .map_err(|e| GpuError::Readback(e.to_string()))?
             .map_err(|e| GpuError::Readback(e.to_string()))?;
+        if let Some(e) = self.ctx.take_error() {
+            return Err(GpuError::Validation(e));
+        }
         let view = staging
             .get_mapped_range(..)
             .map_err(|e| GpuError::Readback(e.to_string()))?;
@@ -752,6 +806,7 @@ impl GpuEngine {
             }
             self.grow(needed.min(fits) as u32);
             let target = self.step;
+            let recording = std::mem::take(&mut self.recording);
             self.restore();
             while self.step < target {
                 self.encode_step_one();
@@ -760,6 +815,7 @@ impl GpuEngine {
                     self.submit();
                 }
             }
+            self.recording = recording;
             if mid_step {
                 self.encode_step_one();
             }
@@ -779,6 +835,10 @@ impl GpuEngine {
             Self::lists(device, self.n as usize, capacity),
             Self::lists(device, self.n as usize, capacity),
         ];
+        if self.record.pairs {
+            let size = Self::record_size(self.record, capacity, self.n as usize * self.n_walls);
+            self.record_out = buffer(device, "record", size);
+        }
         self.rebuild_groups();
     }
 
@@ -826,7 +886,11 @@ impl GpuEngine {
         for b in s.all() {
             total += b.size();
         }
-        total += self.cell_count.size() + self.cell_start.size() + self.wall_history.size();
+        total += self.cell_count.size()
+            + self.cell_start.size()
+            + self.wall_history.size()
+            + self.tables.size()
+            + self.record_out.size();
         for l in &self.lists {
             total += l.offsets.size() + l.partners.size() + l.history.size();
         }
@@ -865,6 +929,88 @@ impl GpuEngine {
         })
     }
 
+    /// The contacts of the current step with the forces the recording variant kept (sphere pairs when the
+    /// scene's outputs need them, wall contacts when it has walls); geometry from the f64 positions.
+    pub fn contacts(&mut self) -> Result<Vec<ContactRow>, GpuError> {
+        self.check(true)?;
+        if self.recorded_step != Some(self.step) {
+            return Err(GpuError::Readback(format!(
+                "step {}: per-contact forces were not recorded (record_next_step before step one)",
+                self.step
+            )));
+        }
+        let l = &self.lists[self.parity];
+        let bufs = [
+            self.spheres.pos.clone(),
+            self.spheres.pos_lo.clone(),
+            l.offsets.clone(),
+            l.partners.clone(),
+            self.record_out.clone(),
+        ];
+        let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
+        let raw = self.read(&refs)?;
+        let q = |k: usize| -> &[[f32; 4]] { bytemuck::cast_slice::<u8, [f32; 4]>(&raw[k]) };
+        let u = |k: usize| -> &[u32] { bytemuck::cast_slice::<u8, u32>(&raw[k]) };
+        let (pos, pos_lo, offsets, partners, record) = (q(0), q(1), u(2), u(3), q(4));
+        let wall_base = if self.record.pairs {
+            self.params.capacity as usize
+        } else {
+            0
+        };
+        let v3 = |a: &[f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let n = self.n as usize;
+        let position = |i: usize| v3(&pos[i]) + v3(&pos_lo[i]);
+        let radius = |i: usize| pos[i][3] as f64;
+        let mut rows = Vec::new();
+        if self.record.pairs {
+            for i in 0..n {
+                for k in offsets[i] as usize..offsets[i + 1] as usize {
+                    let j = partners[k] as usize;
+                    if j <= i {
+                        continue;
+                    }
+                    let d = position(j) - position(i);
+                    let dist = d.norm();
+                    let normal = d / dist;
+                    let overlap = radius(i) + radius(j) - dist;
+                    rows.push(ContactRow {
+                        i: i as u32,
+                        partner: Partner::Sphere(j as u32),
+                        point: position(i) + normal * (radius(i) - 0.5 * overlap),
+                        normal,
+                        overlap,
+                        force: v3(&record[k]),
+                        sliding: record[k][3] > 0.5,
+                    });
+                }
+            }
+        }
+        if self.record.walls {
+            let time = self.step as f64 * self.dt;
+            for i in 0..n {
+                for w in 0..self.n_walls {
+                    let out = record[wall_base + i * self.n_walls + w];
+                    if out[3] < 0.5 {
+                        continue;
+                    }
+                    let (origin, normal, velocity) = self.wall_geometry[w];
+                    let overlap =
+                        radius(i) - (position(i) - (origin + velocity * time)).dot(&normal);
+                    rows.push(ContactRow {
+                        i: i as u32,
+                        partner: Partner::Wall(w as u32),
+                        point: position(i) - normal * (radius(i) - 0.5 * overlap),
+                        normal,
+                        overlap,
+                        force: v3(&out),
+                        sliding: out[3] > 1.5,
+                    });
+                }
+            }
+        }
+        Ok(rows)
+    }
+
     pub fn params(&self) -> &GpuParams {
         &self.params
     }
@@ -891,6 +1037,7 @@ impl Engine for GpuEngine {
     }
 
     fn step_two(&mut self) {
+        self.recording = false;
         self.encode_step_two();
         if self.pending >= SUBMIT_EVERY {
             self.submit();
@@ -973,6 +1120,17 @@ impl Engine for GpuEngine {
                 });
             }
         }
+        let clock = crate::engine::Clock {
+            step: self.step,
+            time,
+            dt: self.dt,
+            dt_crit: self.dt_crit,
+        };
+        crate::engine::check_domain(
+            &self.domain,
+            clock,
+            (0..self.n as usize).map(|i| v3(&pos[i]) + v3(&pos_lo[i])),
+        )?;
         // Sphere–sphere contacts are seen from both partners, wall contacts once.
         let status: GpuStatus = bytemuck::pod_read_unaligned(&raw[8][..16]);
         let entries = status.contacts as f64;
@@ -984,6 +1142,14 @@ impl Engine for GpuEngine {
             stats,
             spheres: rows,
         })
+    }
+
+    fn record_next_step(&mut self) {
+        self.recording = self.record.any();
+    }
+
+    fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError> {
+        GpuEngine::contacts(self).map_err(|e| EngineError::Gpu(e.to_string()))
     }
 
     fn label(&self) -> String {

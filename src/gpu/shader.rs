@@ -16,6 +16,7 @@ fn raw(name: &str) -> Option<&'static str> {
         "shared/grid.wgsl" => include_str!("../../shaders/shared/grid.wgsl"),
         "shared/contact.wgsl" => include_str!("../../shaders/shared/contact.wgsl"),
         "contact_law_probe" => include_str!("../../shaders/contact_law_probe.wgsl"),
+        "render" => include_str!("../../shaders/render.wgsl"),
         _ => return None,
     })
 }
@@ -51,13 +52,23 @@ fn preprocess(text: &str, seen: &mut Vec<String>) -> Result<String, String> {
 pub fn variants() -> Vec<(&'static str, Vec<(&'static str, f64)>)> {
     let mut v = Vec::new();
     for stage in STAGES {
-        if matches!(stage, "forces" | "integrate") {
+        if stage == "forces" {
+            for hertz in [false, true] {
+                for (pairs, walls) in [(false, false), (true, false), (false, true), (true, true)] {
+                    v.push((
+                        stage,
+                        super::forces::constants(hertz, super::forces::Record { pairs, walls }),
+                    ));
+                }
+            }
+        } else if stage == "integrate" {
             v.push((stage, vec![("HERTZ", 0.0)]));
             v.push((stage, vec![("HERTZ", 1.0)]));
         } else {
             v.push((stage, Vec::new()));
         }
     }
+    v.push(("render", Vec::new()));
     v.push(("contact_law_probe", vec![("HERTZ", 0.0)]));
     v.push(("contact_law_probe", vec![("HERTZ", 1.0)]));
     v

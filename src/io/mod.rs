@@ -3,3 +3,5 @@ pub mod checkpoint;
 pub mod output;
 pub mod vtk;
 pub use output::{OutputError, atomic_write};
+pub mod measure;
+pub mod render;

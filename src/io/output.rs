@@ -1,6 +1,6 @@
 //! Atomic file writing and the writers of `series.csv`, `particles_NNNNNN.csv` and `summary.json`.
 use crate::cpu::{ContactStats, Energies};
-use crate::engine::Observation;
+use crate::engine::{ContactRow, Observation, Partner};
 use crate::scene::Scene;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -54,13 +54,19 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
         // --force: remove what an earlier run wrote, so that no stale snapshot is taken for this run's.
         for p in paths {
             let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            let snapshot = name.starts_with("particles_")
-                && (name.ends_with(".csv") || name.ends_with(".vtu"));
+            let snapshot = ["particles_", "contacts_", "walls_"]
+                .iter()
+                .any(|p| name.starts_with(p))
+                && [".csv", ".vtu", ".lammpstrj", ".png"]
+                    .iter()
+                    .any(|e| name.ends_with(e));
             if snapshot
                 || [
                     "series.csv",
                     "summary.json",
                     "particles.pvd",
+                    "walls.pvd",
+                    "contacts.pvd",
                     "checkpoint.json",
                 ]
                 .contains(&name)
@@ -78,32 +84,73 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
     })
 }
 
-/// The columns of `series.csv` (documented in the README).
+/// The columns of `series.csv` every scene has (documented in the README); `series_header` adds the scene's
+/// wall-force and measurement columns.
 pub const SERIES_HEADER: &str = "time,step,kinetic_energy,rotational_energy,potential_energy,strain_energy,dissipated_energy,viscous_dissipation,local_damping_dissipation,friction_dissipation,boundary_work,total_energy,contacts,max_overlap,max_normal_force";
+
+/// The header of `series.csv` for a scene: the common columns, then per wall k the force on it
+/// (`wall<k>_fx,wall<k>_fy,wall<k>_fz`), then per measurement region its columns (`io::measure::columns`).
+pub fn series_header(scene: &Scene) -> String {
+    let mut h = String::from(SERIES_HEADER);
+    for k in 0..scene.walls.len() {
+        let _ = write!(h, ",wall{k}_fx,wall{k}_fy,wall{k}_fz");
+    }
+    for r in &scene.output.regions {
+        for c in super::measure::columns(&r.name) {
+            h.push(',');
+            h.push_str(&c);
+        }
+    }
+    h
+}
+
+/// The scene-specific values of a `series.csv` row, in `series_header` order: the force on each wall (minus the
+/// sum of its contact forces on the spheres) and each region's measurement.
+pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) -> Vec<f64> {
+    let mut wall_force = vec![crate::Vec3::zeros(); scene.walls.len()];
+    for c in contacts {
+        if let Partner::Wall(w) = c.partner {
+            wall_force[w as usize] -= c.force;
+        }
+    }
+    let mut v: Vec<f64> = wall_force.iter().flat_map(|f| [f.x, f.y, f.z]).collect();
+    if !scene.output.regions.is_empty() {
+        let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
+        let radii: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
+        for r in &scene.output.regions {
+            v.extend(super::measure::measure(r, &positions, &radii, contacts).values());
+        }
+    }
+    v
+}
 
 /// `series.csv`, one row per output step, rewritten atomically whenever it is flushed.
 #[derive(Debug)]
 pub struct Series {
     path: PathBuf,
+    header: String,
     text: String,
 }
 
 impl Series {
-    pub fn new(dir: &Path) -> Self {
+    pub fn new(dir: &Path, scene: &Scene) -> Self {
+        let header = series_header(scene);
         Series {
             path: dir.join("series.csv"),
-            text: format!("{SERIES_HEADER}\n"),
+            text: format!("{header}\n"),
+            header,
         }
     }
 
     /// The rows an earlier run wrote before `step` (for a resumed run).
-    pub fn resume(dir: &Path, step: u64) -> Result<Self, OutputError> {
+    pub fn resume(dir: &Path, scene: &Scene, step: u64) -> Result<Self, OutputError> {
         let path = dir.join("series.csv");
         let text = std::fs::read_to_string(&path).map_err(|source| OutputError::Write {
             path: path.clone(),
             source,
         })?;
-        let mut kept = format!("{SERIES_HEADER}\n");
+        let header = series_header(scene);
+        let mut kept = format!("{header}\n");
         for line in text.lines().skip(1) {
             let row_step = line.split(',').nth(1).and_then(|s| s.parse::<u64>().ok());
             if row_step.is_some_and(|s| s < step) {
@@ -111,10 +158,20 @@ impl Series {
                 kept.push('\n');
             }
         }
-        Ok(Series { path, text: kept })
+        Ok(Series {
+            path,
+            header,
+            text: kept,
+        })
     }
 
-    pub fn push(&mut self, time: f64, step: u64, e: &Energies, s: &ContactStats) {
+    /// The header this series writes.
+    pub fn header(&self) -> &str {
+        &self.header
+    }
+
+    /// One row: the common columns, then `extras` (see `series_extras`).
+    pub fn push(&mut self, time: f64, step: u64, e: &Energies, s: &ContactStats, extras: &[f64]) {
         let _ = writeln!(
             self.text,
             "{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e}",
@@ -134,6 +191,11 @@ impl Series {
             s.max_overlap,
             s.max_normal_force
         );
+        self.text.pop();
+        for x in extras {
+            let _ = write!(self.text, ",{x:e}");
+        }
+        self.text.push('\n');
     }
 
     pub fn flush(&self) -> Result<(), OutputError> {
@@ -184,6 +246,111 @@ pub fn write_snapshot(
     Ok(path)
 }
 
+/// The columns of a contact-network snapshot.
+pub const CONTACTS_HEADER: &str =
+    "i,j,kind,px,py,pz,nx,ny,nz,overlap,normal_force,fsx,fsy,fsz,sliding";
+
+/// `contacts_NNNNNN.csv`: one row per contact; `kind` is `sphere` (j is the partner sphere, i < j) or `wall` (j is
+/// the wall's index); the normal points from i to j (from the wall to the sphere), the forces act on j.
+pub fn write_contacts(
+    dir: &Path,
+    step: u64,
+    contacts: &[ContactRow],
+) -> Result<PathBuf, OutputError> {
+    let mut text = String::with_capacity(160 * (contacts.len() + 1));
+    text.push_str(CONTACTS_HEADER);
+    text.push('\n');
+    for c in contacts {
+        let (kind, j) = match c.partner {
+            Partner::Sphere(j) => ("sphere", j),
+            Partner::Wall(w) => ("wall", w),
+        };
+        let (p, n, fs) = (c.point, c.normal, c.shear_force());
+        let _ = writeln!(
+            text,
+            "{},{j},{kind},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            c.i,
+            p.x,
+            p.y,
+            p.z,
+            n.x,
+            n.y,
+            n.z,
+            c.overlap,
+            c.normal_force(),
+            fs.x,
+            fs.y,
+            fs.z,
+            c.sliding as u8
+        );
+    }
+    let path = dir.join(format!("contacts_{step:06}.csv"));
+    atomic_write(&path, text.as_bytes())?;
+    Ok(path)
+}
+
+/// `particles_NNNNNN.lammpstrj`: a LAMMPS text dump (`ITEM: ATOMS id type x y z vx vy vz omegax omegay omegaz radius
+/// fx fy fz coordination`, ids from 1, type = material index + 1), which OVITO reads as a sequence.
+pub fn write_lammps_dump(
+    dir: &Path,
+    scene: &Scene,
+    obs: &Observation,
+) -> Result<PathBuf, OutputError> {
+    let (mut lo, mut hi) = (
+        crate::Vec3::repeat(f64::INFINITY),
+        crate::Vec3::repeat(f64::NEG_INFINITY),
+    );
+    for (row, b) in obs.spheres.iter().zip(&scene.spheres) {
+        lo = lo.inf(&(row.position - crate::Vec3::repeat(b.radius)));
+        hi = hi.sup(&(row.position + crate::Vec3::repeat(b.radius)));
+    }
+    if obs.spheres.is_empty() {
+        (lo, hi) = (crate::Vec3::zeros(), crate::Vec3::zeros());
+    }
+    let mut text = String::with_capacity(200 * (obs.spheres.len() + 9));
+    let _ = write!(
+        text,
+        "ITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{}\nITEM: BOX BOUNDS ff ff ff\n{:e} {:e}\n{:e} {:e}\n{:e} {:e}\n",
+        obs.step,
+        obs.spheres.len(),
+        lo.x,
+        hi.x,
+        lo.y,
+        hi.y,
+        lo.z,
+        hi.z
+    );
+    text.push_str(
+        "ITEM: ATOMS id type x y z vx vy vz omegax omegay omegaz radius fx fy fz coordination\n",
+    );
+    for (i, (row, b)) in obs.spheres.iter().zip(&scene.spheres).enumerate() {
+        let (p, v, w, f) = (row.position, row.velocity, row.spin, row.force);
+        let _ = writeln!(
+            text,
+            "{} {} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {}",
+            i + 1,
+            b.material + 1,
+            p.x,
+            p.y,
+            p.z,
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z,
+            b.radius,
+            f.x,
+            f.y,
+            f.z,
+            row.coordination
+        );
+    }
+    let path = dir.join(format!("particles_{:06}.lammpstrj", obs.step));
+    atomic_write(&path, text.as_bytes())?;
+    Ok(path)
+}
+
 /// `summary.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
@@ -201,6 +368,8 @@ pub struct Summary {
     pub status: String,
     pub final_energies: Energies,
     pub final_total_energy: f64,
+    /// The walls by index, as the `wall<k>_*` columns of `series.csv` number them.
+    pub walls: Vec<String>,
 }
 
 pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), OutputError> {

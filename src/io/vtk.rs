@@ -1,7 +1,9 @@
 //! VTK output for ParaView: `particles_NNNNNN.vtu` snapshots (spheres as vertices with radius, velocity, spin,
-//! force, material and coordination) and a `particles.pvd` series that opens the whole run at once.
+//! force, material and coordination), `walls_NNNNNN.vtu` (walls as quads with their force and velocity),
+//! `contacts_NNNNNN.vtu` (the contact network as lines), each with a `.pvd` series that opens the whole run.
 use super::output::{OutputError, atomic_write};
-use crate::engine::Observation;
+use crate::Vec3;
+use crate::engine::{ContactRow, Observation, Partner};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
 use vtkio::model::{
@@ -49,29 +51,200 @@ pub fn write_snapshot(
             cell: Vec::new(),
         },
     };
+    export(dir, "particles", obs.step, piece)
+}
+
+/// Write `<prefix>_NNNNNN.vtu` atomically and add it to `<prefix>.pvd`.
+fn export(
+    dir: &Path,
+    prefix: &str,
+    step: u64,
+    piece: UnstructuredGridPiece,
+) -> Result<PathBuf, OutputError> {
     let vtk = Vtk {
         version: Version::new((1, 0)),
-        title: format!("wgdem step {}", obs.step),
+        title: format!("wgdem {prefix} step {step}"),
         byte_order: ByteOrder::LittleEndian,
         file_path: None,
         data: DataSet::inline(piece),
     };
-    let name = format!("particles_{:06}.vtu", obs.step);
+    let name = format!("{prefix}_{step:06}.vtu");
     let path = dir.join(&name);
     // vtkio picks the format from the extension: export to a temporary .vtu, then rename.
-    let tmp = dir.join(format!(".{}.tmp.vtu", obs.step));
+    let tmp = dir.join(format!(".{prefix}.{step}.tmp.vtu"));
     let err = |e: String| OutputError::Write {
         path: path.clone(),
         source: std::io::Error::other(e),
     };
-    vtk.export(&tmp).map_err(|e| err(e.to_string()))?;
+    vtk.export(&tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(e.to_string())
+    })?;
     std::fs::rename(&tmp, &path).map_err(|e| err(e.to_string()))?;
-    update_series(dir)?;
+    update_series(dir, prefix)?;
     Ok(path)
 }
 
-/// Rewrite `particles.pvd` with every `particles_*.vtu` in the directory, by step.
-fn update_series(dir: &Path) -> Result<(), OutputError> {
+/// The four corners of a wall as drawn at time t: a box face is its rectangle; an infinite plane is a square about
+/// the point nearest to `centre`, of half-width `half`.
+pub fn wall_corners(wall: &crate::scene::Wall, time: f64, centre: Vec3, half: f64) -> [Vec3; 4] {
+    let shift = wall.velocity * time;
+    let n = wall.normal;
+    if let Some((lo, hi)) = wall.bounds {
+        let axis = n.iamax();
+        let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+        let fixed = wall.point[axis] + shift[axis];
+        let corner = |u: f64, v: f64| {
+            let mut p = Vec3::zeros();
+            p[axis] = fixed;
+            p[a] = u + shift[a];
+            p[b] = v + shift[b];
+            p
+        };
+        return [
+            corner(lo[a], lo[b]),
+            corner(hi[a], lo[b]),
+            corner(hi[a], hi[b]),
+            corner(lo[a], hi[b]),
+        ];
+    }
+    let point = wall.point + shift;
+    let foot = centre - n * (centre - point).dot(&n);
+    let e = Vec3::ith(n.iamin(), 1.0);
+    let u = n.cross(&e).normalize() * half;
+    let v = n.cross(&u);
+    [foot - u - v, foot + u - v, foot + u + v, foot - u + v]
+}
+
+/// The centre and half-size used to draw infinite planes: the box of the initial spheres and wall points.
+pub fn scene_extent(scene: &Scene) -> (Vec3, f64) {
+    let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+    for p in scene
+        .spheres
+        .iter()
+        .map(|s| s.position)
+        .chain(scene.walls.iter().map(|w| w.point))
+    {
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    }
+    if !lo.x.is_finite() {
+        return (Vec3::zeros(), 1.0);
+    }
+    let r = scene.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+    (
+        0.5 * (lo + hi),
+        (0.5 * (hi - lo).norm() + 2.0 * r).max(1e-6),
+    )
+}
+
+/// `walls_NNNNNN.vtu`: each wall a quad, with cell data `force` (on the wall), `velocity` and `wall` (its index).
+pub fn write_walls(
+    dir: &Path,
+    scene: &Scene,
+    step: u64,
+    time: f64,
+    wall_force: &[Vec3],
+) -> Result<PathBuf, OutputError> {
+    let (centre, half) = scene_extent(scene);
+    let nw = scene.walls.len();
+    let mut points = Vec::with_capacity(12 * nw);
+    for w in &scene.walls {
+        for c in wall_corners(w, time, centre, half) {
+            points.extend([c.x, c.y, c.z]);
+        }
+    }
+    let flat = |v: &mut dyn Iterator<Item = Vec3>| -> Vec<f64> {
+        v.flat_map(|f| [f.x, f.y, f.z]).collect()
+    };
+    let piece = UnstructuredGridPiece {
+        points: points.into(),
+        cells: Cells {
+            cell_verts: VertexNumbers::XML {
+                connectivity: (0..4 * nw as u64).collect(),
+                offsets: (1..=nw as u64).map(|k| 4 * k).collect(),
+            },
+            types: vec![CellType::Quad; nw],
+        },
+        data: Attributes {
+            point: Vec::new(),
+            cell: vec![
+                Attribute::vectors("force").with_data(flat(&mut wall_force.iter().copied())),
+                Attribute::vectors("velocity")
+                    .with_data(flat(&mut scene.walls.iter().map(|w| w.velocity))),
+                Attribute::scalars("wall", 1).with_data((0..nw as i32).collect::<Vec<i32>>()),
+            ],
+        },
+    };
+    export(dir, "walls", step, piece)
+}
+
+/// `contacts_NNNNNN.vtu`: each contact a line from centre to centre (to the contact point for a wall), with cell
+/// data `normal_force`, `shear_force`, `overlap`, `sliding` and `wall` (1 for a wall contact).
+pub fn write_contacts(
+    dir: &Path,
+    obs: &Observation,
+    contacts: &[ContactRow],
+) -> Result<PathBuf, OutputError> {
+    let m = contacts.len();
+    let mut points = Vec::with_capacity(6 * m);
+    for c in contacts {
+        let a = obs.spheres[c.i as usize].position;
+        let b = match c.partner {
+            Partner::Sphere(j) => obs.spheres[j as usize].position,
+            Partner::Wall(_) => c.point,
+        };
+        points.extend([a.x, a.y, a.z, b.x, b.y, b.z]);
+    }
+    let piece = UnstructuredGridPiece {
+        points: points.into(),
+        cells: Cells {
+            cell_verts: VertexNumbers::XML {
+                connectivity: (0..2 * m as u64).collect(),
+                offsets: (1..=m as u64).map(|k| 2 * k).collect(),
+            },
+            types: vec![CellType::Line; m],
+        },
+        data: Attributes {
+            point: Vec::new(),
+            cell: vec![
+                Attribute::scalars("normal_force", 1).with_data(
+                    contacts
+                        .iter()
+                        .map(|c| c.normal_force())
+                        .collect::<Vec<f64>>(),
+                ),
+                Attribute::vectors("shear_force").with_data(
+                    contacts
+                        .iter()
+                        .flat_map(|c| {
+                            let f = c.shear_force();
+                            [f.x, f.y, f.z]
+                        })
+                        .collect::<Vec<f64>>(),
+                ),
+                Attribute::scalars("overlap", 1)
+                    .with_data(contacts.iter().map(|c| c.overlap).collect::<Vec<f64>>()),
+                Attribute::scalars("sliding", 1).with_data(
+                    contacts
+                        .iter()
+                        .map(|c| c.sliding as i32)
+                        .collect::<Vec<i32>>(),
+                ),
+                Attribute::scalars("wall", 1).with_data(
+                    contacts
+                        .iter()
+                        .map(|c| matches!(c.partner, Partner::Wall(_)) as i32)
+                        .collect::<Vec<i32>>(),
+                ),
+            ],
+        },
+    };
+    export(dir, "contacts", obs.step, piece)
+}
+
+/// Rewrite `<prefix>.pvd` with every `<prefix>_*.vtu` in the directory, by step.
+fn update_series(dir: &Path, prefix: &str) -> Result<(), OutputError> {
     let mut entries: Vec<(u64, String)> = std::fs::read_dir(dir)
         .map_err(|source| OutputError::Write {
             path: dir.to_path_buf(),
@@ -81,7 +254,8 @@ fn update_series(dir: &Path) -> Result<(), OutputError> {
         .filter_map(|e| {
             let name = e.file_name().to_string_lossy().to_string();
             let step = name
-                .strip_prefix("particles_")?
+                .strip_prefix(prefix)?
+                .strip_prefix('_')?
                 .strip_suffix(".vtu")?
                 .parse()
                 .ok()?;
@@ -97,5 +271,5 @@ fn update_series(dir: &Path) -> Result<(), OutputError> {
             &format!("    <DataSet timestep=\"{step}\" group=\"\" part=\"0\" file=\"{name}\"/>\n");
     }
     text += "  </Collection>\n</VTKFile>\n";
-    atomic_write(&dir.join("particles.pvd"), text.as_bytes())
+    atomic_write(&dir.join(format!("{prefix}.pvd")), text.as_bytes())
 }

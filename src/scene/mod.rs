@@ -54,6 +54,8 @@ pub struct Wall {
     pub material: usize,
     /// Hertz–Mindlin only: a deformable wall contributes its material's E and nu; otherwise it is rigid.
     pub deformable: bool,
+    /// For a face of a `walls.box`: the box (min, max), which bounds the face when drawn.
+    pub bounds: Option<(Vec3, Vec3)>,
 }
 
 /// Which engine runs a scene.
@@ -85,8 +87,35 @@ pub struct OutputSpec {
     pub every: u64,
     /// Write `particles_NNNNNN.csv` snapshots.
     pub snapshots: bool,
-    /// Write `particles_NNNNNN.vtu` snapshots and `particles.pvd`.
+    /// Write `particles_NNNNNN.vtu` and `walls_NNNNNN.vtu` snapshots with their `.pvd` series.
     pub vtk: bool,
+    /// Write `particles_NNNNNN.lammpstrj` (LAMMPS text dump, read by OVITO).
+    pub lammps: bool,
+    /// Write the contact network: `contacts_NNNNNN.csv` and, with `vtk`, `contacts_NNNNNN.vtu`.
+    pub contacts: bool,
+    /// Measurement regions, columns of `series.csv`.
+    pub regions: Vec<Region>,
+}
+
+impl OutputSpec {
+    /// Whether the outputs need the forces of sphere–sphere contacts at output steps.
+    pub fn needs_pair_contacts(&self) -> bool {
+        self.contacts || !self.regions.is_empty()
+    }
+}
+
+/// The shape of a measurement region.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    Sphere { centre: Vec3, radius: f64 },
+    Box { min: Vec3, max: Vec3 },
+}
+
+/// A measurement region (`[[output.measure]]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Region {
+    pub name: String,
+    pub shape: Shape,
 }
 
 /// A validated scene.
@@ -113,6 +142,55 @@ pub struct Scene {
     /// Verlet skin of the neighbour list [m]; 0 rebuilds it every step.
     pub skin: f64,
     pub output: OutputSpec,
+    /// `[render]` as written; `wgdem render` validates it with its flags.
+    pub render: schema::RenderSection,
+    /// Where spheres may be; leaving it stops the run (`simulation.domain`, or `Domain::around`).
+    pub domain: Domain,
+}
+
+/// An axis-aligned box spheres must stay in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Domain {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Domain {
+    /// The default: the box of the initial spheres and wall points, grown on every side by where free flight
+    /// (initial speed and gravity) could take a sphere over the whole run, plus ten times the box's size (or ten
+    /// diameters). A sphere outside it has been thrown out by an unstable step or passed through a wall.
+    pub fn around(spheres: &[SphereInit], walls: &[Wall], gravity: Vec3, duration: f64) -> Domain {
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        for p in spheres
+            .iter()
+            .map(|s| s.position)
+            .chain(walls.iter().map(|w| w.point))
+        {
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+        if !lo.x.is_finite() {
+            return Domain {
+                min: Vec3::repeat(f64::NEG_INFINITY),
+                max: Vec3::repeat(f64::INFINITY),
+            };
+        }
+        let d_max = 2.0 * spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        let v_max = spheres
+            .iter()
+            .map(|s| s.velocity.norm())
+            .fold(0.0, f64::max);
+        let flight = v_max * duration + 0.5 * gravity.norm() * duration * duration;
+        let margin = flight + 10.0 * (hi - lo).max().max(d_max);
+        Domain {
+            min: lo - Vec3::repeat(margin),
+            max: hi + Vec3::repeat(margin),
+        }
+    }
+
+    pub fn contains(&self, p: &Vec3) -> bool {
+        (0..3).all(|c| p[c] >= self.min[c] && p[c] <= self.max[c])
+    }
 }
 
 impl Scene {
@@ -391,6 +469,34 @@ impl Resolver<'_> {
         };
         self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap)?;
         let output = self.output(&f, steps, dt)?;
+        let domain =
+            match sim.domain {
+                Some([lo, hi]) => {
+                    let min = self.finite3("simulation.domain", lo)?;
+                    let max = self.finite3("simulation.domain", hi)?;
+                    if (0..3).any(|c| max[c] <= min[c]) {
+                        return Err(self.invalid(
+                            "simulation.domain",
+                            format!("{:?}", [lo, hi]),
+                            "the second corner must exceed the first on every axis",
+                        ));
+                    }
+                    if let Some((k, s)) = spheres.iter().enumerate().find(|(_, s)| {
+                        (0..3).any(|c| s.position[c] < min[c] || s.position[c] > max[c])
+                    }) {
+                        return Err(self.invalid(
+                            "simulation.domain",
+                            format!("{:?}", [lo, hi]),
+                            format!(
+                                "sphere {k} starts outside it, at {:?}",
+                                s.position.as_slice()
+                            ),
+                        ));
+                    }
+                    Domain { min, max }
+                }
+                None => Domain::around(&spheres, &walls, gravity, steps as f64 * dt),
+            };
         Ok(Scene {
             file: self.path.to_path_buf(),
             text: self.text.to_string(),
@@ -409,6 +515,8 @@ impl Resolver<'_> {
             max_initial_overlap,
             skin,
             output,
+            render: f.render.clone().unwrap_or_default(),
+            domain,
         })
     }
 
@@ -803,6 +911,7 @@ impl Resolver<'_> {
                 velocity: self.finite3(&format!("{t}.velocity"), p.velocity)?,
                 material: self.material_index(&format!("{t}.material"), &p.material, materials)?,
                 deformable: p.deformable,
+                bounds: None,
             });
         }
         for (i, b) in f.walls.boxes.iter().enumerate() {
@@ -843,6 +952,7 @@ impl Resolver<'_> {
                     velocity,
                     material,
                     deformable: b.deformable,
+                    bounds: Some((lo, hi)),
                 });
             }
         }
@@ -912,22 +1022,77 @@ impl Resolver<'_> {
             (None, Some(i)) => (self.positive("output.interval", i)? / dt).round().max(1.0) as u64,
             (None, None) => (steps / 100).max(1),
         };
-        let (mut snapshots, mut vtk) = (true, false);
+        let (mut snapshots, mut vtk, mut lammps, mut contacts) = (true, false, false, false);
         if let Some(formats) = &o.formats {
             snapshots = false;
             for fmt in formats {
                 match fmt.as_str() {
                     "csv" => snapshots = true,
                     "vtk" => vtk = true,
+                    "lammps" => lammps = true,
+                    "contacts" => contacts = true,
                     other => {
                         return Err(self.invalid(
                             "output.formats",
                             format!("\"{other}\""),
-                            "supported formats: \"csv\", \"vtk\"",
+                            "supported formats: \"csv\", \"vtk\", \"lammps\", \"contacts\"",
                         ));
                     }
                 }
             }
+        }
+        let mut regions: Vec<Region> = Vec::new();
+        for (k, m) in o.measure.iter().enumerate() {
+            let t = format!("output.measure[{k}]");
+            let name_ok = !m.name.is_empty()
+                && m.name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+            if !name_ok {
+                return Err(self.invalid(
+                    &format!("{t}.name"),
+                    format!("\"{}\"", m.name),
+                    "must be letters, digits, '_' or '-' (it names series.csv columns)",
+                ));
+            }
+            if regions.iter().any(|r| r.name == m.name) {
+                return Err(self.invalid(
+                    &format!("{t}.name"),
+                    format!("\"{}\"", m.name),
+                    "another measurement region has this name",
+                ));
+            }
+            let shape = match (m.centre, m.radius, m.min, m.max) {
+                (Some(c), Some(r), None, None) => Shape::Sphere {
+                    centre: self.finite3(&format!("{t}.centre"), c)?,
+                    radius: self.positive(&format!("{t}.radius"), r)?,
+                },
+                (None, None, Some(lo), Some(hi)) => {
+                    let (min, max) = (
+                        self.finite3(&format!("{t}.min"), lo)?,
+                        self.finite3(&format!("{t}.max"), hi)?,
+                    );
+                    if (0..3).any(|c| max[c] <= min[c]) {
+                        return Err(self.invalid(
+                            &format!("{t}.max"),
+                            format!("{hi:?}"),
+                            "must exceed min on every axis",
+                        ));
+                    }
+                    Shape::Box { min, max }
+                }
+                _ => {
+                    return Err(self.invalid(
+                        &t,
+                        format!("\"{}\"", m.name),
+                        "give either centre and radius (a sphere) or min and max (a box)",
+                    ));
+                }
+            };
+            regions.push(Region {
+                name: m.name.clone(),
+                shape,
+            });
         }
         let stem = self
             .path
@@ -944,6 +1109,9 @@ impl Resolver<'_> {
             every,
             snapshots,
             vtk,
+            lammps,
+            contacts,
+            regions,
         })
     }
 }

@@ -13,6 +13,7 @@ pub struct SceneFile {
     pub walls: WallsSection,
     #[serde(default)]
     pub output: OutputSection,
+    pub render: Option<RenderSection>,
 }
 
 /// `dt = "auto"` or a number of seconds.
@@ -41,6 +42,8 @@ pub struct SimulationSection {
     pub density_scaling: bool,
     pub max_initial_overlap: Option<f64>,
     pub neighbour_skin: Option<f64>,
+    /// [[xmin, ymin, zmin], [xmax, ymax, zmax]]: a sphere leaving it stops the run.
+    pub domain: Option<[[f64; 3]; 2]>,
 }
 
 fn default_dimension() -> i64 {
@@ -203,4 +206,30 @@ pub struct OutputSection {
     pub every: Option<i64>,
     pub interval: Option<f64>,
     pub formats: Option<Vec<String>>,
+    #[serde(default)]
+    pub measure: Vec<MeasureSection>,
+}
+
+/// A measurement region: a sphere (`centre`, `radius`) or a box (`min`, `max`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasureSection {
+    pub name: String,
+    pub centre: Option<[f64; 3]>,
+    pub radius: Option<f64>,
+    pub min: Option<[f64; 3]>,
+    pub max: Option<[f64; 3]>,
+}
+
+/// The camera and colouring of `wgdem render` (flags override each key).
+#[derive(Debug, Default, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSection {
+    pub eye: Option<[f64; 3]>,
+    pub target: Option<[f64; 3]>,
+    pub up: Option<[f64; 3]>,
+    pub fov: Option<f64>,
+    pub width: Option<i64>,
+    pub height: Option<i64>,
+    pub colour_by: Option<String>,
 }

@@ -81,6 +81,15 @@ pub fn load(dir: &Path, file: &str, overrides: &[(&str, toml::Value)]) -> Scene 
     scene::load(&scene_file(dir, file, overrides)).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// A scene from its text, loaded from a file in a fresh temporary directory (kept alive by the returned handle).
+pub fn scene_text(text: &str) -> (tempfile::TempDir, Scene) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("scene.toml");
+    std::fs::write(&path, text).expect("write");
+    let s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    (dir, s)
+}
+
 /// A CSV file as rows of named columns.
 pub struct Table {
     pub header: Vec<String>,
