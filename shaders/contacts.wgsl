@@ -20,6 +20,10 @@
 @group(0) @binding(10) var<storage, read_write> status: Status;
 @group(0) @binding(11) var<storage, read> pos_lo: array<vec4<f32>>;
 
+// Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
+// stand-ins (Rust `gpu::Features`).
+override HISTORY: bool = true;
+
 fn touching(i: u32, j: u32) -> bool {
     let a = pos[i];
     let b = pos[j];
@@ -99,6 +103,9 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
             b = b - 1u;
         }
         partners[b] = v;
+    }
+    if (!HISTORY) {
+        return;
     }
     // Carry the history of surviving contacts: binary search of the old list of i.
     let os = old_offsets[i];

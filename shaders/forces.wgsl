@@ -109,17 +109,27 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
         let law = law_at((material[i] & ~FIXED) * nm + (material[j] & ~FIXED));
-        let out = contact_force(law, geo, history[k].xyz, dt);
-        history[k] = vec4<f32>(out.shear, 0.0);
+        var before = vec3<f32>(0.0);
+        if (FRICTION) {
+            before = history[k].xyz;
+        }
+        let out = contact_force(law, geo, before, dt);
+        if (FRICTION) {
+            history[k] = vec4<f32>(out.shear, 0.0);
+        }
         if (RECORD_PAIRS) {
             record[k] = vec4<f32>(out.force_on_j, select(0.0, 1.0, out.sliding));
         }
         if (me == j) {
             f = f + out.force_on_j;
-            t = t + cross(-n * arm_j, out.force_on_j);
+            if (FRICTION) {
+                t = t + cross(-n * arm_j, out.force_on_j);
+            }
         } else {
             f = f - out.force_on_j;
-            t = t + cross(n * arm_i, -out.force_on_j);
+            if (FRICTION) {
+                t = t + cross(n * arm_i, -out.force_on_j);
+            }
         }
         d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * out.strain_energy);
     }
@@ -134,7 +144,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let overlap = (p.w - dot(p.xyz - point, n)) - dot(pos_lo[me].xyz, n);
         let slot = me * params.n_walls + w;
         if (overlap <= 0.0) {
-            wall_history[slot] = vec4<f32>(0.0);
+            if (FRICTION) {
+                wall_history[slot] = vec4<f32>(0.0);
+            }
             if (RECORD_WALLS) {
                 record[wall_record_base() + slot] = vec4<f32>(0.0);
             }
@@ -145,16 +157,20 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz, n) * dt, p.w, props[me].z);
         let law = law_at(nm * nm + mat * params.n_walls + w);
         var before = vec3<f32>(0.0);
-        if (wall_history[slot].w > 0.5) {
+        if (FRICTION && wall_history[slot].w > 0.5) {
             before = wall_history[slot].xyz;
         }
         let out = contact_force(law, geo, before, dt);
-        wall_history[slot] = vec4<f32>(out.shear, 1.0);
+        if (FRICTION) {
+            wall_history[slot] = vec4<f32>(out.shear, 1.0);
+        }
         if (RECORD_WALLS) {
             record[wall_record_base() + slot] = vec4<f32>(out.force_on_j, select(1.0, 2.0, out.sliding));
         }
         f = f + out.force_on_j;
-        t = t + cross(-n * arm, out.force_on_j);
+        if (FRICTION) {
+            t = t + cross(-n * arm, out.force_on_j);
+        }
         d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy);
     }
     force[me] = vec4<f32>(f, 0.0);

@@ -25,6 +25,11 @@
 
 const FIXED: u32 = 0x80000000u;
 
+// Specialisations (Rust `gpu::Features`): without friction no contact exerts a moment, so spins never change; without
+// local damping its term is skipped. The results equal the general code's on such a scene up to rounding.
+override ROTATION: bool = true;
+override LOCAL_DAMPING: bool = true;
+
 @compute @workgroup_size(64)
 fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
@@ -41,11 +46,19 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let alpha = props[i].y;
     let f = force[i].xyz + params.gravity.xyz * props[i].x;
-    let fd = local_damping_force(f, v.xyz, alpha);
-    let m = torque[i].xyz;
-    let md = local_damping_force(m, w.xyz, alpha);
+    var fd = vec3<f32>(0.0);
+    if (LOCAL_DAMPING) {
+        fd = local_damping_force(f, v.xyz, alpha);
+    }
     vel[i] = vec4<f32>(v.xyz + (f + fd) * (v.w * dt), v.w);
-    spin[i] = vec4<f32>(w.xyz + (m + md) * (w.w * dt), w.w);
+    if (ROTATION) {
+        let m = torque[i].xyz;
+        var md = vec3<f32>(0.0);
+        if (LOCAL_DAMPING) {
+            md = local_damping_force(m, w.xyz, alpha);
+        }
+        spin[i] = vec4<f32>(w.xyz + (m + md) * (w.w * dt), w.w);
+    }
 }
 
 // Hamilton product a * b of quaternions stored as (x, y, z, w).

@@ -1,6 +1,12 @@
 // Contact laws as small pure functions; twin of Rust `physics::contact` (same names, same arguments, f32; the
 // model is the override constant HERTZ instead of an argument).
 override HERTZ: bool = false;
+// Specialisations a scene opts out of (Rust `gpu::Features`): without friction no tangential force exists (the
+// Coulomb limit is zero), so the shear history is never read or kept; without dashpots their terms are skipped.
+// Either way the results equal the general code's on such a scene up to rounding (there, moments of normal
+// forces are zero only to rounding).
+override FRICTION: bool = true;
+override VISCOUS: bool = true;
 
 // Twin of Rust `gpu::layout::GpuLaw`: a resolved `physics::PairLaw`.
 struct Law {
@@ -110,7 +116,10 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f3
     let un = dot(geo.relative_velocity, n);
     let ut = geo.relative_velocity - n * un;
 
-    let cn = dashpot_coefficient(law.damping_ratio_normal, elastic.normal_stiffness, geo.m_star);
+    var cn = 0.0;
+    if (VISCOUS) {
+        cn = dashpot_coefficient(law.damping_ratio_normal, elastic.normal_stiffness, geo.m_star);
+    }
     var normal_force = elastic.force - cn * un;
     if (law.clip_attractive > 0.5 && normal_force < 0.0) {
         normal_force = 0.0;
@@ -118,16 +127,19 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f3
     let normal_viscous = normal_force - elastic.force;
 
     let ks = elastic.shear_stiffness;
-    let carried = rotate_shear(shear_before, n, geo.twist);
-    let displacement = ut * dt;
-    let limited = coulomb_limit(carried - displacement * ks, law.friction * elastic.force);
+    var limited = Limited(vec3<f32>(0.0), dot(ut, ut) > 0.0 && ks > 0.0 && dt > 0.0);
     var slip_energy = 0.0;
-    if (limited.sliding) {
-        slip_energy = slip_dissipation(carried, limited.shear, displacement, ks);
-    }
     var shear_viscous = vec3<f32>(0.0);
-    if (!limited.sliding && law.damping_ratio_shear != 0.0) {
-        shear_viscous = -ut * dashpot_coefficient(law.damping_ratio_shear, ks, geo.m_star);
+    if (FRICTION) {
+        let carried = rotate_shear(shear_before, n, geo.twist);
+        let displacement = ut * dt;
+        limited = coulomb_limit(carried - displacement * ks, law.friction * elastic.force);
+        if (limited.sliding) {
+            slip_energy = slip_dissipation(carried, limited.shear, displacement, ks);
+        }
+        if (VISCOUS && !limited.sliding && law.damping_ratio_shear != 0.0) {
+            shear_viscous = -ut * dashpot_coefficient(law.damping_ratio_shear, ks, geo.m_star);
+        }
     }
     var shear_strain = 0.0;
     if (ks > 0.0) {

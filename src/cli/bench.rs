@@ -10,6 +10,9 @@ use std::time::Instant;
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchResult {
     pub backend: String,
+    /// "full" (the standard scene), "frictionless" (the same with friction 0: the engines carry no shear history
+    /// and sum no moments), or "frictionless-unspecialised" (that scene on engines built with every feature on).
+    pub model: String,
     pub n: usize,
     pub threads: usize,
     pub settle_steps: u64,
@@ -92,6 +95,33 @@ pub fn scene(n: usize) -> Result<Scene, String> {
     scene::parse(&text, std::path::Path::new("bench.toml")).map_err(|e| e.to_string())
 }
 
+/// Which physics a benchmark runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Model {
+    /// The standard scene.
+    Full,
+    /// Friction 0: specialised engines (no shear history, no moments).
+    Frictionless,
+    /// Friction 0 on engines built with every feature on.
+    FrictionlessUnspecialised,
+}
+
+impl Model {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Model::Full => "full",
+            Model::Frictionless => "frictionless",
+            Model::FrictionlessUnspecialised => "frictionless-unspecialised",
+        }
+    }
+}
+
+/// The standard scene without friction: the engines then carry no shear history and sum no moments.
+pub fn frictionless_scene(n: usize) -> Result<Scene, String> {
+    let text = scene_text(lattice_for(n), 1).replace("friction = 0.5", "friction = 0.0");
+    scene::parse(&text, std::path::Path::new("bench_frictionless.toml")).map_err(|e| e.to_string())
+}
+
 /// The protocol's timed steps: 2000 (10k), 1000 (100k), 200 (1M); in between by N.
 pub fn default_steps(n: usize) -> u64 {
     if n <= 10_000 {
@@ -116,19 +146,34 @@ pub fn run(
     settle: u64,
     steps: u64,
     repeats: usize,
+    model: Model,
 ) -> Result<BenchResult, String> {
-    let scene = scene(n)?;
+    let scene = if model == Model::Full {
+        scene(n)?
+    } else {
+        frictionless_scene(n)?
+    };
+    let general = model == Model::FrictionlessUnspecialised;
     let n = scene.spheres.len();
     let threads = rayon::current_num_threads();
     let (mut engine, backend, dispatches): (Box<dyn Engine>, String, Option<u32>) = if gpu {
-        let e = GpuEngine::new(&scene, GpuContext::new().map_err(|e| e.to_string())?)
-            .map_err(|e| e.to_string())?;
+        let ctx = GpuContext::new().map_err(|e| e.to_string())?;
+        let features = if general {
+            crate::gpu::shader::Features::ALL
+        } else {
+            crate::gpu::shader::Features::of(&scene)
+        };
+        let e = GpuEngine::with_options(&scene, ctx, None, features).map_err(|e| e.to_string())?;
         let d = e.dispatches_per_step();
         let label = e.label();
         (Box::new(e), label, Some(d))
     } else {
         (
-            Box::new(CpuEngine::new(&scene)),
+            Box::new(if general {
+                CpuEngine::unspecialised(&scene)
+            } else {
+                CpuEngine::new(&scene)
+            }),
             format!("cpu ({threads} threads)"),
             None,
         )
@@ -166,6 +211,7 @@ pub fn run(
     let memory = engine.memory_bytes() as f64 / n as f64;
     Ok(BenchResult {
         backend,
+        model: model.name().into(),
         n,
         threads,
         settle_steps: settle,
@@ -183,13 +229,22 @@ pub fn run(
 /// The table `wgdem bench` prints.
 pub fn table(results: &[BenchResult]) -> String {
     let mut out = format!(
-        "{:<44} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10}\n",
-        "backend", "N", "steps", "particle-st/s", "contacts", "rebuilds", "B/sphere", "dispatch"
+        "{:<44} {:<12} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10}\n",
+        "backend",
+        "model",
+        "N",
+        "steps",
+        "particle-st/s",
+        "contacts",
+        "rebuilds",
+        "B/sphere",
+        "dispatch"
     );
     for r in results {
         out += &format!(
-            "{:<44} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10}\n",
+            "{:<44} {:<12} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10}\n",
             r.backend,
+            r.model,
             r.n,
             r.timed_steps,
             r.particle_steps_per_s,
@@ -207,12 +262,13 @@ pub fn table(results: &[BenchResult]) -> String {
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
     let mut out = String::from(
-        "backend,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step\n",
+        "backend,model,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step\n",
     );
     for r in results {
         out += &format!(
-            "\"{}\",{},{},{},{},{},{:e},{},{},{},{}\n",
+            "\"{}\",{},{},{},{},{},{},{:e},{},{},{},{}\n",
             r.backend,
+            r.model,
             r.n,
             r.threads,
             r.settle_steps,

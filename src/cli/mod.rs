@@ -109,6 +109,10 @@ enum Command {
         /// Where to write the CSV.
         #[arg(long, default_value = "bench.csv")]
         csv: PathBuf,
+        /// full (the standard scene), frictionless (the same with friction 0), frictionless-unspecialised (that
+        /// scene on engines built with every feature on), or all.
+        #[arg(long, default_value = "full")]
+        model: String,
     },
 }
 
@@ -235,6 +239,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             repeats,
             json,
             csv,
+            model,
         } => {
             if let Some(t) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -257,11 +262,29 @@ fn dispatch(command: Command) -> Result<(), String> {
                 "both" => vec![false, true],
                 other => return Err(format!("--backend {other}: must be cpu, gpu or both")),
             };
+            use bench::Model;
+            let models: Vec<Model> = match model.as_str() {
+                "full" => vec![Model::Full],
+                "frictionless" => vec![Model::Frictionless],
+                "frictionless-unspecialised" => vec![Model::FrictionlessUnspecialised],
+                "all" => vec![
+                    Model::Full,
+                    Model::Frictionless,
+                    Model::FrictionlessUnspecialised,
+                ],
+                other => {
+                    return Err(format!(
+                        "--model {other}: must be full, frictionless, frictionless-unspecialised or all"
+                    ));
+                }
+            };
             let mut results = Vec::new();
             for &size in &sizes {
                 for &gpu in &gpus {
-                    let s = steps.unwrap_or_else(|| bench::default_steps(size));
-                    results.push(bench::run(size, gpu, settle, s, repeats)?);
+                    for &m in &models {
+                        let s = steps.unwrap_or_else(|| bench::default_steps(size));
+                        results.push(bench::run(size, gpu, settle, s, repeats, m)?);
+                    }
                 }
             }
             crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())

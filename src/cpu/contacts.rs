@@ -174,7 +174,12 @@ impl CpuEngine {
         for &(i, j) in &self.neighbours {
             let reach = s.radius[i as usize] + s.radius[j as usize];
             if (s.position[j as usize] - s.position[i as usize]).norm_squared() < reach * reach {
-                let state = old.take((i, j), &mut released);
+                // Without friction no contact has a history to carry.
+                let state = if self.friction {
+                    old.take((i, j), &mut released)
+                } else {
+                    ContactState::default()
+                };
                 self.contacts.push(Contact {
                     i,
                     j,
@@ -190,7 +195,11 @@ impl CpuEngine {
         for (i, (p, r)) in s.position.iter().zip(&s.radius).enumerate() {
             for (w, wall) in self.walls.iter().enumerate() {
                 if (p - wall.point).dot(&wall.normal) < *r {
-                    let state = old.take((i as u32, w as u32), &mut released);
+                    let state = if self.friction {
+                        old.take((i as u32, w as u32), &mut released)
+                    } else {
+                        ContactState::default()
+                    };
                     self.wall_contacts.push(WallContact {
                         sphere: i as u32,
                         wall: w as u32,
@@ -252,18 +261,24 @@ impl CpuEngine {
         let s = &mut self.spheres;
         s.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
+        // Without friction every contact force is along its normal: no moments.
+        let friction = self.friction;
         for c in &self.contacts {
             let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
             s.force[j] += r.force;
             s.force[i] -= r.force;
-            s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force));
-            s.torque[j] += (-r.normal * r.arm_j).cross(&r.force);
+            if friction {
+                s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force));
+                s.torque[j] += (-r.normal * r.arm_j).cross(&r.force);
+            }
             accumulate(&mut totals, r);
         }
         for c in &self.wall_contacts {
             let (i, r) = (c.sphere as usize, &c.record);
             s.force[i] += r.force;
-            s.torque[i] += (-r.normal * r.arm_j).cross(&r.force);
+            if friction {
+                s.torque[i] += (-r.normal * r.arm_j).cross(&r.force);
+            }
             totals.boundary_work += r.force.dot(&self.walls[c.wall as usize].velocity) * dt;
             accumulate(&mut totals, r);
         }

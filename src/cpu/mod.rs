@@ -113,6 +113,8 @@ pub struct CpuEngine {
     stats: ContactStats,
     report: Energies,
     domain: crate::scene::Domain,
+    /// Any contact with friction (else no history is carried and no moment summed).
+    friction: bool,
 }
 
 impl CpuEngine {
@@ -189,6 +191,15 @@ impl CpuEngine {
             stats: ContactStats::default(),
             report: Energies::default(),
             domain: scene.domain,
+            friction: scene.has_friction(),
+        }
+    }
+
+    /// The engine with every feature on, whatever the scene uses (to measure what specialisation saves).
+    pub fn unspecialised(scene: &Scene) -> Self {
+        CpuEngine {
+            friction: true,
+            ..CpuEngine::new(scene)
         }
     }
 

@@ -19,8 +19,15 @@ pub const SLOTS: [Slot; 12] = [
 ];
 pub const ENTRIES: [&str; 2] = ["contacts_count", "contacts_fill"];
 
-pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
-    Stage::new(device, "contacts", &SLOTS, &ENTRIES, &[])
+/// The contacts stage; without friction it carries no history (HISTORY = false).
+pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
+    Stage::new(
+        device,
+        "contacts",
+        &SLOTS,
+        &ENTRIES,
+        &features.constants("contacts"),
+    )
 }
 
 /// CPU twin: the partners of each sphere (both directions), ascending, from the reference broad phase.

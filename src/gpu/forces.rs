@@ -2,6 +2,7 @@
 //! canonical pair order. CPU twin: `cpu::contacts` with `physics::contact_force`.
 use super::GpuError;
 use super::kernel::{Slot, Stage};
+use super::shader::Features;
 
 /// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners, history, wall_history,
 /// force, torque, diag, status, pos_lo (see `shaders/forces.wgsl`).
@@ -40,21 +41,20 @@ impl Record {
 }
 
 /// The override constants of one variant.
-pub fn constants(hertz: bool, record: Record) -> Vec<(&'static str, f64)> {
+pub fn constants(features: Features, record: Record) -> Vec<(&'static str, f64)> {
     let b = |x: bool| if x { 1.0 } else { 0.0 };
-    vec![
-        ("HERTZ", b(hertz)),
-        ("RECORD_PAIRS", b(record.pairs)),
-        ("RECORD_WALLS", b(record.walls)),
-    ]
+    let mut c = features.constants("forces");
+    c.push(("RECORD_PAIRS", b(record.pairs)));
+    c.push(("RECORD_WALLS", b(record.walls)));
+    c
 }
 
-/// The forces stage specialised for the scene's contact model (HERTZ): variant 0 records nothing; variant 1,
-/// built only when the scene's outputs need per-contact forces, records what `record` names.
-pub fn stage(device: &wgpu::Device, hertz: bool, record: Record) -> Result<Stage, GpuError> {
-    let mut variants = vec![constants(hertz, Record::default())];
+/// The forces stage specialised for the scene's physics (`Features`): variant 0 records nothing; variant 1, built
+/// only when the scene's outputs need per-contact forces, records what `record` names.
+pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Result<Stage, GpuError> {
+    let mut variants = vec![constants(features, Record::default())];
     if record.any() {
-        variants.push(constants(hertz, record));
+        variants.push(constants(features, record));
     }
     Stage::with_variants(device, "forces", &SLOTS, &ENTRIES, &variants)
 }

@@ -20,6 +20,14 @@ pub const SLOTS: [Slot; 13] = [
 ];
 pub const ENTRIES: [&str; 2] = ["integrate_velocities", "advance_positions"];
 
-pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
-    Stage::new(device, "integrate", &SLOTS, &ENTRIES, &[])
+/// The integrate stage; without friction spins are not updated (ROTATION), without local damping its term is
+/// skipped (LOCAL_DAMPING).
+pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
+    Stage::new(
+        device,
+        "integrate",
+        &SLOTS,
+        &ENTRIES,
+        &features.constants("integrate"),
+    )
 }

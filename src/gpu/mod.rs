@@ -154,6 +154,8 @@ pub struct GpuEngine {
     /// What the recording variant of `forces` keeps, and where (a 16-byte stand-in when nothing is recorded).
     record: forces::Record,
     record_out: wgpu::Buffer,
+    /// The physics the kernels were specialised to.
+    pub features: shader::Features,
     /// The next step one runs the recording variant.
     recording: bool,
     /// The step whose contacts `pair_out` and `wall_out` hold.
@@ -225,6 +227,21 @@ impl GpuEngine {
         ctx: GpuContext,
         capacity: Option<u32>,
     ) -> Result<Self, GpuError> {
+        Self::with_options(scene, ctx, capacity, shader::Features::of(scene))
+    }
+
+    /// As `with_capacity`, with the kernels specialised to `features` instead of the scene's own (a superset of
+    /// the scene's: `Features::ALL` measures what specialisation saves).
+    pub fn with_options(
+        scene: &Scene,
+        ctx: GpuContext,
+        capacity: Option<u32>,
+        features: shader::Features,
+    ) -> Result<Self, GpuError> {
+        let features = shader::Features {
+            hertz: shader::Features::of(scene).hertz,
+            ..features
+        };
         let device = &ctx.device;
         let n = scene.spheres.len();
         let nw = scene.walls.len();
@@ -347,10 +364,19 @@ impl GpuEngine {
         let cell_count = buffer(device, "cell_count", 4 * (cells as u64 + 1));
         let cell_start = buffer(device, "cell_start", 4 * (cells as u64 + 1));
         let lists = [
-            Self::lists(device, n, capacity),
-            Self::lists(device, n, capacity),
+            Self::lists(device, n, capacity, features.friction),
+            Self::lists(device, n, capacity, features.friction),
         ];
-        let wall_history = buffer(device, "wall_history", 16 * (n * nw) as u64);
+        // Shear history exists only with friction; otherwise a 16-byte stand-in fills the binding.
+        let wall_history = buffer(
+            device,
+            "wall_history",
+            if features.friction {
+                16 * (n * nw) as u64
+            } else {
+                16
+            },
+        );
 
         let mut laws: Vec<GpuLaw> = Vec::with_capacity(nm * nm + nm * nw);
         for a in 0..nm {
@@ -389,18 +415,12 @@ impl GpuEngine {
             "record",
             Self::record_size(record, capacity, n * nw),
         );
-        let hertz = scene.materials.iter().any(|m| {
-            matches!(
-                m.model,
-                crate::physics::material::MaterialModel::HertzMindlin { .. }
-            )
-        });
         let stages = Stages {
             hash: hash::stage(device)?,
             scan: scan::stage(device)?,
-            contacts: contacts::stage(device)?,
-            forces: forces::stage(device, hertz, record)?,
-            integrate: integrate::stage(device)?,
+            contacts: contacts::stage(device, features)?,
+            forces: forces::stage(device, features, record)?,
+            integrate: integrate::stage(device, features)?,
         };
         let mut engine = GpuEngine {
             groups: Self::make_groups(
@@ -432,6 +452,7 @@ impl GpuEngine {
             tables,
             record,
             record_out,
+            features,
             recording: false,
             recorded_step: None,
             n_walls: nw,
@@ -481,11 +502,15 @@ impl GpuEngine {
         16 * rows.max(1)
     }
 
-    fn lists(device: &wgpu::Device, n: usize, capacity: u32) -> Lists {
+    fn lists(device: &wgpu::Device, n: usize, capacity: u32, history: bool) -> Lists {
         Lists {
             offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
             partners: buffer(device, "partners", 4 * capacity as u64),
-            history: buffer(device, "history", 16 * capacity as u64),
+            history: buffer(
+                device,
+                "history",
+                if history { 16 * capacity as u64 } else { 16 },
+            ),
         }
     }
 
@@ -832,8 +857,8 @@ impl GpuEngine {
             usage: wgpu::BufferUsages::UNIFORM,
         });
         self.lists = [
-            Self::lists(device, self.n as usize, capacity),
-            Self::lists(device, self.n as usize, capacity),
+            Self::lists(device, self.n as usize, capacity, self.features.friction),
+            Self::lists(device, self.n as usize, capacity, self.features.friction),
         ];
         if self.record.pairs {
             let size = Self::record_size(self.record, capacity, self.n as usize * self.n_walls);

@@ -48,29 +48,101 @@ fn preprocess(text: &str, seen: &mut Vec<String>) -> Result<String, String> {
     Ok(out)
 }
 
-/// The override constants of each shader variant a scene may use: (stage, constants).
-pub fn variants() -> Vec<(&'static str, Vec<(&'static str, f64)>)> {
-    let mut v = Vec::new();
-    for stage in STAGES {
-        if stage == "forces" {
-            for hertz in [false, true] {
-                for (pairs, walls) in [(false, false), (true, false), (false, true), (true, true)] {
-                    v.push((
-                        stage,
-                        super::forces::constants(hertz, super::forces::Record { pairs, walls }),
-                    ));
-                }
-            }
-        } else if stage == "integrate" {
-            v.push((stage, vec![("HERTZ", 0.0)]));
-            v.push((stage, vec![("HERTZ", 1.0)]));
-        } else {
-            v.push((stage, Vec::new()));
+/// The physics a scene uses; the kernels are specialised to it through override constants (a scene without
+/// friction builds kernels without shear history, moments or spin updates, and allocates no history buffers).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Features {
+    pub hertz: bool,
+    pub friction: bool,
+    pub viscous: bool,
+    pub local_damping: bool,
+}
+
+impl Features {
+    pub fn of(scene: &crate::scene::Scene) -> Features {
+        Features {
+            hertz: scene.materials.iter().any(|m| {
+                matches!(
+                    m.model,
+                    crate::physics::material::MaterialModel::HertzMindlin { .. }
+                )
+            }),
+            friction: scene.has_friction(),
+            viscous: scene.has_viscous_damping(),
+            local_damping: scene.has_local_damping(),
         }
     }
-    v.push(("render", Vec::new()));
-    v.push(("contact_law_probe", vec![("HERTZ", 0.0)]));
-    v.push(("contact_law_probe", vec![("HERTZ", 1.0)]));
+
+    /// Everything on (what a scene using every feature gets).
+    pub const ALL: Features = Features {
+        hertz: false,
+        friction: true,
+        viscous: true,
+        local_damping: true,
+    };
+
+    /// The override constants of `stage` for these features (`forces` also takes its record flags).
+    pub fn constants(&self, stage: &str) -> Vec<(&'static str, f64)> {
+        let b = |x: bool| if x { 1.0 } else { 0.0 };
+        match stage {
+            "forces" => vec![
+                ("HERTZ", b(self.hertz)),
+                ("FRICTION", b(self.friction)),
+                ("VISCOUS", b(self.viscous)),
+            ],
+            "contacts" => vec![("HISTORY", b(self.friction))],
+            "integrate" => vec![
+                ("ROTATION", b(self.friction)),
+                ("LOCAL_DAMPING", b(self.local_damping)),
+            ],
+            "contact_law_probe" => vec![("HERTZ", b(self.hertz))],
+            _ => Vec::new(),
+        }
+    }
+
+    /// Every combination, for validating each variant.
+    pub fn every() -> Vec<Features> {
+        let mut v = Vec::new();
+        for k in 0..16u32 {
+            v.push(Features {
+                hertz: k & 1 != 0,
+                friction: k & 2 != 0,
+                viscous: k & 4 != 0,
+                local_damping: k & 8 != 0,
+            });
+        }
+        v
+    }
+}
+
+/// The override constants of each shader variant a scene may use: (stage, constants).
+pub fn variants() -> Vec<(&'static str, Vec<(&'static str, f64)>)> {
+    let mut v: Vec<(&'static str, Vec<(&'static str, f64)>)> = Vec::new();
+    for stage in STAGES
+        .iter()
+        .copied()
+        .chain(["contact_law_probe", "render"])
+    {
+        let mut seen: Vec<Vec<(&'static str, f64)>> = Vec::new();
+        for f in Features::every() {
+            let records: &[(bool, bool)] = if stage == "forces" {
+                &[(false, false), (true, false), (false, true), (true, true)]
+            } else {
+                &[(false, false)]
+            };
+            for &(pairs, walls) in records {
+                let c = if stage == "forces" {
+                    super::forces::constants(f, super::forces::Record { pairs, walls })
+                } else {
+                    f.constants(stage)
+                };
+                if !seen.contains(&c) {
+                    seen.push(c.clone());
+                    v.push((stage, c));
+                }
+            }
+        }
+    }
     v
 }
 

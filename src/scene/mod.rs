@@ -194,6 +194,38 @@ impl Domain {
 }
 
 impl Scene {
+    /// Every contact law of the scene: sphere pairs, then sphere–wall.
+    pub fn laws(&self) -> Vec<crate::physics::PairLaw> {
+        let nm = self.materials.len();
+        let mut v = Vec::new();
+        for a in 0..nm {
+            for b in 0..nm {
+                v.push(self.pair_law(a, b));
+            }
+            for w in &self.walls {
+                v.push(self.wall_law(a, w));
+            }
+        }
+        v
+    }
+
+    /// Whether any contact has friction (else no tangential force, moment or shear history exists).
+    pub fn has_friction(&self) -> bool {
+        self.laws().iter().any(|l| l.friction > 0.0)
+    }
+
+    /// Whether any contact has a dashpot.
+    pub fn has_viscous_damping(&self) -> bool {
+        self.laws()
+            .iter()
+            .any(|l| l.damping_ratio_normal != 0.0 || l.damping_ratio_shear != 0.0)
+    }
+
+    /// Whether any material has local damping.
+    pub fn has_local_damping(&self) -> bool {
+        self.materials.iter().any(|m| m.local_damping != 0.0)
+    }
+
     /// The contact law between two sphere materials.
     pub fn pair_law(&self, a: usize, b: usize) -> crate::physics::PairLaw {
         mix(&self.materials[a], &self.materials[b], false)
