@@ -42,8 +42,63 @@ pub enum EngineError {
         dt: f64,
         dt_crit: f64,
     },
+    #[error(
+        "step {step} (t = {time:.6e} s): sphere {sphere} {detail}: the impact is too fast for dt = {dt:.3e} s (dt_crit = {dt_crit:.3e} s); lower simulation.dt or dt_safety"
+    )]
+    TooFast {
+        step: u64,
+        time: f64,
+        sphere: usize,
+        detail: String,
+        dt: f64,
+        dt_crit: f64,
+    },
     #[error("GPU engine: {0}")]
     Gpu(String),
+}
+
+/// The deepest overlap allowed, as a fraction of the smaller radius: a resolved impact stays far below it.
+pub const MAX_RELATIVE_OVERLAP: f64 = 0.5;
+
+/// Impacts too fast for the step: a sphere that moves more than the smallest radius per step can pass through a
+/// partner unseen; an overlap deeper than `MAX_RELATIVE_OVERLAP` of a sphere's radius means an impact was not
+/// resolved. `overlap[i]` is sphere i's deepest overlap over its radius.
+pub fn check_motion(
+    clock: Clock,
+    speeds: impl Iterator<Item = f64>,
+    relative_overlaps: impl Iterator<Item = f64>,
+    smallest_radius: f64,
+) -> Result<(), EngineError> {
+    let err = |sphere: usize, detail: String| EngineError::TooFast {
+        step: clock.step,
+        time: clock.time,
+        sphere,
+        detail,
+        dt: clock.dt,
+        dt_crit: clock.dt_crit,
+    };
+    for (i, v) in speeds.enumerate() {
+        if v * clock.dt > smallest_radius {
+            return Err(err(
+                i,
+                format!(
+                    "moves {:.3e} m per step ({v:.3e} m/s), more than the smallest radius {smallest_radius:.3e} m, so it can pass through a partner within one step",
+                    v * clock.dt
+                ),
+            ));
+        }
+    }
+    for (i, o) in relative_overlaps.enumerate() {
+        if o > MAX_RELATIVE_OVERLAP {
+            return Err(err(
+                i,
+                format!(
+                    "overlaps a partner by {o:.3} of its radius (more than {MAX_RELATIVE_OVERLAP})"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Where the engines are when they check the state: step, time, dt and dt_crit (for the error messages).

@@ -71,12 +71,16 @@ fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> 
 }
 
 /// Hash (cell of each sphere, cell starts, sorted order) equals its CPU twin exactly; each sphere's contact list
-/// equals the reference broad phase as a set, on packings with size ratios 1:1 and 1:10. Pairs within f32 rounding
+/// equals the reference broad phase as a set, on packings with size ratios 1:1, 1:10 and 1:50. Pairs within f32 rounding
 /// of touching (|gap| < 1e-6 of the reach) may differ and are counted.
 #[test]
 fn stage_twins_match_exactly() {
     for kind in gpu_kinds() {
-        for (ratio, sides) in [(1.0, [16, 16, 16]), (10.0, [20, 20, 10])] {
+        for (ratio, sides) in [
+            (1.0, [16, 16, 16]),
+            (10.0, [20, 20, 10]),
+            (50.0, [20, 20, 10]),
+        ] {
             let scene = dense_packing(sides, ratio, 0.3, 0.0);
             let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
             gpu.step_one().unwrap();

@@ -7,7 +7,7 @@ use wgdem::cpu::CpuEngine;
 use wgdem::cpu::broad_phase::{CellGrid, brute_force_pairs};
 use wgdem::scene::generate::{SizeDistribution, Stream};
 
-/// Random polydisperse packings, dense enough to overlap, size ratios 1:1 to 1:10: the grid finds exactly the pairs
+/// Random polydisperse packings, dense enough to overlap, size ratios 1:1 to 1:50: the grid finds exactly the pairs
 /// the O(N^2) search finds, in the same order.
 #[test]
 fn cell_grid_equals_brute_force() {
@@ -16,6 +16,7 @@ fn cell_grid_equals_brute_force() {
         (2, 2.0, 800),
         (3, 10.0, 1500),
         (4, 10.0, 300),
+        (5, 50.0, 1500),
     ] {
         let mut rng = Stream::new(seed);
         let sizes = SizeDistribution::Uniform(1.0 / ratio, 1.0);
@@ -33,8 +34,24 @@ fn cell_grid_equals_brute_force() {
         );
         assert_eq!(grid, brute, "seed {seed} ratio {ratio}");
     }
+    // Bimodal 1:50: eight large spheres in a dense cloud of 4,000 small ones (the cells are sized by the large).
+    let mut rng = Stream::new(6);
+    let mut positions: Vec<Vec3> = (0..8)
+        .map(|k| Vec3::new((k % 2) as f64, (k / 2 % 2) as f64, (k / 4) as f64) * 1.6)
+        .collect();
+    let mut radii = vec![1.0; 8];
+    for _ in 0..4000 {
+        positions.push(Vec3::from_fn(|_, _| 0.4 + 0.8 * rng.next_f64()));
+        radii.push(0.02);
+    }
+    let brute = brute_force_pairs(&positions, &radii);
+    assert!(brute.len() > 4000, "{} pairs", brute.len());
+    assert_eq!(
+        CellGrid::build(&positions, &radii).pairs(&positions, &radii),
+        brute
+    );
     // A dispersed scene: one sphere far away forces coarser cells; still exact.
-    let mut positions: Vec<Vec3> = (0..200)
+    positions = (0..200)
         .map(|k| {
             Vec3::new(
                 (k % 10) as f64 * 1.5,

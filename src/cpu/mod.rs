@@ -451,6 +451,29 @@ impl Engine for CpuEngine {
             dt_crit: self.dt_crit,
         };
         crate::engine::check_domain(&self.domain, clock, self.spheres.position.iter().copied())?;
+        let s = &self.spheres;
+        let mut deepest = vec![0.0f64; s.len()];
+        for c in &self.contacts {
+            let (i, j) = (c.i as usize, c.j as usize);
+            deepest[i] = deepest[i].max(c.record.overlap / s.radius[i]);
+            deepest[j] = deepest[j].max(c.record.overlap / s.radius[j]);
+        }
+        for c in &self.wall_contacts {
+            let i = c.sphere as usize;
+            deepest[i] = deepest[i].max(c.record.overlap / s.radius[i]);
+        }
+        crate::engine::check_motion(
+            clock,
+            (0..s.len()).map(|i| {
+                if s.fixed[i] {
+                    0.0
+                } else {
+                    s.velocity[i].norm()
+                }
+            }),
+            deepest.into_iter(),
+            s.radius.iter().copied().fold(f64::INFINITY, f64::min),
+        )?;
         let rows = if spheres {
             let z = self.coordination();
             let s = &self.spheres;

@@ -1156,6 +1156,21 @@ impl Engine for GpuEngine {
             clock,
             (0..self.n as usize).map(|i| v3(&pos[i]) + v3(&pos_lo[i])),
         )?;
+        let n = self.n as usize;
+        crate::engine::check_motion(
+            clock,
+            (0..n).map(|i| {
+                if self.fixed[i] {
+                    0.0
+                } else {
+                    v3(&vel[i]).norm()
+                }
+            }),
+            (0..n).map(|i| diag[i][1] as f64 / pos[i][3] as f64),
+            (0..n)
+                .map(|i| pos[i][3] as f64)
+                .fold(f64::INFINITY, f64::min),
+        )?;
         // Sphere–sphere contacts are seen from both partners, wall contacts once.
         let status: GpuStatus = bytemuck::pod_read_unaligned(&raw[8][..16]);
         let entries = status.contacts as f64;
