@@ -57,17 +57,21 @@ pub enum EngineError {
     Gpu(String),
 }
 
-/// The deepest overlap allowed, as a fraction of the smaller radius: a resolved impact stays far below it.
-pub const MAX_RELATIVE_OVERLAP: f64 = 0.5;
+/// The deepest overlap allowed, as a fraction of a sphere's radius: half a radius (a resolved impact stays far
+/// below it), or 1.5 times what the scene allows initially (`simulation.max_initial_overlap`) if that is more.
+pub fn overlap_limit(scene: &crate::scene::Scene) -> f64 {
+    (1.5 * scene.max_initial_overlap).max(0.5)
+}
 
 /// Impacts too fast for the step: a sphere that moves more than the smallest radius per step can pass through a
-/// partner unseen; an overlap deeper than `MAX_RELATIVE_OVERLAP` of a sphere's radius means an impact was not
-/// resolved. `overlap[i]` is sphere i's deepest overlap over its radius.
+/// partner unseen; an overlap deeper than `limit` (`overlap_limit`) of a moving sphere's radius means an impact
+/// was not resolved. `relative_overlaps[i]` is sphere i's deepest overlap over its radius (0 for fixed spheres).
 pub fn check_motion(
     clock: Clock,
     speeds: impl Iterator<Item = f64>,
     relative_overlaps: impl Iterator<Item = f64>,
     smallest_radius: f64,
+    limit: f64,
 ) -> Result<(), EngineError> {
     let err = |sphere: usize, detail: String| EngineError::TooFast {
         step: clock.step,
@@ -89,12 +93,10 @@ pub fn check_motion(
         }
     }
     for (i, o) in relative_overlaps.enumerate() {
-        if o > MAX_RELATIVE_OVERLAP {
+        if o > limit {
             return Err(err(
                 i,
-                format!(
-                    "overlaps a partner by {o:.3} of its radius (more than {MAX_RELATIVE_OVERLAP})"
-                ),
+                format!("overlaps a partner by {o:.3} of its radius (more than {limit})"),
             ));
         }
     }

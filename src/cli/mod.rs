@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod render;
 pub mod run;
+pub mod tradeoff;
 
 use crate::cpu;
 use crate::physics::material::MaterialModel;
@@ -46,6 +47,17 @@ enum Command {
     Check { scene: PathBuf },
     /// Print the GPU adapter, its limits and optional features.
     Info,
+    /// Measure accuracy against cost on a scene: time step, precision (f64 CPU, f32 GPU), neighbour skin;
+    /// writes tradeoff.csv and tradeoff.png.
+    Tradeoff {
+        scene: PathBuf,
+        /// Output directory [default: out/<scene name>-tradeoff].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Skip the GPU rows.
+        #[arg(long)]
+        no_gpu: bool,
+    },
     /// Draw a run's particle snapshots to PNG (headless, wgpu): the last one, --step N, or --every one.
     Render {
         /// A run's output directory, or one particles_NNNNNN.csv.
@@ -298,6 +310,50 @@ fn dispatch(command: Command) -> Result<(), String> {
                 print!("{}", bench::table(&results));
                 eprintln!("CSV: {}", csv.display());
             }
+            Ok(())
+        }
+        Command::Tradeoff { scene, out, no_gpu } => {
+            let s = scene::load(&scene).map_err(|e| e.to_string())?;
+            let stem = scene
+                .file_stem()
+                .and_then(|x| x.to_str())
+                .unwrap_or("scene");
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{stem}-tradeoff")));
+            std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let (rows, notes) = tradeoff::sweep(&s, !no_gpu)?;
+            crate::io::atomic_write(&dir.join("tradeoff.csv"), tradeoff::csv(&rows).as_bytes())
+                .map_err(|e| e.to_string())?;
+            tradeoff::plot(&rows, &dir.join("tradeoff.png"))?;
+            println!(
+                "{:<10} {:<40} {:>8} {:>6} {:>12} {:>10} {:>10} {:>10} {:>10}",
+                "axis",
+                "engine",
+                "dt/crit",
+                "skin",
+                "sim s/s",
+                "B/sphere",
+                "KE err",
+                "z err",
+                "residual"
+            );
+            for r in &rows {
+                println!(
+                    "{:<10} {:<40} {:>8} {:>6} {:>12.3e} {:>10.0} {:>10.2e} {:>10.2e} {:>10.2e}",
+                    r.axis,
+                    r.engine,
+                    r.dt_fraction,
+                    r.skin,
+                    r.speed,
+                    r.memory_bytes_per_sphere,
+                    r.kinetic_energy_error,
+                    r.coordination_error,
+                    r.energy_residual
+                );
+            }
+            for n in notes {
+                eprintln!("note: {n}");
+            }
+            eprintln!("{}: tradeoff.csv, tradeoff.png", dir.display());
             Ok(())
         }
         Command::Info => {

@@ -115,6 +115,8 @@ pub struct CpuEngine {
     domain: crate::scene::Domain,
     /// Any contact with friction (else no history is carried and no moment summed).
     friction: bool,
+    /// `engine::overlap_limit` of the scene.
+    overlap_limit: f64,
 }
 
 impl CpuEngine {
@@ -192,6 +194,7 @@ impl CpuEngine {
             report: Energies::default(),
             domain: scene.domain,
             friction: scene.has_friction(),
+            overlap_limit: crate::engine::overlap_limit(scene),
         }
     }
 
@@ -471,8 +474,12 @@ impl Engine for CpuEngine {
                     s.velocity[i].norm()
                 }
             }),
-            deepest.into_iter(),
+            deepest
+                .iter()
+                .zip(&s.fixed)
+                .map(|(d, f)| if *f { 0.0 } else { *d }),
             s.radius.iter().copied().fold(f64::INFINITY, f64::min),
+            self.overlap_limit,
         )?;
         let rows = if spheres {
             let z = self.coordination();

@@ -162,6 +162,8 @@ pub struct GpuEngine {
     recorded_step: Option<u64>,
     n_walls: usize,
     domain: crate::scene::Domain,
+    /// `engine::overlap_limit` of the scene.
+    overlap_limit: f64,
     /// Wall point at t = 0, normal and velocity (f64, for the contact geometry).
     wall_geometry: Vec<(Vec3, Vec3, Vec3)>,
     stages: Stages,
@@ -457,6 +459,7 @@ impl GpuEngine {
             recorded_step: None,
             n_walls: nw,
             domain: scene.domain,
+            overlap_limit: crate::engine::overlap_limit(scene),
             wall_geometry: scene
                 .walls
                 .iter()
@@ -1166,10 +1169,17 @@ impl Engine for GpuEngine {
                     v3(&vel[i]).norm()
                 }
             }),
-            (0..n).map(|i| diag[i][1] as f64 / pos[i][3] as f64),
+            (0..n).map(|i| {
+                if self.fixed[i] {
+                    0.0
+                } else {
+                    diag[i][1] as f64 / pos[i][3] as f64
+                }
+            }),
             (0..n)
                 .map(|i| pos[i][3] as f64)
                 .fold(f64::INFINITY, f64::min),
+            self.overlap_limit,
         )?;
         // Sphere–sphere contacts are seen from both partners, wall contacts once.
         let status: GpuStatus = bytemuck::pod_read_unaligned(&raw[8][..16]);

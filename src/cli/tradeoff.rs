@@ -1,0 +1,365 @@
+//! `wgdem tradeoff`: the price of speed in accuracy, measured on a user's scene. Sweeps the time step (as a
+//! fraction of critical), the precision (f64 CPU, f32 GPU) and the neighbour-list skin, each run against the f64
+//! CPU run at the smallest step; writes `tradeoff.csv` and `tradeoff.png` (plotters).
+use crate::cpu::CpuEngine;
+use crate::engine::Engine;
+use crate::gpu::{GpuContext, GpuEngine};
+use crate::scene::Scene;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// The time steps swept, as fractions of the critical step.
+pub const DT_FRACTIONS: [f64; 6] = [0.02, 0.05, 0.1, 0.2, 0.5, 0.8];
+/// The neighbour-list skins swept, in units of the largest diameter (0: rebuilt every step).
+pub const SKINS: [f64; 4] = [0.0, 0.05, 0.2, 0.5];
+/// Observations per run (at the same simulated times in every run).
+const SAMPLES: usize = 20;
+
+/// One setting and what it cost and got wrong.
+#[derive(Clone, Debug, Serialize)]
+pub struct TradeoffRow {
+    /// "dt", "precision" or "skin".
+    pub axis: String,
+    pub engine: String,
+    pub dt_fraction: f64,
+    /// Verlet skin over the largest diameter (CPU; the GPU rebuilds its lists every step).
+    pub skin: f64,
+    pub steps: u64,
+    pub particle_steps_per_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub speed: f64,
+    pub memory_bytes_per_sphere: f64,
+    /// max_t |KE(t) - KE_ref(t)| / max_t KE_ref(t) over the samples.
+    pub kinetic_energy_error: f64,
+    /// |z - z_ref| / z_ref of the mean coordination number at the end.
+    pub coordination_error: f64,
+    /// Largest energy-balance residual over the energy in play (CPU; NaN where the engine does not track it).
+    pub energy_residual: f64,
+}
+
+struct Trace {
+    kinetic: Vec<f64>,
+    coordination: f64,
+    residual: f64,
+    particle_steps_per_s: f64,
+    speed: f64,
+    memory: f64,
+    steps: u64,
+}
+
+/// The scene with dt = fraction x dt_crit and the skin given (`None`: the scene's), for the same duration.
+fn variant(scene: &Scene, fraction: f64, skin: Option<f64>) -> Scene {
+    let duration = scene.steps as f64 * scene.dt;
+    let mut s = scene.clone();
+    s.dt = fraction * scene.dt_crit;
+    s.steps = (duration / s.dt).round().max(1.0) as u64;
+    if let Some(k) = skin {
+        let d = 2.0 * scene.spheres.iter().map(|b| b.radius).fold(0.0, f64::max);
+        s.skin = k * d;
+    }
+    s
+}
+
+fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
+    let n = scene.spheres.len().max(1) as f64;
+    let marks: Vec<u64> = (0..=SAMPLES)
+        .map(|k| (k as f64 / SAMPLES as f64 * scene.steps as f64).round() as u64)
+        .collect();
+    let mut kinetic = Vec::new();
+    let (mut residual, mut coordination, mut first) = (0.0f64, 0.0, None);
+    let start = Instant::now();
+    for k in 0..=scene.steps {
+        engine.step_one().map_err(|e| e.to_string())?;
+        if marks.contains(&k) {
+            let last = k == scene.steps;
+            let obs = engine.observe(last).map_err(|e| e.to_string())?;
+            let e = obs.energies;
+            kinetic.push(e.kinetic + e.rotational);
+            let (total0, pot0) = *first.get_or_insert((e.total(), e.potential));
+            // NaN (not tracked, as on the GPU) stays NaN.
+            let r = (e.total() - total0).abs() / e.scale(pot0).max(1e-300);
+            residual = if r.is_nan() {
+                f64::NAN
+            } else {
+                residual.max(r)
+            };
+            if last {
+                coordination = obs
+                    .spheres
+                    .iter()
+                    .map(|r| r.coordination as f64)
+                    .sum::<f64>()
+                    / n;
+            }
+        }
+        if k < scene.steps {
+            engine.step_two();
+        }
+    }
+    let wall = start.elapsed().as_secs_f64().max(1e-9);
+    Ok(Trace {
+        kinetic,
+        coordination,
+        residual,
+        particle_steps_per_s: n * (scene.steps + 1) as f64 / wall,
+        speed: scene.steps as f64 * scene.dt / wall,
+        memory: engine.memory_bytes() as f64 / n,
+        steps: scene.steps,
+    })
+}
+
+fn row(
+    axis: &str,
+    engine: &str,
+    fraction: f64,
+    skin: f64,
+    t: &Trace,
+    reference: &Trace,
+) -> TradeoffRow {
+    let peak = reference
+        .kinetic
+        .iter()
+        .copied()
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let ke = t
+        .kinetic
+        .iter()
+        .zip(&reference.kinetic)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / peak;
+    TradeoffRow {
+        axis: axis.into(),
+        engine: engine.into(),
+        dt_fraction: fraction,
+        skin,
+        steps: t.steps,
+        particle_steps_per_s: t.particle_steps_per_s,
+        speed: t.speed,
+        memory_bytes_per_sphere: t.memory,
+        kinetic_energy_error: ke,
+        coordination_error: if reference.coordination > 0.0 {
+            (t.coordination - reference.coordination).abs() / reference.coordination
+        } else {
+            (t.coordination - reference.coordination).abs()
+        },
+        energy_residual: t.residual,
+    }
+}
+
+/// Run the sweep. `gpu`: also on the GPU engine (f32) when an adapter is present. Returns the rows and notes.
+pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>), String> {
+    let mut notes = Vec::new();
+    let default_skin =
+        scene.skin / (2.0 * scene.spheres.iter().map(|b| b.radius).fold(0.0, f64::max)).max(1e-300);
+    let cpu = |s: &Scene| trace(s, Box::new(CpuEngine::new(s)));
+    let reference = cpu(&variant(scene, DT_FRACTIONS[0], None))?;
+    let mut rows = Vec::new();
+    for &f in &DT_FRACTIONS {
+        let t = if f == DT_FRACTIONS[0] {
+            cpu(&variant(scene, f, None))?
+        } else {
+            match cpu(&variant(scene, f, None)) {
+                Ok(t) => t,
+                Err(e) => {
+                    notes.push(format!("cpu at dt = {f} dt_crit stopped: {e}"));
+                    continue;
+                }
+            }
+        };
+        rows.push(row("dt", "cpu f64", f, default_skin, &t, &reference));
+    }
+    for &k in &SKINS {
+        let t = cpu(&variant(scene, 0.1, Some(k)))?;
+        rows.push(row("skin", "cpu f64", 0.1, k, &t, &reference));
+    }
+    if gpu {
+        match GpuContext::new() {
+            Ok(ctx) => {
+                let name = format!("gpu f32 ({})", ctx.info.name);
+                if ctx.is_software() {
+                    notes.push(format!(
+                        "{}: a software adapter; its speed is not GPU speed",
+                        ctx.info.name
+                    ));
+                }
+                if !ctx.adapter.features().contains(wgpu::Features::SHADER_F64) {
+                    notes.push("the adapter has no SHADER_F64; there is no f64 GPU run".into());
+                } else {
+                    notes.push(
+                        "wgdem has no f64 GPU kernels yet: the f64 rows are the CPU engine's"
+                            .into(),
+                    );
+                }
+                drop(ctx);
+                for &f in &DT_FRACTIONS {
+                    let s = variant(scene, f, None);
+                    let ctx = GpuContext::new().map_err(|e| e.to_string())?;
+                    let engine = GpuEngine::new(&s, ctx).map_err(|e| e.to_string())?;
+                    match trace(&s, Box::new(engine)) {
+                        Ok(t) => rows.push(row("precision", &name, f, 0.0, &t, &reference)),
+                        Err(e) => notes.push(format!("gpu at dt = {f} dt_crit stopped: {e}")),
+                    }
+                }
+            }
+            Err(e) => notes.push(format!("no GPU adapter, no f32 rows: {e}")),
+        }
+    }
+    Ok((rows, notes))
+}
+
+pub fn csv(rows: &[TradeoffRow]) -> String {
+    let mut out = String::from(
+        "axis,engine,dt_fraction,skin,steps,particle_steps_per_s,simulated_s_per_s,memory_bytes_per_sphere,kinetic_energy_error,coordination_error,energy_residual\n",
+    );
+    for r in rows {
+        out += &format!(
+            "{},\"{}\",{},{},{},{:e},{:e},{:.0},{:e},{:e},{:e}\n",
+            r.axis,
+            r.engine,
+            r.dt_fraction,
+            r.skin,
+            r.steps,
+            r.particle_steps_per_s,
+            r.speed,
+            r.memory_bytes_per_sphere,
+            r.kinetic_energy_error,
+            r.coordination_error,
+            r.energy_residual
+        );
+    }
+    out
+}
+
+/// A font for the plot's text, from the system's DejaVu (plotters draws no text without one).
+fn register_font() -> bool {
+    for path in [
+        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/TTF/DejaVuSans.ttf",
+        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    ] {
+        if let Ok(bytes) = std::fs::read(path) {
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            if plotters::style::register_font(
+                "sans-serif",
+                plotters::style::FontStyle::Normal,
+                bytes,
+            )
+            .is_ok()
+            {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// Error against cost, log-log: the time-step sweep (CPU f64 and GPU f32) and the skin sweep; each point is labelled
+/// with its dt/dt_crit (or skin/d).
+pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let text = register_font();
+    // The reference itself (error 0) has no place on a log scale.
+    let rows: Vec<&TradeoffRow> = rows
+        .iter()
+        .filter(|r| r.kinetic_energy_error > 0.0)
+        .collect();
+    let pts: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r.speed.max(1e-300), r.kinetic_energy_error))
+        .collect();
+    if pts.is_empty() {
+        return Err(format!("{}: nothing to plot", path.display()));
+    }
+    let (x0, x1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(p.0), b.max(p.0))
+    });
+    let (y0, y1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(p.1), b.max(p.1))
+    });
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(20);
+    if text {
+        builder
+            .caption("kinetic-energy error against speed", ("sans-serif", 22))
+            .x_label_area_size(45)
+            .y_label_area_size(70);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(
+            (x0 / 2.0..x1 * 2.0).log_scale(),
+            (y0 / 3.0..(y1 * 3.0).max(y0 * 10.0)).log_scale(),
+        )
+        .map_err(|x| e(&x))?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc("simulated seconds per wall-clock second")
+            .y_desc("max |KE - KE_ref| / max KE_ref")
+            .x_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    let series: [(&str, &str, RGBColor); 3] = [
+        ("dt", "cpu f64, dt/dt_crit", BLUE),
+        ("precision", "gpu f32, dt/dt_crit", RED),
+        ("skin", "cpu f64, skin/d at dt = 0.1 dt_crit", GREEN),
+    ];
+    for (axis, label, colour) in series {
+        let p: Vec<(f64, f64, String)> = rows
+            .iter()
+            .zip(&pts)
+            .filter(|(r, _)| r.axis == axis)
+            .map(|(r, p)| {
+                let tag = if axis == "skin" {
+                    r.skin
+                } else {
+                    r.dt_fraction
+                };
+                (p.0, p.1, format!("{tag}"))
+            })
+            .collect();
+        if p.is_empty() {
+            continue;
+        }
+        let drawn = chart
+            .draw_series(LineSeries::new(p.iter().map(|q| (q.0, q.1)), colour))
+            .map_err(|x| e(&x))?;
+        if text {
+            drawn
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
+        chart
+            .draw_series(
+                p.iter()
+                    .map(|q| Circle::new((q.0, q.1), 4, colour.filled())),
+            )
+            .map_err(|x| e(&x))?;
+        if text {
+            chart
+                .draw_series(
+                    p.iter().map(|q| {
+                        Text::new(q.2.clone(), (q.0, q.1), ("sans-serif", 13).into_font())
+                    }),
+                )
+                .map_err(|x| e(&x))?;
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
