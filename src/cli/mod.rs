@@ -448,6 +448,34 @@ pub fn describe(s: &Scene) -> String {
             ""
         }
     );
+    let o = &s.output;
+    let formats: Vec<&str> = [
+        (o.vtk, "vtk"),
+        (o.lammps, "lammps"),
+        (o.contacts, "contacts"),
+    ]
+    .iter()
+    .filter(|f| f.0)
+    .map(|f| f.1)
+    .collect();
+    if !formats.is_empty() {
+        out += &format!("formats      {}
+", formats.join(", "));
+    }
+    for r in &o.regions {
+        out += &format!("measure      {}: {:?}\n", r.name, r.shape);
+    }
+    out += &format!(
+        "domain       {:?} to {:?} m\n",
+        s.domain.min.as_slice(),
+        s.domain.max.as_slice()
+    );
+    out += &format!(
+        "physics      friction {}, dashpots {}, local damping {} (what is absent is compiled out)\n",
+        s.has_friction(),
+        s.has_viscous_damping(),
+        s.has_local_damping()
+    );
     // Contacts per sphere are estimated at 6 (a settled packing has about 4.6 to 6 per sphere).
     let bytes = s.spheres.len() * (cpu::BYTES_PER_SPHERE + 6 * cpu::BYTES_PER_CONTACT / 2);
     out += &format!(
