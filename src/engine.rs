@@ -209,6 +209,10 @@ pub trait Engine {
     fn neighbour_builds(&self) -> u64 {
         0
     }
+    /// Device traffic of the current step (after `step_one`), per kernel, and its floor (GPU only).
+    fn traffic(&mut self) -> Option<(Vec<crate::gpu::traffic::KernelTraffic>, u64)> {
+        None
+    }
     /// Memory held by the engine's state [bytes] (device memory for the GPU).
     fn memory_bytes(&self) -> u64 {
         0

@@ -28,6 +28,12 @@ pub struct BenchResult {
     pub memory_bytes_per_sphere: f64,
     /// GPU only: compute dispatches per step.
     pub dispatches_per_step: Option<u32>,
+    /// GPU only: bytes moved per particle-step, counted from every kernel's buffer accesses (`gpu::traffic`),
+    /// and the floor (state read and written once, list entries and histories once).
+    pub bytes_per_particle_step: Option<f64>,
+    pub traffic_floor_per_particle_step: Option<f64>,
+    /// GPU only: the counted bytes of each kernel per particle-step.
+    pub traffic_by_kernel: Vec<(String, f64)>,
 }
 
 /// The lattice of the standard scene for N spheres: 25 layers, nx x ny columns (10k = 20 x 20, 100k = 50 x 80,
@@ -209,6 +215,22 @@ pub fn run(
         / n as f64;
     // After the run, so that grown contact lists count.
     let memory = engine.memory_bytes() as f64 / n as f64;
+    let mut traffic = (None, None, Vec::new());
+    if gpu {
+        engine.step_one().map_err(|e| e.to_string())?;
+        if let Some((kernels, floor)) = engine.traffic() {
+            let per = |b: u64| b as f64 / n as f64;
+            let total: u64 = kernels.iter().map(|k| k.read + k.write).sum();
+            traffic = (
+                Some(per(total)),
+                Some(per(floor)),
+                kernels
+                    .iter()
+                    .map(|k| (k.kernel.to_string(), per(k.read + k.write)))
+                    .collect(),
+            );
+        }
+    }
     Ok(BenchResult {
         backend,
         model: model.name().into(),
@@ -223,13 +245,16 @@ pub fn run(
         neighbour_rebuilds: engine.neighbour_builds() - rebuilds_before,
         memory_bytes_per_sphere: memory,
         dispatches_per_step: dispatches,
+        bytes_per_particle_step: traffic.0,
+        traffic_floor_per_particle_step: traffic.1,
+        traffic_by_kernel: traffic.2,
     })
 }
 
 /// The table `wgdem bench` prints.
 pub fn table(results: &[BenchResult]) -> String {
     let mut out = format!(
-        "{:<44} {:<12} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10}\n",
+        "{:<44} {:<12} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10} {:>10} {:>10}\n",
         "backend",
         "model",
         "N",
@@ -238,11 +263,14 @@ pub fn table(results: &[BenchResult]) -> String {
         "contacts",
         "rebuilds",
         "B/sphere",
-        "dispatch"
+        "dispatch",
+        "B/p-step",
+        "floor"
     );
+    let opt = |x: Option<f64>| x.map(|v| format!("{v:.0}")).unwrap_or_else(|| "-".into());
     for r in results {
         out += &format!(
-            "{:<44} {:<12} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10}\n",
+            "{:<44} {:<12} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10} {:>10} {:>10}\n",
             r.backend,
             r.model,
             r.n,
@@ -253,7 +281,9 @@ pub fn table(results: &[BenchResult]) -> String {
             r.memory_bytes_per_sphere,
             r.dispatches_per_step
                 .map(|d| d.to_string())
-                .unwrap_or_else(|| "-".into())
+                .unwrap_or_else(|| "-".into()),
+            opt(r.bytes_per_particle_step),
+            opt(r.traffic_floor_per_particle_step)
         );
     }
     out
@@ -262,11 +292,11 @@ pub fn table(results: &[BenchResult]) -> String {
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
     let mut out = String::from(
-        "backend,model,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step\n",
+        "backend,model,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step\n",
     );
     for r in results {
         out += &format!(
-            "\"{}\",{},{},{},{},{},{},{:e},{},{},{},{}\n",
+            "\"{}\",{},{},{},{},{},{},{:e},{},{},{},{},{},{}\n",
             r.backend,
             r.model,
             r.n,
@@ -280,6 +310,12 @@ pub fn csv(results: &[BenchResult]) -> String {
             r.memory_bytes_per_sphere,
             r.dispatches_per_step
                 .map(|d| d.to_string())
+                .unwrap_or_default(),
+            r.bytes_per_particle_step
+                .map(|d| format!("{d:.1}"))
+                .unwrap_or_default(),
+            r.traffic_floor_per_particle_step
+                .map(|d| format!("{d:.1}"))
                 .unwrap_or_default()
         );
     }

@@ -459,8 +459,11 @@ pub fn describe(s: &Scene) -> String {
     .map(|f| f.1)
     .collect();
     if !formats.is_empty() {
-        out += &format!("formats      {}
-", formats.join(", "));
+        out += &format!(
+            "formats      {}
+",
+            formats.join(", ")
+        );
     }
     for r in &o.regions {
         out += &format!("measure      {}: {:?}\n", r.name, r.shape);

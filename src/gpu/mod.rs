@@ -11,6 +11,7 @@ pub mod layout;
 pub mod render;
 pub mod scan;
 pub mod shader;
+pub mod traffic;
 
 use crate::Vec3;
 use crate::cpu::{ContactStats, Energies};
@@ -1039,6 +1040,43 @@ impl GpuEngine {
         Ok(rows)
     }
 
+    /// The traffic of the current step (after step one), counted per kernel, and its floor
+    /// (`gpu::traffic`): the list sizes and the cell populations the contact search visits are read back.
+    pub fn traffic(&mut self) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
+        let out = self.read_lists()?;
+        let [dx, dy, dz, _] = self.params.grid_dims;
+        let pop = |x: i64, y: i64, z: i64| -> u64 {
+            if x < 0 || y < 0 || z < 0 || x >= dx as i64 || y >= dy as i64 || z >= dz as i64 {
+                return 0;
+            }
+            let c = (x + dx as i64 * (y + dy as i64 * z)) as usize;
+            (out.cell_start[c + 1] - out.cell_start[c]) as u64
+        };
+        let mut candidates = 0;
+        for &c in &out.cell_of {
+            let c = c as i64;
+            let (x, y, z) = (
+                c % dx as i64,
+                c / dx as i64 % dy as i64,
+                c / (dx as i64 * dy as i64),
+            );
+            for k in 0..27 {
+                candidates += pop(x + k % 3 - 1, y + k / 3 % 3 - 1, z + k / 9 - 1);
+            }
+        }
+        let shape = traffic::StepShape {
+            spheres: self.n as u64,
+            entries: out.partners.len() as u64,
+            cells: self.cells as u64,
+            walls: self.n_walls as u64,
+            candidates,
+        };
+        Ok((
+            traffic::per_step(shape, self.features),
+            traffic::floor(shape, self.features),
+        ))
+    }
+
     pub fn params(&self) -> &GpuParams {
         &self.params
     }
@@ -1196,6 +1234,10 @@ impl Engine for GpuEngine {
 
     fn record_next_step(&mut self) {
         self.recording = self.record.any();
+    }
+
+    fn traffic(&mut self) -> Option<(Vec<traffic::KernelTraffic>, u64)> {
+        GpuEngine::traffic(self).ok()
     }
 
     fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError> {
