@@ -264,20 +264,10 @@ impl GpuEngine {
         let r_max = scene.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
         // The grid covers the initial spheres and the wall points, plus a diameter; spheres leaving it are
         // clamped into its boundary cells (still found, only slower).
-        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
-        for p in scene
-            .spheres
-            .iter()
-            .map(|s| s.position)
-            .chain(scene.walls.iter().map(|w| w.point))
-        {
-            lo = lo.inf(&p);
-            hi = hi.sup(&p);
-        }
-        if n == 0 {
-            lo = Vec3::zeros();
-            hi = Vec3::zeros();
-        }
+        let (mut lo, mut hi) = match crate::scene::point_bounds(&scene.spheres, &scene.walls) {
+            Some(b) if n > 0 => b,
+            _ => (Vec3::zeros(), Vec3::zeros()),
+        };
         lo -= Vec3::repeat(2.0 * r_max);
         hi += Vec3::repeat(2.0 * r_max);
         let extent = hi - lo;

@@ -118,19 +118,9 @@ pub fn wall_corners(wall: &crate::scene::Wall, time: f64, centre: Vec3, half: f6
 
 /// The centre and half-size used to draw infinite planes: the box of the initial spheres and wall points.
 pub fn scene_extent(scene: &Scene) -> (Vec3, f64) {
-    let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
-    for p in scene
-        .spheres
-        .iter()
-        .map(|s| s.position)
-        .chain(scene.walls.iter().map(|w| w.point))
-    {
-        lo = lo.inf(&p);
-        hi = hi.sup(&p);
-    }
-    if !lo.x.is_finite() {
+    let Some((lo, hi)) = crate::scene::point_bounds(&scene.spheres, &scene.walls) else {
         return (Vec3::zeros(), 1.0);
-    }
+    };
     let r = scene.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
     (
         0.5 * (lo + hi),

@@ -148,6 +148,16 @@ pub struct Scene {
     pub domain: Domain,
 }
 
+/// The box of the sphere centres and wall points (None when there are neither).
+pub fn point_bounds(spheres: &[SphereInit], walls: &[Wall]) -> Option<(Vec3, Vec3)> {
+    let mut points = spheres
+        .iter()
+        .map(|s| s.position)
+        .chain(walls.iter().map(|w| w.point));
+    let first = points.next()?;
+    Some(points.fold((first, first), |(lo, hi), p| (lo.inf(&p), hi.sup(&p))))
+}
+
 /// An axis-aligned box spheres must stay in.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Domain {
@@ -160,21 +170,12 @@ impl Domain {
     /// (initial speed and gravity) could take a sphere over the whole run, plus ten times the box's size (or ten
     /// diameters). A sphere outside it has been thrown out by an unstable step or passed through a wall.
     pub fn around(spheres: &[SphereInit], walls: &[Wall], gravity: Vec3, duration: f64) -> Domain {
-        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
-        for p in spheres
-            .iter()
-            .map(|s| s.position)
-            .chain(walls.iter().map(|w| w.point))
-        {
-            lo = lo.inf(&p);
-            hi = hi.sup(&p);
-        }
-        if !lo.x.is_finite() {
+        let Some((lo, hi)) = point_bounds(spheres, walls) else {
             return Domain {
                 min: Vec3::repeat(f64::NEG_INFINITY),
                 max: Vec3::repeat(f64::INFINITY),
             };
-        }
+        };
         let d_max = 2.0 * spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
         let v_max = spheres
             .iter()
