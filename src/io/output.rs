@@ -128,7 +128,6 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
 #[derive(Debug)]
 pub struct Series {
     path: PathBuf,
-    header: String,
     text: String,
 }
 
@@ -138,7 +137,6 @@ impl Series {
         Series {
             path: dir.join("series.csv"),
             text: format!("{header}\n"),
-            header,
         }
     }
 
@@ -149,8 +147,7 @@ impl Series {
             path: path.clone(),
             source,
         })?;
-        let header = series_header(scene);
-        let mut kept = format!("{header}\n");
+        let mut kept = format!("{}\n", series_header(scene));
         for line in text.lines().skip(1) {
             let row_step = line.split(',').nth(1).and_then(|s| s.parse::<u64>().ok());
             if row_step.is_some_and(|s| s < step) {
@@ -158,16 +155,7 @@ impl Series {
                 kept.push('\n');
             }
         }
-        Ok(Series {
-            path,
-            header,
-            text: kept,
-        })
-    }
-
-    /// The header this series writes.
-    pub fn header(&self) -> &str {
-        &self.header
+        Ok(Series { path, text: kept })
     }
 
     /// One row: the common columns, then `extras` (see `series_extras`).

@@ -11,6 +11,22 @@ use vtkio::model::{
     VertexNumbers, Vtk,
 };
 
+/// xyz of each vector, one after the other.
+fn flat3(v: impl Iterator<Item = Vec3>) -> Vec<f64> {
+    v.flat_map(|p| [p.x, p.y, p.z]).collect()
+}
+
+/// `count` cells of one type, each of `per_cell` consecutive points.
+fn cells(count: usize, per_cell: u64, kind: CellType) -> Cells {
+    Cells {
+        cell_verts: VertexNumbers::XML {
+            connectivity: (0..per_cell * count as u64).collect(),
+            offsets: (1..=count as u64).map(|k| per_cell * k).collect(),
+        },
+        types: vec![kind; count],
+    }
+}
+
 /// Write the spheres of an observation as `particles_NNNNNN.vtu` (atomically) and add it to `particles.pvd`.
 pub fn write_snapshot(
     dir: &Path,
@@ -18,27 +34,13 @@ pub fn write_snapshot(
     obs: &Observation,
 ) -> Result<PathBuf, OutputError> {
     let n = obs.spheres.len();
-    let flat = |f: &dyn Fn(&crate::engine::SphereRow) -> crate::Vec3| -> Vec<f64> {
-        obs.spheres
-            .iter()
-            .flat_map(|r| {
-                let v = f(r);
-                [v.x, v.y, v.z]
-            })
-            .collect()
-    };
+    let flat = |f: &dyn Fn(&crate::engine::SphereRow) -> Vec3| flat3(obs.spheres.iter().map(f));
     let radius: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
     let material: Vec<i32> = scene.spheres.iter().map(|s| s.material as i32).collect();
     let coordination: Vec<i32> = obs.spheres.iter().map(|r| r.coordination as i32).collect();
     let piece = UnstructuredGridPiece {
         points: flat(&|r| r.position).into(),
-        cells: Cells {
-            cell_verts: VertexNumbers::XML {
-                connectivity: (0..n as u64).collect(),
-                offsets: (1..=n as u64).collect(),
-            },
-            types: vec![CellType::Vertex; n],
-        },
+        cells: cells(n, 1, CellType::Vertex),
         data: Attributes {
             point: vec![
                 Attribute::scalars("radius", 1).with_data(radius),
@@ -144,24 +146,15 @@ pub fn write_walls(
             points.extend([c.x, c.y, c.z]);
         }
     }
-    let flat = |v: &mut dyn Iterator<Item = Vec3>| -> Vec<f64> {
-        v.flat_map(|f| [f.x, f.y, f.z]).collect()
-    };
     let piece = UnstructuredGridPiece {
         points: points.into(),
-        cells: Cells {
-            cell_verts: VertexNumbers::XML {
-                connectivity: (0..4 * nw as u64).collect(),
-                offsets: (1..=nw as u64).map(|k| 4 * k).collect(),
-            },
-            types: vec![CellType::Quad; nw],
-        },
+        cells: cells(nw, 4, CellType::Quad),
         data: Attributes {
             point: Vec::new(),
             cell: vec![
-                Attribute::vectors("force").with_data(flat(&mut wall_force.iter().copied())),
+                Attribute::vectors("force").with_data(flat3(wall_force.iter().copied())),
                 Attribute::vectors("velocity")
-                    .with_data(flat(&mut scene.walls.iter().map(|w| w.velocity))),
+                    .with_data(flat3(scene.walls.iter().map(|w| w.velocity))),
                 Attribute::scalars("wall", 1).with_data((0..nw as i32).collect::<Vec<i32>>()),
             ],
         },
@@ -188,13 +181,7 @@ pub fn write_contacts(
     }
     let piece = UnstructuredGridPiece {
         points: points.into(),
-        cells: Cells {
-            cell_verts: VertexNumbers::XML {
-                connectivity: (0..2 * m as u64).collect(),
-                offsets: (1..=m as u64).map(|k| 2 * k).collect(),
-            },
-            types: vec![CellType::Line; m],
-        },
+        cells: cells(m, 2, CellType::Line),
         data: Attributes {
             point: Vec::new(),
             cell: vec![
@@ -204,15 +191,8 @@ pub fn write_contacts(
                         .map(|c| c.normal_force())
                         .collect::<Vec<f64>>(),
                 ),
-                Attribute::vectors("shear_force").with_data(
-                    contacts
-                        .iter()
-                        .flat_map(|c| {
-                            let f = c.shear_force();
-                            [f.x, f.y, f.z]
-                        })
-                        .collect::<Vec<f64>>(),
-                ),
+                Attribute::vectors("shear_force")
+                    .with_data(flat3(contacts.iter().map(|c| c.shear_force()))),
                 Attribute::scalars("overlap", 1)
                     .with_data(contacts.iter().map(|c| c.overlap).collect::<Vec<f64>>()),
                 Attribute::scalars("sliding", 1).with_data(
