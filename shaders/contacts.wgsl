@@ -7,18 +7,18 @@
 //! include shared/grid.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
 @group(0) @binding(2) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read> sorted: array<u32>;
 // n + 1 entries: counts, scanned in place into offsets (entry n = total).
 @group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
 @group(0) @binding(5) var<storage, read_write> partners: array<u32>;
-@group(0) @binding(6) var<storage, read_write> history: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> history: array<vec4<real>>;
 @group(0) @binding(7) var<storage, read> old_offsets: array<u32>;
 @group(0) @binding(8) var<storage, read> old_partners: array<u32>;
-@group(0) @binding(9) var<storage, read> old_history: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> old_history: array<vec4<real>>;
 @group(0) @binding(10) var<storage, read_write> status: Status;
-@group(0) @binding(11) var<storage, read> pos_lo: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read> pos_lo: array<vec4<real>>;
 
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
 // stand-ins (Rust `gpu::Features`).
@@ -122,7 +122,7 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
                 hi = mid;
             }
         }
-        var h = vec4<f32>(0.0);
+        var h = vec4<real>(0.0);
         if (lo < oe && old_partners[lo] == j) {
             h = old_history[lo];
         }

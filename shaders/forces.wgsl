@@ -7,38 +7,38 @@
 // Twin of Rust `gpu::layout::GpuWall`.
 struct Wall {
     // xyz = position at t = 0.
-    origin: vec4<f32>,
+    origin: vec4<real>,
     // xyz = unit normal into the domain.
-    normal: vec4<f32>,
+    normal: vec4<real>,
     // xyz = constant velocity.
-    velocity: vec4<f32>,
+    velocity: vec4<real>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read> vel: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read> spin: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> props: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
+@group(0) @binding(2) var<storage, read> vel: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read> spin: array<vec4<real>>;
+@group(0) @binding(4) var<storage, read> props: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read> material: array<u32>;
 // The scene's tables as vec4 rows (one buffer, so that the stage fits 16 storage bindings): n_materials^2 sphere
 // laws then n_materials * n_walls wall laws (2 rows each, Rust `GpuLaw`), then the walls (3 rows each, `GpuWall`).
-@group(0) @binding(6) var<storage, read> tables: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> tables: array<vec4<real>>;
 // Per-contact forces, kept by the recording variant (Rust `GpuEngine::contacts`): with RECORD_PAIRS, one row per
 // list entry (xyz = force on the partner with the higher id, w = 1 when sliding); with RECORD_WALLS, after them,
 // one row per sphere and wall (xyz = force on the sphere, w = 0 no contact, 1 sticking, 2 sliding).
-@group(0) @binding(7) var<storage, read_write> record: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> record: array<vec4<real>>;
 @group(0) @binding(8) var<storage, read> offsets: array<u32>;
 @group(0) @binding(9) var<storage, read> partners: array<u32>;
-@group(0) @binding(10) var<storage, read_write> history: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> history: array<vec4<real>>;
 // n * n_walls entries: xyz = shear history, w = 1 while in contact.
-@group(0) @binding(11) var<storage, read_write> wall_history: array<vec4<f32>>;
-@group(0) @binding(12) var<storage, read_write> force: array<vec4<f32>>;
-@group(0) @binding(13) var<storage, read_write> torque: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> wall_history: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read_write> force: array<vec4<real>>;
+@group(0) @binding(13) var<storage, read_write> torque: array<vec4<real>>;
 // x = contacts, y = largest overlap, z = largest normal force, w = strain energy share.
-@group(0) @binding(14) var<storage, read_write> diag: array<vec4<f32>>;
+@group(0) @binding(14) var<storage, read_write> diag: array<vec4<real>>;
 @group(0) @binding(15) var<storage, read> status: StatusView;
 // Low parts of the positions (see `separation`).
-@group(0) @binding(16) var<storage, read> pos_lo: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read> pos_lo: array<vec4<real>>;
 
 // Keep per-contact forces in `record` for the contact network, the measurements and the wall forces; compiled out
 // of the variant that runs on the steps nobody observes.
@@ -62,11 +62,11 @@ fn wall_record_base() -> u32 {
 
 const FIXED: u32 = 0x80000000u;
 
-fn relative_velocity(vi: vec3<f32>, wi: vec3<f32>, vj: vec3<f32>, wj: vec3<f32>, n: vec3<f32>, arm_i: f32, arm_j: f32) -> vec3<f32> {
+fn relative_velocity(vi: vec3<real>, wi: vec3<real>, vj: vec3<real>, wj: vec3<real>, n: vec3<real>, arm_i: real, arm_j: real) -> vec3<real> {
     return (vj + cross(wj, -n * arm_j)) - (vi + cross(wi, n * arm_i));
 }
 
-fn effective_mass(i: u32, j: u32) -> f32 {
+fn effective_mass(i: u32, j: u32) -> real {
     let mi = props[i].z;
     let mj = props[j].z;
     let fi = (material[i] & FIXED) != 0u;
@@ -89,11 +89,11 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (me >= params.n) {
         return;
     }
-    let dt = params.gravity.w;
+    let dt = time_step();
     let nm = params.n_materials;
-    var f = vec3<f32>(0.0);
-    var t = vec3<f32>(0.0);
-    var d = vec4<f32>(0.0);
+    var f = vec3<real>(0.0);
+    var t = vec3<real>(0.0);
+    var d = vec4<real>(0.0);
     for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
         let other = partners[k];
         let i = min(me, other);
@@ -109,16 +109,16 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
         let law = law_at((material[i] & ~FIXED) * nm + (material[j] & ~FIXED));
-        var before = vec3<f32>(0.0);
+        var before = vec3<real>(0.0);
         if (FRICTION) {
             before = history[k].xyz;
         }
         let out = contact_force(law, geo, before, dt);
         if (FRICTION) {
-            history[k] = vec4<f32>(out.shear, 0.0);
+            history[k] = vec4<real>(out.shear, 0.0);
         }
         if (RECORD_PAIRS) {
-            record[k] = vec4<f32>(out.force_on_j, select(0.0, 1.0, out.sliding));
+            record[k] = vec4<real>(out.force_on_j, select(real(0.0), real(1.0), out.sliding));
         }
         if (me == j) {
             f = f + out.force_on_j;
@@ -131,11 +131,11 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
                 t = t + cross(n * arm_i, -out.force_on_j);
             }
         }
-        d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * out.strain_energy);
+        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * out.strain_energy);
     }
     let p = pos[me];
     let mat = material[me] & ~FIXED;
-    let time = f32(status.step) * dt;
+    let time = real(status.step) * dt;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
         let wall = wall_at(w);
         let n = wall.normal.xyz;
@@ -145,35 +145,35 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let slot = me * params.n_walls + w;
         if (overlap <= 0.0) {
             if (FRICTION) {
-                wall_history[slot] = vec4<f32>(0.0);
+                wall_history[slot] = vec4<real>(0.0);
             }
             if (RECORD_WALLS) {
-                record[wall_record_base() + slot] = vec4<f32>(0.0);
+                record[wall_record_base() + slot] = vec4<real>(0.0);
             }
             continue;
         }
         let arm = p.w - 0.5 * overlap;
-        let u = relative_velocity(wall.velocity.xyz, vec3<f32>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
+        let u = relative_velocity(wall.velocity.xyz, vec3<real>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz, n) * dt, p.w, props[me].z);
         let law = law_at(nm * nm + mat * params.n_walls + w);
-        var before = vec3<f32>(0.0);
+        var before = vec3<real>(0.0);
         if (FRICTION && wall_history[slot].w > 0.5) {
             before = wall_history[slot].xyz;
         }
         let out = contact_force(law, geo, before, dt);
         if (FRICTION) {
-            wall_history[slot] = vec4<f32>(out.shear, 1.0);
+            wall_history[slot] = vec4<real>(out.shear, 1.0);
         }
         if (RECORD_WALLS) {
-            record[wall_record_base() + slot] = vec4<f32>(out.force_on_j, select(1.0, 2.0, out.sliding));
+            record[wall_record_base() + slot] = vec4<real>(out.force_on_j, select(real(1.0), real(2.0), out.sliding));
         }
         f = f + out.force_on_j;
         if (FRICTION) {
             t = t + cross(-n * arm, out.force_on_j);
         }
-        d = vec4<f32>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy);
+        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy);
     }
-    force[me] = vec4<f32>(f, 0.0);
-    torque[me] = vec4<f32>(t, 0.0);
+    force[me] = vec4<real>(f, 0.0);
+    torque[me] = vec4<real>(t, 0.0);
     diag[me] = d;
 }

@@ -4,7 +4,7 @@
 //! include shared/grid.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
 @group(0) @binding(2) var<storage, read_write> cell_of: array<u32>;
 // ncells + 1 counters: first the counts (scanned into cell_start), then cleared and reused as fill counters.
 @group(0) @binding(3) var<storage, read_write> cell_count: array<atomic<u32>>;

@@ -5,23 +5,23 @@
 //! include shared/contact.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;
 // xyz = velocity at t - dt/2 (t + dt/2 after step one); w = 1 / inertial mass.
-@group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read_write> vel: array<vec4<real>>;
 // xyz = spin; w = 1 / moment of inertia.
-@group(0) @binding(3) var<storage, read_write> spin: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> spin: array<vec4<real>>;
 // The velocities and spins at t - dt/2, kept by step one for the outputs at t.
-@group(0) @binding(4) var<storage, read_write> vel_before: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> spin_before: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read> force: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read> torque: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> vel_before: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read_write> spin_before: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read> force: array<vec4<real>>;
+@group(0) @binding(7) var<storage, read> torque: array<vec4<real>>;
 // x = gravitational mass, y = local damping alpha, z = inertial mass, w = inertia.
-@group(0) @binding(8) var<storage, read> props: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> props: array<vec4<real>>;
 @group(0) @binding(9) var<storage, read> material: array<u32>;
-@group(0) @binding(10) var<storage, read_write> orient: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> orient: array<vec4<real>>;
 @group(0) @binding(11) var<storage, read_write> status: Status;
 // Low parts of the positions (see `separation` in shared/params.wgsl).
-@group(0) @binding(12) var<storage, read_write> pos_lo: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read_write> pos_lo: array<vec4<real>>;
 
 const FIXED: u32 = 0x80000000u;
 
@@ -36,7 +36,7 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n) {
         return;
     }
-    let dt = params.gravity.w;
+    let dt = time_step();
     let v = vel[i];
     let w = spin[i];
     vel_before[i] = v;
@@ -45,25 +45,25 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let alpha = props[i].y;
-    let f = force[i].xyz + params.gravity.xyz * props[i].x;
-    var fd = vec3<f32>(0.0);
+    let f = force[i].xyz + gravity() * props[i].x;
+    var fd = vec3<real>(0.0);
     if (LOCAL_DAMPING) {
         fd = local_damping_force(f, v.xyz, alpha);
     }
-    vel[i] = vec4<f32>(v.xyz + (f + fd) * (v.w * dt), v.w);
+    vel[i] = vec4<real>(v.xyz + (f + fd) * (v.w * dt), v.w);
     if (ROTATION) {
         let m = torque[i].xyz;
-        var md = vec3<f32>(0.0);
+        var md = vec3<real>(0.0);
         if (LOCAL_DAMPING) {
             md = local_damping_force(m, w.xyz, alpha);
         }
-        spin[i] = vec4<f32>(w.xyz + (m + md) * (w.w * dt), w.w);
+        spin[i] = vec4<real>(w.xyz + (m + md) * (w.w * dt), w.w);
     }
 }
 
 // Hamilton product a * b of quaternions stored as (x, y, z, w).
-fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(
+fn quat_mul(a: vec4<real>, b: vec4<real>) -> vec4<real> {
+    return vec4<real>(
         a.w * b.xyz + b.w * a.xyz + cross(a.xyz, b.xyz),
         a.w * b.w - dot(a.xyz, b.xyz),
     );
@@ -78,21 +78,23 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n) {
         return;
     }
-    let dt = params.gravity.w;
-    // x += v dt in double-f32: an error-free sum of hi and the step, the error folded into lo, renormalised.
+    let dt = time_step();
+    // x += v dt in double precision (two reals): an error-free sum of hi and the step, the error folded into lo, renormalised.
     let p = pos[i];
     let step = vel[i].xyz * dt;
-    let s = (p.xyz + step) * params.unit;
-    let b = (s - p.xyz) * params.unit;
+    let unit = real(params.unit);
+    let s = (p.xyz + step) * unit;
+    let b = (s - p.xyz) * unit;
     let err = (p.xyz - (s - b)) + (step - b);
     let lo = pos_lo[i].xyz + err;
-    let hi = (s + lo) * params.unit;
-    pos[i] = vec4<f32>(hi, p.w);
-    pos_lo[i] = vec4<f32>(lo - (hi - s), 0.0);
+    let hi = (s + lo) * unit;
+    pos[i] = vec4<real>(hi, p.w);
+    pos_lo[i] = vec4<real>(lo - (hi - s), 0.0);
     let rot = spin[i].xyz * dt;
     let angle = length(rot);
     if (angle > 0.0) {
-        let q = vec4<f32>(rot / angle * sin(0.5 * angle), cos(0.5 * angle));
+        let sc = sin_cos(0.5 * angle);
+        let q = vec4<real>(rot / angle * sc.x, sc.y);
         orient[i] = normalize(quat_mul(q, orient[i]));
     }
 }

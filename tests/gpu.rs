@@ -67,6 +67,12 @@ fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> 
         }
     }
     scene.spheres = spheres;
+    scene.domain = wgdem::scene::Domain::around(
+        &scene.spheres,
+        &scene.walls,
+        scene.gravity,
+        scene.steps as f64 * scene.dt,
+    );
     scene
 }
 
@@ -299,6 +305,104 @@ fn wgsl_contact_law_matches_rust() {
                 sliding > 50 && sticking > 50,
                 "both regimes: {sliding} sliding, {sticking} sticking"
             );
+        }
+    }
+}
+
+/// The f64 kernels (adapters with SHADER_F64: lavapipe) against the f64 reference: after 20 steps of a dense
+/// frictional packing, per-sphere forces and torques within 1e-9 of the largest; 10 km from the origin, against
+/// the reference at the origin, within 1e-7 (the f64 rounding of the initial positions there); positions within
+/// 1e-12 m (plus the rounding of the read-back sum, 2 ulp of the offset); velocities after 200 steps within the same bounds. Adapters without it
+/// (llvmpipe over GL) refuse the f64 engine with an error that says so.
+#[test]
+fn f64_kernels_match_the_reference() {
+    use wgdem::gpu::shader::Precision;
+    for kind in gpu_kinds() {
+        let ctx = context(kind);
+        if !ctx.has_f64() {
+            let scene = dense_packing([4, 4, 4], 1.0, 0.3, 0.0);
+            let msg = match GpuEngine::with_precision(&scene, ctx, Precision::F64) {
+                Ok(_) => panic!("{kind:?}: an f64 engine without SHADER_F64"),
+                Err(e) => e.to_string(),
+            };
+            assert!(
+                msg.contains("SHADER_F64") && msg.contains("--precision f32"),
+                "{msg}"
+            );
+            eprintln!("{kind:?}: no SHADER_F64, refused: {msg}");
+            continue;
+        }
+        drop(ctx);
+        for offset in [0.0, 1.0e4] {
+            // The reference runs at the origin, where its positions are exact to 1e-19 m: far out, the f64
+            // kernels should keep that accuracy (their hi + lo positions), not the rounding of plain f64 there.
+            let scene = dense_packing([12, 12, 12], 1.0, 0.3, offset);
+            let mut cpu = CpuEngine::new(&dense_packing([12, 12, 12], 1.0, 0.3, 0.0));
+            let mut gpu = GpuEngine::with_precision(&scene, context(kind), Precision::F64).unwrap();
+            for _ in 0..20 {
+                cpu.advance().unwrap();
+                Engine::step_one(&mut gpu).unwrap();
+                Engine::step_two(&mut gpu);
+            }
+            cpu.step_one().unwrap();
+            Engine::step_one(&mut gpu).unwrap();
+            let (f, t) = gpu.read_forces().unwrap();
+            let worst = |a: &[Vec3], b: &[Vec3]| {
+                let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                (0..a.len())
+                    .map(|i| (a[i] - b[i]).norm())
+                    .fold(0.0, f64::max)
+                    / big
+            };
+            let ferr = worst(&f, &cpu.spheres.force);
+            let terr = worst(&t, &cpu.spheres.torque);
+            let obs = Engine::observe(&mut gpu, true).unwrap();
+            let perr = obs
+                .spheres
+                .iter()
+                .zip(&cpu.spheres.position)
+                .map(|(g, c)| (g.position - Vec3::repeat(offset) - c).norm())
+                .fold(0.0, f64::max);
+            eprintln!(
+                "{kind:?} f64 at {offset} m: {} spheres: force error {ferr:.2e}, torque {terr:.2e} of the largest, position {perr:.2e} m",
+                f.len()
+            );
+            // 10 km out the initial positions are f64 roundings of origin + offset (9e-13 m, 3e-8 of the 3e-5 m
+            // overlaps); after that the hi + lo positions lose nothing more.
+            let tol = if offset == 0.0 { 1e-9 } else { 1e-7 };
+            assert!(ferr < tol && terr < tol, "force {ferr:e}, torque {terr:e}");
+            // (Read back as one f64, hi + lo is itself rounded to ulp(offset).)
+            assert!(
+                perr < 1e-12 + 4.0 * f64::EPSILON * offset,
+                "position {perr:e} m"
+            );
+            Engine::step_two(&mut gpu);
+            cpu.step_two();
+            for _ in 0..179 {
+                cpu.advance().unwrap();
+                Engine::step_one(&mut gpu).unwrap();
+                Engine::step_two(&mut gpu);
+            }
+            cpu.step_one().unwrap();
+            Engine::step_one(&mut gpu).unwrap();
+            let obs = Engine::observe(&mut gpu, true).unwrap();
+            let cpu_obs = cpu.observe(true).unwrap();
+            let vmax = cpu_obs
+                .spheres
+                .iter()
+                .map(|r| r.velocity.norm())
+                .fold(0.0, f64::max);
+            let verr = obs
+                .spheres
+                .iter()
+                .zip(&cpu_obs.spheres)
+                .map(|(g, c)| (g.velocity - c.velocity).norm())
+                .fold(0.0, f64::max)
+                / vmax;
+            eprintln!(
+                "{kind:?} f64 at {offset} m: velocity error after 200 steps {verr:.2e} of the largest"
+            );
+            assert!(verr < tol, "velocity {verr:e}");
         }
     }
 }

@@ -3,37 +3,45 @@
 use wgdem::gpu::{layout, shader};
 
 fn parse(stage: &str) -> naga::Module {
-    let src = shader::source(stage).unwrap_or_else(|e| panic!("{e}"));
+    parse_in(stage, shader::Precision::F32)
+}
+
+fn parse_in(stage: &str, precision: shader::Precision) -> naga::Module {
+    let src = shader::source_in(stage, precision).unwrap_or_else(|e| panic!("{e}"));
     naga::front::wgsl::parse_str(&src)
         .unwrap_or_else(|e| panic!("{stage}: {}", e.emit_to_string(&src)))
 }
 
 #[test]
 fn every_shader_variant_validates() {
-    for (stage, constants) in shader::variants() {
-        let module = parse(stage);
+    let mut f64_variants = 0;
+    for (stage, precision, constants) in shader::variants() {
+        let module = parse_in(stage, precision);
+        let src = shader::source_in(stage, precision).unwrap_or_else(|e| panic!("{e}"));
+        f64_variants += usize::from(precision == shader::Precision::F64);
         let mut validator = naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
             naga::valid::Capabilities::all(),
         );
         let info = validator
             .validate(&module)
-            .unwrap_or_else(|e| panic!("{stage}: {e:?}"));
+            .unwrap_or_else(|e| panic!("{stage} {precision:?}: {}", e.emit_to_string(&src)));
         let mut map = naga::back::PipelineConstants::default();
         for (k, v) in &constants {
             map.insert(k.to_string(), *v);
         }
         let (resolved, _) =
             naga::back::pipeline_constants::process_overrides(&module, &info, None, &map)
-                .unwrap_or_else(|e| panic!("{stage} {constants:?}: {e:?}"));
+                .unwrap_or_else(|e| panic!("{stage} {precision:?} {constants:?}: {e:?}"));
         validator
             .validate_resolved_overrides(&resolved)
-            .unwrap_or_else(|e| panic!("{stage} {constants:?}: {e:?}"));
+            .unwrap_or_else(|e| panic!("{stage} {precision:?} {constants:?}: {e:?}"));
         assert!(
             !resolved.entry_points.is_empty(),
             "{stage} has entry points"
         );
     }
+    assert!(f64_variants >= 4, "every real stage has f64 variants");
 }
 
 #[test]
@@ -78,7 +86,7 @@ fn rust_structs_match_their_wgsl_twins() {
 #[test]
 fn every_stage_fits_sixteen_storage_buffers() {
     for stage in shader::STAGES {
-        let module = parse(stage);
+        let module = parse_in(stage, shader::Precision::F64);
         let storage = module
             .global_variables
             .iter()

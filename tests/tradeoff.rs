@@ -1,6 +1,6 @@
 //! `wgdem tradeoff` on a short damped pour (CPU rows): the energy-balance residual grows with the time step and is
 //! second order in it below 0.2 dt_crit; the neighbour skin changes cost, never the answer; the CSV and the PNG
-//! are written.
+//! are written; the contact-model rows hold the scene's own model and its Hertz–Mindlin twin.
 mod common;
 use common::Table;
 
@@ -59,6 +59,29 @@ fn tradeoff_measures_error_against_cost() {
         assert_eq!(ke[k], ke[reference], "skin {}", skin[k]);
         assert_eq!(residual[k], residual[reference], "skin {}", skin[k]);
     }
+    // The contact model: the scene's own (linear) at 0.1 dt_crit is the dt = 0.1 run exactly; its Hertz–Mindlin
+    // twin (same impact duration) is a different model, so it differs from the reference by more.
+    let engine = t.header.iter().position(|h| h == "engine").unwrap();
+    let models: Vec<usize> = (0..t.rows.len())
+        .filter(|&k| t.rows[k][axis] == "model")
+        .collect();
+    assert_eq!(models.len(), 2);
+    assert_eq!(
+        t.rows[models[0]][engine].trim_matches('"'),
+        "cpu f64 linear"
+    );
+    assert_eq!(
+        t.rows[models[1]][engine].trim_matches('"'),
+        "cpu f64 hertz-mindlin"
+    );
+    assert_eq!(ke[models[0]], ke[reference]);
+    assert_eq!(residual[models[0]], residual[reference]);
+    assert!(
+        ke[models[1]] > ke[reference],
+        "Hertz twin {} against {}",
+        ke[models[1]],
+        ke[reference]
+    );
     let png = image::open(out.join("tradeoff.png")).unwrap();
     assert_eq!((png.width(), png.height()), (900, 600));
     println!(

@@ -1,5 +1,6 @@
-// Contact laws as small pure functions; twin of Rust `physics::contact` (same names, same arguments, f32; the
+// Contact laws as small pure functions; twin of Rust `physics::contact` (same names, same arguments, in `real`: f32, or f64 in the f64 variant; the
 // model is the override constant HERTZ instead of an argument).
+//! include shared/real.wgsl
 override HERTZ: bool = false;
 // Specialisations a scene opts out of (Rust `gpu::Features`): without friction no tangential force exists (the
 // Coulomb limit is zero), so the shear history is never read or kept; without dashpots their terms are skipped.
@@ -11,62 +12,63 @@ override VISCOUS: bool = true;
 // Twin of Rust `gpu::layout::GpuLaw`: a resolved `physics::PairLaw`.
 struct Law {
     // Linear: kn, ks [N/m]; Hertz–Mindlin: E*, G* [Pa].
-    k_normal: f32,
-    k_shear: f32,
-    friction: f32,
-    damping_ratio_normal: f32,
-    damping_ratio_shear: f32,
+    k_normal: real,
+    k_shear: real,
+    friction: real,
+    damping_ratio_normal: real,
+    damping_ratio_shear: real,
     // 1.0 when the normal force is clipped at zero.
-    clip_attractive: f32,
-    _pad0: f32,
-    _pad1: f32,
+    clip_attractive: real,
+    _pad0: real,
+    _pad1: real,
 }
 
 struct NormalResponse {
-    force: f32,
-    normal_stiffness: f32,
-    shear_stiffness: f32,
-    strain_energy: f32,
+    force: real,
+    normal_stiffness: real,
+    shear_stiffness: real,
+    strain_energy: real,
 }
 
-fn linear_normal(kn: f32, ks: f32, overlap: f32) -> NormalResponse {
+fn linear_normal(kn: real, ks: real, overlap: real) -> NormalResponse {
     return NormalResponse(kn * overlap, kn, ks, 0.5 * kn * overlap * overlap);
 }
 
-fn hertz_normal(e_star: f32, g_star: f32, r_star: f32, overlap: f32) -> NormalResponse {
+fn hertz_normal(e_star: real, g_star: real, r_star: real, overlap: real) -> NormalResponse {
     let a = sqrt(r_star * overlap);
     let force = 4.0 / 3.0 * e_star * a * overlap;
     return NormalResponse(force, 2.0 * e_star * a, 8.0 * g_star * a, 0.4 * force * overlap);
 }
 
-fn dashpot_coefficient(zeta: f32, stiffness: f32, m_star: f32) -> f32 {
-    let factor = select(2.0, 2.0 * sqrt(5.0 / 6.0), HERTZ);
+fn dashpot_coefficient(zeta: real, stiffness: real, m_star: real) -> real {
+    let factor = select(real(2.0), real(2.0 * sqrt(5.0 / 6.0)), HERTZ);
     return factor * zeta * sqrt(stiffness * m_star);
 }
 
-fn rotate_shear(shear: vec3<f32>, normal: vec3<f32>, twist: f32) -> vec3<f32> {
+fn rotate_shear(shear: vec3<real>, normal: vec3<real>, twist: real) -> vec3<real> {
     let magnitude = length(shear);
     let projected = shear - normal * dot(normal, shear);
     let p = length(projected);
     if (p <= 0.0 || magnitude <= 0.0) {
-        return vec3<f32>(0.0);
+        return vec3<real>(0.0);
     }
     let v = projected * (magnitude / p);
     if (twist == 0.0) {
         return v;
     }
-    return v * cos(twist) + cross(normal, v) * sin(twist);
+    let sc = sin_cos(twist);
+    return v * sc.y + cross(normal, v) * sc.x;
 }
 
 struct Limited {
-    shear: vec3<f32>,
+    shear: vec3<real>,
     sliding: bool,
 }
 
-fn coulomb_limit(trial: vec3<f32>, limit: f32) -> Limited {
+fn coulomb_limit(trial: vec3<real>, limit: real) -> Limited {
     let t = length(trial);
     if (t > limit) {
-        var scaled = vec3<f32>(0.0);
+        var scaled = vec3<real>(0.0);
         if (t > 0.0) {
             scaled = trial * (max(limit, 0.0) / t);
         }
@@ -75,9 +77,9 @@ fn coulomb_limit(trial: vec3<f32>, limit: f32) -> Limited {
     return Limited(trial, false);
 }
 
-fn slip_dissipation(before: vec3<f32>, after: vec3<f32>, displacement: vec3<f32>, ks: f32) -> f32 {
+fn slip_dissipation(before: vec3<real>, after: vec3<real>, displacement: vec3<real>, ks: real) -> real {
     let work = -0.5 * dot(before + after, displacement);
-    var stored = 0.0;
+    var stored: real = 0.0;
     if (ks > 0.0) {
         stored = (dot(after, after) - dot(before, before)) / (2.0 * ks);
     }
@@ -85,27 +87,27 @@ fn slip_dissipation(before: vec3<f32>, after: vec3<f32>, displacement: vec3<f32>
 }
 
 struct ContactGeometry {
-    normal: vec3<f32>,
-    overlap: f32,
-    relative_velocity: vec3<f32>,
-    twist: f32,
-    r_star: f32,
-    m_star: f32,
+    normal: vec3<real>,
+    overlap: real,
+    relative_velocity: vec3<real>,
+    twist: real,
+    r_star: real,
+    m_star: real,
 }
 
 struct ContactOutcome {
-    force_on_j: vec3<f32>,
-    normal_force: f32,
-    viscous_force: vec3<f32>,
-    strain_energy: f32,
-    shear_strain_energy: f32,
-    slip_energy: f32,
+    force_on_j: vec3<real>,
+    normal_force: real,
+    viscous_force: vec3<real>,
+    strain_energy: real,
+    shear_strain_energy: real,
+    slip_energy: real,
     sliding: bool,
     // The updated history (Rust: `ContactState::shear`).
-    shear: vec3<f32>,
+    shear: vec3<real>,
 }
 
-fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f32) -> ContactOutcome {
+fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<real>, dt: real) -> ContactOutcome {
     let n = geo.normal;
     var elastic: NormalResponse;
     if (HERTZ) {
@@ -116,7 +118,7 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f3
     let un = dot(geo.relative_velocity, n);
     let ut = geo.relative_velocity - n * un;
 
-    var cn = 0.0;
+    var cn: real = 0.0;
     if (VISCOUS) {
         cn = dashpot_coefficient(law.damping_ratio_normal, elastic.normal_stiffness, geo.m_star);
     }
@@ -127,9 +129,9 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f3
     let normal_viscous = normal_force - elastic.force;
 
     let ks = elastic.shear_stiffness;
-    var limited = Limited(vec3<f32>(0.0), dot(ut, ut) > 0.0 && ks > 0.0 && dt > 0.0);
-    var slip_energy = 0.0;
-    var shear_viscous = vec3<f32>(0.0);
+    var limited = Limited(vec3<real>(0.0), dot(ut, ut) > 0.0 && ks > 0.0 && dt > 0.0);
+    var slip_energy: real = 0.0;
+    var shear_viscous = vec3<real>(0.0);
     if (FRICTION) {
         let carried = rotate_shear(shear_before, n, geo.twist);
         let displacement = ut * dt;
@@ -141,7 +143,7 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f3
             shear_viscous = -ut * dashpot_coefficient(law.damping_ratio_shear, ks, geo.m_star);
         }
     }
-    var shear_strain = 0.0;
+    var shear_strain: real = 0.0;
     if (ks > 0.0) {
         shear_strain = dot(limited.shear, limited.shear) / (2.0 * ks);
     }
@@ -158,6 +160,6 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<f32>, dt: f3
 }
 
 // Twin of Rust `physics::damping::local_damping_force`.
-fn local_damping_force(force: vec3<f32>, velocity: vec3<f32>, alpha: f32) -> vec3<f32> {
+fn local_damping_force(force: vec3<real>, velocity: vec3<real>, alpha: real) -> vec3<real> {
     return -alpha * abs(force) * sign(velocity);
 }

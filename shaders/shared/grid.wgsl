@@ -1,8 +1,8 @@
 // The cell grid shared by the hash and contacts stages. CPU twin: `gpu::hash::cell_of`.
-fn cell_coords(p: vec3<f32>) -> vec3<u32> {
-    let q = floor((p - params.grid_origin.xyz) * params.grid_origin.w);
-    let hi = vec3<f32>(params.grid_dims.xyz - vec3<u32>(1u));
-    return vec3<u32>(clamp(q, vec3<f32>(0.0), hi));
+fn cell_coords(p: vec3<real>) -> vec3<u32> {
+    let q = floor((p - vec3<real>(params.grid_origin.xyz)) * real(params.grid_origin.w));
+    let hi = vec3<real>(params.grid_dims.xyz - vec3<u32>(1u));
+    return vec3<u32>(clamp(q, vec3<real>(0.0), hi));
 }
 
 fn cell_linear(c: vec3<u32>) -> u32 {

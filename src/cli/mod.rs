@@ -40,6 +40,10 @@ enum Command {
         /// Write DIR/checkpoint.json every this many steps (CPU engine); `wgdem resume DIR` continues from it.
         #[arg(long)]
         checkpoint_every: Option<u64>,
+        /// Float type of the GPU kernels: f32 (default) or f64 (needs an adapter with SHADER_F64, such as
+        /// lavapipe; the CPU engine is always f64).
+        #[arg(long, default_value = "f32")]
+        precision: String,
     },
     /// Continue a run from the checkpoint.json in its output directory.
     Resume { dir: PathBuf },
@@ -47,8 +51,9 @@ enum Command {
     Check { scene: PathBuf },
     /// Print the GPU adapter, its limits and optional features.
     Info,
-    /// Measure accuracy against cost on a scene: time step, precision (f64 CPU, f32 GPU), neighbour skin;
-    /// writes tradeoff.csv and tradeoff.png.
+    /// Measure accuracy against cost on a scene: time step, precision (f64 CPU, f32 GPU, f64 GPU where the
+    /// adapter has SHADER_F64), neighbour skin, contact model (linear against Hertz–Mindlin); writes
+    /// tradeoff.csv and tradeoff.png.
     Tradeoff {
         scene: PathBuf,
         /// Output directory [default: out/<scene name>-tradeoff].
@@ -203,7 +208,10 @@ fn dispatch(command: Command) -> Result<(), String> {
             out,
             force,
             checkpoint_every,
+            precision,
         } => {
+            let precision = crate::gpu::shader::Precision::parse(&precision)
+                .ok_or_else(|| format!("--precision {precision}: must be f32 or f64"))?;
             let backend = match backend.as_deref() {
                 None => None,
                 Some(b) => Some(
@@ -218,6 +226,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                 progress: true,
                 backend,
                 checkpoint_every,
+                precision,
             };
             let report = run::run_scene(&s, &opts).map_err(|e| e.to_string())?;
             if let Some(note) = &report.note {

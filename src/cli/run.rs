@@ -1,6 +1,7 @@
 //! The run loop shared by `wgdem run` and the tests: engine steps, outputs at intervals, progress, faults.
 use crate::cpu::CpuEngine;
 use crate::engine::{Engine, EngineError};
+use crate::gpu::shader::Precision;
 use crate::gpu::{GpuContext, GpuEngine, GpuError};
 use crate::io::output::{self, OutputError, Series, Summary};
 use crate::scene::{Backend, Scene};
@@ -35,6 +36,8 @@ pub struct RunOptions {
     pub backend: Option<Backend>,
     /// Write `checkpoint.json` every this many steps (CPU engine).
     pub checkpoint_every: Option<u64>,
+    /// Float type of the GPU kernels.
+    pub precision: Precision,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -67,16 +70,19 @@ pub struct RunReport {
     pub note: Option<String>,
 }
 
-/// The engine for a scene: `gpu` needs an adapter; `auto` takes the GPU only on a hardware adapter.
+/// The engine for a scene: `gpu` needs an adapter; `auto` takes the GPU only on a hardware adapter. `precision`
+/// is the GPU kernels' float type.
 pub fn make_engine(
     scene: &Scene,
     backend: Backend,
+    precision: Precision,
 ) -> Result<(Box<dyn Engine>, Option<String>), GpuError> {
+    let gpu = |ctx| GpuEngine::with_precision(scene, ctx, precision);
     match backend {
         Backend::Cpu => Ok((Box::new(CpuEngine::new(scene)), None)),
-        Backend::Gpu => Ok((Box::new(GpuEngine::new(scene, GpuContext::new()?)?), None)),
+        Backend::Gpu => Ok((Box::new(gpu(GpuContext::new()?)?), None)),
         Backend::Auto => match GpuContext::new() {
-            Ok(ctx) if !ctx.is_software() => Ok((Box::new(GpuEngine::new(scene, ctx)?), None)),
+            Ok(ctx) if !ctx.is_software() => Ok((Box::new(gpu(ctx)?), None)),
             Ok(ctx) => Ok((
                 Box::new(CpuEngine::new(scene)),
                 Some(format!(
@@ -96,7 +102,7 @@ pub fn make_engine(
 pub fn run_scene(scene: &Scene, opts: &RunOptions) -> Result<RunReport, RunError> {
     let dir = opts.out.clone().unwrap_or_else(|| scene.output.dir.clone());
     output::prepare_dir(&dir, opts.force)?;
-    let (engine, note) = make_engine(scene, opts.backend.unwrap_or(scene.backend))?;
+    let (engine, note) = make_engine(scene, opts.backend.unwrap_or(scene.backend), opts.precision)?;
     run_with(scene, opts, engine, note)
 }
 
@@ -118,10 +124,18 @@ pub fn run_with(
 pub fn resume(dir: &std::path::Path, opts: &RunOptions) -> Result<RunReport, RunError> {
     let cp = crate::io::checkpoint::read(dir)?;
     let scene = checkpoint_scene(dir, &cp)?;
-    let engine: Box<dyn Engine> = match cp.state {
+    let engine: Box<dyn Engine> = match &cp.state {
         crate::io::checkpoint::EngineState::Cpu(_) => Box::new(CpuEngine::new(&scene)),
-        crate::io::checkpoint::EngineState::Gpu(_) => {
-            Box::new(GpuEngine::new(&scene, GpuContext::new()?)?)
+        crate::io::checkpoint::EngineState::Gpu(st) => {
+            let precision = match st.precision.as_deref() {
+                Some("f64") => Precision::F64,
+                _ => Precision::F32,
+            };
+            Box::new(GpuEngine::with_precision(
+                &scene,
+                GpuContext::new()?,
+                precision,
+            )?)
         }
     };
     resume_with(dir, opts, &scene, &cp, engine)

@@ -1,8 +1,10 @@
 //! `wgdem tradeoff`: the price of speed in accuracy, measured on a user's scene. Sweeps the time step (as a
-//! fraction of critical), the precision (f64 CPU, f32 GPU) and the neighbour-list skin, each run against the f64
-//! CPU run at the smallest step; writes `tradeoff.csv` and `tradeoff.png` (plotters).
+//! fraction of critical), the precision (f64 CPU, f32 GPU, f64 GPU where the adapter has SHADER_F64), the
+//! neighbour-list skin and the contact model (linear against Hertz–Mindlin for the same material), each run
+//! against the f64 CPU run at the smallest step; writes `tradeoff.csv` and `tradeoff.png` (plotters).
 use crate::cpu::CpuEngine;
 use crate::engine::Engine;
+use crate::gpu::shader::Precision;
 use crate::gpu::{GpuContext, GpuEngine};
 use crate::scene::Scene;
 use serde::Serialize;
@@ -19,7 +21,7 @@ const SAMPLES: usize = 20;
 /// One setting and what it cost and got wrong.
 #[derive(Clone, Debug, Serialize)]
 pub struct TradeoffRow {
-    /// "dt", "precision" or "skin".
+    /// "dt", "precision", "skin" or "model".
     pub axis: String,
     pub engine: String,
     pub dt_fraction: f64,
@@ -59,6 +61,91 @@ fn variant(scene: &Scene, fraction: f64, skin: Option<f64>) -> Scene {
         s.skin = k * d;
     }
     s
+}
+
+/// The characteristic impact speed of a scene: the spread of the initial velocities (componentwise largest minus
+/// smallest: exact for a head-on pair along an axis), or the speed of a fall through the height of the initial
+/// packing along gravity, whichever is larger.
+fn impact_speed(scene: &Scene) -> f64 {
+    let (mut lo, mut hi) = (
+        crate::Vec3::repeat(f64::INFINITY),
+        crate::Vec3::repeat(f64::NEG_INFINITY),
+    );
+    for b in &scene.spheres {
+        lo = lo.inf(&b.velocity);
+        hi = hi.sup(&b.velocity);
+    }
+    let spread = if scene.spheres.is_empty() {
+        0.0
+    } else {
+        (hi - lo).norm()
+    };
+    let g = scene.gravity.norm();
+    let fall = match crate::scene::point_bounds(&scene.spheres, &[]) {
+        Some((lo, hi)) if g > 0.0 => (2.0 * g * ((hi - lo).dot(&scene.gravity).abs() / g)).sqrt(),
+        _ => 0.0,
+    };
+    spread.max(fall)
+}
+
+/// The same scene with the other contact model (Hertz–Mindlin <-> linear springs) for the same material: the
+/// linear stiffness that makes a head-on impact of two median spheres at the scene's impact speed last as long as
+/// the Hertz one, t = 2.868 (m*^2 / (R* E*^2 v))^(1/5) = pi sqrt(m* / kn), shear stiffness by Mindlin's ratio
+/// ks/kn = 2(1 - nu)/(2 - nu); restitution kept (the damping ratio recomputed for the new law). None (with
+/// why) where there is no impact speed or no sphere. Walls take the converted material of their own.
+pub fn other_model(scene: &Scene) -> Result<(Scene, &'static str), String> {
+    use crate::physics::damping::{
+        NormalLaw, damping_ratio_for_restitution, restitution_for_damping_ratio,
+    };
+    use crate::physics::material::MaterialModel;
+    let v = impact_speed(scene);
+    if scene.spheres.is_empty() || v <= 0.0 {
+        return Err("no sphere moves or falls: no impact speed to match the models at".into());
+    }
+    let mut radii: Vec<f64> = scene.spheres.iter().map(|b| b.radius).collect();
+    radii.sort_by(f64::total_cmp);
+    let r = radii[radii.len() / 2];
+    let (mut materials, mut label) = (Vec::new(), "");
+    for m in &scene.materials {
+        let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let (m_star, r_star) = (0.5 * mass, 0.5 * r);
+        let mut out = m.clone();
+        let (from, to) = match m.model {
+            MaterialModel::HertzMindlin {
+                youngs_modulus,
+                poisson_ratio: nu,
+            } => {
+                let e_star = youngs_modulus / (2.0 * (1.0 - nu * nu));
+                let t = 2.868 * (m_star * m_star / (r_star * e_star * e_star * v)).powf(0.2);
+                let kn = m_star * (std::f64::consts::PI / t).powi(2);
+                out.model = MaterialModel::Linear {
+                    kn,
+                    ks: kn * 2.0 * (1.0 - nu) / (2.0 - nu),
+                };
+                label = "linear";
+                (NormalLaw::Hertz, NormalLaw::Linear)
+            }
+            MaterialModel::Linear { kn, ks } => {
+                // nu from the stiffness ratio (Mindlin), kept within what Hertz–Mindlin allows.
+                let ratio = if kn > 0.0 { ks / kn } else { 0.0 };
+                let nu = ((2.0 - 2.0 * ratio) / (2.0 - ratio)).clamp(0.0, 0.49);
+                let t = std::f64::consts::PI * (m_star / kn).sqrt();
+                let e_star = (m_star * m_star / (r_star * v)).sqrt() * (2.868 / t).powf(2.5);
+                out.model = MaterialModel::HertzMindlin {
+                    youngs_modulus: 2.0 * (1.0 - nu * nu) * e_star,
+                    poisson_ratio: nu,
+                };
+                label = "hertz-mindlin";
+                (NormalLaw::Linear, NormalLaw::Hertz)
+            }
+        };
+        if m.damping_ratio_normal > 0.0 {
+            let e = restitution_for_damping_ratio(from, m.damping_ratio_normal, m.clip_attractive);
+            out.damping_ratio_normal = damping_ratio_for_restitution(to, e, m.clip_attractive)?;
+        }
+        materials.push(out);
+    }
+    Ok((scene.with_materials(materials), label))
 }
 
 fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
@@ -175,36 +262,65 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
         let t = cpu(&variant(scene, 0.1, Some(k)))?;
         rows.push(row("skin", "cpu f64", 0.1, k, &t, &reference));
     }
+    // The contact model: the scene's own and the other at the same fraction of their own critical steps.
+    match other_model(scene) {
+        Ok((other, label)) => {
+            let own = if label == "linear" {
+                "hertz-mindlin"
+            } else {
+                "linear"
+            };
+            for (s, name) in [(scene, own), (&other, label)] {
+                let t = cpu(&variant(s, 0.1, None))?;
+                rows.push(row(
+                    "model",
+                    &format!("cpu f64 {name}"),
+                    0.1,
+                    default_skin,
+                    &t,
+                    &reference,
+                ));
+            }
+        }
+        Err(why) => notes.push(format!("no contact-model rows: {why}")),
+    }
     if gpu {
         match GpuContext::new() {
             Ok(ctx) => {
-                let name = format!("gpu f32 ({})", ctx.info.name);
                 if ctx.is_software() {
                     notes.push(format!(
                         "{}: a software adapter; its speed is not GPU speed",
                         ctx.info.name
                     ));
                 }
-                if !ctx.adapter.features().contains(wgpu::Features::SHADER_F64) {
-                    notes.push("the adapter has no SHADER_F64; there is no f64 GPU run".into());
+                let mut precisions = vec![Precision::F32];
+                if ctx.has_f64() {
+                    precisions.push(Precision::F64);
                 } else {
-                    notes.push(
-                        "wgdem has no f64 GPU kernels yet: the f64 rows are the CPU engine's"
-                            .into(),
-                    );
+                    notes.push(format!(
+                        "{} has no SHADER_F64: no f64 GPU rows (lavapipe has it: WGPU_BACKEND=vulkan)",
+                        ctx.info.name
+                    ));
                 }
+                let adapter = ctx.info.name.clone();
                 drop(ctx);
-                for &f in &DT_FRACTIONS {
-                    let s = variant(scene, f, None);
-                    let ctx = GpuContext::new().map_err(|e| e.to_string())?;
-                    let engine = GpuEngine::new(&s, ctx).map_err(|e| e.to_string())?;
-                    match trace(&s, Box::new(engine)) {
-                        Ok(t) => rows.push(row("precision", &name, f, 0.0, &t, &reference)),
-                        Err(e) => notes.push(format!("gpu at dt = {f} dt_crit stopped: {e}")),
+                for precision in precisions {
+                    let name = format!("gpu {} ({adapter})", precision.name());
+                    for &f in &DT_FRACTIONS {
+                        let s = variant(scene, f, None);
+                        let ctx = GpuContext::new().map_err(|e| e.to_string())?;
+                        let engine = GpuEngine::with_precision(&s, ctx, precision)
+                            .map_err(|e| e.to_string())?;
+                        match trace(&s, Box::new(engine)) {
+                            Ok(t) => rows.push(row("precision", &name, f, 0.0, &t, &reference)),
+                            Err(e) => {
+                                notes.push(format!("{name} at dt = {f} dt_crit stopped: {e}"))
+                            }
+                        }
                     }
                 }
             }
-            Err(e) => notes.push(format!("no GPU adapter, no f32 rows: {e}")),
+            Err(e) => notes.push(format!("no GPU adapter, no GPU rows: {e}")),
         }
     }
     Ok((rows, notes))
@@ -306,23 +422,35 @@ pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {
             .draw()
             .map_err(|x| e(&x))?;
     }
-    let series: [(&str, &str, RGBColor); 3] = [
-        ("dt", "cpu f64, dt/dt_crit", BLUE),
-        ("precision", "gpu f32, dt/dt_crit", RED),
-        ("skin", "cpu f64, skin/d at dt = 0.1 dt_crit", GREEN),
+    // (label, colour, which rows): each a line through its points.
+    type Pick = fn(&TradeoffRow) -> bool;
+    let series: [(&str, RGBColor, Pick); 5] = [
+        ("cpu f64, dt/dt_crit", BLUE, |r| r.axis == "dt"),
+        ("gpu f32, dt/dt_crit", RED, |r| {
+            r.axis == "precision" && r.engine.starts_with("gpu f32")
+        }),
+        ("gpu f64, dt/dt_crit", MAGENTA, |r| {
+            r.axis == "precision" && r.engine.starts_with("gpu f64")
+        }),
+        ("cpu f64, skin/d at dt = 0.1 dt_crit", GREEN, |r| {
+            r.axis == "skin"
+        }),
+        ("cpu f64, contact model at 0.1 dt_crit", BLACK, |r| {
+            r.axis == "model"
+        }),
     ];
-    for (axis, label, colour) in series {
+    for (label, colour, pick) in series {
         let p: Vec<(f64, f64, String)> = rows
             .iter()
             .zip(&pts)
-            .filter(|(r, _)| r.axis == axis)
+            .filter(|(r, _)| pick(r))
             .map(|(r, p)| {
-                let tag = if axis == "skin" {
-                    r.skin
-                } else {
-                    r.dt_fraction
+                let tag = match r.axis.as_str() {
+                    "skin" => format!("{}", r.skin),
+                    "model" => r.engine.trim_start_matches("cpu f64 ").to_string(),
+                    _ => format!("{}", r.dt_fraction),
                 };
-                (p.0, p.1, format!("{tag}"))
+                (p.0, p.1, tag)
             })
             .collect();
         if p.is_empty() {
@@ -362,4 +490,56 @@ pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {
     }
     root.present().map_err(|x| e(&x))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Case A of ../shared/validation (glass, Hertz, 20 m/s head-on, t_c = 40.34 us) and its linear twin from
+    /// `other_model`: the twin's contact lasts as long (within 2 %: the 2.868 prefactor and the step), and the
+    /// twin of the twin is Hertz with the original modulus (within 1e-9).
+    #[test]
+    fn the_other_model_keeps_the_impact_duration() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/validation/case_a.toml");
+        let scene = crate::scene::load(&path).expect("case A");
+        let (linear, label) = other_model(&scene).expect("a linear twin");
+        assert_eq!(label, "linear");
+        let duration = |s: &Scene| {
+            let mut e = CpuEngine::new(s);
+            let mut steps = 0u64;
+            for _ in 0..s.steps {
+                e.advance().expect("step");
+                let obs = e.observe(false).expect("observe");
+                steps += u64::from(obs.stats.contacts > 0);
+            }
+            steps as f64 * s.dt
+        };
+        let t_hertz = duration(&scene);
+        let t_linear = duration(&linear);
+        eprintln!("case A: Hertz t_c {t_hertz:.4e} s, linear twin {t_linear:.4e} s");
+        assert!(
+            (t_hertz / 40.34e-6 - 1.0).abs() < 0.02,
+            "Hertz t_c {t_hertz:e}"
+        );
+        assert!(
+            (t_linear / t_hertz - 1.0).abs() < 0.02,
+            "linear twin t_c {t_linear:e} against {t_hertz:e}"
+        );
+        let (back, label) = other_model(&linear).expect("a Hertz twin");
+        assert_eq!(label, "hertz-mindlin");
+        let modulus = |s: &Scene| match s.materials[0].model {
+            crate::physics::material::MaterialModel::HertzMindlin { youngs_modulus, .. } => {
+                youngs_modulus
+            }
+            _ => f64::NAN,
+        };
+        assert!(
+            (modulus(&back) / modulus(&scene) - 1.0).abs() < 1e-9,
+            "{} against {}",
+            modulus(&back),
+            modulus(&scene)
+        );
+    }
 }

@@ -21,9 +21,10 @@ pub const ENTRIES: [&str; 2] = ["contacts_count", "contacts_fill"];
 
 /// The contacts stage; without friction it carries no history (HISTORY = false).
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
-    Stage::new(
+    Stage::new_in(
         device,
         "contacts",
+        features.precision,
         &SLOTS,
         &ENTRIES,
         &features.constants("contacts"),

@@ -2,7 +2,7 @@
 //! `WGPU_BACKEND` (vulkan, gl, metal, dx12) picks the backend. Also what `wgdem info` prints.
 use super::GpuError;
 
-/// Bytes of device memory per sphere for the per-sphere buffers (see `GpuEngine::new`).
+/// Bytes of device memory per sphere for the per-sphere buffers of the f32 kernels (see `GpuEngine::new`).
 pub const BYTES_PER_SPHERE: u64 = 11 * 16 + 3 * 4;
 /// Bytes per directed contact entry: partner id and history, in both halves of the double buffer.
 pub const BYTES_PER_CONTACT_ENTRY: u64 = 2 * (4 + 16);
@@ -45,7 +45,8 @@ impl GpuContext {
         let limits = adapter.limits();
         let desc = wgpu::DeviceDescriptor {
             label: Some("wgdem"),
-            required_features: wgpu::Features::empty(),
+            // f64 kernels where the adapter can run them (`gpu::shader::Precision::F64`).
+            required_features: adapter.features() & wgpu::Features::SHADER_F64,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -68,6 +69,11 @@ impl GpuContext {
             info,
             limits,
         })
+    }
+
+    /// Whether the device runs the f64 kernels.
+    pub fn has_f64(&self) -> bool {
+        self.device.features().contains(wgpu::Features::SHADER_F64)
     }
 
     /// The first error the device reported, if any.

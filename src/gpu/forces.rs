@@ -56,5 +56,12 @@ pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Resul
     if record.any() {
         variants.push(constants(features, record));
     }
-    Stage::with_variants(device, "forces", &SLOTS, &ENTRIES, &variants)
+    Stage::with_variants(
+        device,
+        "forces",
+        features.precision,
+        &SLOTS,
+        &ENTRIES,
+        &variants,
+    )
 }

@@ -14,8 +14,11 @@ pub const SLOTS: [Slot; 6] = [
 ];
 pub const ENTRIES: [&str; 3] = ["hash_count", "hash_scatter", "hash_sort_cells"];
 
-pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
-    Stage::new(device, "hash", &SLOTS, &ENTRIES, &[])
+pub fn stage(
+    device: &wgpu::Device,
+    precision: super::shader::Precision,
+) -> Result<Stage, GpuError> {
+    Stage::new_in(device, "hash", precision, &SLOTS, &ENTRIES, &[])
 }
 
 /// The cell of a position, exactly as `shared/grid.wgsl` computes it.

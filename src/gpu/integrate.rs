@@ -23,9 +23,10 @@ pub const ENTRIES: [&str; 2] = ["integrate_velocities", "advance_positions"];
 /// The integrate stage; without friction spins are not updated (ROTATION), without local damping its term is
 /// skipped (LOCAL_DAMPING).
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
-    Stage::new(
+    Stage::new_in(
         device,
         "integrate",
+        features.precision,
         &SLOTS,
         &ENTRIES,
         &features.constants("integrate"),

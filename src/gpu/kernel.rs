@@ -1,6 +1,7 @@
 //! Kernels apart from buffers (wgmath style): a `Stage` is one WGSL file with its explicit bind-group layout and
 //! one pipeline per entry point; `dispatch` runs one entry point over a number of threads.
 use super::GpuError;
+use super::shader::Precision;
 use std::collections::HashMap;
 
 /// How a stage binds a buffer.
@@ -29,7 +30,26 @@ impl Stage {
         entries: &[&'static str],
         constants: &[(&str, f64)],
     ) -> Result<Stage, GpuError> {
-        Self::with_variants(device, name, slots, entries, &[constants.to_vec()])
+        Self::new_in(device, name, Precision::F32, slots, entries, constants)
+    }
+
+    /// `new` with the stage's `real` of the given precision.
+    pub fn new_in(
+        device: &wgpu::Device,
+        name: &'static str,
+        precision: Precision,
+        slots: &[Slot],
+        entries: &[&'static str],
+        constants: &[(&str, f64)],
+    ) -> Result<Stage, GpuError> {
+        Self::with_variants(
+            device,
+            name,
+            precision,
+            slots,
+            entries,
+            &[constants.to_vec()],
+        )
     }
 
     /// A stage with one pipeline per entry point and variant (a set of override constants); all variants share
@@ -37,11 +57,12 @@ impl Stage {
     pub fn with_variants(
         device: &wgpu::Device,
         name: &'static str,
+        precision: Precision,
         slots: &[Slot],
         entries: &[&'static str],
         variants: &[Vec<(&str, f64)>],
     ) -> Result<Stage, GpuError> {
-        let source = super::shader::source(name).map_err(GpuError::Shader)?;
+        let source = super::shader::source_in(name, precision).map_err(GpuError::Shader)?;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(name),
             source: wgpu::ShaderSource::Wgsl(source.into()),

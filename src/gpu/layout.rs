@@ -16,13 +16,15 @@ pub struct GpuParams {
     pub grid_origin: [f32; 4],
     /// xyz = gravity; w = dt.
     pub gravity: [f32; 4],
+    /// What f32 lost of gravity and dt (the f64 kernels add it back; zero for the f32 kernels).
+    pub gravity_lo: [f32; 4],
     pub row_threads: u32,
     /// Exactly 1.0 (keeps the compiler from simplifying error-free sums away).
     pub unit: f32,
     pub _pad1: u32,
     pub _pad2: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuParams>() == 80);
+const _: () = assert!(std::mem::size_of::<GpuParams>() == 96);
 
 /// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in `shaders/shared/params.wgsl`.
 #[repr(C)]
@@ -57,21 +59,36 @@ pub struct GpuLaw {
 }
 const _: () = assert!(std::mem::size_of::<GpuLaw>() == 32);
 
+/// A law as the two rows of `Law` (f64; each kernel precision reads them in its own `real`).
+pub fn law_rows(l: &crate::physics::PairLaw) -> [[f64; 4]; 2] {
+    use crate::physics::ContactModel;
+    let (k_normal, k_shear) = match l.model {
+        ContactModel::Linear { kn, ks } => (kn, ks),
+        ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
+    };
+    [
+        [k_normal, k_shear, l.friction, l.damping_ratio_normal],
+        [
+            l.damping_ratio_shear,
+            if l.clip_attractive { 1.0 } else { 0.0 },
+            0.0,
+            0.0,
+        ],
+    ]
+}
+
 impl From<&crate::physics::PairLaw> for GpuLaw {
     fn from(l: &crate::physics::PairLaw) -> Self {
-        use crate::physics::ContactModel;
-        let (k_normal, k_shear) = match l.model {
-            ContactModel::Linear { kn, ks } => (kn, ks),
-            ContactModel::HertzMindlin { e_star, g_star } => (e_star, g_star),
-        };
+        let [a, b] = law_rows(l).map(|r| r.map(|x| x as f32));
         GpuLaw {
-            k_normal: k_normal as f32,
-            k_shear: k_shear as f32,
-            friction: l.friction as f32,
-            damping_ratio_normal: l.damping_ratio_normal as f32,
-            damping_ratio_shear: l.damping_ratio_shear as f32,
-            clip_attractive: if l.clip_attractive { 1.0 } else { 0.0 },
-            ..Default::default()
+            k_normal: a[0],
+            k_shear: a[1],
+            friction: a[2],
+            damping_ratio_normal: a[3],
+            damping_ratio_shear: b[0],
+            clip_attractive: b[1],
+            _pad0: b[2],
+            _pad1: b[3],
         }
     }
 }
@@ -128,6 +145,7 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("grid_dims", offset_of!(GpuParams, grid_dims)),
                 ("grid_origin", offset_of!(GpuParams, grid_origin)),
                 ("gravity", offset_of!(GpuParams, gravity)),
+                ("gravity_lo", offset_of!(GpuParams, gravity_lo)),
                 ("row_threads", offset_of!(GpuParams, row_threads)),
                 ("unit", offset_of!(GpuParams, unit)),
                 ("_pad1", offset_of!(GpuParams, _pad1)),

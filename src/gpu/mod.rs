@@ -19,7 +19,7 @@ use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner, Spher
 use crate::scene::Scene;
 pub use context::GpuContext;
 use kernel::{ROW_THREADS, Stage};
-use layout::{GpuLaw, GpuParams, GpuStatus, GpuWall};
+use layout::{GpuParams, GpuStatus};
 use scan::ScanPlan;
 use wgpu::util::DeviceExt;
 
@@ -31,6 +31,10 @@ pub enum GpuError {
     NoAdapter(String),
     #[error("the GPU adapter refused a device: {0}")]
     Device(String),
+    #[error(
+        "{0} has no SHADER_F64, so no f64 kernels: use --precision f32, another adapter (lavapipe: WGPU_BACKEND=vulkan) or --backend cpu"
+    )]
+    NoF64(String),
     #[error("shader: {0}")]
     Shader(String),
     #[error(
@@ -152,7 +156,7 @@ pub struct GpuEngine {
     wall_history: wgpu::Buffer,
     /// Laws and walls as `shaders/forces.wgsl` reads them.
     tables: wgpu::Buffer,
-    /// What the recording variant of `forces` keeps, and where (a 16-byte stand-in when nothing is recorded).
+    /// What the recording variant of `forces` keeps, and where (a one-row stand-in when nothing is recorded).
     record: forces::Record,
     record_out: wgpu::Buffer,
     /// The physics the kernels were specialised to.
@@ -196,10 +200,13 @@ struct Backup {
     due: bool,
 }
 
+/// Bytes of the smallest buffer: one `vec4<f64>` row, so that an empty or stand-in buffer fills any binding.
+const MIN_BUFFER: u64 = 32;
+
 fn buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        size: size.max(16),
+        size: size.max(MIN_BUFFER),
         usage: STORAGE,
         mapped_at_creation: false,
     })
@@ -207,7 +214,7 @@ fn buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
 
 fn buffer_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
     let mut data = bytes.to_vec();
-    data.resize(bytes.len().max(16), 0);
+    data.resize(bytes.len().max(MIN_BUFFER as usize), 0);
     device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some(label),
         contents: &data,
@@ -217,6 +224,15 @@ fn buffer_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer
 
 fn v4(v: Vec3, w: f64) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+fn r4(v: Vec3, w: f64) -> [f64; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+/// What f32 loses of `x`, as f32 (the low half of a hi + lo pair).
+fn f32_rest(x: f64) -> f32 {
+    (x - x as f32 as f64) as f32
 }
 
 impl GpuEngine {
@@ -233,6 +249,19 @@ impl GpuEngine {
         Self::with_options(scene, ctx, capacity, shader::Features::of(scene))
     }
 
+    /// As `new`, with the kernels computing in `precision` (F64 needs the adapter's SHADER_F64).
+    pub fn with_precision(
+        scene: &Scene,
+        ctx: GpuContext,
+        precision: shader::Precision,
+    ) -> Result<Self, GpuError> {
+        let features = shader::Features {
+            precision,
+            ..shader::Features::of(scene)
+        };
+        Self::with_options(scene, ctx, None, features)
+    }
+
     /// As `with_capacity`, with the kernels specialised to `features` instead of the scene's own (a superset of
     /// the scene's: `Features::ALL` measures what specialisation saves).
     pub fn with_options(
@@ -245,19 +274,24 @@ impl GpuEngine {
             hertz: shader::Features::of(scene).hertz,
             ..features
         };
+        let precision = features.precision;
+        if precision == shader::Precision::F64 && !ctx.has_f64() {
+            return Err(GpuError::NoF64(ctx.info.name.clone()));
+        }
+        let row = precision.row();
         let device = &ctx.device;
         let n = scene.spheres.len();
         let nw = scene.walls.len();
         let nm = scene.materials.len();
         let binding = ctx.limits.max_storage_buffer_binding_size;
-        let fits = binding / 16;
+        let fits = binding / row;
         if n as u64 > fits || (n * nw.max(1)) as u64 > fits {
             return Err(GpuError::TooLarge {
                 what: "spheres".into(),
                 needed: (n * nw.max(1)) as u64,
                 fits,
                 limit: format!(
-                    "max_storage_buffer_binding_size {binding} B / 16 B per sphere and wall"
+                    "max_storage_buffer_binding_size {binding} B / {row} B per sphere and wall"
                 ),
             });
         }
@@ -293,6 +327,16 @@ impl GpuEngine {
             grid_dims: [dims[0], dims[1], dims[2], cells],
             grid_origin: [lo.x as f32, lo.y as f32, lo.z as f32, (1.0 / cell) as f32],
             gravity: v4(scene.gravity, scene.dt),
+            // The f64 kernels add back what f32 lost of gravity and dt; the f32 kernels see zero.
+            gravity_lo: match precision {
+                shader::Precision::F32 => [0.0; 4],
+                shader::Precision::F64 => [
+                    f32_rest(scene.gravity.x),
+                    f32_rest(scene.gravity.y),
+                    f32_rest(scene.gravity.z),
+                    f32_rest(scene.dt),
+                ],
+            },
             row_threads: ROW_THREADS,
             unit: 1.0,
             ..Default::default()
@@ -305,98 +349,81 @@ impl GpuEngine {
         let status = buffer_init(device, "status", bytemuck::bytes_of(&GpuStatus::default()));
 
         let s = &scene.spheres;
-        let map = |f: &dyn Fn(&crate::scene::SphereInit) -> [f32; 4]| -> Vec<[f32; 4]> {
-            s.iter().map(f).collect()
+        let map = |f: &dyn Fn(&crate::scene::SphereInit) -> [f64; 4]| -> Vec<u8> {
+            precision.pack(&s.iter().map(f).collect::<Vec<_>>())
         };
-        let pos = map(&|b| v4(b.position, b.radius));
-        let pos_lo: Vec<[f32; 4]> = s
-            .iter()
-            .zip(&pos)
-            .map(|(b, hi)| {
-                [0, 1, 2, 3].map(|k| {
-                    if k < 3 {
-                        (b.position[k] - hi[k] as f64) as f32
-                    } else {
-                        0.0
-                    }
-                })
-            })
-            .collect();
-        let vel = map(&|b| v4(b.velocity, 1.0 / b.inertial_mass));
-        let spin = map(&|b| v4(b.spin, 1.0 / b.inertia));
+        // Positions as hi + lo: in f32 hi is the nearest f32 and lo the rest; in f64 hi is exact and lo zero.
+        let hi = |x: f64| match precision {
+            shader::Precision::F32 => x as f32 as f64,
+            shader::Precision::F64 => x,
+        };
+        let pos = map(&|b| r4(b.position.map(hi), b.radius));
+        let pos_lo = map(&|b| r4(b.position - b.position.map(hi), 0.0));
+        let vel = map(&|b| r4(b.velocity, 1.0 / b.inertial_mass));
+        let spin = map(&|b| r4(b.spin, 1.0 / b.inertia));
         let props = map(&|b| {
             [
-                b.mass as f32,
-                scene.materials[b.material].local_damping as f32,
-                b.inertial_mass as f32,
-                b.inertia as f32,
+                b.mass,
+                scene.materials[b.material].local_damping,
+                b.inertial_mass,
+                b.inertia,
             ]
         });
         let material: Vec<u32> = s
             .iter()
             .map(|b| b.material as u32 | if b.fixed { 1 << 31 } else { 0 })
             .collect();
-        let orient = vec![[0.0f32, 0.0, 0.0, 1.0]; n];
-        let bytes4 = |v: &Vec<[f32; 4]>| bytemuck::cast_slice::<[f32; 4], u8>(v).to_vec();
+        let orient = map(&|_| [0.0, 0.0, 0.0, 1.0]);
+        let rows = row * n as u64;
         let spheres = SphereBuffers {
-            pos: buffer_init(device, "pos", &bytes4(&pos)),
-            pos_lo: buffer_init(device, "pos_lo", &bytes4(&pos_lo)),
-            vel: buffer_init(device, "vel", &bytes4(&vel)),
-            spin: buffer_init(device, "spin", &bytes4(&spin)),
-            vel_before: buffer_init(device, "vel_before", &bytes4(&vel)),
-            spin_before: buffer_init(device, "spin_before", &bytes4(&spin)),
-            force: buffer(device, "force", 16 * n as u64),
-            torque: buffer(device, "torque", 16 * n as u64),
-            props: buffer_init(device, "props", &bytes4(&props)),
+            pos: buffer_init(device, "pos", &pos),
+            pos_lo: buffer_init(device, "pos_lo", &pos_lo),
+            vel: buffer_init(device, "vel", &vel),
+            spin: buffer_init(device, "spin", &spin),
+            vel_before: buffer_init(device, "vel_before", &vel),
+            spin_before: buffer_init(device, "spin_before", &spin),
+            force: buffer(device, "force", rows),
+            torque: buffer(device, "torque", rows),
+            props: buffer_init(device, "props", &props),
             material: buffer_init(device, "material", bytemuck::cast_slice(&material)),
-            orient: buffer_init(device, "orient", &bytes4(&orient)),
-            diag: buffer(device, "diag", 16 * n as u64),
+            orient: buffer_init(device, "orient", &orient),
+            diag: buffer(device, "diag", rows),
             cell_of: buffer(device, "cell_of", 4 * n as u64),
             sorted: buffer(device, "sorted", 4 * n as u64),
         };
         let cell_count = buffer(device, "cell_count", 4 * (cells as u64 + 1));
         let cell_start = buffer(device, "cell_start", 4 * (cells as u64 + 1));
         let lists = [
-            Self::lists(device, n, capacity, features.friction),
-            Self::lists(device, n, capacity, features.friction),
+            Self::lists(device, n, capacity, features),
+            Self::lists(device, n, capacity, features),
         ];
-        // Shear history exists only with friction; otherwise a 16-byte stand-in fills the binding.
+        // Shear history exists only with friction; otherwise a one-row stand-in fills the binding.
         let wall_history = buffer(
             device,
             "wall_history",
             if features.friction {
-                16 * (n * nw) as u64
+                row * (n * nw) as u64
             } else {
-                16
+                MIN_BUFFER
             },
         );
 
-        let mut laws: Vec<GpuLaw> = Vec::with_capacity(nm * nm + nm * nw);
+        // Laws (2 rows each) then walls (3 rows each), as `shaders/forces.wgsl` reads them.
+        let mut table_rows: Vec<[f64; 4]> = Vec::with_capacity(2 * (nm * nm + nm * nw) + 3 * nw);
         for a in 0..nm {
             for b in 0..nm {
-                laws.push(GpuLaw::from(&scene.pair_law(a, b)));
+                table_rows.extend(layout::law_rows(&scene.pair_law(a, b)));
             }
         }
         for m in 0..nm {
             for w in &scene.walls {
-                laws.push(GpuLaw::from(&scene.wall_law(m, w)));
+                table_rows.extend(layout::law_rows(&scene.wall_law(m, w)));
             }
         }
-        let mut walls: Vec<GpuWall> = scene
-            .walls
-            .iter()
-            .map(|w| GpuWall {
-                origin: v4(w.point, 0.0),
-                normal: v4(w.normal, 0.0),
-                velocity: v4(w.velocity, 0.0),
-            })
-            .collect();
-        if walls.is_empty() {
-            // Bindings cannot be empty; the shader never reads it (n_walls = 0).
-            walls.push(GpuWall::default());
+        for w in &scene.walls {
+            table_rows.extend([r4(w.point, 0.0), r4(w.normal, 0.0), r4(w.velocity, 0.0)]);
         }
-        let mut tables: Vec<u8> = bytemuck::cast_slice(&laws).to_vec();
-        tables.extend_from_slice(bytemuck::cast_slice(&walls));
+        let tables = precision.pack(&table_rows);
         let tables = buffer_init(device, "tables", &tables);
 
         let record = forces::Record {
@@ -406,10 +433,10 @@ impl GpuEngine {
         let record_out = buffer(
             device,
             "record",
-            Self::record_size(record, capacity, n * nw),
+            Self::record_size(record, capacity, n * nw, precision),
         );
         let stages = Stages {
-            hash: hash::stage(device)?,
+            hash: hash::stage(device, precision)?,
             scan: scan::stage(device)?,
             contacts: contacts::stage(device, features)?,
             forces: forces::stage(device, features, record)?,
@@ -490,20 +517,30 @@ impl GpuEngine {
     }
 
     /// Bytes of the record buffer: a row per list entry (pairs), then per sphere and wall (walls).
-    fn record_size(record: forces::Record, capacity: u32, sphere_walls: usize) -> u64 {
+    fn record_size(
+        record: forces::Record,
+        capacity: u32,
+        sphere_walls: usize,
+        precision: shader::Precision,
+    ) -> u64 {
         let rows = if record.pairs { capacity as u64 } else { 0 }
             + if record.walls { sphere_walls as u64 } else { 0 };
-        16 * rows.max(1)
+        precision.row() * rows.max(1)
     }
 
-    fn lists(device: &wgpu::Device, n: usize, capacity: u32, history: bool) -> Lists {
+    fn lists(device: &wgpu::Device, n: usize, capacity: u32, features: shader::Features) -> Lists {
         Lists {
             offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
             partners: buffer(device, "partners", 4 * capacity as u64),
+            // Shear history exists only with friction; otherwise a one-row stand-in fills the binding.
             history: buffer(
                 device,
                 "history",
-                if history { 16 * capacity as u64 } else { 16 },
+                if features.friction {
+                    features.precision.row() * capacity as u64
+                } else {
+                    MIN_BUFFER
+                },
             ),
         }
     }
@@ -814,13 +851,14 @@ impl GpuEngine {
             }
             let needed =
                 (status.max_contacts as u64 * 3 / 2 + 1024).max(2 * self.params.capacity as u64);
-            let fits = self.ctx.limits.max_storage_buffer_binding_size / 16;
+            let row = self.features.precision.row();
+            let fits = self.ctx.limits.max_storage_buffer_binding_size / row;
             if status.max_contacts as u64 > fits {
                 return Err(GpuError::TooLarge {
                     what: "contact entries".into(),
                     needed: status.max_contacts as u64,
                     fits,
-                    limit: "max_storage_buffer_binding_size / 16 B".into(),
+                    limit: format!("max_storage_buffer_binding_size / {row} B"),
                 });
             }
             self.grow(needed.min(fits) as u32);
@@ -851,11 +889,16 @@ impl GpuEngine {
             usage: wgpu::BufferUsages::UNIFORM,
         });
         self.lists = [
-            Self::lists(device, self.n as usize, capacity, self.features.friction),
-            Self::lists(device, self.n as usize, capacity, self.features.friction),
+            Self::lists(device, self.n as usize, capacity, self.features),
+            Self::lists(device, self.n as usize, capacity, self.features),
         ];
         if self.record.pairs {
-            let size = Self::record_size(self.record, capacity, self.n as usize * self.n_walls);
+            let size = Self::record_size(
+                self.record,
+                capacity,
+                self.n as usize * self.n_walls,
+                self.features.precision,
+            );
             self.record_out = buffer(device, "record", size);
         }
         self.rebuild_groups();
@@ -968,7 +1011,7 @@ impl GpuEngine {
         ];
         let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
         let raw = self.read(&refs)?;
-        let q = |k: usize| -> &[[f32; 4]] { bytemuck::cast_slice::<u8, [f32; 4]>(&raw[k]) };
+        let q = |k: usize| self.features.precision.unpack(&raw[k]);
         let u = |k: usize| -> &[u32] { bytemuck::cast_slice::<u8, u32>(&raw[k]) };
         let (pos, pos_lo, offsets, partners, record) = (q(0), q(1), u(2), u(3), q(4));
         let wall_base = if self.record.pairs {
@@ -976,10 +1019,10 @@ impl GpuEngine {
         } else {
             0
         };
-        let v3 = |a: &[f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let v3 = |a: &[f64; 4]| Vec3::new(a[0], a[1], a[2]);
         let n = self.n as usize;
         let position = |i: usize| v3(&pos[i]) + v3(&pos_lo[i]);
-        let radius = |i: usize| pos[i][3] as f64;
+        let radius = |i: usize| pos[i][3];
         let mut rows = Vec::new();
         if self.record.pairs {
             for i in 0..n {
@@ -1071,15 +1114,17 @@ impl GpuEngine {
         &self.params
     }
 
-    /// Per-sphere force and torque after the last step one (f32 widened to f64).
+    /// Per-sphere force and torque after the last step one (f32 widened to f64 in the f32 kernels).
     pub fn read_forces(&mut self) -> Result<(Vec<Vec3>, Vec<Vec3>), GpuError> {
         let bufs = [self.spheres.force.clone(), self.spheres.torque.clone()];
         let raw = self.read(&[&bufs[0], &bufs[1]])?;
         let v = |b: &Vec<u8>| -> Vec<Vec3> {
-            bytemuck::cast_slice::<u8, [f32; 4]>(b)
+            self.features
+                .precision
+                .unpack(b)
                 .iter()
                 .take(self.n as usize)
-                .map(|q| Vec3::new(q[0] as f64, q[1] as f64, q[2] as f64))
+                .map(|q| Vec3::new(q[0], q[1], q[2]))
                 .collect()
         };
         Ok((v(&raw[0]), v(&raw[1])))
@@ -1123,10 +1168,10 @@ impl Engine for GpuEngine {
         let raw = self
             .read(&refs)
             .map_err(|e| EngineError::Gpu(e.to_string()))?;
-        let q = |k: usize| -> &[[f32; 4]] { bytemuck::cast_slice::<u8, [f32; 4]>(&raw[k]) };
+        let q = |k: usize| self.features.precision.unpack(&raw[k]);
         let (pos, pos_lo, vel, spin, vel0, spin0, force, diag) =
             (q(0), q(1), q(2), q(3), q(4), q(5), q(6), q(7));
-        let v3 = |a: &[f32; 4]| Vec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let v3 = |a: &[f64; 4]| Vec3::new(a[0], a[1], a[2]);
         let time = self.step as f64 * self.dt;
         let mut e = Energies {
             viscous: f64::NAN,
@@ -1162,10 +1207,10 @@ impl Engine for GpuEngine {
                 e.potential -= self.mass[i] * self.gravity.dot(&p);
             }
             let d = diag[i];
-            e.strain += d[3] as f64;
-            directed += d[0] as f64;
-            stats.max_overlap = stats.max_overlap.max(d[1] as f64);
-            stats.max_normal_force = stats.max_normal_force.max(d[2] as f64);
+            e.strain += d[3];
+            directed += d[0];
+            stats.max_overlap = stats.max_overlap.max(d[1]);
+            stats.max_normal_force = stats.max_normal_force.max(d[2]);
             if spheres {
                 rows.push(SphereRow {
                     position: p,
@@ -1201,12 +1246,10 @@ impl Engine for GpuEngine {
                 if self.fixed[i] {
                     0.0
                 } else {
-                    diag[i][1] as f64 / pos[i][3] as f64
+                    diag[i][1] / pos[i][3]
                 }
             }),
-            (0..n)
-                .map(|i| pos[i][3] as f64)
-                .fold(f64::INFINITY, f64::min),
+            (0..n).map(|i| pos[i][3]).fold(f64::INFINITY, f64::min),
             self.overlap_limit,
         )?;
         // Sphere–sphere contacts are seen from both partners, wall contacts once.
@@ -1235,7 +1278,12 @@ impl Engine for GpuEngine {
     }
 
     fn label(&self) -> String {
-        format!("gpu ({}, {:?})", self.ctx.info.name, self.ctx.info.backend)
+        format!(
+            "gpu {} ({}, {:?})",
+            self.features.precision.name(),
+            self.ctx.info.name,
+            self.ctx.info.backend
+        )
     }
 
     fn memory_bytes(&self) -> u64 {
@@ -1253,6 +1301,7 @@ impl Engine for GpuEngine {
                 step: self.step,
                 parity: self.parity,
                 capacity: self.params.capacity,
+                precision: Some(self.features.precision.name().into()),
                 buffers: names
                     .iter()
                     .zip(raw)
@@ -1268,6 +1317,12 @@ impl Engine for GpuEngine {
                 "the checkpoint was written by the CPU engine; resume it with --backend cpu".into(),
             );
         };
+        let saved = st.precision.as_deref().unwrap_or("f32");
+        if saved != self.features.precision.name() {
+            return Err(format!(
+                "the checkpoint was written by the {saved} GPU kernels; resume it with --precision {saved}"
+            ));
+        }
         self.submit();
         if st.capacity > self.params.capacity {
             self.grow(st.capacity);

@@ -15,28 +15,106 @@ fn raw(name: &str) -> Option<&'static str> {
         "shared/status.wgsl" => include_str!("../../shaders/shared/status.wgsl"),
         "shared/grid.wgsl" => include_str!("../../shaders/shared/grid.wgsl"),
         "shared/contact.wgsl" => include_str!("../../shaders/shared/contact.wgsl"),
+        "shared/real.wgsl" => include_str!("../../shaders/shared/real.wgsl"),
+        "shared/real64.wgsl" => include_str!("../../shaders/shared/real64.wgsl"),
         "contact_law_probe" => include_str!("../../shaders/contact_law_probe.wgsl"),
         "render" => include_str!("../../shaders/render.wgsl"),
         _ => return None,
     })
 }
 
-/// The full source of a stage: each `//! include shared/x.wgsl` line replaced by that file (once per stage).
-pub fn source(name: &str) -> Result<String, String> {
-    let text = raw(name).ok_or_else(|| format!("no shader stage named {name}"))?;
-    preprocess(text, &mut Vec::new())
+/// The float type of the state buffers and the contact arithmetic of the kernels (WGSL `real`). F64 needs the
+/// adapter's SHADER_F64 (lavapipe has it, llvmpipe over GL does not) and doubles the float buffers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    #[default]
+    F32,
+    F64,
 }
 
-fn preprocess(text: &str, seen: &mut Vec<String>) -> Result<String, String> {
+impl Precision {
+    /// Bytes of one float.
+    pub fn bytes(self) -> u64 {
+        match self {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        }
+    }
+
+    /// Bytes of one `vec4<real>` row.
+    pub fn row(self) -> u64 {
+        4 * self.bytes()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+
+    /// From "f32" or "f64".
+    pub fn parse(text: &str) -> Option<Precision> {
+        match text {
+            "f32" => Some(Precision::F32),
+            "f64" => Some(Precision::F64),
+            _ => None,
+        }
+    }
+
+    /// Rows of f64 values as this precision's bytes (what the kernels read).
+    pub fn pack(self, rows: &[[f64; 4]]) -> Vec<u8> {
+        match self {
+            Precision::F32 => {
+                let v: Vec<[f32; 4]> = rows.iter().map(|r| r.map(|x| x as f32)).collect();
+                bytemuck::cast_slice(&v).to_vec()
+            }
+            Precision::F64 => bytemuck::cast_slice(rows).to_vec(),
+        }
+    }
+
+    /// Bytes the kernels wrote as rows of f64 values (f32 widened exactly).
+    pub fn unpack(self, bytes: &[u8]) -> Vec<[f64; 4]> {
+        match self {
+            Precision::F32 => bytes
+                .chunks_exact(16)
+                .map(|c| {
+                    let r: [f32; 4] = bytemuck::pod_read_unaligned(c);
+                    r.map(|x| x as f64)
+                })
+                .collect(),
+            Precision::F64 => bytes
+                .chunks_exact(32)
+                .map(bytemuck::pod_read_unaligned::<[f64; 4]>)
+                .collect(),
+        }
+    }
+}
+
+/// The full source of a stage: each `//! include shared/x.wgsl` line replaced by that file (once per stage).
+pub fn source(name: &str) -> Result<String, String> {
+    source_in(name, Precision::F32)
+}
+
+/// `source` with `real` of the given precision (`shared/real.wgsl` or `shared/real64.wgsl`).
+pub fn source_in(name: &str, precision: Precision) -> Result<String, String> {
+    let text = raw(name).ok_or_else(|| format!("no shader stage named {name}"))?;
+    preprocess(text, precision, &mut Vec::new())
+}
+
+fn preprocess(text: &str, precision: Precision, seen: &mut Vec<String>) -> Result<String, String> {
     let mut out = String::with_capacity(text.len() * 2);
     for line in text.lines() {
         match line.trim().strip_prefix("//! include ") {
             Some(file) => {
-                let file = file.trim().to_string();
+                let mut file = file.trim().to_string();
+                if file == "shared/real.wgsl" && precision == Precision::F64 {
+                    file = "shared/real64.wgsl".into();
+                }
                 if !seen.contains(&file) {
                     let inner = raw(&file).ok_or_else(|| format!("unknown include {file}"))?;
                     seen.push(file);
-                    out.push_str(&preprocess(inner, seen)?);
+                    out.push_str(&preprocess(inner, precision, seen)?);
                 }
             }
             None => {
@@ -56,6 +134,8 @@ pub struct Features {
     pub friction: bool,
     pub viscous: bool,
     pub local_damping: bool,
+    /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
+    pub precision: Precision,
 }
 
 impl Features {
@@ -70,6 +150,7 @@ impl Features {
             friction: scene.has_friction(),
             viscous: scene.has_viscous_damping(),
             local_damping: scene.has_local_damping(),
+            precision: Precision::F32,
         }
     }
 
@@ -79,6 +160,7 @@ impl Features {
         friction: true,
         viscous: true,
         local_damping: true,
+        precision: Precision::F32,
     };
 
     /// The override constants of `stage` for these features (`forces` also takes its record flags).
@@ -109,36 +191,51 @@ impl Features {
                 friction: k & 2 != 0,
                 viscous: k & 4 != 0,
                 local_damping: k & 8 != 0,
+                precision: Precision::F32,
             });
         }
         v
     }
 }
 
-/// The override constants of each shader variant a scene may use: (stage, constants).
-pub fn variants() -> Vec<(&'static str, Vec<(&'static str, f64)>)> {
-    let mut v: Vec<(&'static str, Vec<(&'static str, f64)>)> = Vec::new();
+/// The stages that compute in `real` and so have an f64 variant.
+pub const REAL_STAGES: [&str; 4] = ["hash", "contacts", "forces", "integrate"];
+
+/// One shader variant: a stage, its precision and its override constants.
+pub type Variant = (&'static str, Precision, Vec<(&'static str, f64)>);
+
+/// Every shader variant a scene may use: each stage in f32 with each set of override constants, and the stages
+/// of `REAL_STAGES` in f64 as well.
+pub fn variants() -> Vec<Variant> {
+    let mut v: Vec<Variant> = Vec::new();
     for stage in STAGES
         .iter()
         .copied()
         .chain(["contact_law_probe", "render"])
     {
-        let mut seen: Vec<Vec<(&'static str, f64)>> = Vec::new();
-        for f in Features::every() {
-            let records: &[(bool, bool)] = if stage == "forces" {
-                &[(false, false), (true, false), (false, true), (true, true)]
-            } else {
-                &[(false, false)]
-            };
-            for &(pairs, walls) in records {
-                let c = if stage == "forces" {
-                    super::forces::constants(f, super::forces::Record { pairs, walls })
+        let precisions: &[Precision] = if REAL_STAGES.contains(&stage) {
+            &[Precision::F32, Precision::F64]
+        } else {
+            &[Precision::F32]
+        };
+        for &precision in precisions {
+            let mut seen: Vec<Vec<(&'static str, f64)>> = Vec::new();
+            for f in Features::every() {
+                let records: &[(bool, bool)] = if stage == "forces" {
+                    &[(false, false), (true, false), (false, true), (true, true)]
                 } else {
-                    f.constants(stage)
+                    &[(false, false)]
                 };
-                if !seen.contains(&c) {
-                    seen.push(c.clone());
-                    v.push((stage, c));
+                for &(pairs, walls) in records {
+                    let c = if stage == "forces" {
+                        super::forces::constants(f, super::forces::Record { pairs, walls })
+                    } else {
+                        f.constants(stage)
+                    };
+                    if !seen.contains(&c) {
+                        seen.push(c.clone());
+                        v.push((stage, precision, c));
+                    }
                 }
             }
         }
@@ -159,5 +256,30 @@ mod tests {
         let s = source("contacts").expect("contacts");
         assert_eq!(s.matches("struct Status {").count(), 1);
         assert!(source("nope").is_err());
+    }
+
+    #[test]
+    fn the_f64_variant_swaps_only_the_real_alias() {
+        let f32 = source_in("forces", Precision::F32).expect("f32");
+        let f64 = source_in("forces", Precision::F64).expect("f64");
+        assert_eq!(f32.matches("alias real = f32;").count(), 1);
+        assert_eq!(f64.matches("alias real = f64;").count(), 1);
+        assert!(!f64.contains("alias real = f32;"));
+        // Everything outside the alias file is the same text.
+        let body = |s: &str| s[s.find("struct Params").expect("Params")..].to_string();
+        assert_eq!(body(&f32), body(&f64));
+    }
+
+    #[test]
+    fn rows_round_trip_through_either_precision() {
+        let rows = [[1.0, -2.5, 1.0 / 3.0, 1e-30]];
+        assert_eq!(
+            Precision::F64.unpack(&Precision::F64.pack(&rows)),
+            rows.to_vec()
+        );
+        let back = Precision::F32.unpack(&Precision::F32.pack(&rows));
+        assert_eq!(back[0][2], (1.0f64 / 3.0) as f32 as f64);
+        assert_eq!(Precision::F32.pack(&rows).len(), 16);
+        assert_eq!(Precision::F64.pack(&rows).len(), 32);
     }
 }

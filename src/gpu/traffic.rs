@@ -53,16 +53,18 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     };
     let (cell_scan_r, cell_scan_w) = scan(c);
     let (list_scan_r, list_scan_w) = scan(n + 1);
+    // One vec4<real> row: 16 B in the f32 kernels, 32 B in the f64 ones.
+    let v = f.precision.row();
     // The contact search of one sphere: its own position (hi, lo), 27 cell ranges, then for every candidate its
     // index in `sorted` and its position (hi, lo).
-    let visit = n * (32 + 27 * 8) + cand * (4 + 32);
+    let visit = n * (2 * v + 27 * 8) + cand * (4 + 2 * v);
     // forces, per entry: partners, then pos, pos_lo, vel, spin, props and material of both bodies, and the law.
-    let per_entry = 4 + 2 * (16 + 16 + 16 + 16 + 16 + 4) + 32;
-    let history = if f.friction { 32 } else { 0 };
-    let wall_history = if f.friction { 32 } else { 0 };
+    let per_entry = 4 + 2 * (5 * v + 4) + 2 * v;
+    // A history row read and written.
+    let history = if f.friction { 2 * v } else { 0 };
     vec![
         k("clear cell_count", 0, 4 * c),
-        k("hash_count", 16 * n, 4 * n + 8 * n),
+        k("hash_count", v * n, 4 * n + 8 * n),
         k("copy counts", 4 * c, 4 * c),
         k("clear cell_count", 0, 4 * c),
         k("scan (cells)", cell_scan_r, cell_scan_w),
@@ -73,37 +75,35 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         k("scan (lists)", list_scan_r, list_scan_w),
         k(
             "contacts_fill",
-            visit + 4 + 8 * n + 8 * e + if f.friction { 8 * n + e * (12 + 16) } else { 0 },
-            4 * e + 8 * e + if f.friction { 16 * e } else { 0 },
+            visit + 4 + 8 * n + 8 * e + if f.friction { 8 * n + e * (12 + v) } else { 0 },
+            4 * e + 8 * e + if f.friction { v * e } else { 0 },
         ),
+        // Per sphere: its offsets and own position (hi, lo); per wall: the wall (3 rows), its law (2 rows), the
+        // sphere's props; written: force, torque, diag.
         k(
             "forces",
-            n * (8 + 16 + 16)
-                + e * (per_entry + history / 2)
-                + n * w * (48 + 32 + 16 + wall_history / 2),
-            e * history / 2 + n * w * wall_history / 2 + 48 * n,
+            n * (8 + 2 * v) + e * (per_entry + history / 2) + n * w * (6 * v + history / 2),
+            e * history / 2 + n * w * history / 2 + 3 * v * n,
         ),
+        // vel, spin, force, torque, props, material; writes vel_before, spin_before, vel (and spin with rotation).
         k(
             "integrate_velocities",
-            n * (32 + 32 + 16 + 4),
-            n * (32 + if f.friction { 32 } else { 16 }),
+            n * (5 * v + 4),
+            n * (2 * v + if f.friction { 2 * v } else { v }),
         ),
-        k(
-            "advance_positions",
-            n * (16 + 16 + 16 + 16 + 16),
-            n * (16 + 16 + 16),
-        ),
+        k("advance_positions", n * 5 * v, n * 3 * v),
     ]
 }
 
 /// The least a step must move: every sphere's state (position hi and lo, velocity, spin) read and written once,
 /// its properties read once, and every list entry (partner) and contact history read and written once.
 pub fn floor(s: StepShape, f: Features) -> u64 {
-    let state = 4 * 16;
-    let n = s.spheres * (2 * state + 16 + 4);
-    let entries = s.entries * (4 + if f.friction { 32 } else { 0 });
+    let v = f.precision.row();
+    let state = 4 * v;
+    let n = s.spheres * (2 * state + v + 4);
+    let entries = s.entries * (4 + if f.friction { 2 * v } else { 0 });
     let walls = if f.friction {
-        s.spheres * s.walls * 32
+        s.spheres * s.walls * 2 * v
     } else {
         0
     };
@@ -131,5 +131,11 @@ mod tests {
         assert!(total(frictionless) < total(Features::ALL));
         assert!(total(Features::ALL) > floor(s, Features::ALL));
         assert!(floor(s, frictionless) < floor(s, Features::ALL));
+        let f64 = Features {
+            precision: super::super::shader::Precision::F64,
+            ..Features::ALL
+        };
+        assert!(total(f64) > total(Features::ALL) && total(f64) < 2 * total(Features::ALL));
+        assert!(floor(s, f64) > floor(s, Features::ALL));
     }
 }

@@ -36,7 +36,7 @@ impl EngineState {
     }
 }
 
-/// The GPU engine's device state at the start of step `step`: its buffers word for word (f32 bits kept exactly).
+/// The GPU engine's device state at the start of step `step`: its buffers word for word (float bits kept exactly).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GpuState {
     pub step: u64,
@@ -44,6 +44,9 @@ pub struct GpuState {
     pub parity: usize,
     /// Contact-list capacity (directed entries).
     pub capacity: u32,
+    /// The kernels' float type, "f32" or "f64" (absent in older checkpoints: f32).
+    #[serde(default)]
+    pub precision: Option<String>,
     /// (buffer name, its 32-bit words).
     pub buffers: Vec<(String, Vec<u32>)>,
 }

@@ -232,6 +232,18 @@ impl Scene {
         mix(&self.materials[a], &self.materials[b], false)
     }
 
+    /// The scene with other materials (same count and order), its critical step recomputed; dt is kept.
+    pub fn with_materials(&self, materials: Vec<Material>) -> Scene {
+        let mut s = self.clone();
+        s.materials = materials;
+        s.dt_crit = s
+            .spheres
+            .iter()
+            .map(|b| sphere_critical_step(b, &s.materials, &s.walls, b.inertial_mass, b.inertia))
+            .fold(f64::INFINITY, f64::min);
+        s
+    }
+
     /// The contact law between a sphere material and a wall.
     pub fn wall_law(&self, sphere_material: usize, wall: &Wall) -> crate::physics::PairLaw {
         mix(
