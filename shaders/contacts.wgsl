@@ -23,6 +23,8 @@
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
 // stand-ins (Rust `gpu::Features`).
 override HISTORY: bool = true;
+// With rolling resistance each history entry is two rows (shear, rolling moment; Rust `gpu::Features::rolling`).
+override ROLLING: bool = false;
 
 fn touching(i: u32, j: u32) -> bool {
     let a = pos[i];
@@ -37,10 +39,20 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
     let c = vec3<i32>(cell_coords(pos[i].xyz));
     let dims = vec3<i32>(params.grid_dims.xyz);
     var count = 0u;
+    // Periodic axes wrap (a period of one or two cells is visited once per distinct cell).
+    let wraps = vec3<bool>(params.period.x > 0.0, params.period.y > 0.0, params.period.z > 0.0) & vec3<bool>(PERIODIC);
     for (var dz = -1; dz <= 1; dz = dz + 1) {
         for (var dy = -1; dy <= 1; dy = dy + 1) {
             for (var dx = -1; dx <= 1; dx = dx + 1) {
-                let q = c + vec3<i32>(dx, dy, dz);
+                let o = vec3<i32>(dx, dy, dz);
+                var q = c + o;
+                if (PERIODIC) {
+                    let twice = wraps & ((dims == vec3<i32>(1) & o != vec3<i32>(0)) | (dims == vec3<i32>(2) & o == vec3<i32>(1)));
+                    if (any(twice)) {
+                        continue;
+                    }
+                    q = select(q, (q + dims) % dims, wraps);
+                }
                 if (any(q < vec3<i32>(0)) || any(q >= dims)) {
                     continue;
                 }
@@ -122,10 +134,22 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
                 hi = mid;
             }
         }
-        var h = vec4<real>(0.0);
-        if (lo < oe && old_partners[lo] == j) {
-            h = old_history[lo];
+        let found = lo < oe && old_partners[lo] == j;
+        if (ROLLING) {
+            var h = vec4<real>(0.0);
+            var m = vec4<real>(0.0);
+            if (found) {
+                h = old_history[2u * lo];
+                m = old_history[2u * lo + 1u];
+            }
+            history[2u * k] = h;
+            history[2u * k + 1u] = m;
+        } else {
+            var h = vec4<real>(0.0);
+            if (found) {
+                h = old_history[lo];
+            }
+            history[k] = h;
         }
-        history[k] = h;
     }
 }

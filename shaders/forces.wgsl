@@ -4,14 +4,61 @@
 //! include shared/params.wgsl
 //! include shared/contact.wgsl
 
-// Twin of Rust `gpu::layout::GpuWall`.
+// A wall as Rust `gpu::layout::wall_rows` writes it: the plane at t = 0 and its motion (`physics::motion`).
 struct Wall {
-    // xyz = position at t = 0.
+    // xyz = a point of the plane at t = 0, w = ramp time.
     origin: vec4<real>,
-    // xyz = unit normal into the domain.
+    // xyz = unit normal into the domain at t = 0, w = angular frequency 2 pi f of the sinusoid.
     normal: vec4<real>,
-    // xyz = constant velocity.
+    // xyz = translation velocity, w = phase of the sinusoid.
     velocity: vec4<real>,
+    // xyz = sinusoid amplitude.
+    amplitude: vec4<real>,
+    // xyz = angular velocity.
+    spin: vec4<real>,
+    // xyz = centre of rotation at t = 0.
+    pivot: vec4<real>,
+}
+
+// Twin of Rust `physics::motion::WallPose`.
+struct WallPose {
+    point: vec3<real>,
+    normal: vec3<real>,
+    velocity: vec3<real>,
+    spin: vec3<real>,
+    centre: vec3<real>,
+}
+
+// Twin of Rust `physics::motion::rotate` (Rodrigues).
+fn rotate(v: vec3<real>, spin: vec3<real>, t: real) -> vec3<real> {
+    let rate = length(spin);
+    if (rate == 0.0) {
+        return v;
+    }
+    let axis = spin / rate;
+    let sc = sin_cos(rate * t);
+    return v * sc.y + cross(axis, v) * sc.x + axis * (dot(axis, v) * (1.0 - sc.y));
+}
+
+// Twin of Rust `physics::motion::wall_pose` (with `wall_translation`).
+fn wall_pose(w: Wall, t: real) -> WallPose {
+    let ramp = w.origin.w;
+    var d = w.velocity.xyz * (t - 0.5 * ramp);
+    var v = w.velocity.xyz;
+    if (ramp > 0.0 && t < ramp) {
+        d = w.velocity.xyz * (0.5 * t * t / ramp);
+        v = w.velocity.xyz * (t / ramp);
+    }
+    let omega = w.normal.w;
+    if (omega != 0.0) {
+        let phase = w.velocity.w;
+        let now = sin_cos(omega * t + phase);
+        let start = sin_cos(phase);
+        d = d + w.amplitude.xyz * (now.x - start.x);
+        v = v + w.amplitude.xyz * (omega * now.y);
+    }
+    let centre = w.pivot.xyz + d;
+    return WallPose(centre + rotate(w.origin.xyz - w.pivot.xyz, w.spin.xyz, t), rotate(w.normal.xyz, w.spin.xyz, t), v, w.spin.xyz, centre);
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -44,6 +91,12 @@ struct Wall {
 // of the variant that runs on the steps nobody observes.
 override RECORD_PAIRS: bool = false;
 override RECORD_WALLS: bool = false;
+// Rolling resistance (Rust `gpu::Features::rolling`): each history entry is two rows, shear then rolling moment.
+override ROLLING: bool = false;
+
+fn history_row(k: u32) -> u32 {
+    return select(k, 2u * k, ROLLING);
+}
 
 fn law_at(k: u32) -> Law {
     let a = tables[2u * k];
@@ -52,8 +105,8 @@ fn law_at(k: u32) -> Law {
 }
 
 fn wall_at(w: u32) -> Wall {
-    let base = 2u * params.n_materials * (params.n_materials + params.n_walls) + 3u * w;
-    return Wall(tables[base], tables[base + 1u], tables[base + 2u]);
+    let base = 2u * params.n_materials * (params.n_materials + params.n_walls) + 6u * w;
+    return Wall(tables[base], tables[base + 1u], tables[base + 2u], tables[base + 3u], tables[base + 4u], tables[base + 5u]);
 }
 
 fn wall_record_base() -> u32 {
@@ -109,13 +162,22 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
         let law = law_at((material[i] & ~FIXED) * nm + (material[j] & ~FIXED));
+        let row = history_row(k);
         var before = vec3<real>(0.0);
         if (FRICTION) {
-            before = history[k].xyz;
+            before = history[row].xyz;
         }
         let out = contact_force(law, geo, before, dt);
         if (FRICTION) {
-            history[k] = vec4<real>(out.shear, 0.0);
+            history[row] = vec4<real>(out.shear, 0.0);
+        }
+        var moment = vec3<real>(0.0);
+        var rolling_energy: real = 0.0;
+        if (ROLLING && law.rolling_friction > 0.0) {
+            let r = rolling_resistance(history[row + 1u].xyz, n, geo.twist, (spin[j].xyz - spin[i].xyz) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+            history[row + 1u] = vec4<real>(r.moment, 0.0);
+            moment = r.moment;
+            rolling_energy = r.strain_energy;
         }
         if (RECORD_PAIRS) {
             record[k] = vec4<real>(out.force_on_j, select(real(0.0), real(1.0), out.sliding));
@@ -123,29 +185,32 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (me == j) {
             f = f + out.force_on_j;
             if (FRICTION) {
-                t = t + cross(-n * arm_j, out.force_on_j);
+                t = t + cross(-n * arm_j, out.force_on_j) + moment;
             }
         } else {
             f = f - out.force_on_j;
             if (FRICTION) {
-                t = t + cross(n * arm_i, -out.force_on_j);
+                t = t + cross(n * arm_i, -out.force_on_j) - moment;
             }
         }
-        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * out.strain_energy);
+        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * (out.strain_energy + rolling_energy));
     }
     let p = pos[me];
     let mat = material[me] & ~FIXED;
     let time = real(status.step) * dt;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        let wall = wall_at(w);
-        let n = wall.normal.xyz;
-        let point = wall.origin.xyz + wall.velocity.xyz * time;
+        let pose = wall_pose(wall_at(w), time);
+        let n = pose.normal;
         // r - (x - point).n with x = hi + lo: the large parts cancel exactly near contact, then lo corrects.
-        let overlap = (p.w - dot(p.xyz - point, n)) - dot(pos_lo[me].xyz, n);
+        let overlap = (p.w - dot(p.xyz - pose.point, n)) - dot(pos_lo[me].xyz, n);
         let slot = me * params.n_walls + w;
+        let row = history_row(slot);
         if (overlap <= 0.0) {
             if (FRICTION) {
-                wall_history[slot] = vec4<real>(0.0);
+                wall_history[row] = vec4<real>(0.0);
+            }
+            if (ROLLING) {
+                wall_history[row + 1u] = vec4<real>(0.0);
             }
             if (RECORD_WALLS) {
                 record[wall_record_base() + slot] = vec4<real>(0.0);
@@ -153,25 +218,41 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
             continue;
         }
         let arm = p.w - 0.5 * overlap;
-        let u = relative_velocity(wall.velocity.xyz, vec3<real>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
-        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz, n) * dt, p.w, props[me].z);
+        // The wall's velocity at the contact point (translation and spin about its moving centre).
+        let contact_point = (p.xyz - pose.centre) + pos_lo[me].xyz - n * arm;
+        let wall_velocity = pose.velocity + cross(pose.spin, contact_point);
+        let u = relative_velocity(wall_velocity, vec3<real>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
+        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz + pose.spin, n) * dt, p.w, props[me].z);
         let law = law_at(nm * nm + mat * params.n_walls + w);
         var before = vec3<real>(0.0);
-        if (FRICTION && wall_history[slot].w > 0.5) {
-            before = wall_history[slot].xyz;
+        let touching = FRICTION && wall_history[row].w > 0.5;
+        if (touching) {
+            before = wall_history[row].xyz;
         }
         let out = contact_force(law, geo, before, dt);
         if (FRICTION) {
-            wall_history[slot] = vec4<real>(out.shear, 1.0);
+            wall_history[row] = vec4<real>(out.shear, 1.0);
+        }
+        var moment = vec3<real>(0.0);
+        var rolling_energy: real = 0.0;
+        if (ROLLING && law.rolling_friction > 0.0) {
+            var rolled = vec3<real>(0.0);
+            if (touching) {
+                rolled = wall_history[row + 1u].xyz;
+            }
+            let r = rolling_resistance(rolled, n, geo.twist, (spin[me].xyz - pose.spin) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+            wall_history[row + 1u] = vec4<real>(r.moment, 0.0);
+            moment = r.moment;
+            rolling_energy = r.strain_energy;
         }
         if (RECORD_WALLS) {
             record[wall_record_base() + slot] = vec4<real>(out.force_on_j, select(real(1.0), real(2.0), out.sliding));
         }
         f = f + out.force_on_j;
         if (FRICTION) {
-            t = t + cross(-n * arm, out.force_on_j);
+            t = t + cross(-n * arm, out.force_on_j) + moment;
         }
-        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy);
+        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy + rolling_energy);
     }
     force[me] = vec4<real>(f, 0.0);
     torque[me] = vec4<real>(t, 0.0);

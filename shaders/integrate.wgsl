@@ -22,6 +22,10 @@
 @group(0) @binding(11) var<storage, read_write> status: Status;
 // Low parts of the positions (see `separation` in shared/params.wgsl).
 @group(0) @binding(12) var<storage, read_write> pos_lo: array<vec4<real>>;
+// With APPLIED: per sphere the applied force then the applied moment (`[[loads]]`); else a one-row stand-in.
+@group(0) @binding(13) var<storage, read> applied: array<vec4<real>>;
+// With PERIODIC: the periods each sphere has crossed (xyz; Rust `cpu::Spheres::image`); else a stand-in.
+@group(0) @binding(14) var<storage, read_write> image: array<vec4<i32>>;
 
 const FIXED: u32 = 0x80000000u;
 
@@ -29,6 +33,23 @@ const FIXED: u32 = 0x80000000u;
 // local damping its term is skipped. The results equal the general code's on such a scene up to rounding.
 override ROTATION: bool = true;
 override LOCAL_DAMPING: bool = true;
+// Fluid drag (Rust `physics::fluid::DragLaw`): 0 none, 1 Stokes, 2 Di Felice; applied loads.
+override DRAG: u32 = 0u;
+override APPLIED: bool = false;
+
+// Twin of Rust `physics::fluid::drag_coefficient`: beta with F = beta (u - v).
+fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> real {
+    let pi = real(3.141592653589793);
+    if (DRAG == 1u) {
+        return 3.0 * pi * mu * d;
+    }
+    let re = rho_f * d * relative_speed / mu;
+    if (re <= 0.0) {
+        return 0.5 * pi * d * d / 4.0 * 4.8 * 4.8 * mu / d;
+    }
+    let c = 0.63 + 4.8 / sqrt(re);
+    return 0.5 * rho_f * c * c * pi * d * d / 4.0 * relative_speed;
+}
 
 @compute @workgroup_size(64)
 fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -45,14 +66,26 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let alpha = props[i].y;
-    let f = force[i].xyz + gravity() * props[i].x;
+    var f = force[i].xyz + gravity() * props[i].x;
+    var m = torque[i].xyz;
+    if (APPLIED) {
+        f = f + applied[2u * i].xyz;
+        m = m + applied[2u * i + 1u].xyz;
+    }
     var fd = vec3<real>(0.0);
     if (LOCAL_DAMPING) {
         fd = local_damping_force(f, v.xyz, alpha);
     }
-    vel[i] = vec4<real>(v.xyz + (f + fd) * (v.w * dt), v.w);
-    if (ROTATION) {
-        let m = torque[i].xyz;
+    if (DRAG != 0u) {
+        // Trapezoidal in the drag (as the CPU engine): stable for any beta dt / m.
+        let u = vec3<real>(params.fluid.xyz);
+        let beta = drag_coefficient(real(params.fluid_density), real(params.fluid.w), 2.0 * pos[i].w, length(u - v.xyz));
+        let h = 0.5 * beta * v.w * dt;
+        vel[i] = vec4<real>((v.xyz * (1.0 - h) + (f + fd + u * beta) * (v.w * dt)) / (1.0 + h), v.w);
+    } else {
+        vel[i] = vec4<real>(v.xyz + (f + fd) * (v.w * dt), v.w);
+    }
+    if (ROTATION || APPLIED) {
         var md = vec3<real>(0.0);
         if (LOCAL_DAMPING) {
             md = local_damping_force(m, w.xyz, alpha);
@@ -87,9 +120,25 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     let b = (s - p.xyz) * unit;
     let err = (p.xyz - (s - b)) + (step - b);
     let lo = pos_lo[i].xyz + err;
-    let hi = (s + lo) * unit;
+    var hi = (s + lo) * unit;
+    var rest = lo - (hi - s);
+    if (PERIODIC) {
+        // Back into the cell: k = -1, 0 or 1 periods per axis (a step moves less than a radius), subtracted from
+        // the hi + lo pair exactly (two-sum), then renormalised; the crossings are counted in `image`.
+        let l = vec3<real>(params.period.xyz);
+        let offset = (hi - vec3<real>(params.cell_min.xyz)) - vec3<real>(params.cell_min_lo.xyz) + rest;
+        let wraps = l > vec3<real>(0.0);
+        let k = select(vec3<real>(0.0), floor(offset / max(l, vec3<real>(1e-30))), wraps);
+        if (any(k != vec3<real>(0.0))) {
+            let d = two_sum(hi, -k * l);
+            let r = d[1] + (rest - k * vec3<real>(params.period_lo.xyz));
+            hi = (d[0] + r) * unit;
+            rest = r - (hi - d[0]);
+            image[i] = image[i] + vec4<i32>(vec3<i32>(k), 0);
+        }
+    }
     pos[i] = vec4<real>(hi, p.w);
-    pos_lo[i] = vec4<real>(lo - (hi - s), 0.0);
+    pos_lo[i] = vec4<real>(rest, 0.0);
     let rot = spin[i].xyz * dt;
     let angle = length(rot);
     if (angle > 0.0) {

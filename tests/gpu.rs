@@ -182,6 +182,7 @@ fn wgsl_contact_law_matches_rust() {
             .map(|&(mu, zn, zs, clip)| PairLaw {
                 model,
                 friction: mu,
+                rolling_friction: 0.0,
                 damping_ratio_normal: zn,
                 damping_ratio_shear: zs,
                 clip_attractive: clip,
@@ -268,7 +269,10 @@ fn wgsl_contact_law_matches_rust() {
                     r_star: c.misc[0] as f64,
                     m_star: c.misc[1] as f64,
                 };
-                let mut state = ContactState { shear: v(c.shear) };
+                let mut state = ContactState {
+                    shear: v(c.shear),
+                    ..ContactState::default()
+                };
                 let r = contact_force(
                     &laws[c.misc[3] as usize],
                     &geo,
@@ -306,6 +310,61 @@ fn wgsl_contact_law_matches_rust() {
                 "both regimes: {sliding} sliding, {sticking} sticking"
             );
         }
+    }
+}
+
+/// Rolling resistance (mu_r = 0.05, a second history row per contact) on the dense frictional packing: per-sphere
+/// torques and forces of the GPU after 20 steps within 1e-3 of the largest against the reference, as without it;
+/// the torques differ from the same packing without rolling resistance by far more than that (the moments act).
+#[test]
+fn rolling_resistance_matches_the_reference() {
+    for kind in gpu_kinds() {
+        let plain = dense_packing([12, 12, 12], 1.0, 0.3, 0.0);
+        let mut materials = plain.materials.clone();
+        materials[0].rolling_friction = 0.05;
+        let scene = plain.with_materials(materials);
+        assert!(scene.has_rolling_resistance());
+        let mut cpu = CpuEngine::new(&scene);
+        let mut without = CpuEngine::new(&plain);
+        let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
+        assert!(gpu.features.rolling);
+        // Without rolling resistance the second history rows are not allocated.
+        let lean = GpuEngine::new(&plain, context(kind)).unwrap();
+        assert!(!lean.features.rolling);
+        assert!(lean.memory_bytes() < gpu.memory_bytes());
+        for _ in 0..20 {
+            cpu.advance().unwrap();
+            without.advance().unwrap();
+            Engine::step_one(&mut gpu).unwrap();
+            Engine::step_two(&mut gpu);
+        }
+        cpu.step_one().unwrap();
+        without.step_one().unwrap();
+        Engine::step_one(&mut gpu).unwrap();
+        let (f, t) = gpu.read_forces().unwrap();
+        let worst = |a: &[Vec3], b: &[Vec3]| {
+            let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            (0..a.len())
+                .map(|i| (a[i] - b[i]).norm())
+                .fold(0.0, f64::max)
+                / big
+        };
+        let (ferr, terr) = (
+            worst(&f, &cpu.spheres.force),
+            worst(&t, &cpu.spheres.torque),
+        );
+        let effect = worst(&without.spheres.torque, &cpu.spheres.torque);
+        eprintln!(
+            "{kind:?} rolling resistance: force error {ferr:.2e}, torque {terr:.2e} of the largest; without it the torques differ by {effect:.2e}"
+        );
+        assert!(
+            ferr < 1e-3 && terr < 1e-3,
+            "force {ferr:e}, torque {terr:e}"
+        );
+        assert!(
+            effect > 0.05,
+            "rolling resistance changes the torques: {effect:e}"
+        );
     }
 }
 
@@ -561,7 +620,7 @@ fn too_large_a_scene_is_refused_with_what_fits() {
             name: "far".into(),
             point: Vec3::new(0.0, 0.0, -1.0),
             normal: Vec3::new(0.0, 0.0, 1.0),
-            velocity: Vec3::zeros(),
+            motion: Default::default(),
             material: 0,
             deformable: false,
             bounds: None,

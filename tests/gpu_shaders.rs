@@ -51,7 +51,6 @@ fn rust_structs_match_their_wgsl_twins() {
         ("Params", "hash"),
         ("StatusView", "hash"),
         ("Law", "forces"),
-        ("Wall", "forces"),
         ("ScanParams", "scan"),
         ("Camera", "render"),
         ("ProbeInput", "contact_law_probe"),

@@ -19,7 +19,8 @@ struct Law {
     damping_ratio_shear: real,
     // 1.0 when the normal force is clipped at zero.
     clip_attractive: real,
-    _pad0: real,
+    // PFC's rolling-resistance coefficient mu_r.
+    rolling_friction: real,
     _pad1: real,
 }
 
@@ -105,6 +106,9 @@ struct ContactOutcome {
     sliding: bool,
     // The updated history (Rust: `ContactState::shear`).
     shear: vec3<real>,
+    // Elastic normal force and shear tangent stiffness (for `rolling_resistance`).
+    elastic_force: real,
+    shear_stiffness: real,
 }
 
 fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<real>, dt: real) -> ContactOutcome {
@@ -156,7 +160,34 @@ fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<real>, dt: r
         slip_energy,
         limited.sliding,
         limited.shear,
+        elastic.force,
+        ks,
     );
+}
+
+struct RollingOutcome {
+    moment: vec3<real>,
+    rolling: bool,
+    strain_energy: real,
+    slip_energy: real,
+}
+
+// Twin of Rust `physics::contact::rolling_resistance`: PFC's rolling-resistance linear model, k_r = k_s R*^2 on
+// the bending part of the relative rotation, history carried like the shear force, limit mu_r R* F_n.
+fn rolling_resistance(before: vec3<real>, normal: vec3<real>, twist: real, relative_rotation: vec3<real>, ks: real, r_star: real, mu_r: real, normal_force: real) -> RollingOutcome {
+    let kr = ks * r_star * r_star;
+    let carried = rotate_shear(before, normal, twist);
+    let bending = relative_rotation - normal * dot(relative_rotation, normal);
+    let limited = coulomb_limit(carried - bending * kr, mu_r * r_star * normal_force);
+    var strain: real = 0.0;
+    if (kr > 0.0) {
+        strain = dot(limited.shear, limited.shear) / (2.0 * kr);
+    }
+    var slip: real = 0.0;
+    if (limited.sliding) {
+        slip = slip_dissipation(carried, limited.shear, bending, kr);
+    }
+    return RollingOutcome(limited.shear, limited.sliding, strain, slip);
 }
 
 // Twin of Rust `physics::damping::local_damping_force`.

@@ -19,8 +19,31 @@ struct Params {
     // Exactly 1.0, unknown to the compiler: multiplying by it keeps error-free sums from being simplified away
     // (compilers may rewrite (a + b) - a as b).
     unit: f32,
-    _pad1: u32,
+    // The fluid's density (drag; Rust `scene::Fluid`).
+    fluid_density: f32,
     _pad2: u32,
+    // xyz = the fluid's velocity, w = its viscosity.
+    fluid: vec4<f32>,
+    // Cells per metre along each axis (the grid tiles a periodic axis exactly).
+    grid_inv: vec4<f32>,
+    // The periodic cell (Rust `scene::Periodic`): xyz = period (0 on open axes) as hi + lo, and its lower corner.
+    period: vec4<f32>,
+    period_lo: vec4<f32>,
+    cell_min: vec4<f32>,
+    cell_min_lo: vec4<f32>,
+}
+
+// A periodic cell along some axes (Rust `gpu::Features::periodic`): nearest-image separations, wrapped cells
+// and positions.
+override PERIODIC: bool = false;
+
+// a + b as an unevaluated sum (s, e), exactly (Knuth's two-sum; `params.unit` keeps it from being simplified).
+fn two_sum(a: vec3<real>, b: vec3<real>) -> array<vec3<real>, 2> {
+    let unit = real(params.unit);
+    let s = (a + b) * unit;
+    let bb = (s - a) * unit;
+    let e = (a - (s - bb)) + (b - bb);
+    return array<vec3<real>, 2>(s, e);
 }
 
 // The status counters as plain numbers (read-only views).
@@ -45,6 +68,17 @@ fn thread_index(gid: vec3<u32>) -> u32 {
 
 // Positions are stored as two reals (hi + lo, the low part holding what hi cannot), so that differences between
 // nearby spheres keep about 48 bits wherever they are. Sterbenz: hi_j - hi_i is exact when the two are close.
+// In a periodic cell the nearest image: the whole periods k are taken off the exact hi difference (two-sum, then
+// Sterbenz: s - k L is exact), so a separation across a face is as accurate as one inside the cell.
 fn separation(hi_i: vec3<real>, lo_i: vec3<real>, hi_j: vec3<real>, lo_j: vec3<real>) -> vec3<real> {
-    return (hi_j - hi_i) + (lo_j - lo_i);
+    if (!PERIODIC) {
+        return (hi_j - hi_i) + (lo_j - lo_i);
+    }
+    let d = two_sum(hi_j, -hi_i);
+    let l = vec3<real>(params.period.xyz);
+    let l_lo = vec3<real>(params.period_lo.xyz);
+    let approx = d[0] + (d[1] + (lo_j - lo_i));
+    // k = round(d / L) on periodic axes, 0 on the others (their period is 0).
+    let k = select(vec3<real>(0.0), round(approx / max(l, vec3<real>(1e-30))), l > vec3<real>(0.0));
+    return (d[0] - k * l) + ((d[1] + (lo_j - lo_i)) - k * l_lo);
 }

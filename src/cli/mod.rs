@@ -334,7 +334,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                 .map_err(|e| e.to_string())?;
             tradeoff::plot(&rows, &dir.join("tradeoff.png"))?;
             println!(
-                "{:<10} {:<40} {:>8} {:>6} {:>12} {:>10} {:>10} {:>10} {:>10}",
+                "{:<10} {:<40} {:>8} {:>6} {:>12} {:>10} {:>10} {:>10} {:>10} {:>10}",
                 "axis",
                 "engine",
                 "dt/crit",
@@ -343,11 +343,12 @@ fn dispatch(command: Command) -> Result<(), String> {
                 "B/sphere",
                 "KE err",
                 "z err",
+                "phi err",
                 "residual"
             );
             for r in &rows {
                 println!(
-                    "{:<10} {:<40} {:>8} {:>6} {:>12.3e} {:>10.0} {:>10.2e} {:>10.2e} {:>10.2e}",
+                    "{:<10} {:<40} {:>8} {:>6} {:>12.3e} {:>10.0} {:>10.2e} {:>10.2e} {:>10.2e} {:>10.2e}",
                     r.axis,
                     r.engine,
                     r.dt_fraction,
@@ -356,6 +357,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                     r.memory_bytes_per_sphere,
                     r.kinetic_energy_error,
                     r.coordination_error,
+                    r.packing_fraction_error,
                     r.energy_residual
                 );
             }
@@ -403,11 +405,12 @@ pub fn describe(s: &Scene) -> String {
             }
         };
         out += &format!(
-            "material     {}: density {} kg/m^3, {}, friction {}, damping ratio normal {:.6} shear {:.6}{}, local damping {}\n",
+            "material     {}: density {} kg/m^3, {}, friction {}, rolling friction {}, damping ratio normal {:.6} shear {:.6}{}, local damping {}\n",
             m.name,
             m.density,
             model,
             m.friction,
+            m.rolling_friction,
             m.damping_ratio_normal,
             m.damping_ratio_shear,
             if m.clip_attractive { " (clipped)" } else { "" },
@@ -423,6 +426,19 @@ pub fn describe(s: &Scene) -> String {
     }
     out += "\n";
     out += &format!("gravity      {:?} m/s^2\n", s.gravity.as_slice());
+    if let Some(f) = &s.fluid {
+        out += &format!(
+            "fluid        density {} kg/m^3, viscosity {} Pa s, velocity {:?} m/s, drag {:?}, buoyancy {}\n",
+            f.density,
+            f.viscosity,
+            f.velocity.as_slice(),
+            f.drag,
+            f.buoyancy
+        );
+    }
+    if !s.loads.is_empty() {
+        out += &format!("loads        on {} spheres\n", s.loads.len());
+    }
     out += &format!(
         "dt_crit      {:.6e} s{}\n",
         s.dt_crit,
@@ -483,8 +499,9 @@ pub fn describe(s: &Scene) -> String {
         s.domain.max.as_slice()
     );
     out += &format!(
-        "physics      friction {}, dashpots {}, local damping {} (what is absent is compiled out)\n",
+        "physics      friction {}, rolling resistance {}, dashpots {}, local damping {} (what is absent is compiled out)\n",
         s.has_friction(),
+        s.has_rolling_resistance(),
         s.has_viscous_damping(),
         s.has_local_damping()
     );

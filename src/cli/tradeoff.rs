@@ -36,6 +36,9 @@ pub struct TradeoffRow {
     pub kinetic_energy_error: f64,
     /// |z - z_ref| / z_ref of the mean coordination number at the end.
     pub coordination_error: f64,
+    /// |phi - phi_ref| / phi_ref of the final packing fraction (in the box of the reference's final sphere
+    /// centres shrunk by a diameter on every side, spheres cut exactly at its faces: `io::measure`).
+    pub packing_fraction_error: f64,
     /// Largest energy-balance residual over the energy in play (CPU; NaN where the engine does not track it).
     pub energy_residual: f64,
 }
@@ -43,6 +46,8 @@ pub struct TradeoffRow {
 struct Trace {
     kinetic: Vec<f64>,
     coordination: f64,
+    /// Final sphere centres.
+    positions: Vec<crate::Vec3>,
     residual: f64,
     particle_steps_per_s: f64,
     speed: f64,
@@ -155,6 +160,7 @@ fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
         .collect();
     let mut kinetic = Vec::new();
     let (mut residual, mut coordination, mut first) = (0.0f64, 0.0, None);
+    let mut positions = Vec::new();
     let start = Instant::now();
     for k in 0..=scene.steps {
         engine.step_one().map_err(|e| e.to_string())?;
@@ -172,6 +178,7 @@ fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
                 residual.max(r)
             };
             if last {
+                positions = obs.spheres.iter().map(|r| r.position).collect();
                 coordination = obs
                     .spheres
                     .iter()
@@ -188,12 +195,37 @@ fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
     Ok(Trace {
         kinetic,
         coordination,
+        positions,
         residual,
         particle_steps_per_s: n * (scene.steps + 1) as f64 / wall,
         speed: scene.steps as f64 * scene.dt / wall,
         memory: engine.memory_bytes() as f64 / n,
         steps: scene.steps,
     })
+}
+
+/// The packing fraction of final centres `positions` in the box of the reference's final centres shrunk by the
+/// largest diameter on every side (the whole box where that leaves nothing).
+fn packing_fraction(positions: &[crate::Vec3], radii: &[f64], reference: &[crate::Vec3]) -> f64 {
+    let Some(first) = reference.first() else {
+        return f64::NAN;
+    };
+    let (lo, hi) = reference
+        .iter()
+        .fold((*first, *first), |(a, b), p| (a.inf(p), b.sup(p)));
+    let d = 2.0 * radii.iter().copied().fold(0.0, f64::max);
+    let (mut min, mut max) = (lo.add_scalar(d), hi.add_scalar(-d));
+    for a in 0..3 {
+        if max[a] <= min[a] {
+            min[a] = lo[a] - 0.5 * d;
+            max[a] = hi[a] + 0.5 * d;
+        }
+    }
+    let region = crate::scene::Region {
+        name: "tradeoff".into(),
+        shape: crate::scene::Shape::Box { min, max },
+    };
+    1.0 - crate::io::measure::measure(&region, positions, radii, &[]).porosity
 }
 
 fn row(
@@ -203,6 +235,7 @@ fn row(
     skin: f64,
     t: &Trace,
     reference: &Trace,
+    radii: &[f64],
 ) -> TradeoffRow {
     let peak = reference
         .kinetic
@@ -233,6 +266,11 @@ fn row(
             (t.coordination - reference.coordination).abs()
         },
         energy_residual: t.residual,
+        packing_fraction_error: {
+            let phi = packing_fraction(&t.positions, radii, &reference.positions);
+            let phi_ref = packing_fraction(&reference.positions, radii, &reference.positions);
+            (phi - phi_ref).abs() / phi_ref
+        },
     }
 }
 
@@ -241,6 +279,7 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
     let mut notes = Vec::new();
     let default_skin =
         scene.skin / (2.0 * scene.spheres.iter().map(|b| b.radius).fold(0.0, f64::max)).max(1e-300);
+    let radii: Vec<f64> = scene.spheres.iter().map(|b| b.radius).collect();
     let cpu = |s: &Scene| trace(s, Box::new(CpuEngine::new(s)));
     let reference = cpu(&variant(scene, DT_FRACTIONS[0], None))?;
     let mut rows = Vec::new();
@@ -256,11 +295,19 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
                 }
             }
         };
-        rows.push(row("dt", "cpu f64", f, default_skin, &t, &reference));
+        rows.push(row(
+            "dt",
+            "cpu f64",
+            f,
+            default_skin,
+            &t,
+            &reference,
+            &radii,
+        ));
     }
     for &k in &SKINS {
         let t = cpu(&variant(scene, 0.1, Some(k)))?;
-        rows.push(row("skin", "cpu f64", 0.1, k, &t, &reference));
+        rows.push(row("skin", "cpu f64", 0.1, k, &t, &reference, &radii));
     }
     // The contact model: the scene's own and the other at the same fraction of their own critical steps.
     match other_model(scene) {
@@ -279,6 +326,7 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
                     default_skin,
                     &t,
                     &reference,
+                    &radii,
                 ));
             }
         }
@@ -312,7 +360,9 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
                         let engine = GpuEngine::with_precision(&s, ctx, precision)
                             .map_err(|e| e.to_string())?;
                         match trace(&s, Box::new(engine)) {
-                            Ok(t) => rows.push(row("precision", &name, f, 0.0, &t, &reference)),
+                            Ok(t) => {
+                                rows.push(row("precision", &name, f, 0.0, &t, &reference, &radii))
+                            }
                             Err(e) => {
                                 notes.push(format!("{name} at dt = {f} dt_crit stopped: {e}"))
                             }
@@ -328,11 +378,11 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
 
 pub fn csv(rows: &[TradeoffRow]) -> String {
     let mut out = String::from(
-        "axis,engine,dt_fraction,skin,steps,particle_steps_per_s,simulated_s_per_s,memory_bytes_per_sphere,kinetic_energy_error,coordination_error,energy_residual\n",
+        "axis,engine,dt_fraction,skin,steps,particle_steps_per_s,simulated_s_per_s,memory_bytes_per_sphere,kinetic_energy_error,coordination_error,packing_fraction_error,energy_residual\n",
     );
     for r in rows {
         out += &format!(
-            "{},\"{}\",{},{},{},{:e},{:e},{:.0},{:e},{:e},{:e}\n",
+            "{},\"{}\",{},{},{},{:e},{:e},{:.0},{:e},{:e},{:e},{:e}\n",
             r.axis,
             r.engine,
             r.dt_fraction,
@@ -343,6 +393,7 @@ pub fn csv(rows: &[TradeoffRow]) -> String {
             r.memory_bytes_per_sphere,
             r.kinetic_energy_error,
             r.coordination_error,
+            r.packing_fraction_error,
             r.energy_residual
         );
     }
@@ -483,6 +534,7 @@ pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {
     if text {
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()

@@ -6,16 +6,42 @@
 use super::{CHUNK, ContactStats, CpuEngine, Spheres};
 use crate::Vec3;
 use crate::physics::PairLaw;
-use crate::physics::contact::{ContactGeometry, ContactOutcome, ContactState, contact_force};
+use crate::physics::contact::{
+    ContactGeometry, ContactOutcome, ContactState, contact_force, rolling_resistance,
+};
+use crate::physics::motion::{WallMotion, WallPose, wall_pose};
 use rayon::prelude::*;
 
-/// A plane wall at the current step.
+/// A plane wall at the current step: its plane at t = 0, its motion and where that puts it now.
 #[derive(Clone, Copy, Debug)]
 pub struct WallState {
     pub origin: Vec3,
+    pub origin_normal: Vec3,
+    pub motion: WallMotion,
     pub point: Vec3,
     pub normal: Vec3,
-    pub velocity: Vec3,
+    pub pose: WallPose,
+}
+
+impl WallState {
+    pub fn new(origin: Vec3, normal: Vec3, motion: WallMotion) -> Self {
+        let pose = wall_pose(&motion, origin, normal, 0.0);
+        WallState {
+            origin,
+            origin_normal: normal,
+            motion,
+            point: pose.point,
+            normal: pose.normal,
+            pose,
+        }
+    }
+
+    /// Move to time t.
+    pub fn at(&mut self, t: f64) {
+        self.pose = wall_pose(&self.motion, self.origin, self.origin_normal, t);
+        self.point = self.pose.point;
+        self.normal = self.pose.normal;
+    }
 }
 
 /// What one contact did this step, kept for the bookkeeping after integration.
@@ -37,6 +63,8 @@ pub struct ContactRecord {
     pub shear_strain_energy: f64,
     pub slip_energy: f64,
     pub sliding: bool,
+    /// Rolling-resistance moment on j (i gets the opposite).
+    pub rolling_moment: Vec3,
 }
 
 impl ContactRecord {
@@ -61,7 +89,40 @@ impl ContactRecord {
             shear_strain_energy: out.shear_strain_energy,
             slip_energy: out.slip_energy,
             sliding: out.sliding,
+            rolling_moment: Vec3::zeros(),
         }
+    }
+
+    /// Add the rolling-resistance spring of the contact (body j's spin `wj` relative to body i's `wi`).
+    fn roll(
+        mut self,
+        law: &PairLaw,
+        out: &ContactOutcome,
+        state: &mut ContactState,
+        (wi, wj): (Vec3, Vec3),
+        twist: f64,
+        r_star: f64,
+        dt: f64,
+    ) -> Self {
+        if law.rolling_friction <= 0.0 {
+            return self;
+        }
+        let r = rolling_resistance(
+            state.rolling,
+            self.normal,
+            twist,
+            (wj - wi) * dt,
+            out.shear_stiffness,
+            r_star,
+            law.rolling_friction,
+            out.elastic_force,
+        );
+        state.rolling = r.moment;
+        self.rolling_moment = r.moment;
+        self.strain_energy += r.strain_energy;
+        self.shear_strain_energy += r.strain_energy;
+        self.slip_energy += r.slip_energy;
+        self
     }
 }
 
@@ -154,6 +215,8 @@ impl<'a, T: Keyed> Carry<'a, T> {
 pub struct ForceTotals {
     pub strain_energy: f64,
     pub slip_energy: f64,
+    /// Elastic energy of the bonds that broke this step.
+    pub bond_released: f64,
     /// Work of moving walls on the spheres over this step.
     pub boundary_work: f64,
     pub stats: ContactStats,
@@ -171,9 +234,14 @@ impl CpuEngine {
         std::mem::swap(&mut self.contacts, &mut self.previous_contacts);
         self.contacts.clear();
         let mut old = Carry::new(&self.previous_contacts);
+        let cell = self.periodic;
+        let separation = |i: usize, j: usize| {
+            let d = s.position[j] - s.position[i];
+            cell.map_or(d, |c| c.min_image(d))
+        };
         for &(i, j) in &self.neighbours {
             let reach = s.radius[i as usize] + s.radius[j as usize];
-            if (s.position[j as usize] - s.position[i as usize]).norm_squared() < reach * reach {
+            if separation(i as usize, j as usize).norm_squared() < reach * reach {
                 // Without friction no contact has a history to carry.
                 let state = if self.friction {
                     old.take((i, j), &mut released)
@@ -218,12 +286,15 @@ impl CpuEngine {
     fn update_neighbours(&mut self) {
         let s = &self.spheres;
         let half = 0.5 * self.skin;
+        let cell = self.periodic;
         let stale = self.reference_positions.len() != s.len()
             || self.skin == 0.0
             || s.position
                 .par_iter()
                 .zip(&self.reference_positions)
-                .any(|(p, q)| (p - q).norm_squared() > half * half);
+                .any(|(p, q)| {
+                    cell.map_or(p - q, |c| c.min_image(p - q)).norm_squared() > half * half
+                });
         if stale {
             self.grid.rebuild(&s.position, &s.radius, self.skin);
             self.grid
@@ -239,13 +310,21 @@ impl CpuEngine {
         let dt = self.dt;
         let nm = self.n_materials;
         let (s, laws, walls, wall_laws) = (&self.spheres, &self.laws, &self.walls, &self.wall_laws);
+        let cell = self.periodic;
         self.contacts
             .par_iter_mut()
             .with_min_len(CHUNK)
             .for_each(|c| {
                 let law = &laws
                     [s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
-                c.record = sphere_contact(s, law, c.i as usize, c.j as usize, &mut c.state, dt);
+                c.record = sphere_contact(
+                    s,
+                    law,
+                    (c.i as usize, c.j as usize),
+                    cell.as_ref(),
+                    &mut c.state,
+                    dt,
+                );
             });
         let nw = walls.len();
         self.wall_contacts
@@ -268,8 +347,8 @@ impl CpuEngine {
             s.force[j] += r.force;
             s.force[i] -= r.force;
             if friction {
-                s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force));
-                s.torque[j] += (-r.normal * r.arm_j).cross(&r.force);
+                s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force)) - r.rolling_moment;
+                s.torque[j] += (-r.normal * r.arm_j).cross(&r.force) + r.rolling_moment;
             }
             accumulate(&mut totals, r);
         }
@@ -277,12 +356,89 @@ impl CpuEngine {
             let (i, r) = (c.sphere as usize, &c.record);
             s.force[i] += r.force;
             if friction {
-                s.torque[i] += (-r.normal * r.arm_j).cross(&r.force);
+                s.torque[i] += (-r.normal * r.arm_j).cross(&r.force) + r.rolling_moment;
             }
-            totals.boundary_work += r.force.dot(&self.walls[c.wall as usize].velocity) * dt;
+            // The wall's work on the sphere: the force times the wall's velocity at the contact point.
+            let x = s.position[i] - r.normal * r.arm_j;
+            totals.boundary_work += r
+                .force
+                .dot(&self.walls[c.wall as usize].pose.velocity_at(x))
+                * dt;
             accumulate(&mut totals, r);
         }
+        self.bond_forces(&mut totals);
         totals
+    }
+
+    /// Parallel bonds: each intact bond in parallel (`physics::bond::parallel_bond`), then summed per sphere in
+    /// bond order; a bond past its strength breaks for good and its energy is released.
+    fn bond_forces(&mut self, totals: &mut ForceTotals) {
+        if self.bonds.is_empty() {
+            return;
+        }
+        let (s, dt, cell) = (&self.spheres, self.dt, self.periodic);
+        type Done = Option<(crate::physics::bond::BondOutcome, Vec3, f64, f64)>;
+        let out: Vec<Done> = self
+            .bonds
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(|b| {
+                if !b.intact {
+                    return None;
+                }
+                let (i, j) = (b.i as usize, b.j as usize);
+                let d = s.position[j] - s.position[i];
+                let d = cell.map_or(d, |c| c.min_image(d));
+                let dist = d.norm();
+                let n = d / dist;
+                let gap = dist - s.radius[i] - s.radius[j];
+                // The contact point: midway between the surfaces (through the overlap when they touch).
+                let (arm_i, arm_j) = (s.radius[i] + 0.5 * gap, s.radius[j] + 0.5 * gap);
+                let u = relative_velocity(
+                    s.velocity[i],
+                    s.spin[i],
+                    s.velocity[j],
+                    s.spin[j],
+                    n,
+                    arm_i,
+                    arm_j,
+                );
+                let o = crate::physics::bond::parallel_bond(
+                    &b.law,
+                    &b.state,
+                    (s.radius[i], s.radius[j]),
+                    n,
+                    u,
+                    s.spin[j] - s.spin[i],
+                    dt,
+                );
+                Some((o, n, arm_i, arm_j))
+            })
+            .collect();
+        let s = &mut self.spheres;
+        totals.stats.broken_bonds = 0;
+        for (b, o) in self.bonds.iter_mut().zip(out) {
+            let Some((o, n, arm_i, arm_j)) = o else {
+                totals.stats.broken_bonds += 1;
+                continue;
+            };
+            if o.broken {
+                b.intact = false;
+                b.state = Default::default();
+                totals.bond_released += o.strain_energy;
+                totals.stats.broken_bonds += 1;
+                continue;
+            }
+            b.state = o.state;
+            let (i, j, f) = (b.i as usize, b.j as usize, o.force_on_j);
+            s.force[j] += f;
+            s.force[i] -= f;
+            s.torque[j] += (-n * arm_j).cross(&f) + o.moment_on_j;
+            s.torque[i] += (n * arm_i).cross(&(-f)) - o.moment_on_j;
+            totals.strain_energy += o.strain_energy;
+            totals.stats.bonds += 1;
+            totals.stats.bond_energy += o.strain_energy;
+        }
     }
 
     /// Energy taken by the dashpots over this step: -F_visc . u(t) dt, with u(t) the mean of the relative
@@ -311,7 +467,7 @@ impl CpuEngine {
                 return 0.0;
             }
             let u = relative_velocity(
-                w.velocity,
+                w.pose.velocity_at(s.position[i] - r.normal * r.arm_j),
                 Vec3::zeros(),
                 s.velocity[i],
                 s.spin[i],
@@ -335,12 +491,14 @@ impl CpuEngine {
 fn sphere_contact(
     s: &Spheres,
     law: &PairLaw,
-    i: usize,
-    j: usize,
+    (i, j): (usize, usize),
+    cell: Option<&crate::scene::Periodic>,
     state: &mut ContactState,
     dt: f64,
 ) -> ContactRecord {
+    // The nearest image of j in a periodic cell.
     let d = s.position[j] - s.position[i];
+    let d = cell.map_or(d, |c| c.min_image(d));
     let dist = d.norm();
     let n = d / dist;
     let overlap = s.radius[i] + s.radius[j] - dist;
@@ -363,10 +521,18 @@ fn sphere_contact(
         m_star: effective_mass(s, i, j),
     };
     let out = contact_force(law, &geo, state, dt);
-    ContactRecord::new(n, arm_i, arm_j, overlap, u, &out)
+    ContactRecord::new(n, arm_i, arm_j, overlap, u, &out).roll(
+        law,
+        &out,
+        state,
+        (s.spin[i], s.spin[j]),
+        geo.twist,
+        geo.r_star,
+        dt,
+    )
 }
 
-/// One sphere–wall contact at this step (the wall is body i, with no spin).
+/// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin).
 fn wall_contact(
     s: &Spheres,
     law: &PairLaw,
@@ -379,7 +545,7 @@ fn wall_contact(
     let overlap = s.radius[i] - (s.position[i] - wall.point).dot(&n);
     let arm = s.radius[i] - 0.5 * overlap;
     let u = relative_velocity(
-        wall.velocity,
+        wall.pose.velocity_at(s.position[i] - n * arm),
         Vec3::zeros(),
         s.velocity[i],
         s.spin[i],
@@ -391,12 +557,20 @@ fn wall_contact(
         normal: n,
         overlap,
         relative_velocity: u,
-        twist: 0.5 * s.spin[i].dot(&n) * dt,
+        twist: 0.5 * (s.spin[i] + wall.pose.spin).dot(&n) * dt,
         r_star: s.radius[i],
         m_star: s.inertial_mass[i],
     };
     let out = contact_force(law, &geo, state, dt);
-    ContactRecord::new(n, 0.0, arm, overlap, u, &out)
+    ContactRecord::new(n, 0.0, arm, overlap, u, &out).roll(
+        law,
+        &out,
+        state,
+        (wall.pose.spin, s.spin[i]),
+        geo.twist,
+        geo.r_star,
+        dt,
+    )
 }
 
 /// Velocity of body j relative to body i at the contact point; the point lies `arm_i` along n from i's centre

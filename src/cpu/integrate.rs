@@ -4,6 +4,7 @@
 use super::{CHUNK, CpuEngine, EngineError, Spheres};
 use crate::Vec3;
 use crate::physics::damping::local_damping_force;
+use crate::physics::fluid::drag_coefficient;
 use nalgebra::UnitQuaternion;
 use rayon::prelude::*;
 
@@ -30,9 +31,13 @@ impl VelocityTotals {
 
 impl CpuEngine {
     /// v(t + dt/2) = v(t - dt/2) + (F(t) + F_d) / m dt with F_d = -alpha |F| sign(v(t - dt/2)) per component, and
-    /// the same for spins with moments. Fixed spheres keep their velocity.
+    /// the same for spins with moments; F includes gravity (with buoyancy) and applied loads. With fluid drag
+    /// F = beta (u - v), beta from `physics::fluid` at v(t - dt/2), is taken at the mean of the two half-step
+    /// velocities (trapezoidal: second order, stable for any beta dt / m). Fixed spheres keep their velocity.
+    /// Drag and loads do work from outside, booked as boundary work.
     pub(crate) fn integrate_velocities(&mut self) -> Result<VelocityTotals, EngineError> {
         let (dt, g) = (self.dt, self.gravity);
+        let (fluid, applied, periodic) = (self.fluid, &self.applied, self.periodic);
         let s = &mut self.spheres;
         let (force, torque, mass, inv_m, inv_i) = (
             &s.force,
@@ -41,13 +46,15 @@ impl CpuEngine {
             &s.inv_inertial_mass,
             &s.inv_inertia,
         );
-        let (m_in, inertia, fixed, alpha, position) = (
+        let (m_in, inertia, fixed, alpha, position, radius) = (
             &s.inertial_mass,
             &s.inertia,
             &s.fixed,
             &s.local_damping,
             &s.position,
+            &s.radius,
         );
+        let image = &s.image;
         let parts: Vec<Result<VelocityTotals, usize>> = s
             .velocity
             .par_chunks_mut(CHUNK)
@@ -67,19 +74,41 @@ impl CpuEngine {
                         t.boundary_work -= (force[i].dot(&v0) + torque[i].dot(&w0)) * dt;
                         continue;
                     }
-                    let f = force[i] + g * mass[i];
+                    let (load, moment) = applied.get(i).copied().unwrap_or_default();
+                    let f = force[i] + g * mass[i] + load;
+                    let m = torque[i] + moment;
                     let fd = if alpha[i] > 0.0 {
                         local_damping_force(f, v0, alpha[i])
                     } else {
                         Vec3::zeros()
                     };
-                    let v1 = v0 + (f + fd) * (inv_m[i] * dt);
+                    let v1 = match fluid {
+                        None => v0 + (f + fd) * (inv_m[i] * dt),
+                        Some(fl) => {
+                            let beta = drag_coefficient(
+                                fl.drag,
+                                fl.density,
+                                fl.viscosity,
+                                2.0 * radius[i],
+                                (fl.velocity - v0).norm(),
+                            );
+                            let h = 0.5 * beta * inv_m[i] * dt;
+                            let v1 = (v0 * (1.0 - h)
+                                + (f + fd + fl.velocity * beta) * (inv_m[i] * dt))
+                                / (1.0 + h);
+                            let drag = (fl.velocity - 0.5 * (v0 + v1)) * beta;
+                            t.boundary_work += drag.dot(&(0.5 * (v0 + v1))) * dt;
+                            v1
+                        }
+                    };
                     let md = if alpha[i] > 0.0 {
-                        local_damping_force(torque[i], w0, alpha[i])
+                        local_damping_force(m, w0, alpha[i])
                     } else {
                         Vec3::zeros()
                     };
-                    let w1 = w0 + (torque[i] + md) * (inv_i[i] * dt);
+                    let w1 = w0 + (m + md) * (inv_i[i] * dt);
+                    t.boundary_work +=
+                        (load.dot(&(0.5 * (v0 + v1))) + moment.dot(&(0.5 * (w0 + w1)))) * dt;
                     if !(v1.iter().all(|x| x.is_finite()) && w1.iter().all(|x| x.is_finite())) {
                         return Err(i);
                     }
@@ -89,7 +118,19 @@ impl CpuEngine {
                         (fd.dot(&(0.5 * (v0 + v1))) + md.dot(&(0.5 * (w0 + w1)))) * dt;
                     t.kinetic += 0.25 * m_in[i] * (v0.norm_squared() + v1.norm_squared());
                     t.rotational += 0.25 * inertia[i] * (w0.norm_squared() + w1.norm_squared());
-                    t.potential -= mass[i] * g.dot(&position[i]);
+                    // With the unwrapped position in a periodic cell.
+                    let x = match (periodic, image.get(i)) {
+                        (Some(c), Some(k)) => {
+                            position[i]
+                                + c.lengths().component_mul(&Vec3::new(
+                                    k[0] as f64,
+                                    k[1] as f64,
+                                    k[2] as f64,
+                                ))
+                        }
+                        _ => position[i],
+                    };
+                    t.potential -= mass[i] * g.dot(&x);
                 }
                 Ok(t)
             })

@@ -26,6 +26,20 @@ pub struct ContactStats {
     pub contacts: usize,
     pub max_overlap: f64,
     pub max_normal_force: f64,
+    /// Parallel bonds intact and broken so far, and the elastic energy in the intact ones [J].
+    pub bonds: usize,
+    pub broken_bonds: usize,
+    pub bond_energy: f64,
+}
+
+/// A parallel bond of the reference engine (i < j).
+#[derive(Clone, Copy, Debug)]
+pub struct Bond {
+    pub i: u32,
+    pub j: u32,
+    pub law: crate::physics::bond::BondLaw,
+    pub state: crate::physics::bond::BondState,
+    pub intact: bool,
 }
 
 /// Sphere state in structure-of-arrays form.
@@ -51,6 +65,9 @@ pub struct Spheres {
     /// Velocities at t - dt/2, kept during a step for the energy bookkeeping.
     pub velocity_before: Vec<Vec3>,
     pub spin_before: Vec<Vec3>,
+    /// Periods crossed along each axis of a periodic cell (empty without one): the unwrapped position is
+    /// position + image * period.
+    pub image: Vec<[i32; 3]>,
 }
 
 impl Spheres {
@@ -113,10 +130,20 @@ pub struct CpuEngine {
     stats: ContactStats,
     report: Energies,
     domain: crate::scene::Domain,
-    /// Any contact with friction (else no history is carried and no moment summed).
+    /// Any contact with friction or rolling resistance (else no history is carried and no moment summed).
     friction: bool,
+    /// Any contact with rolling resistance.
+    rolling: bool,
     /// `engine::overlap_limit` of the scene.
     overlap_limit: f64,
+    /// The scene's fluid, when it has drag.
+    fluid: Option<crate::scene::Fluid>,
+    /// Applied force and moment per sphere (empty without `[[loads]]`).
+    applied: Vec<(Vec3, Vec3)>,
+    /// The periodic cell, if any.
+    pub(crate) periodic: Option<crate::scene::Periodic>,
+    /// Parallel bonds (empty without `[[bonds]]`).
+    pub bonds: Vec<Bond>,
 }
 
 impl CpuEngine {
@@ -151,6 +178,9 @@ impl CpuEngine {
             s.local_damping
                 .push(scene.materials[b.material].local_damping);
         }
+        if scene.periodic.is_some() {
+            s.image = vec![[0; 3]; s.len()];
+        }
         let n = s.len();
         s.force = vec![Vec3::zeros(); n];
         s.torque = vec![Vec3::zeros(); n];
@@ -159,12 +189,7 @@ impl CpuEngine {
         let walls = scene
             .walls
             .iter()
-            .map(|w| contacts::WallState {
-                origin: w.point,
-                point: w.point,
-                normal: w.normal,
-                velocity: w.velocity,
-            })
+            .map(|w| contacts::WallState::new(w.point, w.normal, w.motion))
             .collect();
         CpuEngine {
             spheres: s,
@@ -180,7 +205,7 @@ impl CpuEngine {
             contacts: Vec::new(),
             previous_contacts: Vec::new(),
             wall_contacts: Vec::new(),
-            grid: CellGrid::default(),
+            grid: CellGrid::periodic(scene.periodic),
             neighbours: Vec::new(),
             reference_positions: Vec::new(),
             skin: scene.skin,
@@ -193,8 +218,33 @@ impl CpuEngine {
             stats: ContactStats::default(),
             report: Energies::default(),
             domain: scene.domain,
-            friction: scene.has_friction(),
+            friction: scene.has_friction() || scene.has_rolling_resistance(),
+            rolling: scene.has_rolling_resistance(),
             overlap_limit: crate::engine::overlap_limit(scene),
+            periodic: scene.periodic,
+            bonds: scene
+                .bonds
+                .iter()
+                .map(|&(i, j, law)| Bond {
+                    i,
+                    j,
+                    law,
+                    state: Default::default(),
+                    intact: true,
+                })
+                .collect(),
+            fluid: scene
+                .fluid
+                .filter(|f| f.drag != crate::physics::fluid::DragLaw::None),
+            applied: if scene.loads.is_empty() {
+                Vec::new()
+            } else {
+                let mut a = vec![(Vec3::zeros(), Vec3::zeros()); scene.spheres.len()];
+                for &(i, f, t) in &scene.loads {
+                    a[i] = (f, t);
+                }
+                a
+            },
         }
     }
 
@@ -210,7 +260,7 @@ impl CpuEngine {
     /// v(t + dt/2). Afterwards `energies()` and `stats()` describe time t.
     pub fn step_one(&mut self) -> Result<(), EngineError> {
         for w in &mut self.walls {
-            w.point = w.origin + w.velocity * self.time;
+            w.at(self.time);
         }
         let released = self.detect_contacts();
         let forces = self.compute_forces();
@@ -225,7 +275,8 @@ impl CpuEngine {
         c.viscous += self.increments.viscous;
         c.local_damping += self.increments.local_damping;
         c.boundary_work += self.increments.boundary_work;
-        c.friction += forces.slip_energy + released;
+        // Energy a breaking bond releases is booked with the friction losses.
+        c.friction += forces.slip_energy + released + forces.bond_released;
         self.stats = forces.stats;
         self.report = Energies {
             kinetic: inc.kinetic,
@@ -243,6 +294,16 @@ impl CpuEngine {
     /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt, and the orientation likewise; the clock advances.
     pub fn step_two(&mut self) {
         integrate::advance_positions(&mut self.spheres, self.dt);
+        if let Some(cell) = &self.periodic {
+            let s = &mut self.spheres;
+            for (p, image) in s.position.iter_mut().zip(s.image.iter_mut()) {
+                let (q, k) = cell.wrap(*p);
+                *p = q;
+                for a in 0..3 {
+                    image[a] += k[a];
+                }
+            }
+        }
         self.step += 1;
         self.time = self.step as f64 * self.dt;
     }
@@ -341,6 +402,16 @@ impl CpuEngine {
                 .iter()
                 .map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy))
                 .collect(),
+            image: s.image.clone(),
+            rolling: if self.rolling {
+                self.contacts
+                    .iter()
+                    .map(|c| v3(&c.state.rolling))
+                    .chain(self.wall_contacts.iter().map(|c| v3(&c.state.rolling)))
+                    .collect()
+            } else {
+                Vec::new()
+            },
             wall_contacts: self
                 .wall_contacts
                 .iter()
@@ -397,6 +468,7 @@ impl CpuEngine {
         }
         let state = |f: [f64; 3]| crate::physics::ContactState {
             shear: Vec3::from(f),
+            ..Default::default()
         };
         self.contacts = st
             .contacts
@@ -426,6 +498,21 @@ impl CpuEngine {
                 k
             })
             .collect();
+        if self.periodic.is_some() && st.image.len() == n {
+            self.spheres.image.clone_from(&st.image);
+        }
+        if !st.rolling.is_empty() {
+            if st.rolling.len() != self.contacts.len() + self.wall_contacts.len() {
+                return Err("the checkpoint's rolling moments do not match its contacts".into());
+            }
+            let (pairs, walls) = st.rolling.split_at(self.contacts.len());
+            for (c, m) in self.contacts.iter_mut().zip(pairs) {
+                c.state.rolling = Vec3::from(*m);
+            }
+            for (c, m) in self.wall_contacts.iter_mut().zip(walls) {
+                c.state.rolling = Vec3::from(*m);
+            }
+        }
         self.step = st.step;
         self.time = st.step as f64 * self.dt;
         self.cumulative = st.cumulative;

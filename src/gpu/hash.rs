@@ -24,7 +24,7 @@ pub fn stage(
 /// The cell of a position, exactly as `shared/grid.wgsl` computes it.
 pub fn cell_of(p: [f32; 3], params: &GpuParams) -> u32 {
     let c: [u32; 3] = [0, 1, 2].map(|k| {
-        let q = ((p[k] - params.grid_origin[k]) * params.grid_origin[3]).floor();
+        let q = ((p[k] - params.grid_origin[k]) * params.grid_inv[k]).floor();
         q.clamp(0.0, (params.grid_dims[k] - 1) as f32) as u32
     });
     c[0] + params.grid_dims[0] * (c[1] + params.grid_dims[1] * c[2])

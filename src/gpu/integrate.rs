@@ -3,7 +3,7 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 13] = [
+pub const SLOTS: [Slot; 15] = [
     Slot::Uniform,
     Slot::ReadWrite,
     Slot::ReadWrite,
@@ -17,11 +17,13 @@ pub const SLOTS: [Slot; 13] = [
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
+    Slot::Read,
+    Slot::ReadWrite,
 ];
 pub const ENTRIES: [&str; 2] = ["integrate_velocities", "advance_positions"];
 
 /// The integrate stage; without friction spins are not updated (ROTATION), without local damping its term is
-/// skipped (LOCAL_DAMPING).
+/// skipped (LOCAL_DAMPING); fluid drag (DRAG) and applied loads (APPLIED) only where the scene has them.
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
     Stage::new_in(
         device,

@@ -21,10 +21,20 @@ pub struct GpuParams {
     pub row_threads: u32,
     /// Exactly 1.0 (keeps the compiler from simplifying error-free sums away).
     pub unit: f32,
-    pub _pad1: u32,
+    /// The fluid's density (drag).
+    pub fluid_density: f32,
     pub _pad2: u32,
+    /// xyz = the fluid's velocity, w = its viscosity.
+    pub fluid: [f32; 4],
+    /// Cells per metre along each axis.
+    pub grid_inv: [f32; 4],
+    /// The periodic cell: periods (0 on open axes) and lower corner, each as hi + lo.
+    pub period: [f32; 4],
+    pub period_lo: [f32; 4],
+    pub cell_min: [f32; 4],
+    pub cell_min_lo: [f32; 4],
 }
-const _: () = assert!(std::mem::size_of::<GpuParams>() == 96);
+const _: () = assert!(std::mem::size_of::<GpuParams>() == 192);
 
 /// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in `shaders/shared/params.wgsl`.
 #[repr(C)]
@@ -54,7 +64,8 @@ pub struct GpuLaw {
     pub damping_ratio_shear: f32,
     /// 1.0 when the normal force is clipped at zero.
     pub clip_attractive: f32,
-    pub _pad0: f32,
+    /// PFC's rolling-resistance coefficient mu_r.
+    pub rolling_friction: f32,
     pub _pad1: f32,
 }
 const _: () = assert!(std::mem::size_of::<GpuLaw>() == 32);
@@ -71,7 +82,7 @@ pub fn law_rows(l: &crate::physics::PairLaw) -> [[f64; 4]; 2] {
         [
             l.damping_ratio_shear,
             if l.clip_attractive { 1.0 } else { 0.0 },
-            0.0,
+            l.rolling_friction,
             0.0,
         ],
     ]
@@ -87,24 +98,37 @@ impl From<&crate::physics::PairLaw> for GpuLaw {
             damping_ratio_normal: a[3],
             damping_ratio_shear: b[0],
             clip_attractive: b[1],
-            _pad0: b[2],
+            rolling_friction: b[2],
             _pad1: b[3],
         }
     }
 }
 
-/// WGSL twin: `Wall` in `shaders/forces.wgsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
-pub struct GpuWall {
-    /// xyz = position at t = 0.
-    pub origin: [f32; 4],
-    /// xyz = unit normal into the domain.
-    pub normal: [f32; 4],
-    /// xyz = constant velocity.
-    pub velocity: [f32; 4],
+/// A bond law as the two rows `shaders/bonds.wgsl` reads per bond entry.
+pub fn bond_law_rows(l: &crate::physics::bond::BondLaw) -> [[f64; 4]; 2] {
+    [
+        [l.kn, l.ks, l.tensile_strength, l.shear_strength],
+        [l.radius_multiplier, 0.0, 0.0, 0.0],
+    ]
 }
-const _: () = assert!(std::mem::size_of::<GpuWall>() == 48);
+
+/// Rows of a wall in the tables buffer (`wall_at` in `shaders/forces.wgsl`).
+pub const WALL_ROWS: usize = 6;
+
+/// A wall as the rows `wall_at` reads (f64; each kernel precision reads them in its own `real`): the plane at
+/// t = 0 and its motion (`physics::motion::WallMotion`).
+pub fn wall_rows(w: &crate::scene::Wall) -> [[f64; 4]; WALL_ROWS] {
+    let m = &w.motion;
+    let r = |v: crate::Vec3, x: f64| [v.x, v.y, v.z, x];
+    [
+        r(w.point, m.ramp_time),
+        r(w.normal, 2.0 * std::f64::consts::PI * m.frequency),
+        r(m.velocity, m.phase),
+        r(m.amplitude, 0.0),
+        r(m.spin, 0.0),
+        r(m.pivot, 0.0),
+    ]
+}
 
 /// WGSL twin: `ScanParams` in `shaders/scan.wgsl`.
 #[repr(C)]
@@ -148,8 +172,14 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("gravity_lo", offset_of!(GpuParams, gravity_lo)),
                 ("row_threads", offset_of!(GpuParams, row_threads)),
                 ("unit", offset_of!(GpuParams, unit)),
-                ("_pad1", offset_of!(GpuParams, _pad1)),
+                ("fluid_density", offset_of!(GpuParams, fluid_density)),
                 ("_pad2", offset_of!(GpuParams, _pad2)),
+                ("fluid", offset_of!(GpuParams, fluid)),
+                ("grid_inv", offset_of!(GpuParams, grid_inv)),
+                ("period", offset_of!(GpuParams, period)),
+                ("period_lo", offset_of!(GpuParams, period_lo)),
+                ("cell_min", offset_of!(GpuParams, cell_min)),
+                ("cell_min_lo", offset_of!(GpuParams, cell_min_lo)),
             ],
         ),
         (
@@ -176,16 +206,8 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                     offset_of!(GpuLaw, damping_ratio_shear),
                 ),
                 ("clip_attractive", offset_of!(GpuLaw, clip_attractive)),
-                ("_pad0", offset_of!(GpuLaw, _pad0)),
+                ("rolling_friction", offset_of!(GpuLaw, rolling_friction)),
                 ("_pad1", offset_of!(GpuLaw, _pad1)),
-            ],
-        ),
-        (
-            "Wall",
-            vec![
-                ("origin", offset_of!(GpuWall, origin)),
-                ("normal", offset_of!(GpuWall, normal)),
-                ("velocity", offset_of!(GpuWall, velocity)),
             ],
         ),
         (
@@ -234,7 +256,6 @@ pub fn sizes() -> Vec<(&'static str, usize)> {
         ("Params", std::mem::size_of::<GpuParams>()),
         ("StatusView", std::mem::size_of::<GpuStatus>()),
         ("Law", std::mem::size_of::<GpuLaw>()),
-        ("Wall", std::mem::size_of::<GpuWall>()),
         ("ScanParams", std::mem::size_of::<GpuScanParams>()),
         ("Camera", std::mem::size_of::<GpuCamera>()),
         ("ProbeInput", std::mem::size_of::<GpuProbeInput>()),

@@ -1,6 +1,7 @@
 //! The wgpu engine: the same scene on WGSL compute shaders, f32 structure-of-arrays buffers, every stage on the
 //! device. The host reads back only to observe (output steps) and to check the contact-list capacity every
 //! `CHECK_EVERY` steps. Stages: `hash`, `scan`, `contacts`, `forces`, `integrate` (one WGSL file each).
+pub mod bonds;
 pub mod contacts;
 pub mod context;
 pub mod forces;
@@ -102,10 +103,14 @@ struct SphereBuffers {
     diag: wgpu::Buffer,
     cell_of: wgpu::Buffer,
     sorted: wgpu::Buffer,
+    /// Applied force and moment per sphere (a one-row stand-in without loads).
+    applied: wgpu::Buffer,
+    /// Periods crossed per sphere (vec4<i32>; a stand-in without a periodic cell).
+    image: wgpu::Buffer,
 }
 
 impl SphereBuffers {
-    fn all(&self) -> [&wgpu::Buffer; 14] {
+    fn all(&self) -> [&wgpu::Buffer; 16] {
         [
             &self.pos,
             &self.pos_lo,
@@ -121,6 +126,8 @@ impl SphereBuffers {
             &self.diag,
             &self.cell_of,
             &self.sorted,
+            &self.applied,
+            &self.image,
         ]
     }
 }
@@ -142,8 +149,19 @@ struct Groups {
     integrate: wgpu::BindGroup,
 }
 
+/// The parallel bonds on the device (scenes with `[[bonds]]` only).
+struct Bonds {
+    stage: Stage,
+    group: wgpu::BindGroup,
+    buffers: [wgpu::Buffer; 4],
+    /// Bond state: two rows per entry (see `shaders/bonds.wgsl`).
+    state: wgpu::Buffer,
+    diag: wgpu::Buffer,
+}
+
 pub struct GpuEngine {
     ctx: GpuContext,
+    bonds: Option<Bonds>,
     n: u32,
     cells: u32,
     params: GpuParams,
@@ -169,8 +187,9 @@ pub struct GpuEngine {
     domain: crate::scene::Domain,
     /// `engine::overlap_limit` of the scene.
     overlap_limit: f64,
-    /// Wall point at t = 0, normal and velocity (f64, for the contact geometry).
-    wall_geometry: Vec<(Vec3, Vec3, Vec3)>,
+    /// The walls (f64, for the contact geometry).
+    walls: Vec<crate::scene::Wall>,
+    periodic: Option<crate::scene::Periodic>,
     stages: Stages,
     groups: Groups,
     /// The list half the next detection writes.
@@ -270,8 +289,14 @@ impl GpuEngine {
         capacity: Option<u32>,
         features: shader::Features,
     ) -> Result<Self, GpuError> {
+        // The contact model, the drag law and the loads are the scene's whatever `features` says.
+        let own = shader::Features::of(scene);
         let features = shader::Features {
-            hertz: shader::Features::of(scene).hertz,
+            hertz: own.hertz,
+            drag: own.drag,
+            applied: own.applied,
+            periodic: own.periodic,
+            bonds: own.bonds,
             ..features
         };
         let precision = features.precision;
@@ -304,16 +329,50 @@ impl GpuEngine {
         };
         lo -= Vec3::repeat(2.0 * r_max);
         hi += Vec3::repeat(2.0 * r_max);
+        // Along periodic axes the grid is the cell, tiled by whole cells.
+        let periodic_axis = |a: usize| scene.periodic.is_some_and(|p| p.axes[a]);
+        if let Some(p) = &scene.periodic {
+            for a in 0..3 {
+                if p.axes[a] {
+                    lo[a] = p.min[a];
+                    hi[a] = p.max[a];
+                }
+            }
+        }
         let extent = hi - lo;
         let mut cell = (2.0 * r_max).max(extent.max() * 1e-6).max(1e-30) * (1.0 + 1e-6);
         let max_cells = (8 * n + 64).min(fits as usize - 1);
         let dims = loop {
-            let d = [0, 1, 2].map(|c| (extent[c] / cell).floor() as u32 + 1);
+            let d = [0, 1, 2].map(|c| {
+                if periodic_axis(c) {
+                    ((extent[c] / cell).floor() as u32).max(1)
+                } else {
+                    (extent[c] / cell).floor() as u32 + 1
+                }
+            });
             if d.iter().map(|&x| x as usize).product::<usize>() <= max_cells {
                 break d;
             }
             cell *= 1.26;
         };
+        let grid_inv = [0, 1, 2].map(|c| {
+            if periodic_axis(c) {
+                (dims[c] as f64 / extent[c]) as f32
+            } else {
+                (1.0 / cell) as f32
+            }
+        });
+        let (period, cell_min) = match &scene.periodic {
+            Some(p) => (p.lengths(), p.min),
+            None => (Vec3::zeros(), Vec3::zeros()),
+        };
+        let split = |v: Vec3| {
+            (
+                [v.x as f32, v.y as f32, v.z as f32, 0.0],
+                [f32_rest(v.x), f32_rest(v.y), f32_rest(v.z), 0.0],
+            )
+        };
+        let ((period, period_lo), (cell_min, cell_min_lo)) = (split(period), split(cell_min));
         let cells = dims[0] * dims[1] * dims[2];
         let capacity = capacity
             .map(|c| c.max(1) as u64)
@@ -339,6 +398,15 @@ impl GpuEngine {
             },
             row_threads: ROW_THREADS,
             unit: 1.0,
+            fluid_density: scene.fluid.map_or(0.0, |f| f.density) as f32,
+            fluid: scene
+                .fluid
+                .map_or([0.0; 4], |f| v4(f.velocity, f.viscosity)),
+            grid_inv: [grid_inv[0], grid_inv[1], grid_inv[2], 0.0],
+            period,
+            period_lo,
+            cell_min,
+            cell_min_lo,
             ..Default::default()
         };
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -374,6 +442,17 @@ impl GpuEngine {
             .map(|b| b.material as u32 | if b.fixed { 1 << 31 } else { 0 })
             .collect();
         let orient = map(&|_| [0.0, 0.0, 0.0, 1.0]);
+        // Applied force and moment rows per sphere, only for scenes with loads.
+        let applied = if scene.loads.is_empty() {
+            vec![0u8; MIN_BUFFER as usize]
+        } else {
+            let mut rows = vec![[0.0; 4]; 2 * n];
+            for &(i, f, t) in &scene.loads {
+                rows[2 * i] = r4(f, 0.0);
+                rows[2 * i + 1] = r4(t, 0.0);
+            }
+            precision.pack(&rows)
+        };
         let rows = row * n as u64;
         let spheres = SphereBuffers {
             pos: buffer_init(device, "pos", &pos),
@@ -390,6 +469,16 @@ impl GpuEngine {
             diag: buffer(device, "diag", rows),
             cell_of: buffer(device, "cell_of", 4 * n as u64),
             sorted: buffer(device, "sorted", 4 * n as u64),
+            applied: buffer_init(device, "applied", &applied),
+            image: buffer(
+                device,
+                "image",
+                if scene.periodic.is_some() {
+                    16 * n as u64
+                } else {
+                    MIN_BUFFER
+                },
+            ),
         };
         let cell_count = buffer(device, "cell_count", 4 * (cells as u64 + 1));
         let cell_start = buffer(device, "cell_start", 4 * (cells as u64 + 1));
@@ -402,13 +491,13 @@ impl GpuEngine {
             device,
             "wall_history",
             if features.friction {
-                row * (n * nw) as u64
+                features.history_rows() * row * (n * nw) as u64
             } else {
                 MIN_BUFFER
             },
         );
 
-        // Laws (2 rows each) then walls (3 rows each), as `shaders/forces.wgsl` reads them.
+        // Laws (2 rows each) then walls (`layout::WALL_ROWS` each), as `shaders/forces.wgsl` reads them.
         let mut table_rows: Vec<[f64; 4]> = Vec::with_capacity(2 * (nm * nm + nm * nw) + 3 * nw);
         for a in 0..nm {
             for b in 0..nm {
@@ -421,7 +510,7 @@ impl GpuEngine {
             }
         }
         for w in &scene.walls {
-            table_rows.extend([r4(w.point, 0.0), r4(w.normal, 0.0), r4(w.velocity, 0.0)]);
+            table_rows.extend(layout::wall_rows(w));
         }
         let tables = precision.pack(&table_rows);
         let tables = buffer_init(device, "tables", &tables);
@@ -478,11 +567,8 @@ impl GpuEngine {
             n_walls: nw,
             domain: scene.domain,
             overlap_limit: crate::engine::overlap_limit(scene),
-            wall_geometry: scene
-                .walls
-                .iter()
-                .map(|w| (w.point, w.normal, w.velocity))
-                .collect(),
+            walls: scene.walls.clone(),
+            periodic: scene.periodic,
             stages,
             parity: 0,
             encoder: None,
@@ -502,7 +588,36 @@ impl GpuEngine {
                 due: true,
             },
             replays: 0,
+            bonds: None,
         };
+        if !scene.bonds.is_empty() {
+            let dev = &engine.ctx.device;
+            let (offsets, partners, laws) = bonds::lists(n, &scene.bonds);
+            let law_rows: Vec<[f64; 4]> = laws.iter().flat_map(layout::bond_law_rows).collect();
+            let state_rows: Vec<[f64; 4]> = (0..partners.len())
+                .flat_map(|_| [[0.0; 4], [0.0, 0.0, 0.0, 1.0]])
+                .collect();
+            let offsets = buffer_init(dev, "bond_offsets", bytemuck::cast_slice(&offsets));
+            let partners = buffer_init(dev, "bond_partners", bytemuck::cast_slice(&partners));
+            let law_buf = buffer_init(dev, "bond_laws", &precision.pack(&law_rows));
+            let state = buffer_init(dev, "bond_state", &precision.pack(&state_rows));
+            let diag = buffer(dev, "bond_diag", row * n as u64);
+            let stage = bonds::stage(dev, features)?;
+            let group = Self::bond_group(
+                dev,
+                &stage,
+                &engine.params_buf,
+                &engine.spheres,
+                [&offsets, &partners, &law_buf, &state, &diag],
+            );
+            engine.bonds = Some(Bonds {
+                stage,
+                group,
+                buffers: [offsets, partners, law_buf, diag.clone()],
+                state,
+                diag,
+            });
+        }
         engine.backup.buffers = engine
             .backup_sources()
             .iter()
@@ -532,12 +647,13 @@ impl GpuEngine {
         Lists {
             offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
             partners: buffer(device, "partners", 4 * capacity as u64),
-            // Shear history exists only with friction; otherwise a one-row stand-in fills the binding.
+            // Shear history exists only with friction (a second row per entry with rolling resistance);
+            // otherwise a one-row stand-in fills the binding.
             history: buffer(
                 device,
                 "history",
                 if features.friction {
-                    features.precision.row() * capacity as u64
+                    features.history_rows() * features.precision.row() * capacity as u64
                 } else {
                     MIN_BUFFER
                 },
@@ -636,6 +752,8 @@ impl GpuEngine {
                     &s.orient,
                     status,
                     &s.pos_lo,
+                    &s.applied,
+                    &s.image,
                 ],
             ),
         }
@@ -657,20 +775,52 @@ impl GpuEngine {
             self.n as usize,
             self.cells,
         );
+        if let Some(b) = &mut self.bonds {
+            let [offsets, partners, laws, diag] = &b.buffers;
+            b.group = Self::bond_group(
+                &self.ctx.device,
+                &b.stage,
+                &self.params_buf,
+                &self.spheres,
+                [offsets, partners, laws, &b.state, diag],
+            );
+        }
+    }
+
+    /// The bind group of the `bonds` stage.
+    fn bond_group(
+        device: &wgpu::Device,
+        stage: &Stage,
+        params: &wgpu::Buffer,
+        s: &SphereBuffers,
+        [offsets, partners, laws, state, diag]: [&wgpu::Buffer; 5],
+    ) -> wgpu::BindGroup {
+        stage.bind(
+            device,
+            &[
+                params, &s.pos, &s.pos_lo, &s.vel, &s.spin, offsets, partners, laws, state,
+                &s.force, &s.torque, diag,
+            ],
+        )
     }
 
     /// The per-sphere and status buffers of the state at a step boundary, by name.
     fn core_state(&self) -> Vec<(&'static str, wgpu::Buffer)> {
         let s = &self.spheres;
-        vec![
+        let mut state = vec![
             ("pos", s.pos.clone()),
             ("pos_lo", s.pos_lo.clone()),
             ("vel", s.vel.clone()),
             ("spin", s.spin.clone()),
             ("orient", s.orient.clone()),
+            ("image", s.image.clone()),
             ("wall_history", self.wall_history.clone()),
             ("status", self.status.clone()),
-        ]
+        ];
+        if let Some(b) = &self.bonds {
+            state.push(("bond_state", b.state.clone()));
+        }
+        state
     }
 
     /// The buffers a replay needs: the state at the start of a step, with both list halves.
@@ -756,6 +906,9 @@ impl GpuEngine {
             let variant = usize::from(self.recording && self.record.any());
             st.forces
                 .dispatch_variant(&mut pass, "forces", variant, &g.forces[p], n, 64);
+            if let Some(b) = &self.bonds {
+                b.stage.dispatch(&mut pass, "bonds", &b.group, n, 64);
+            }
             st.integrate
                 .dispatch(&mut pass, "integrate_velocities", &g.integrate, n, 64);
         }
@@ -956,6 +1109,9 @@ impl GpuEngine {
         for l in &self.lists {
             total += l.offsets.size() + l.partners.size() + l.history.size();
         }
+        if let Some(b) = &self.bonds {
+            total += b.state.size() + b.buffers.iter().map(|x| x.size()).sum::<u64>();
+        }
         total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
     }
 
@@ -1032,6 +1188,7 @@ impl GpuEngine {
                         continue;
                     }
                     let d = position(j) - position(i);
+                    let d = self.periodic.map_or(d, |c| c.min_image(d));
                     let dist = d.norm();
                     let normal = d / dist;
                     let overlap = radius(i) + radius(j) - dist;
@@ -1055,9 +1212,9 @@ impl GpuEngine {
                     if out[3] < 0.5 {
                         continue;
                     }
-                    let (origin, normal, velocity) = self.wall_geometry[w];
-                    let overlap =
-                        radius(i) - (position(i) - (origin + velocity * time)).dot(&normal);
+                    let pose = self.walls[w].pose(time);
+                    let normal = pose.normal;
+                    let overlap = radius(i) - (position(i) - pose.point).dot(&normal);
                     rows.push(ContactRow {
                         i: i as u32,
                         partner: Partner::Wall(w as u32),
@@ -1163,11 +1320,28 @@ impl Engine for GpuEngine {
             s.force.clone(),
             s.diag.clone(),
             self.status.clone(),
+            s.image.clone(),
+            self.bonds
+                .as_ref()
+                .map_or(self.status.clone(), |b| b.diag.clone()),
         ];
         let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
         let raw = self
             .read(&refs)
             .map_err(|e| EngineError::Gpu(e.to_string()))?;
+        // Unwrapped positions (for the potential energy) in a periodic cell.
+        let image: &[[i32; 4]] = bytemuck::cast_slice(&raw[9]);
+        let period = self.periodic.map(|p| p.lengths());
+        let unwrapped = |i: usize, p: Vec3| match period {
+            Some(l) => {
+                p + l.component_mul(&Vec3::new(
+                    image[i][0] as f64,
+                    image[i][1] as f64,
+                    image[i][2] as f64,
+                ))
+            }
+            None => p,
+        };
         let q = |k: usize| self.features.precision.unpack(&raw[k]);
         let (pos, pos_lo, vel, spin, vel0, spin0, force, diag) =
             (q(0), q(1), q(2), q(3), q(4), q(5), q(6), q(7));
@@ -1204,7 +1378,7 @@ impl Engine for GpuEngine {
             if !self.fixed[i] {
                 e.kinetic += 0.25 * self.inertial_mass[i] * (v0.norm_squared() + v1.norm_squared());
                 e.rotational += 0.25 * self.inertia[i] * (w0.norm_squared() + w1.norm_squared());
-                e.potential -= self.mass[i] * self.gravity.dot(&p);
+                e.potential -= self.mass[i] * self.gravity.dot(&unwrapped(i, p));
             }
             let d = diag[i];
             e.strain += d[3];
@@ -1252,6 +1426,19 @@ impl Engine for GpuEngine {
             (0..n).map(|i| pos[i][3]).fold(f64::INFINITY, f64::min),
             self.overlap_limit,
         )?;
+        if self.bonds.is_some() {
+            // Each bond is seen from both partners.
+            let d = self.features.precision.unpack(&raw[10]);
+            let (mut intact, mut broken) = (0.0, 0.0);
+            for r in d.iter().take(n) {
+                intact += r[0];
+                broken += r[1];
+                stats.bond_energy += r[2];
+            }
+            stats.bonds = (intact / 2.0).round() as usize;
+            stats.broken_bonds = (broken / 2.0).round() as usize;
+            e.strain += stats.bond_energy;
+        }
         // Sphere–sphere contacts are seen from both partners, wall contacts once.
         let status: GpuStatus = bytemuck::pod_read_unaligned(&raw[8][..16]);
         let entries = status.contacts as f64;

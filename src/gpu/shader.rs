@@ -2,7 +2,7 @@
 //! Every stage's source and variant is validated with naga by `tests/gpu_shaders.rs` (no adapter needed).
 
 /// The stages, by name (`shaders/<name>.wgsl`).
-pub const STAGES: [&str; 5] = ["hash", "scan", "contacts", "forces", "integrate"];
+pub const STAGES: [&str; 6] = ["hash", "scan", "contacts", "forces", "bonds", "integrate"];
 
 fn raw(name: &str) -> Option<&'static str> {
     Some(match name {
@@ -11,6 +11,7 @@ fn raw(name: &str) -> Option<&'static str> {
         "contacts" => include_str!("../../shaders/contacts.wgsl"),
         "forces" => include_str!("../../shaders/forces.wgsl"),
         "integrate" => include_str!("../../shaders/integrate.wgsl"),
+        "bonds" => include_str!("../../shaders/bonds.wgsl"),
         "shared/params.wgsl" => include_str!("../../shaders/shared/params.wgsl"),
         "shared/status.wgsl" => include_str!("../../shaders/shared/status.wgsl"),
         "shared/grid.wgsl" => include_str!("../../shaders/shared/grid.wgsl"),
@@ -134,6 +135,17 @@ pub struct Features {
     pub friction: bool,
     pub viscous: bool,
     pub local_damping: bool,
+    /// Rolling resistance: a second history row per contact and a rolling moment (implies `friction`'s history
+    /// and moments).
+    pub rolling: bool,
+    /// Fluid drag law (none: compiled out).
+    pub drag: crate::physics::fluid::DragLaw,
+    /// Applied loads on some spheres (a per-sphere buffer of force and moment).
+    pub applied: bool,
+    /// A periodic cell (nearest images, wrapped cells and positions, an image buffer).
+    pub periodic: bool,
+    /// Parallel bonds (the `bonds` stage and its buffers; spins are integrated).
+    pub bonds: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -147,11 +159,22 @@ impl Features {
                     crate::physics::material::MaterialModel::HertzMindlin { .. }
                 )
             }),
-            friction: scene.has_friction(),
+            // History and moments exist with friction or rolling resistance.
+            friction: scene.has_friction() || scene.has_rolling_resistance(),
+            rolling: scene.has_rolling_resistance(),
             viscous: scene.has_viscous_damping(),
             local_damping: scene.has_local_damping(),
+            drag: scene.fluid.map(|f| f.drag).unwrap_or_default(),
+            applied: !scene.loads.is_empty(),
+            periodic: scene.periodic.is_some(),
+            bonds: !scene.bonds.is_empty(),
             precision: Precision::F32,
         }
+    }
+
+    /// Rows of history per contact: the shear force, and the rolling moment with rolling resistance.
+    pub fn history_rows(&self) -> u64 {
+        if self.rolling { 2 } else { 1 }
     }
 
     /// Everything on (what a scene using every feature gets).
@@ -160,6 +183,11 @@ impl Features {
         friction: true,
         viscous: true,
         local_damping: true,
+        rolling: true,
+        drag: crate::physics::fluid::DragLaw::None,
+        applied: false,
+        periodic: false,
+        bonds: false,
         precision: Precision::F32,
     };
 
@@ -171,11 +199,28 @@ impl Features {
                 ("HERTZ", b(self.hertz)),
                 ("FRICTION", b(self.friction)),
                 ("VISCOUS", b(self.viscous)),
+                ("ROLLING", b(self.rolling)),
+                ("PERIODIC", b(self.periodic)),
             ],
-            "contacts" => vec![("HISTORY", b(self.friction))],
+            "contacts" => vec![
+                ("HISTORY", b(self.friction)),
+                ("ROLLING", b(self.rolling)),
+                ("PERIODIC", b(self.periodic)),
+            ],
+            "bonds" => vec![("PERIODIC", b(self.periodic))],
             "integrate" => vec![
-                ("ROTATION", b(self.friction)),
+                ("ROTATION", b(self.friction || self.bonds)),
                 ("LOCAL_DAMPING", b(self.local_damping)),
+                (
+                    "DRAG",
+                    match self.drag {
+                        crate::physics::fluid::DragLaw::None => 0.0,
+                        crate::physics::fluid::DragLaw::Stokes => 1.0,
+                        crate::physics::fluid::DragLaw::DiFelice => 2.0,
+                    },
+                ),
+                ("APPLIED", b(self.applied)),
+                ("PERIODIC", b(self.periodic)),
             ],
             "contact_law_probe" => vec![("HERTZ", b(self.hertz))],
             _ => Vec::new(),
@@ -185,21 +230,32 @@ impl Features {
     /// Every combination, for validating each variant.
     pub fn every() -> Vec<Features> {
         let mut v = Vec::new();
-        for k in 0..16u32 {
-            v.push(Features {
-                hertz: k & 1 != 0,
-                friction: k & 2 != 0,
-                viscous: k & 4 != 0,
-                local_damping: k & 8 != 0,
-                precision: Precision::F32,
-            });
+        use crate::physics::fluid::DragLaw;
+        for k in 0..32u32 {
+            for drag in [DragLaw::None, DragLaw::Stokes, DragLaw::DiFelice] {
+                for applied in [false, true] {
+                    v.push(Features {
+                        hertz: k & 1 != 0,
+                        friction: k & 2 != 0 || k & 16 != 0,
+                        viscous: k & 4 != 0,
+                        local_damping: k & 8 != 0,
+                        rolling: k & 16 != 0,
+                        drag,
+                        applied,
+                        // Toggled with `applied` (both only add a buffer): every value validated.
+                        periodic: applied,
+                        bonds: applied,
+                        precision: Precision::F32,
+                    });
+                }
+            }
         }
         v
     }
 }
 
 /// The stages that compute in `real` and so have an f64 variant.
-pub const REAL_STAGES: [&str; 4] = ["hash", "contacts", "forces", "integrate"];
+pub const REAL_STAGES: [&str; 5] = ["hash", "contacts", "forces", "bonds", "integrate"];
 
 /// One shader variant: a stage, its precision and its override constants.
 pub type Variant = (&'static str, Precision, Vec<(&'static str, f64)>);

@@ -61,7 +61,11 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // forces, per entry: partners, then pos, pos_lo, vel, spin, props and material of both bodies, and the law.
     let per_entry = 4 + 2 * (5 * v + 4) + 2 * v;
     // A history row read and written.
-    let history = if f.friction { 2 * v } else { 0 };
+    let history = if f.friction {
+        2 * v * f.history_rows()
+    } else {
+        0
+    };
     vec![
         k("clear cell_count", 0, 4 * c),
         k("hash_count", v * n, 4 * n + 8 * n),
@@ -75,8 +79,22 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         k("scan (lists)", list_scan_r, list_scan_w),
         k(
             "contacts_fill",
-            visit + 4 + 8 * n + 8 * e + if f.friction { 8 * n + e * (12 + v) } else { 0 },
-            4 * e + 8 * e + if f.friction { v * e } else { 0 },
+            visit
+                + 4
+                + 8 * n
+                + 8 * e
+                + if f.friction {
+                    8 * n + e * (12 + v * f.history_rows())
+                } else {
+                    0
+                },
+            4 * e
+                + 8 * e
+                + if f.friction {
+                    v * f.history_rows() * e
+                } else {
+                    0
+                },
         ),
         // Per sphere: its offsets and own position (hi, lo); per wall: the wall (3 rows), its law (2 rows), the
         // sphere's props; written: force, torque, diag.
@@ -101,9 +119,14 @@ pub fn floor(s: StepShape, f: Features) -> u64 {
     let v = f.precision.row();
     let state = 4 * v;
     let n = s.spheres * (2 * state + v + 4);
-    let entries = s.entries * (4 + if f.friction { 2 * v } else { 0 });
+    let entries = s.entries
+        * (4 + if f.friction {
+            2 * v * f.history_rows()
+        } else {
+            0
+        });
     let walls = if f.friction {
-        s.spheres * s.walls * 2 * v
+        s.spheres * s.walls * 2 * v * f.history_rows()
     } else {
         0
     };

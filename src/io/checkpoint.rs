@@ -65,6 +65,13 @@ pub struct CpuState {
     pub contacts: Vec<(u32, u32, [f64; 3], f64)>,
     /// Sphere–wall contacts: sphere, wall, shear force, energy in the shear spring.
     pub wall_contacts: Vec<(u32, u32, [f64; 3], f64)>,
+    /// Rolling-resistance moments of the sphere–sphere then the sphere–wall contacts, in their order (empty
+    /// without rolling resistance).
+    #[serde(default)]
+    pub rolling: Vec<[f64; 3]>,
+    /// Periods crossed per sphere in a periodic cell (empty without one).
+    #[serde(default)]
+    pub image: Vec<[i32; 3]>,
     /// Cumulative dissipation and boundary work.
     pub cumulative: Energies,
     pub initial_total: Option<f64>,

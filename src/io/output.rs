@@ -89,7 +89,8 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
 pub const SERIES_HEADER: &str = "time,step,kinetic_energy,rotational_energy,potential_energy,strain_energy,dissipated_energy,viscous_dissipation,local_damping_dissipation,friction_dissipation,boundary_work,total_energy,contacts,max_overlap,max_normal_force";
 
 /// The header of `series.csv` for a scene: the common columns, then per wall k the force on it
-/// (`wall<k>_fx,wall<k>_fy,wall<k>_fz`), then per measurement region its columns (`io::measure::columns`).
+/// (`wall<k>_fx,wall<k>_fy,wall<k>_fz`), then per measurement region its columns (`io::measure::columns`), then
+/// with parallel bonds `bonds,broken_bonds,bond_energy`.
 pub fn series_header(scene: &Scene) -> String {
     let mut h = String::from(SERIES_HEADER);
     for k in 0..scene.walls.len() {
@@ -100,6 +101,9 @@ pub fn series_header(scene: &Scene) -> String {
             h.push(',');
             h.push_str(&c);
         }
+    }
+    if !scene.bonds.is_empty() {
+        h.push_str(",bonds,broken_bonds,bond_energy");
     }
     h
 }
@@ -120,6 +124,10 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
         for r in &scene.output.regions {
             v.extend(super::measure::measure(r, &positions, &radii, contacts).values());
         }
+    }
+    if !scene.bonds.is_empty() {
+        let s = &obs.stats;
+        v.extend([s.bonds as f64, s.broken_bonds as f64, s.bond_energy]);
     }
     v
 }

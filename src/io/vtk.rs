@@ -90,8 +90,10 @@ fn export(
 /// The four corners of a wall as drawn at time t: a box face is its rectangle; an infinite plane is a square about
 /// the point nearest to `centre`, of half-width `half`.
 pub fn wall_corners(wall: &crate::scene::Wall, time: f64, centre: Vec3, half: f64) -> [Vec3; 4] {
-    let shift = wall.velocity * time;
-    let n = wall.normal;
+    let pose = wall.pose(time);
+    // Box faces only translate; planes may also turn.
+    let shift = pose.point - wall.point;
+    let n = pose.normal;
     if let Some((lo, hi)) = wall.bounds {
         let axis = n.iamax();
         let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
@@ -110,7 +112,7 @@ pub fn wall_corners(wall: &crate::scene::Wall, time: f64, centre: Vec3, half: f6
             corner(lo[a], hi[b]),
         ];
     }
-    let point = wall.point + shift;
+    let point = pose.point;
     let foot = centre - n * (centre - point).dot(&n);
     let e = Vec3::ith(n.iamin(), 1.0);
     let u = n.cross(&e).normalize() * half;
@@ -154,7 +156,7 @@ pub fn write_walls(
             cell: vec![
                 Attribute::vectors("force").with_data(flat3(wall_force.iter().copied())),
                 Attribute::vectors("velocity")
-                    .with_data(flat3(scene.walls.iter().map(|w| w.velocity))),
+                    .with_data(flat3(scene.walls.iter().map(|w| w.pose(time).velocity))),
                 Attribute::scalars("wall", 1).with_data((0..nw as i32).collect::<Vec<i32>>()),
             ],
         },

@@ -97,6 +97,52 @@ pub fn slip_dissipation(before: Vec3, after: Vec3, displacement: Vec3, ks: f64) 
     work - stored
 }
 
+/// What the rolling-resistance spring does in one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RollingOutcome {
+    /// Rolling moment on body j (body i receives the opposite) [N m]; also the new history.
+    pub moment: Vec3,
+    /// The limit mu_r R* F_n was reached.
+    pub rolling: bool,
+    /// Energy stored in the rolling spring after this step [J].
+    pub strain_energy: f64,
+    /// Energy dissipated by rolling at the limit this step [J].
+    pub slip_energy: f64,
+}
+
+/// PFC's rolling-resistance linear model: an incremental rolling spring k_r = k_s R*^2 on the bending part of the
+/// relative rotation (j relative to i over the step, twist about the normal removed), its history carried like
+/// the shear force's (`rotate_shear`), limited to mu_r R* F_n with F_n the elastic normal force.
+pub fn rolling_resistance(
+    before: Vec3,
+    normal: Vec3,
+    twist: f64,
+    relative_rotation: Vec3,
+    ks: f64,
+    r_star: f64,
+    mu_r: f64,
+    normal_force: f64,
+) -> RollingOutcome {
+    let kr = ks * r_star * r_star;
+    let carried = rotate_shear(before, normal, twist);
+    let bending = relative_rotation - normal * relative_rotation.dot(&normal);
+    let (moment, rolling) = coulomb_limit(carried - bending * kr, mu_r * r_star * normal_force);
+    RollingOutcome {
+        moment,
+        rolling,
+        strain_energy: if kr > 0.0 {
+            moment.norm_squared() / (2.0 * kr)
+        } else {
+            0.0
+        },
+        slip_energy: if rolling {
+            slip_dissipation(carried, moment, bending, kr)
+        } else {
+            0.0
+        },
+    }
+}
+
 /// Geometry and kinematics of one contact at the current step.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactGeometry {
@@ -118,6 +164,8 @@ pub struct ContactGeometry {
 pub struct ContactState {
     /// Elastic shear force on body j [N].
     pub shear: Vec3,
+    /// Rolling-resistance moment on body j [N m] (zero without rolling resistance).
+    pub rolling: Vec3,
 }
 
 /// What one contact does in one step.
@@ -136,6 +184,9 @@ pub struct ContactOutcome {
     /// Energy removed from the shear spring by sliding this step [J].
     pub slip_energy: f64,
     pub sliding: bool,
+    /// Elastic normal force and shear tangent stiffness (for `rolling_resistance`).
+    pub elastic_force: f64,
+    pub shear_stiffness: f64,
 }
 
 /// One contact: elastic normal force, normal dashpot (optionally clipped so that the normal force never
@@ -198,6 +249,8 @@ pub fn contact_force(
         shear_strain_energy: shear_strain,
         slip_energy,
         sliding,
+        elastic_force: elastic.force,
+        shear_stiffness: ks,
     }
 }
 
@@ -218,6 +271,31 @@ mod tests {
         let df =
             (hertz_normal(e, g, r, u + h).force - hertz_normal(e, g, r, u - h).force) / (2.0 * h);
         assert!((df - hertz_normal(e, g, r, u).normal_stiffness).abs() / df < 1e-6);
+    }
+
+    #[test]
+    fn rolling_resistance_sticks_ignores_twist_and_dissipates_at_its_limit() {
+        let n = Vec3::new(0.0, 0.0, 1.0);
+        let (ks, r, fn_) = (1e5, 0.01, 0.3);
+        let kr = ks * r * r;
+        // Sticking: the moment opposes the bending rotation; the twist about n adds nothing.
+        let small = Vec3::new(1e-6, 0.0, 5e-3);
+        let out = rolling_resistance(Vec3::zeros(), n, 0.0, small, ks, r, 0.2, fn_);
+        assert!(!out.rolling);
+        assert!((out.moment - Vec3::new(-kr * 1e-6, 0.0, 0.0)).norm() < 1e-15);
+        assert!((out.strain_energy - 0.5 * kr * 1e-12).abs() < 1e-18);
+        assert_eq!(out.slip_energy, 0.0);
+        // At the limit: |M| = mu_r R Fn, and steady rolling dissipates mu_r R Fn |dtheta| per step.
+        let limit = 0.2 * r * fn_;
+        let before = Vec3::new(-limit, 0.0, 0.0);
+        let step = Vec3::new(1e-3, 0.0, 0.0);
+        let out = rolling_resistance(before, n, 0.0, step, ks, r, 0.2, fn_);
+        assert!(out.rolling);
+        assert!((out.moment.norm() - limit).abs() < 1e-15);
+        assert!((out.slip_energy - limit * 1e-3).abs() < 1e-12 * limit);
+        // No rolling friction: no moment.
+        let out = rolling_resistance(Vec3::zeros(), n, 0.0, step, ks, r, 0.0, fn_);
+        assert_eq!(out.moment, Vec3::zeros());
     }
 
     #[test]

@@ -23,6 +23,8 @@ pub struct Material {
     pub model: MaterialModel,
     /// Coulomb friction coefficient.
     pub friction: f64,
+    /// Rolling-resistance coefficient mu_r (PFC's rolling-resistance linear model).
+    pub rolling_friction: f64,
     /// Normal viscous damping as a fraction of critical damping.
     pub damping_ratio_normal: f64,
     /// Shear viscous damping as a fraction of critical damping.
@@ -52,6 +54,8 @@ pub enum ContactModel {
 pub struct PairLaw {
     pub model: ContactModel,
     pub friction: f64,
+    /// Rolling-resistance coefficient mu_r: the rolling moment is limited to mu_r R* |F_n|.
+    pub rolling_friction: f64,
     pub damping_ratio_normal: f64,
     pub damping_ratio_shear: f64,
     pub clip_attractive: bool,
@@ -60,7 +64,7 @@ pub struct PairLaw {
 /// Mixing rules (documented in the README):
 /// - linear stiffness: springs in series, scaled so that equal materials keep their value, k = 2 k1 k2 / (k1 + k2);
 /// - Hertz–Mindlin: E*, G* as above; `rigid_b` makes body b infinitely stiff (walls are rigid unless deformable);
-/// - friction: the smaller coefficient; damping ratios: the mean; clipping: if either material clips.
+/// - friction and rolling friction: the smaller coefficient; damping ratios: the mean; clipping: if either material clips.
 ///
 /// Both materials must use the same model family; the scene layer refuses mixed scenes before this is called.
 pub fn mix(a: &Material, b: &Material, rigid_b: bool) -> PairLaw {
@@ -113,6 +117,7 @@ pub fn mix(a: &Material, b: &Material, rigid_b: bool) -> PairLaw {
     PairLaw {
         model,
         friction: a.friction.min(b.friction),
+        rolling_friction: a.rolling_friction.min(b.rolling_friction),
         damping_ratio_normal: 0.5 * (a.damping_ratio_normal + b.damping_ratio_normal),
         damping_ratio_shear: 0.5 * (a.damping_ratio_shear + b.damping_ratio_shear),
         clip_attractive: a.clip_attractive || b.clip_attractive,
@@ -141,6 +146,7 @@ mod tests {
                 poisson_ratio: nu,
             },
             friction: 0.5,
+            rolling_friction: 0.0,
             damping_ratio_normal: 0.1,
             damping_ratio_shear: 0.0,
             clip_attractive: false,

@@ -1,10 +1,14 @@
-//! Shared physical truth: materials and their mixing rules, contact laws, damping, the critical time step.
+//! Shared physical truth: materials and their mixing rules, contact laws, damping, the critical time step, wall
+//! motion.
 //!
 //! Every function here is small and stateless (LAMMPS GRANULAR style) so that the GPU engine's WGSL copies can be
 //! checked one by one against these Rust originals.
+pub mod bond;
 pub mod contact;
 pub mod damping;
+pub mod fluid;
 pub mod material;
+pub mod motion;
 pub mod timestep;
 
 pub use contact::{ContactOutcome, ContactState, contact_force};

@@ -9,7 +9,9 @@ pub use error::{Location, SceneError};
 
 use crate::Vec3;
 use crate::physics::damping::{self, NormalLaw};
+use crate::physics::fluid::DragLaw;
 use crate::physics::material::{ContactModel, Material, MaterialModel, mix};
+use crate::physics::motion::WallMotion;
 use crate::physics::timestep;
 use generate::SizeDistribution;
 use schema::{DtSpec, SceneFile};
@@ -50,12 +52,20 @@ pub struct Wall {
     pub point: Vec3,
     /// Unit normal into the domain.
     pub normal: Vec3,
-    pub velocity: Vec3,
+    /// Prescribed motion (`physics::motion`): the plane through `point` with `normal` at t = 0.
+    pub motion: WallMotion,
     pub material: usize,
     /// Hertz–Mindlin only: a deformable wall contributes its material's E and nu; otherwise it is rigid.
     pub deformable: bool,
     /// For a face of a `walls.box`: the box (min, max), which bounds the face when drawn.
     pub bounds: Option<(Vec3, Vec3)>,
+}
+
+impl Wall {
+    /// Where the wall is at time t (`physics::motion::wall_pose`).
+    pub fn pose(&self, t: f64) -> crate::physics::motion::WallPose {
+        crate::physics::motion::wall_pose(&self.motion, self.point, self.normal, t)
+    }
 }
 
 /// Which engine runs a scene.
@@ -146,6 +156,81 @@ pub struct Scene {
     pub render: schema::RenderSection,
     /// Where spheres may be; leaving it stops the run (`simulation.domain`, or `Domain::around`).
     pub domain: Domain,
+    /// The fluid spheres move through (`[fluid]`): drag toward its velocity; its buoyancy is already in the
+    /// spheres' gravitational masses.
+    pub fluid: Option<Fluid>,
+    /// Force and moment applied to each sphere with a load (`[[loads]]`, summed per sphere), by sphere index.
+    pub loads: Vec<(usize, Vec3, Vec3)>,
+    /// The periodic cell (`[periodic]`), if any.
+    pub periodic: Option<Periodic>,
+    /// Parallel bonds made at the start (`[[bonds]]`): i < j and the law, sorted by (i, j).
+    pub bonds: Vec<(u32, u32, crate::physics::bond::BondLaw)>,
+}
+
+/// A periodic cell along some axes: positions are kept in [min, max) along them, contacts are between nearest
+/// images, and each sphere counts its crossings (its image) so that unwrapped positions stay known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Periodic {
+    pub axes: [bool; 3],
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Periodic {
+    /// The period along axis a (0 where the axis is not periodic).
+    pub fn length(&self, a: usize) -> f64 {
+        if self.axes[a] {
+            self.max[a] - self.min[a]
+        } else {
+            0.0
+        }
+    }
+
+    /// The periods (0 on non-periodic axes).
+    pub fn lengths(&self) -> Vec3 {
+        Vec3::from_fn(|a, _| self.length(a))
+    }
+
+    /// The nearest image of a separation.
+    pub fn min_image(&self, mut d: Vec3) -> Vec3 {
+        for a in 0..3 {
+            if self.axes[a] {
+                let l = self.length(a);
+                d[a] -= l * (d[a] / l).round();
+            }
+        }
+        d
+    }
+
+    /// Bring a position into the cell: the position and how many periods were added along each axis.
+    pub fn wrap(&self, mut p: Vec3) -> (Vec3, [i32; 3]) {
+        let mut image = [0; 3];
+        for a in 0..3 {
+            if self.axes[a] {
+                let l = self.length(a);
+                let k = ((p[a] - self.min[a]) / l).floor();
+                if k != 0.0 {
+                    p[a] -= k * l;
+                    // Rounding can leave p exactly at max: that is min.
+                    if p[a] >= self.max[a] {
+                        p[a] = self.min[a];
+                    }
+                    image[a] = k as i32;
+                }
+            }
+        }
+        (p, image)
+    }
+}
+
+/// A uniform fluid (`[fluid]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fluid {
+    pub density: f64,
+    pub viscosity: f64,
+    pub velocity: Vec3,
+    pub drag: DragLaw,
+    pub buoyancy: bool,
 }
 
 /// The box of the sphere centres and wall points (None when there are neither).
@@ -213,6 +298,11 @@ impl Scene {
     /// Whether any contact has friction (else no tangential force, moment or shear history exists).
     pub fn has_friction(&self) -> bool {
         self.laws().iter().any(|l| l.friction > 0.0)
+    }
+
+    /// Whether any contact has rolling resistance (a rolling moment with its own history).
+    pub fn has_rolling_resistance(&self) -> bool {
+        self.laws().iter().any(|l| l.rolling_friction > 0.0)
     }
 
     /// Whether any contact has a dashpot.
@@ -414,6 +504,8 @@ impl Resolver<'_> {
         let materials = self.materials(&f)?;
         let (spheres, provenance) = self.spheres(&f, &materials)?;
         let walls = self.walls(&f, &materials)?;
+        let fluid = self.fluid(&f)?;
+        let loads = self.loads(&f, spheres.len())?;
 
         // Time step.
         let dt_safety = match sim.dt_safety {
@@ -433,6 +525,13 @@ impl Resolver<'_> {
             }
         };
         let mut spheres = spheres;
+        // Buoyancy: the weight of the displaced fluid, as a reduced gravitational mass (a sphere lighter than
+        // the fluid gets a negative one and rises).
+        if let Some(fl) = fluid.filter(|fl| fl.buoyancy) {
+            for b in &mut spheres {
+                b.mass -= fl.density * 4.0 / 3.0 * std::f64::consts::PI * b.radius.powi(3);
+            }
+        }
         if sim.density_scaling {
             let Some(dt) = explicit_dt else {
                 return Err(self.invalid(
@@ -512,9 +611,11 @@ impl Resolver<'_> {
             Some(v) => self.non_negative("simulation.neighbour_skin", v)?,
             None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
         };
+        let periodic = self.periodic(&f, &mut spheres, skin)?;
+        let bonds = self.bonds(&f, &spheres, periodic.as_ref())?;
         self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap)?;
         let output = self.output(&f, steps, dt)?;
-        let domain =
+        let mut domain =
             match sim.domain {
                 Some([lo, hi]) => {
                     let min = self.finite3("simulation.domain", lo)?;
@@ -542,6 +643,15 @@ impl Resolver<'_> {
                 }
                 None => Domain::around(&spheres, &walls, gravity, steps as f64 * dt),
             };
+        // Positions are wrapped along periodic axes: the domain does not bound them there.
+        if let Some(p) = &periodic {
+            for a in 0..3 {
+                if p.axes[a] {
+                    domain.min[a] = f64::NEG_INFINITY;
+                    domain.max[a] = f64::INFINITY;
+                }
+            }
+        }
         Ok(Scene {
             file: self.path.to_path_buf(),
             text: self.text.to_string(),
@@ -562,7 +672,162 @@ impl Resolver<'_> {
             output,
             render: f.render.clone().unwrap_or_default(),
             domain,
+            fluid,
+            loads,
+            periodic,
+            bonds,
         })
+    }
+
+    /// `[[bonds]]`: every pair with surfaces within `gap` at the start (nearest images in a periodic cell) gets a
+    /// parallel bond; a later table's law replaces an earlier one's for a pair both would bond.
+    fn bonds(
+        &self,
+        f: &SceneFile,
+        spheres: &[SphereInit],
+        periodic: Option<&Periodic>,
+    ) -> Result<Vec<(u32, u32, crate::physics::bond::BondLaw)>, SceneError> {
+        let mut out: std::collections::BTreeMap<(u32, u32), crate::physics::bond::BondLaw> =
+            Default::default();
+        for (k, b) in f.bonds.iter().enumerate() {
+            let t = |x: &str| format!("bonds[{k}].{x}");
+            let law = crate::physics::bond::BondLaw {
+                kn: self.positive(&t("normal_stiffness"), b.normal_stiffness)?,
+                ks: self.positive(&t("shear_stiffness"), b.shear_stiffness)?,
+                tensile_strength: self.positive(&t("tensile_strength"), b.tensile_strength)?,
+                shear_strength: self.positive(&t("shear_strength"), b.shear_strength)?,
+                radius_multiplier: self.positive(&t("radius_multiplier"), b.radius_multiplier)?,
+            };
+            let gap = self.non_negative(&t("gap"), b.gap)?;
+            let p: Vec<Vec3> = spheres.iter().map(|s| s.position).collect();
+            let r: Vec<f64> = spheres.iter().map(|s| s.radius + 0.5 * gap).collect();
+            let mut grid = crate::cpu::broad_phase::CellGrid::periodic(periodic.copied());
+            grid.rebuild(&p, &r, 0.0);
+            for (i, j) in grid.pairs(&p, &r) {
+                out.insert((i, j), law);
+            }
+        }
+        Ok(out.into_iter().map(|((i, j), l)| (i, j, l)).collect())
+    }
+
+    /// `[periodic]`: the axes and the cell, and every sphere wrapped into it. The cell must hold three of the
+    /// largest diameters (plus the skin) along each periodic axis, so that a sphere meets each neighbour once.
+    fn periodic(
+        &self,
+        f: &SceneFile,
+        spheres: &mut [SphereInit],
+        skin: f64,
+    ) -> Result<Option<Periodic>, SceneError> {
+        let Some(p) = &f.periodic else {
+            return Ok(None);
+        };
+        let mut axes = [false; 3];
+        for a in &p.axes {
+            let k = match a.as_str() {
+                "x" => 0,
+                "y" => 1,
+                "z" => 2,
+                other => {
+                    return Err(self.invalid(
+                        "periodic.axes",
+                        format!("\"{other}\""),
+                        "axes are \"x\", \"y\" and \"z\"",
+                    ));
+                }
+            };
+            axes[k] = true;
+        }
+        if !axes.iter().any(|&a| a) {
+            return Err(self.invalid("periodic.axes", "[]", "name at least one axis"));
+        }
+        let min = self.finite3("periodic.min", p.min)?;
+        let max = self.finite3("periodic.max", p.max)?;
+        let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        for a in 0..3 {
+            if axes[a] && max[a] - min[a] < 3.0 * (2.0 * r_max + skin) {
+                return Err(self.invalid(
+                    "periodic.max",
+                    format!("{:?}", p.max),
+                    format!(
+                        "the cell must be at least 3 x (largest diameter + skin) = {:e} m long along each periodic axis",
+                        3.0 * (2.0 * r_max + skin)
+                    ),
+                ));
+            }
+        }
+        let cell = Periodic { axes, min, max };
+        for s in spheres.iter_mut() {
+            s.position = cell.wrap(s.position).0;
+        }
+        Ok(Some(cell))
+    }
+
+    fn fluid(&self, f: &SceneFile) -> Result<Option<Fluid>, SceneError> {
+        let Some(fl) = &f.fluid else {
+            return Ok(None);
+        };
+        let drag = match fl.drag.as_str() {
+            "none" => DragLaw::None,
+            "stokes" => DragLaw::Stokes,
+            "di-felice" => DragLaw::DiFelice,
+            other => {
+                return Err(self.invalid(
+                    "fluid.drag",
+                    format!("\"{other}\""),
+                    "must be \"none\", \"stokes\" or \"di-felice\"",
+                ));
+            }
+        };
+        let viscosity = self.non_negative("fluid.viscosity", fl.viscosity)?;
+        if drag != DragLaw::None && viscosity == 0.0 {
+            return Err(self.invalid(
+                "fluid.viscosity",
+                viscosity,
+                "drag needs a viscosity above zero",
+            ));
+        }
+        Ok(Some(Fluid {
+            density: self.non_negative("fluid.density", fl.density)?,
+            viscosity,
+            velocity: self.finite3("fluid.velocity", fl.velocity)?,
+            drag,
+            buoyancy: fl.buoyancy,
+        }))
+    }
+
+    /// The loads summed per sphere, in sphere order.
+    fn loads(&self, f: &SceneFile, n: usize) -> Result<Vec<(usize, Vec3, Vec3)>, SceneError> {
+        let mut per: std::collections::BTreeMap<usize, (Vec3, Vec3)> = Default::default();
+        for (k, l) in f.loads.iter().enumerate() {
+            let t = format!("loads[{k}]");
+            let force = self.finite3(&format!("{t}.force"), l.force)?;
+            let torque = self.finite3(&format!("{t}.torque"), l.torque)?;
+            if l.spheres.is_empty() {
+                return Err(self.invalid(
+                    &format!("{t}.spheres"),
+                    "[]",
+                    "name at least one sphere",
+                ));
+            }
+            for &i in &l.spheres {
+                if i < 0 || i as usize >= n {
+                    return Err(self.invalid(
+                        &format!("{t}.spheres"),
+                        i,
+                        format!(
+                            "no such sphere: the scene has {n} (indices 0 to {})",
+                            n.saturating_sub(1)
+                        ),
+                    ));
+                }
+                let e = per
+                    .entry(i as usize)
+                    .or_insert((Vec3::zeros(), Vec3::zeros()));
+                e.0 += force;
+                e.1 += torque;
+            }
+        }
+        Ok(per.into_iter().map(|(i, (f, t))| (i, f, t)).collect())
     }
 
     fn materials(&self, f: &SceneFile) -> Result<Vec<Material>, SceneError> {
@@ -642,6 +907,7 @@ impl Resolver<'_> {
                 }
             };
             let friction = self.non_negative(&p("friction"), m.friction)?;
+            let rolling_friction = self.non_negative(&p("rolling_friction"), m.rolling_friction)?;
             let law = match model {
                 MaterialModel::Linear { .. } => NormalLaw::Linear,
                 MaterialModel::HertzMindlin { .. } => NormalLaw::Hertz,
@@ -687,6 +953,7 @@ impl Resolver<'_> {
                 density,
                 model,
                 friction,
+                rolling_friction,
                 damping_ratio_normal,
                 damping_ratio_shear,
                 clip_attractive: m.clip_attractive,
@@ -937,6 +1204,30 @@ impl Resolver<'_> {
         Ok((spheres, prov))
     }
 
+    /// The translation part of a wall's motion, validated.
+    fn motion(
+        &self,
+        t: &str,
+        velocity: [f64; 3],
+        ramp_time: f64,
+        amplitude: [f64; 3],
+        frequency: f64,
+        phase: f64,
+    ) -> Result<WallMotion, SceneError> {
+        let phase_ok = phase.is_finite();
+        if !phase_ok {
+            return Err(self.invalid(&format!("{t}.phase"), phase, "must be finite"));
+        }
+        Ok(WallMotion {
+            velocity: self.finite3(&format!("{t}.velocity"), velocity)?,
+            ramp_time: self.non_negative(&format!("{t}.ramp_time"), ramp_time)?,
+            amplitude: self.finite3(&format!("{t}.amplitude"), amplitude)?,
+            frequency: self.non_negative(&format!("{t}.frequency"), frequency)?,
+            phase,
+            ..WallMotion::default()
+        })
+    }
+
     fn walls(&self, f: &SceneFile, materials: &[Material]) -> Result<Vec<Wall>, SceneError> {
         let mut walls = Vec::new();
         for (i, p) in f.walls.plane.iter().enumerate() {
@@ -949,11 +1240,25 @@ impl Resolver<'_> {
                     "must not be zero",
                 ));
             }
+            let point = self.finite3(&format!("{t}.point"), p.point)?;
+            let mut motion = self.motion(
+                &t,
+                p.velocity,
+                p.ramp_time,
+                p.amplitude,
+                p.frequency,
+                p.phase,
+            )?;
+            motion.spin = self.finite3(&format!("{t}.spin"), p.spin)?;
+            motion.pivot = match p.pivot {
+                Some(q) => self.finite3(&format!("{t}.pivot"), q)?,
+                None => point,
+            };
             walls.push(Wall {
                 name: t.clone(),
-                point: self.finite3(&format!("{t}.point"), p.point)?,
+                point,
                 normal: normal.normalize(),
-                velocity: self.finite3(&format!("{t}.velocity"), p.velocity)?,
+                motion,
                 material: self.material_index(&format!("{t}.material"), &p.material, materials)?,
                 deformable: p.deformable,
                 bounds: None,
@@ -981,7 +1286,14 @@ impl Resolver<'_> {
                 }
             }
             let material = self.material_index(&format!("{t}.material"), &b.material, materials)?;
-            let velocity = self.finite3(&format!("{t}.velocity"), b.velocity)?;
+            let motion = self.motion(
+                &t,
+                b.velocity,
+                b.ramp_time,
+                b.amplitude,
+                b.frequency,
+                b.phase,
+            )?;
             for (k, face) in FACES.iter().enumerate() {
                 if b.open.iter().any(|o| o == face) {
                     continue;
@@ -994,7 +1306,7 @@ impl Resolver<'_> {
                     name: format!("{t} {face}"),
                     point: if lower { lo } else { hi },
                     normal,
-                    velocity,
+                    motion,
                     material,
                     deformable: b.deformable,
                     bounds: Some((lo, hi)),

@@ -14,6 +14,86 @@ pub struct SceneFile {
     #[serde(default)]
     pub output: OutputSection,
     pub render: Option<RenderSection>,
+    /// A uniform fluid the spheres move through (drag, buoyancy).
+    pub fluid: Option<FluidSection>,
+    /// Forces and moments applied to chosen spheres.
+    #[serde(default)]
+    pub loads: Vec<LoadSection>,
+    /// A periodic cell along some axes.
+    pub periodic: Option<PeriodicSection>,
+    /// Parallel bonds made at the start between near spheres.
+    #[serde(default)]
+    pub bonds: Vec<BondSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BondSection {
+    /// Bond every pair whose surfaces are closer than this at the start [m] (overlapping pairs included).
+    #[serde(default)]
+    pub gap: f64,
+    /// Bond radius over the smaller sphere's radius (PFC's lambda).
+    #[serde(default = "default_one")]
+    pub radius_multiplier: f64,
+    /// Normal and shear stiffness per unit area [Pa/m].
+    pub normal_stiffness: f64,
+    pub shear_stiffness: f64,
+    /// Tensile and shear strength [Pa].
+    pub tensile_strength: f64,
+    pub shear_strength: f64,
+}
+
+fn default_one() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicSection {
+    /// Any of "x", "y", "z".
+    pub axes: Vec<String>,
+    /// The cell's corners (only the periodic axes' components are used).
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSection {
+    /// kg/m^3.
+    pub density: f64,
+    /// Dynamic viscosity [Pa s].
+    #[serde(default)]
+    pub viscosity: f64,
+    /// Uniform fluid velocity [m/s].
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    /// "none", "stokes" or "di-felice".
+    #[serde(default = "default_drag")]
+    pub drag: String,
+    /// Buoyancy -rho_f V g on every sphere.
+    #[serde(default = "default_true")]
+    pub buoyancy: bool,
+}
+
+fn default_drag() -> String {
+    "stokes".into()
+}
+
+fn default_true() -> bool {
+    true
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSection {
+    /// Indices of the spheres (in the order the scene lists them, from 0).
+    pub spheres: Vec<i64>,
+    /// Force [N] and moment [N m] applied to each of them.
+    #[serde(default)]
+    pub force: [f64; 3],
+    #[serde(default)]
+    pub torque: [f64; 3],
 }
 
 /// `dt = "auto"` or a number of seconds.
@@ -68,6 +148,9 @@ pub struct MaterialSection {
     pub poisson_ratio: Option<f64>,
     #[serde(default)]
     pub friction: f64,
+    /// PFC's rolling-resistance coefficient mu_r (rolling moment limit mu_r R |F_n|); 0: none.
+    #[serde(default)]
+    pub rolling_friction: f64,
     pub restitution: Option<f64>,
     pub damping_ratio_normal: Option<f64>,
     #[serde(default)]
@@ -180,6 +263,20 @@ pub struct PlaneSection {
     pub material: String,
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Seconds over which `velocity` rises linearly from zero (0: from the start).
+    #[serde(default)]
+    pub ramp_time: f64,
+    /// Sinusoidal displacement amplitude [m] (with `frequency` [Hz] and `phase` [rad]), added to the velocity's.
+    #[serde(default)]
+    pub amplitude: [f64; 3],
+    #[serde(default)]
+    pub frequency: f64,
+    #[serde(default)]
+    pub phase: f64,
+    /// Angular velocity [rad/s] about `pivot` (default: `point`).
+    #[serde(default)]
+    pub spin: [f64; 3],
+    pub pivot: Option<[f64; 3]>,
     #[serde(default)]
     pub deformable: bool,
 }
@@ -195,6 +292,16 @@ pub struct BoxSection {
     pub open: Vec<String>,
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Seconds over which `velocity` rises linearly from zero (0: from the start).
+    #[serde(default)]
+    pub ramp_time: f64,
+    /// Sinusoidal displacement amplitude [m] (with `frequency` [Hz] and `phase` [rad]), added to the velocity's.
+    #[serde(default)]
+    pub amplitude: [f64; 3],
+    #[serde(default)]
+    pub frequency: f64,
+    #[serde(default)]
+    pub phase: f64,
     #[serde(default)]
     pub deformable: bool,
 }

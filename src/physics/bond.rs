@@ -1,0 +1,192 @@
+//! PFC's linear parallel bond: a cement patch of radius R = lambda min(R1, R2) between two bodies, in parallel with
+//! their contact, carrying force and moment through normal and shear stiffnesses per unit area; it breaks when the
+//! largest normal stress sigma = -Fn/A + |Mb| R/I or shear stress tau = |Fs|/A + |Mt| R/J exceeds its strength.
+//! WGSL twin: `parallel_bond` in `shaders/bonds.wgsl`.
+use crate::Vec3;
+
+/// A bond's stiffness and strength.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondLaw {
+    /// Normal and shear stiffness per unit area [Pa/m].
+    pub kn: f64,
+    pub ks: f64,
+    /// Tensile and shear strength [Pa].
+    pub tensile_strength: f64,
+    pub shear_strength: f64,
+    /// Bond radius over the smaller body radius.
+    pub radius_multiplier: f64,
+}
+
+/// A bond's forces and moment (on body j; body i receives the opposite), carried from step to step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BondState {
+    /// Normal force, compression positive [N].
+    pub normal: f64,
+    /// Shear force [N].
+    pub shear: Vec3,
+    /// Moment, bending and twisting [N m].
+    pub moment: Vec3,
+}
+
+/// What a bond did in one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondOutcome {
+    pub state: BondState,
+    /// Force on j at the contact point and moment on j.
+    pub force_on_j: Vec3,
+    pub moment_on_j: Vec3,
+    /// Largest normal (tension positive) and shear stress on the cement [Pa].
+    pub sigma: f64,
+    pub tau: f64,
+    /// The bond broke this step (its forces are then zero).
+    pub broken: bool,
+    /// Elastic energy in the bond after the step (before a break: released) [J].
+    pub strain_energy: f64,
+}
+
+/// Area, moment of inertia and polar moment of a bond of radius r.
+pub fn bond_section(r: f64) -> (f64, f64, f64) {
+    let pi = std::f64::consts::PI;
+    (pi * r * r, 0.25 * pi * r.powi(4), 0.5 * pi * r.powi(4))
+}
+
+/// Rotate a vector carried from the last step into the plane normal to n (magnitude kept), as the shear history.
+fn carry(v: Vec3, n: Vec3) -> Vec3 {
+    let m = v.norm();
+    let p = v - n * n.dot(&v);
+    let pn = p.norm();
+    if pn <= 0.0 || m <= 0.0 {
+        Vec3::zeros()
+    } else {
+        p * (m / pn)
+    }
+}
+
+/// One step of a parallel bond between spheres of radii `ri`, `rj`: `normal` from i to j, `velocity` of j
+/// relative to i at the contact point and `spin` of j relative to i, over `dt`. Increments: dFn = -kn A (u.n) dt,
+/// dFs = -ks A u_t dt, dMb = -kn I dtheta_b, dMt = -ks J dtheta_t (PFC's incremental update; the bond forms
+/// stress-free).
+pub fn parallel_bond(
+    law: &BondLaw,
+    before: &BondState,
+    (ri, rj): (f64, f64),
+    normal: Vec3,
+    velocity: Vec3,
+    spin: Vec3,
+    dt: f64,
+) -> BondOutcome {
+    let r = law.radius_multiplier * ri.min(rj);
+    let (area, inertia, polar) = bond_section(r);
+    let un = velocity.dot(&normal);
+    let ut = velocity - normal * un;
+    let twist_rate = spin.dot(&normal);
+    let bend_rate = spin - normal * twist_rate;
+    let fn_ = before.normal - law.kn * area * un * dt;
+    let fs = carry(before.shear, normal) - ut * (law.ks * area * dt);
+    // The moment's bending part lies in the plane, its twisting part along n.
+    let m_before = before.moment;
+    let mt_before = m_before.dot(&normal);
+    let mb = carry(m_before - normal * mt_before, normal) - bend_rate * (law.kn * inertia * dt);
+    let mt = mt_before - twist_rate * law.ks * polar * dt;
+    let sigma = -fn_ / area + mb.norm() * r / inertia;
+    let tau = fs.norm() / area + mt.abs() * r / polar;
+    let strain_energy = fn_ * fn_ / (2.0 * law.kn * area)
+        + fs.norm_squared() / (2.0 * law.ks * area)
+        + mb.norm_squared() / (2.0 * law.kn * inertia)
+        + mt * mt / (2.0 * law.ks * polar);
+    let broken = sigma > law.tensile_strength || tau > law.shear_strength;
+    let state = BondState {
+        normal: fn_,
+        shear: fs,
+        moment: mb + normal * mt,
+    };
+    if broken {
+        return BondOutcome {
+            state: BondState::default(),
+            force_on_j: Vec3::zeros(),
+            moment_on_j: Vec3::zeros(),
+            sigma,
+            tau,
+            broken,
+            strain_energy,
+        };
+    }
+    BondOutcome {
+        state,
+        force_on_j: normal * fn_ + fs,
+        moment_on_j: state.moment,
+        sigma,
+        tau,
+        broken,
+        strain_energy,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LAW: BondLaw = BondLaw {
+        kn: 1e12,
+        ks: 4e11,
+        tensile_strength: 1e6,
+        shear_strength: 2e6,
+        radius_multiplier: 1.0,
+    };
+
+    #[test]
+    fn pulling_apart_loads_the_bond_in_tension_until_it_breaks() {
+        let n = Vec3::new(1.0, 0.0, 0.0);
+        let (area, _, _) = bond_section(1e-3);
+        // Separating at 1 mm/s for one step of 1 us: Fn = -kn A du.
+        let out = parallel_bond(
+            &LAW,
+            &BondState::default(),
+            (1e-3, 2e-3),
+            n,
+            n * 1e-3,
+            Vec3::zeros(),
+            1e-6,
+        );
+        assert!((out.state.normal + LAW.kn * area * 1e-9).abs() < 1e-12 * LAW.kn * area);
+        assert!((out.sigma - LAW.kn * 1e-9).abs() < 1e-6);
+        assert!(!out.broken);
+        // Tension beyond the strength breaks it and drops its forces.
+        let stretched = BondState {
+            normal: -1.01 * LAW.tensile_strength * area,
+            ..BondState::default()
+        };
+        let out = parallel_bond(
+            &LAW,
+            &stretched,
+            (1e-3, 1e-3),
+            n,
+            Vec3::zeros(),
+            Vec3::zeros(),
+            1e-6,
+        );
+        assert!(out.broken && out.force_on_j == Vec3::zeros());
+    }
+
+    #[test]
+    fn bending_and_twisting_build_moments_and_stresses() {
+        let n = Vec3::new(0.0, 0.0, 1.0);
+        let r = 1e-3;
+        let (_, inertia, polar) = bond_section(r);
+        let spin = Vec3::new(2.0, 0.0, 3.0);
+        let out = parallel_bond(
+            &LAW,
+            &BondState::default(),
+            (r, r),
+            n,
+            Vec3::zeros(),
+            spin,
+            1e-6,
+        );
+        let mb = -LAW.kn * inertia * 2.0 * 1e-6;
+        let mt = -LAW.ks * polar * 3.0 * 1e-6;
+        assert!((out.moment_on_j - Vec3::new(mb, 0.0, mt)).norm() < 1e-12 * mb.abs());
+        assert!((out.sigma - mb.abs() * r / inertia).abs() < 1e-9 * out.sigma);
+        assert!((out.tau - mt.abs() * r / polar).abs() < 1e-9 * out.tau);
+    }
+}

@@ -1,0 +1,199 @@
+//! PFC's linear parallel bond on a bonded pair of 1 mm spheres, both fixed (prescribed motion), on the CPU
+//! reference and every GPU backend: pulled apart, sheared and bent at constant rates, the bond breaks when the
+//! hand-calculated stress reaches its strength — tension at t = sigma_c / (kn v), shear at t = tau_c / (ks v),
+//! bending at t = sigma_c / (kn w R) — within 1 %; the broken bond carries nothing and is counted.
+mod common;
+use common::{engine, kinds, scene_text};
+
+fn pair(velocity: [f64; 3], spin: [f64; 3]) -> String {
+    format!(
+        r#"
+[simulation]
+duration = 2.0e-3
+dt = 2.0e-7
+gravity = [0.0, 0.0, 0.0]
+
+[[materials]]
+name = "rock"
+density = 2600.0
+model = "linear"
+kn = 1.0e3
+ks = 1.0e3
+
+[[particles.sphere]]
+position = [0.0, 0.0, 0.0]
+radius = 1.0e-3
+material = "rock"
+fixed = true
+
+[[particles.sphere]]
+position = [2.0e-3, 0.0, 0.0]
+radius = 1.0e-3
+material = "rock"
+fixed = true
+velocity = {velocity:?}
+spin = {spin:?}
+
+[[bonds]]
+gap = 1.0e-6
+normal_stiffness = 1.0e12
+shear_stiffness = 4.0e11
+tensile_strength = 1.0e6
+shear_strength = 2.0e6
+
+[output]
+every = 100000
+formats = []
+"#
+    )
+}
+
+/// The time at which the bond broke (the first observed step with it broken).
+fn break_time(text: &str, kind: common::Kind) -> f64 {
+    let (_dir, s) = scene_text(text);
+    assert_eq!(s.bonds.len(), 1);
+    let mut e = engine(&s, kind);
+    for k in 0..s.steps {
+        e.step_one().unwrap();
+        // Every 10 steps (0.2 % of the break time).
+        if k % 10 == 0 {
+            let o = e.observe(false).unwrap();
+            if o.stats.broken_bonds == 1 {
+                assert_eq!(o.stats.bonds, 0);
+                return k as f64 * s.dt;
+            }
+        }
+        e.step_two();
+    }
+    panic!("{kind:?}: the bond never broke");
+}
+
+#[test]
+fn a_bonded_pair_breaks_at_its_strength_in_tension_shear_and_bending() {
+    let (kn, ks, sigma, tau, r) = (1.0e12, 4.0e11, 1.0e6, 2.0e6, 1.0e-3);
+    let v = 1.0e-3;
+    let w = 1.0;
+    let cases = [
+        ("tension", pair([v, 0.0, 0.0], [0.0; 3]), sigma / (kn * v)),
+        (
+            "shear",
+            pair([0.0, 3.0 * v, 0.0], [0.0; 3]),
+            tau / (ks * 3.0 * v),
+        ),
+        (
+            "bending",
+            pair([0.0; 3], [0.0, 0.0, w]),
+            sigma / (kn * w * r),
+        ),
+    ];
+    for kind in kinds() {
+        for (name, text, expected) in &cases {
+            let t = break_time(text, kind);
+            eprintln!("{kind:?} {name}: broke at {t:.5e} s, hand calculation {expected:.5e} s");
+            assert!(
+                (t / expected - 1.0).abs() < 0.01,
+                "{kind:?} {name}: {t} against {expected}"
+            );
+        }
+    }
+}
+
+/// A bonded 6 x 6 x 6 lattice (each sphere bonded to its 6 neighbours) shaken by random velocities: the GPU's
+/// forces and torques after 50 steps match the reference within 1e-3 of the largest, with the same bonds intact;
+/// and `series.csv` reports the bonds.
+#[test]
+fn a_bonded_lattice_matches_the_reference_and_reports_its_bonds() {
+    use wgdem::engine::Engine;
+    let text = r#"
+[simulation]
+steps = 50
+dt = 2.0e-7
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "rock"
+density = 2600.0
+model = "linear"
+kn = 1.0e4
+ks = 4.0e3
+friction = 0.5
+
+[[particles.lattice]]
+origin = [0.0, 0.0, 0.0]
+counts = [6, 6, 6]
+spacing = 2.0e-3
+radius = 1.0e-3
+material = "rock"
+
+[[bonds]]
+gap = 1.0e-6
+normal_stiffness = 1.0e12
+shear_stiffness = 4.0e11
+tensile_strength = 1.0e5
+shear_strength = 2.0e5
+
+[output]
+every = 10
+formats = []
+"#;
+    let (_dir, mut scene) = scene_text(text);
+    assert_eq!(scene.bonds.len(), 3 * 6 * 6 * 5);
+    let mut rng = wgdem::scene::generate::Stream::new(5);
+    for s in &mut scene.spheres {
+        s.velocity = wgdem::Vec3::from_fn(|_, _| 0.05 * (2.0 * rng.next_f64() - 1.0));
+    }
+    let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
+    for _ in 0..50 {
+        cpu.advance().unwrap();
+    }
+    cpu.step_one().unwrap();
+    let cpu_obs = cpu.observe(false).unwrap();
+    eprintln!(
+        "cpu: {} bonds intact, {} broken",
+        cpu_obs.stats.bonds, cpu_obs.stats.broken_bonds
+    );
+    assert!(
+        cpu_obs.stats.broken_bonds > 0 && cpu_obs.stats.bonds > 0,
+        "some bonds break, most hold"
+    );
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let mut gpu = wgdem::gpu::GpuEngine::new(&scene, ctx).unwrap();
+        for _ in 0..50 {
+            Engine::step_one(&mut gpu).unwrap();
+            Engine::step_two(&mut gpu);
+        }
+        Engine::step_one(&mut gpu).unwrap();
+        let (f, t) = gpu.read_forces().unwrap();
+        let worst = |a: &[wgdem::Vec3], b: &[wgdem::Vec3]| {
+            let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            (0..a.len())
+                .map(|i| (a[i] - b[i]).norm())
+                .fold(0.0, f64::max)
+                / big
+        };
+        let (ferr, terr) = (
+            worst(&f, &cpu.spheres.force),
+            worst(&t, &cpu.spheres.torque),
+        );
+        let obs = Engine::observe(&mut gpu, false).unwrap();
+        eprintln!(
+            "{kind:?}: {} intact, {} broken; force error {ferr:.2e}, torque {terr:.2e} of the largest",
+            obs.stats.bonds, obs.stats.broken_bonds
+        );
+        assert_eq!(
+            (obs.stats.bonds, obs.stats.broken_bonds),
+            (cpu_obs.stats.bonds, cpu_obs.stats.broken_bonds)
+        );
+        assert!(
+            ferr < 1e-3 && terr < 1e-3,
+            "force {ferr:e}, torque {terr:e}"
+        );
+    }
+    let run = common::run(&scene);
+    let bonds = run.series.col("bonds");
+    let broken = run.series.col("broken_bonds");
+    assert_eq!(bonds[0] + broken[0], scene.bonds.len() as f64);
+    assert_eq!(*broken.last().unwrap(), cpu_obs.stats.broken_bonds as f64);
+}
