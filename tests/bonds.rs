@@ -160,23 +160,9 @@ formats = []
         let common::Kind::Gpu(b) = kind else { continue };
         let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
         let mut gpu = wgdem::gpu::GpuEngine::new(&scene, ctx).unwrap();
-        for _ in 0..50 {
-            Engine::step_one(&mut gpu).unwrap();
-            Engine::step_two(&mut gpu);
-        }
-        Engine::step_one(&mut gpu).unwrap();
-        let (f, t) = gpu.read_forces().unwrap();
-        let worst = |a: &[wgdem::Vec3], b: &[wgdem::Vec3]| {
-            let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            (0..a.len())
-                .map(|i| (a[i] - b[i]).norm())
-                .fold(0.0, f64::max)
-                / big
-        };
-        let (ferr, terr) = (
-            worst(&f, &cpu.spheres.force),
-            worst(&t, &cpu.spheres.torque),
-        );
+        // The GPU from the start, against a fresh CPU run of the same 50 steps.
+        let mut reference = wgdem::cpu::CpuEngine::new(&scene);
+        let (ferr, terr) = common::forces_after(&mut reference, &mut gpu, 50);
         let obs = Engine::observe(&mut gpu, false).unwrap();
         eprintln!(
             "{kind:?}: {} intact, {} broken; force error {ferr:.2e}, torque {terr:.2e} of the largest",

@@ -269,10 +269,7 @@ fn wgsl_contact_law_matches_rust() {
                     r_star: c.misc[0] as f64,
                     m_star: c.misc[1] as f64,
                 };
-                let mut state = ContactState {
-                    shear: v(c.shear),
-                    ..ContactState::default()
-                };
+                let mut state = ContactState { shear: v(c.shear) };
                 let r = contact_force(
                     &laws[c.misc[3] as usize],
                     &geo,
@@ -333,27 +330,11 @@ fn rolling_resistance_matches_the_reference() {
         assert!(!lean.features.rolling);
         assert!(lean.memory_bytes() < gpu.memory_bytes());
         for _ in 0..20 {
-            cpu.advance().unwrap();
             without.advance().unwrap();
-            Engine::step_one(&mut gpu).unwrap();
-            Engine::step_two(&mut gpu);
         }
-        cpu.step_one().unwrap();
         without.step_one().unwrap();
-        Engine::step_one(&mut gpu).unwrap();
-        let (f, t) = gpu.read_forces().unwrap();
-        let worst = |a: &[Vec3], b: &[Vec3]| {
-            let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            (0..a.len())
-                .map(|i| (a[i] - b[i]).norm())
-                .fold(0.0, f64::max)
-                / big
-        };
-        let (ferr, terr) = (
-            worst(&f, &cpu.spheres.force),
-            worst(&t, &cpu.spheres.torque),
-        );
-        let effect = worst(&without.spheres.torque, &cpu.spheres.torque);
+        let (ferr, terr) = common::forces_after(&mut cpu, &mut gpu, 20);
+        let effect = common::worst_relative(&without.spheres.torque, &cpu.spheres.torque);
         eprintln!(
             "{kind:?} rolling resistance: force error {ferr:.2e}, torque {terr:.2e} of the largest; without it the torques differ by {effect:.2e}"
         );
@@ -398,23 +379,7 @@ fn f64_kernels_match_the_reference() {
             let scene = dense_packing([12, 12, 12], 1.0, 0.3, offset);
             let mut cpu = CpuEngine::new(&dense_packing([12, 12, 12], 1.0, 0.3, 0.0));
             let mut gpu = GpuEngine::with_precision(&scene, context(kind), Precision::F64).unwrap();
-            for _ in 0..20 {
-                cpu.advance().unwrap();
-                Engine::step_one(&mut gpu).unwrap();
-                Engine::step_two(&mut gpu);
-            }
-            cpu.step_one().unwrap();
-            Engine::step_one(&mut gpu).unwrap();
-            let (f, t) = gpu.read_forces().unwrap();
-            let worst = |a: &[Vec3], b: &[Vec3]| {
-                let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
-                (0..a.len())
-                    .map(|i| (a[i] - b[i]).norm())
-                    .fold(0.0, f64::max)
-                    / big
-            };
-            let ferr = worst(&f, &cpu.spheres.force);
-            let terr = worst(&t, &cpu.spheres.torque);
+            let (ferr, terr) = common::forces_after(&mut cpu, &mut gpu, 20);
             let obs = Engine::observe(&mut gpu, true).unwrap();
             let perr = obs
                 .spheres
@@ -424,7 +389,7 @@ fn f64_kernels_match_the_reference() {
                 .fold(0.0, f64::max);
             eprintln!(
                 "{kind:?} f64 at {offset} m: {} spheres: force error {ferr:.2e}, torque {terr:.2e} of the largest, position {perr:.2e} m",
-                f.len()
+                scene.spheres.len()
             );
             // 10 km out the initial positions are f64 roundings of origin + offset (9e-13 m, 3e-8 of the 3e-5 m
             // overlaps); after that the hi + lo positions lose nothing more.

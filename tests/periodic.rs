@@ -277,25 +277,7 @@ fn periodic_forces_match_the_reference() {
         let mut cpu = CpuEngine::new(&scene);
         let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
         let mut gpu = wgdem::gpu::GpuEngine::new(&scene, ctx).unwrap();
-        for _ in 0..20 {
-            cpu.advance().unwrap();
-            Engine::step_one(&mut gpu).unwrap();
-            Engine::step_two(&mut gpu);
-        }
-        cpu.step_one().unwrap();
-        Engine::step_one(&mut gpu).unwrap();
-        let (f, t) = gpu.read_forces().unwrap();
-        let worst = |a: &[Vec3], b: &[Vec3]| {
-            let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
-            (0..a.len())
-                .map(|i| (a[i] - b[i]).norm())
-                .fold(0.0, f64::max)
-                / big
-        };
-        let (ferr, terr) = (
-            worst(&f, &cpu.spheres.force),
-            worst(&t, &cpu.spheres.torque),
-        );
+        let (ferr, terr) = common::forces_after(&mut cpu, &mut gpu, 20);
         eprintln!("{kind:?} periodic: force error {ferr:.2e}, torque {terr:.2e} of the largest");
         assert!(
             ferr < 1e-3 && terr < 1e-3,

@@ -137,6 +137,7 @@ impl CellGrid {
     }
 
     /// Separation from i to j (the nearest image in a periodic cell).
+    #[inline]
     fn separation(&self, from: &Vec3, to: &Vec3) -> Vec3 {
         match &self.periodic {
             Some(c) => c.min_image(to - from),
@@ -202,21 +203,27 @@ impl CellGrid {
         let (zs, nz) = self.around(2, cz);
         let (ys, ny) = self.around(1, cy);
         let (xs, nx) = self.around(0, cx);
+        // Without wrapping along x the cells of a row are contiguous in `order`: one range.
+        let x_wraps = self.periodic.is_some_and(|c| c.axes[0]);
+        let mut visit = |c0: usize, c1: usize| {
+            for &j in &self.order[self.start[c0] as usize..self.start[c1 + 1] as usize] {
+                if (j as usize) > i {
+                    let reach = radii[i] + radii[j as usize] + margin;
+                    if self.separation(p, &positions[j as usize]).norm_squared() < reach * reach {
+                        js.push(j);
+                    }
+                }
+            }
+        };
         for &z in &zs[..nz] {
             for &y in &ys[..ny] {
                 let row = self.dims[0] * (y + self.dims[1] * z);
-                for &x in &xs[..nx] {
-                    let c = row + x;
-                    for &j in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
-                        if (j as usize) > i {
-                            let reach = radii[i] + radii[j as usize] + margin;
-                            if self.separation(p, &positions[j as usize]).norm_squared()
-                                < reach * reach
-                            {
-                                js.push(j);
-                            }
-                        }
+                if x_wraps {
+                    for &x in &xs[..nx] {
+                        visit(row + x, row + x);
                     }
+                } else {
+                    visit(row + xs[0], row + xs[nx - 1]);
                 }
             }
         }

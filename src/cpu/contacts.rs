@@ -63,8 +63,6 @@ pub struct ContactRecord {
     pub shear_strain_energy: f64,
     pub slip_energy: f64,
     pub sliding: bool,
-    /// Rolling-resistance moment on j (i gets the opposite).
-    pub rolling_moment: Vec3,
 }
 
 impl ContactRecord {
@@ -89,26 +87,31 @@ impl ContactRecord {
             shear_strain_energy: out.shear_strain_energy,
             slip_energy: out.slip_energy,
             sliding: out.sliding,
-            rolling_moment: Vec3::zeros(),
         }
     }
 
-    /// Add the rolling-resistance spring of the contact (body j's spin `wj` relative to body i's `wi`).
+    /// Add the rolling-resistance spring of the contact (body j's spin `wj` relative to body i's `wi`), whose
+    /// moment on j (`rolling`, the history) is updated in place; `None`: the scene has none.
+    #[allow(clippy::too_many_arguments)]
     fn roll(
-        mut self,
+        &mut self,
         law: &PairLaw,
         out: &ContactOutcome,
-        state: &mut ContactState,
+        rolling: Option<&mut Vec3>,
         (wi, wj): (Vec3, Vec3),
         twist: f64,
         r_star: f64,
         dt: f64,
-    ) -> Self {
+    ) {
+        let Some(moment) = rolling else {
+            return;
+        };
         if law.rolling_friction <= 0.0 {
-            return self;
+            *moment = Vec3::zeros();
+            return;
         }
         let r = rolling_resistance(
-            state.rolling,
+            *moment,
             self.normal,
             twist,
             (wj - wi) * dt,
@@ -117,12 +120,10 @@ impl ContactRecord {
             law.rolling_friction,
             out.elastic_force,
         );
-        state.rolling = r.moment;
-        self.rolling_moment = r.moment;
+        *moment = r.moment;
         self.strain_energy += r.strain_energy;
         self.shear_strain_energy += r.strain_energy;
         self.slip_energy += r.slip_energy;
-        self
     }
 }
 
@@ -188,16 +189,16 @@ impl<'a, T: Keyed> Carry<'a, T> {
 
     /// The history of contact `key` if it existed last step, else a fresh one; contacts passed over have broken
     /// and add their shear-spring energy to `released`.
-    fn take(&mut self, key: (u32, u32), released: &mut f64) -> ContactState {
+    fn take(&mut self, key: (u32, u32), released: &mut f64) -> (ContactState, Option<usize>) {
         while self.next < self.old.len() && self.old[self.next].key() < key {
             *released += self.old[self.next].shear_strain_energy();
             self.next += 1;
         }
         if self.next < self.old.len() && self.old[self.next].key() == key {
             self.next += 1;
-            self.old[self.next - 1].state()
+            (self.old[self.next - 1].state(), Some(self.next - 1))
         } else {
-            ContactState::default()
+            (ContactState::default(), None)
         }
     }
 
@@ -233,6 +234,9 @@ impl CpuEngine {
         let mut released = 0.0;
         std::mem::swap(&mut self.contacts, &mut self.previous_contacts);
         self.contacts.clear();
+        std::mem::swap(&mut self.rolling_moments, &mut self.previous_rolling);
+        self.rolling_moments.clear();
+        let rolling = self.rolling;
         let mut old = Carry::new(&self.previous_contacts);
         let cell = self.periodic;
         let separation = |i: usize, j: usize| {
@@ -243,11 +247,15 @@ impl CpuEngine {
             let reach = s.radius[i as usize] + s.radius[j as usize];
             if separation(i as usize, j as usize).norm_squared() < reach * reach {
                 // Without friction no contact has a history to carry.
-                let state = if self.friction {
+                let (state, was) = if self.friction {
                     old.take((i, j), &mut released)
                 } else {
-                    ContactState::default()
+                    (ContactState::default(), None)
                 };
+                if rolling {
+                    self.rolling_moments
+                        .push(was.map_or(Vec3::zeros(), |k| self.previous_rolling[k]));
+                }
                 self.contacts.push(Contact {
                     i,
                     j,
@@ -259,15 +267,20 @@ impl CpuEngine {
         old.finish(&mut released);
 
         let previous = std::mem::take(&mut self.wall_contacts);
+        let previous_rolling = std::mem::take(&mut self.wall_rolling);
         let mut old = Carry::new(&previous);
         for (i, (p, r)) in s.position.iter().zip(&s.radius).enumerate() {
             for (w, wall) in self.walls.iter().enumerate() {
                 if (p - wall.point).dot(&wall.normal) < *r {
-                    let state = if self.friction {
+                    let (state, was) = if self.friction {
                         old.take((i as u32, w as u32), &mut released)
                     } else {
-                        ContactState::default()
+                        (ContactState::default(), None)
                     };
+                    if rolling {
+                        self.wall_rolling
+                            .push(was.map_or(Vec3::zeros(), |k| previous_rolling[k]));
+                    }
                     self.wall_contacts.push(WallContact {
                         sphere: i as u32,
                         wall: w as u32,
@@ -311,30 +324,53 @@ impl CpuEngine {
         let nm = self.n_materials;
         let (s, laws, walls, wall_laws) = (&self.spheres, &self.laws, &self.walls, &self.wall_laws);
         let cell = self.periodic;
-        self.contacts
-            .par_iter_mut()
-            .with_min_len(CHUNK)
-            .for_each(|c| {
-                let law = &laws
-                    [s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
-                c.record = sphere_contact(
-                    s,
-                    law,
-                    (c.i as usize, c.j as usize),
-                    cell.as_ref(),
-                    &mut c.state,
-                    dt,
-                );
-            });
+        let pair = |c: &mut Contact, rolling: Option<&mut Vec3>| {
+            let law =
+                &laws[s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
+            sphere_contact(
+                s,
+                law,
+                (c.i as usize, c.j as usize),
+                cell.as_ref(),
+                (&mut c.state, rolling, &mut c.record),
+                dt,
+            );
+        };
         let nw = walls.len();
-        self.wall_contacts
-            .par_iter_mut()
-            .with_min_len(CHUNK)
-            .for_each(|c| {
-                let i = c.sphere as usize;
-                let law = &wall_laws[s.material[i] as usize * nw + c.wall as usize];
-                c.record = wall_contact(s, law, &walls[c.wall as usize], i, &mut c.state, dt);
-            });
+        let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
+            let i = c.sphere as usize;
+            let law = &wall_laws[s.material[i] as usize * nw + c.wall as usize];
+            wall_contact(
+                s,
+                law,
+                &walls[c.wall as usize],
+                i,
+                (&mut c.state, rolling, &mut c.record),
+                dt,
+            );
+        };
+        // The rolling moments (only with rolling resistance) sit beside the contacts, in the same order.
+        if self.rolling {
+            self.contacts
+                .par_iter_mut()
+                .zip(self.rolling_moments.par_iter_mut())
+                .with_min_len(CHUNK)
+                .for_each(|(c, m)| pair(c, Some(m)));
+            self.wall_contacts
+                .par_iter_mut()
+                .zip(self.wall_rolling.par_iter_mut())
+                .with_min_len(CHUNK)
+                .for_each(|(c, m)| wall(c, Some(m)));
+        } else {
+            self.contacts
+                .par_iter_mut()
+                .with_min_len(CHUNK)
+                .for_each(|c| pair(c, None));
+            self.wall_contacts
+                .par_iter_mut()
+                .with_min_len(CHUNK)
+                .for_each(|c| wall(c, None));
+        }
 
         let mut totals = ForceTotals::default();
         let s = &mut self.spheres;
@@ -342,21 +378,24 @@ impl CpuEngine {
         s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
         // Without friction every contact force is along its normal: no moments.
         let friction = self.friction;
-        for c in &self.contacts {
+        let moment = |list: &[Vec3], k: usize| list.get(k).copied().unwrap_or_default();
+        for (k, c) in self.contacts.iter().enumerate() {
             let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
+            let m = moment(&self.rolling_moments, k);
             s.force[j] += r.force;
             s.force[i] -= r.force;
             if friction {
-                s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force)) - r.rolling_moment;
-                s.torque[j] += (-r.normal * r.arm_j).cross(&r.force) + r.rolling_moment;
+                s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force)) - m;
+                s.torque[j] += (-r.normal * r.arm_j).cross(&r.force) + m;
             }
             accumulate(&mut totals, r);
         }
-        for c in &self.wall_contacts {
+        for (k, c) in self.wall_contacts.iter().enumerate() {
             let (i, r) = (c.sphere as usize, &c.record);
+            let m = moment(&self.wall_rolling, k);
             s.force[i] += r.force;
             if friction {
-                s.torque[i] += (-r.normal * r.arm_j).cross(&r.force) + r.rolling_moment;
+                s.torque[i] += (-r.normal * r.arm_j).cross(&r.force) + m;
             }
             // The wall's work on the sphere: the force times the wall's velocity at the contact point.
             let x = s.position[i] - r.normal * r.arm_j;
@@ -493,9 +532,9 @@ fn sphere_contact(
     law: &PairLaw,
     (i, j): (usize, usize),
     cell: Option<&crate::scene::Periodic>,
-    state: &mut ContactState,
+    (state, rolling, record): (&mut ContactState, Option<&mut Vec3>, &mut ContactRecord),
     dt: f64,
-) -> ContactRecord {
+) {
     // The nearest image of j in a periodic cell.
     let d = s.position[j] - s.position[i];
     let d = cell.map_or(d, |c| c.min_image(d));
@@ -521,15 +560,16 @@ fn sphere_contact(
         m_star: effective_mass(s, i, j),
     };
     let out = contact_force(law, &geo, state, dt);
-    ContactRecord::new(n, arm_i, arm_j, overlap, u, &out).roll(
+    *record = ContactRecord::new(n, arm_i, arm_j, overlap, u, &out);
+    record.roll(
         law,
         &out,
-        state,
+        rolling,
         (s.spin[i], s.spin[j]),
         geo.twist,
         geo.r_star,
         dt,
-    )
+    );
 }
 
 /// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin).
@@ -538,9 +578,9 @@ fn wall_contact(
     law: &PairLaw,
     wall: &WallState,
     i: usize,
-    state: &mut ContactState,
+    (state, rolling, record): (&mut ContactState, Option<&mut Vec3>, &mut ContactRecord),
     dt: f64,
-) -> ContactRecord {
+) {
     let n = wall.normal;
     let overlap = s.radius[i] - (s.position[i] - wall.point).dot(&n);
     let arm = s.radius[i] - 0.5 * overlap;
@@ -562,15 +602,16 @@ fn wall_contact(
         m_star: s.inertial_mass[i],
     };
     let out = contact_force(law, &geo, state, dt);
-    ContactRecord::new(n, 0.0, arm, overlap, u, &out).roll(
+    *record = ContactRecord::new(n, 0.0, arm, overlap, u, &out);
+    record.roll(
         law,
         &out,
-        state,
+        rolling,
         (wall.pose.spin, s.spin[i]),
         geo.twist,
         geo.r_star,
         dt,
-    )
+    );
 }
 
 /// Velocity of body j relative to body i at the contact point; the point lies `arm_i` along n from i's centre

@@ -134,6 +134,11 @@ pub struct CpuEngine {
     friction: bool,
     /// Any contact with rolling resistance.
     rolling: bool,
+    /// With rolling resistance: the rolling moment on body j of each contact, in contact order (its history), and
+    /// the previous step's; and those of the wall contacts. Empty without it.
+    pub(crate) rolling_moments: Vec<Vec3>,
+    previous_rolling: Vec<Vec3>,
+    pub(crate) wall_rolling: Vec<Vec3>,
     /// `engine::overlap_limit` of the scene.
     overlap_limit: f64,
     /// The scene's fluid, when it has drag.
@@ -220,6 +225,9 @@ impl CpuEngine {
             domain: scene.domain,
             friction: scene.has_friction() || scene.has_rolling_resistance(),
             rolling: scene.has_rolling_resistance(),
+            rolling_moments: Vec::new(),
+            previous_rolling: Vec::new(),
+            wall_rolling: Vec::new(),
             overlap_limit: crate::engine::overlap_limit(scene),
             periodic: scene.periodic,
             bonds: scene
@@ -403,15 +411,12 @@ impl CpuEngine {
                 .map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy))
                 .collect(),
             image: s.image.clone(),
-            rolling: if self.rolling {
-                self.contacts
-                    .iter()
-                    .map(|c| v3(&c.state.rolling))
-                    .chain(self.wall_contacts.iter().map(|c| v3(&c.state.rolling)))
-                    .collect()
-            } else {
-                Vec::new()
-            },
+            rolling: self
+                .rolling_moments
+                .iter()
+                .chain(&self.wall_rolling)
+                .map(v3)
+                .collect(),
             wall_contacts: self
                 .wall_contacts
                 .iter()
@@ -468,7 +473,6 @@ impl CpuEngine {
         }
         let state = |f: [f64; 3]| crate::physics::ContactState {
             shear: Vec3::from(f),
-            ..Default::default()
         };
         self.contacts = st
             .contacts
@@ -501,17 +505,21 @@ impl CpuEngine {
         if self.periodic.is_some() && st.image.len() == n {
             self.spheres.image.clone_from(&st.image);
         }
-        if !st.rolling.is_empty() {
-            if st.rolling.len() != self.contacts.len() + self.wall_contacts.len() {
+        // The rolling moments sit beside the contacts (zero when the checkpoint has none).
+        self.rolling_moments.clear();
+        self.wall_rolling.clear();
+        if self.rolling {
+            let all = if st.rolling.is_empty() {
+                vec![[0.0; 3]; self.contacts.len() + self.wall_contacts.len()]
+            } else {
+                st.rolling.clone()
+            };
+            if all.len() != self.contacts.len() + self.wall_contacts.len() {
                 return Err("the checkpoint's rolling moments do not match its contacts".into());
             }
-            let (pairs, walls) = st.rolling.split_at(self.contacts.len());
-            for (c, m) in self.contacts.iter_mut().zip(pairs) {
-                c.state.rolling = Vec3::from(*m);
-            }
-            for (c, m) in self.wall_contacts.iter_mut().zip(walls) {
-                c.state.rolling = Vec3::from(*m);
-            }
+            let (pairs, walls) = all.split_at(self.contacts.len());
+            self.rolling_moments = pairs.iter().map(|m| Vec3::from(*m)).collect();
+            self.wall_rolling = walls.iter().map(|m| Vec3::from(*m)).collect();
         }
         self.step = st.step;
         self.time = st.step as f64 * self.dt;

@@ -164,8 +164,6 @@ pub struct ContactGeometry {
 pub struct ContactState {
     /// Elastic shear force on body j [N].
     pub shear: Vec3,
-    /// Rolling-resistance moment on body j [N m] (zero without rolling resistance).
-    pub rolling: Vec3,
 }
 
 /// What one contact does in one step.

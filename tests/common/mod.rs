@@ -287,3 +287,34 @@ pub fn assert_impact(r: &Run, what: &str, dmax: f64, fmax: f64, tc: f64) {
         r.label
     );
 }
+
+/// The largest |a_i - b_i| relative to the largest |b_i|.
+pub fn worst_relative(a: &[wgdem::Vec3], b: &[wgdem::Vec3]) -> f64 {
+    let big = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    (0..a.len())
+        .map(|i| (a[i] - b[i]).norm())
+        .fold(0.0, f64::max)
+        / big
+}
+
+/// Both engines `steps` full steps on, then step one: the GPU's force and torque errors relative to the largest
+/// of the CPU reference's.
+pub fn forces_after(
+    cpu: &mut wgdem::cpu::CpuEngine,
+    gpu: &mut wgdem::gpu::GpuEngine,
+    steps: usize,
+) -> (f64, f64) {
+    use wgdem::engine::Engine;
+    for _ in 0..steps {
+        cpu.advance().expect("cpu step");
+        Engine::step_one(gpu).expect("gpu step");
+        Engine::step_two(gpu);
+    }
+    cpu.step_one().expect("cpu step");
+    Engine::step_one(gpu).expect("gpu step");
+    let (f, t) = gpu.read_forces().expect("read back");
+    (
+        worst_relative(&f, &cpu.spheres.force),
+        worst_relative(&t, &cpu.spheres.torque),
+    )
+}
