@@ -183,3 +183,78 @@ formats = []
     assert_eq!(bonds[0] + broken[0], scene.bonds.len() as f64);
     assert_eq!(*broken.last().unwrap(), cpu_obs.stats.broken_bonds as f64);
 }
+
+/// A cantilever of 11 bonded spheres (the first fixed, so clamped), a transverse load on the last, settled with
+/// PFC's local damping: the tip deflects by the Euler–Bernoulli P L^3 / (3 EI) with EI = kn I L_b of the bonds
+/// (L_b the sphere spacing) within 0.3 % (measured -0.067 %) — the discrete chain gives P L_b^2 (N^3/3 - N/12) / (kn I), 0.25 % less for
+/// N = 10 bonds, and the bonds' shear compliance N P / (ks A) adds 0.19 %. On every engine.
+#[test]
+fn a_bonded_cantilever_deflects_like_euler_bernoulli() {
+    let (r, kn, ks, p) = (1.0e-3f64, 1.0e12, 1.0e12, 1.0e-3);
+    let n = 10.0f64;
+    let mut spheres = String::new();
+    for k in 0..=10 {
+        spheres += &format!(
+            "[[particles.sphere]]\nposition = [{}, 0.0, 0.0]\nradius = 1.0e-3\nmaterial = \"m\"\nfixed = {}\n\n",
+            2.0e-3 * k as f64,
+            k == 0
+        );
+    }
+    let text = format!(
+        r#"
+[simulation]
+duration = 0.008
+dt = 2.0e-7
+gravity = [0.0, 0.0, 0.0]
+
+[[materials]]
+name = "m"
+density = 2600.0
+model = "linear"
+kn = 1.0
+ks = 1.0
+local_damping = 0.7
+
+{spheres}
+[[bonds]]
+gap = 1.0e-6
+normal_stiffness = {kn:e}
+shear_stiffness = {ks:e}
+tensile_strength = 1.0e9
+shear_strength = 1.0e9
+
+[[loads]]
+spheres = [10]
+force = [0.0, 0.0, {p:e}]
+
+[output]
+every = 100000
+formats = []
+"#
+    );
+    let (_dir, scene) = scene_text(&text);
+    assert_eq!(scene.bonds.len(), 10);
+    let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
+    let (lb, l) = (2.0 * r, 2.0e-3 * n);
+    let euler_bernoulli = p * l.powi(3) / (3.0 * kn * inertia * lb);
+    for kind in kinds() {
+        let mut e = engine(&scene, kind);
+        let mut tip = 0.0;
+        for k in 0..=scene.steps {
+            e.step_one().unwrap();
+            if k == scene.steps {
+                tip = e.observe(true).unwrap().spheres[10].position.z;
+            }
+            e.step_two();
+        }
+        eprintln!(
+            "{kind:?}: tip deflection {tip:.6e} m, Euler–Bernoulli {euler_bernoulli:.6e} m ({:+.3} %)",
+            100.0 * (tip / euler_bernoulli - 1.0)
+        );
+        // Predicted: -0.25 % + 0.19 % = -0.06 %; settled to 0.01 % after 0.008 s.
+        assert!(
+            (tip / euler_bernoulli - 1.0).abs() < 0.003,
+            "{kind:?}: {tip} against {euler_bernoulli}"
+        );
+    }
+}

@@ -439,6 +439,22 @@ pub fn describe(s: &Scene) -> String {
     if !s.loads.is_empty() {
         out += &format!("loads        on {} spheres\n", s.loads.len());
     }
+    if let Some(p) = &s.periodic {
+        let axes: Vec<&str> = ["x", "y", "z"]
+            .iter()
+            .zip(p.axes)
+            .filter(|(_, on)| *on)
+            .map(|(a, _)| *a)
+            .collect();
+        out += &format!(
+            "periodic     along {} with periods {:?} m\n",
+            axes.join(", "),
+            p.lengths().as_slice()
+        );
+    }
+    if !s.bonds.is_empty() {
+        out += &format!("bonds        {} parallel bonds\n", s.bonds.len());
+    }
     out += &format!(
         "dt_crit      {:.6e} s{}\n",
         s.dt_crit,

@@ -502,10 +502,17 @@ impl Resolver<'_> {
         })?;
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let materials = self.materials(&f)?;
-        let (spheres, provenance) = self.spheres(&f, &materials)?;
+        let (mut spheres, provenance) = self.spheres(&f, &materials)?;
         let walls = self.walls(&f, &materials)?;
         let fluid = self.fluid(&f)?;
         let loads = self.loads(&f, spheres.len())?;
+        let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        let skin = match sim.neighbour_skin {
+            Some(v) => self.non_negative("simulation.neighbour_skin", v)?,
+            None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
+        };
+        let periodic = self.periodic(&f, &mut spheres, skin)?;
+        let bonds = self.bonds(&f, &spheres, periodic.as_ref())?;
 
         // Time step.
         let dt_safety = match sim.dt_safety {
@@ -554,7 +561,8 @@ impl Resolver<'_> {
         let dt_crit = spheres
             .iter()
             .map(|s| sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia))
-            .fold(f64::INFINITY, f64::min);
+            .fold(f64::INFINITY, f64::min)
+            .min(bond_critical_step(&spheres, &bonds));
         let dt = match explicit_dt {
             Some(dt) => {
                 if dt > dt_crit {
@@ -606,13 +614,6 @@ impl Resolver<'_> {
             }
             None => DEFAULT_MAX_INITIAL_OVERLAP,
         };
-        let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
-        let skin = match sim.neighbour_skin {
-            Some(v) => self.non_negative("simulation.neighbour_skin", v)?,
-            None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
-        };
-        let periodic = self.periodic(&f, &mut spheres, skin)?;
-        let bonds = self.bonds(&f, &spheres, periodic.as_ref())?;
         self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap)?;
         let output = self.output(&f, steps, dt)?;
         let mut domain =
@@ -1483,6 +1484,32 @@ fn self_max_overlap(f: &SceneFile) -> f64 {
 
 /// PFC's critical step of one sphere against its stiffest possible partner (any sphere material or wall):
 /// sqrt(m/kn) and sqrt(I/(ks r^2)) for linear springs, the Rayleigh step for Hertz–Mindlin.
+/// The critical step of the bonded spheres: per sphere, its bonds' normal and bending stiffnesses summed (PFC sums
+/// a body's springs), k = sum kn A and k_rot = sum kn I, against its mass and moment of inertia.
+fn bond_critical_step(
+    spheres: &[SphereInit],
+    bonds: &[(u32, u32, crate::physics::bond::BondLaw)],
+) -> f64 {
+    if bonds.is_empty() {
+        return f64::INFINITY;
+    }
+    let mut k = vec![(0.0, 0.0); spheres.len()];
+    for &(i, j, law) in bonds {
+        let r = law.radius_multiplier * spheres[i as usize].radius.min(spheres[j as usize].radius);
+        let (area, inertia, _) = crate::physics::bond::bond_section(r);
+        for b in [i as usize, j as usize] {
+            k[b].0 += law.kn.max(law.ks) * area;
+            k[b].1 += law.kn.max(law.ks) * inertia;
+        }
+    }
+    spheres
+        .iter()
+        .zip(&k)
+        .filter(|(_, k)| k.0 > 0.0)
+        .map(|(s, k)| (s.inertial_mass / k.0).sqrt().min((s.inertia / k.1).sqrt()))
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn sphere_critical_step(
     s: &SphereInit,
     materials: &[Material],
