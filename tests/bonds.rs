@@ -258,3 +258,58 @@ formats = []
         );
     }
 }
+
+/// Bonds by material: in a row a–b–a of touching spheres, bonding only "a" makes no bond (no a–a pair touches),
+/// "a" and "b" make both; an unknown material is refused naming the field.
+#[test]
+fn bonds_are_made_between_the_materials_named() {
+    let scene = |materials: &str| {
+        format!(
+            r#"
+[simulation]
+steps = 1
+dt = 1.0e-7
+[[materials]]
+name = "a"
+density = 2600.0
+model = "linear"
+kn = 1.0e3
+[[materials]]
+name = "b"
+density = 2600.0
+model = "linear"
+kn = 1.0e3
+[[particles.sphere]]
+position = [0.0, 0.0, 0.0]
+radius = 1.0e-3
+material = "a"
+[[particles.sphere]]
+position = [2.0e-3, 0.0, 0.0]
+radius = 1.0e-3
+material = "b"
+[[particles.sphere]]
+position = [4.0e-3, 0.0, 0.0]
+radius = 1.0e-3
+material = "a"
+[[bonds]]
+gap = 1.0e-6
+materials = {materials}
+normal_stiffness = 1.0e12
+shear_stiffness = 4.0e11
+tensile_strength = 1.0e6
+shear_strength = 2.0e6
+"#
+        )
+    };
+    assert_eq!(scene_text(&scene("[\"a\"]")).1.bonds.len(), 0);
+    assert_eq!(scene_text(&scene("[\"a\", \"b\"]")).1.bonds.len(), 2);
+    assert_eq!(scene_text(&scene("[]")).1.bonds.len(), 2);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("scene.toml");
+    std::fs::write(&path, scene("[\"c\"]")).unwrap();
+    let err = wgdem::scene::load(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("bonds[0].materials") && err.contains("\"c\""),
+        "{err}"
+    );
+}

@@ -512,7 +512,7 @@ impl Resolver<'_> {
             None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
         };
         let periodic = self.periodic(&f, &mut spheres, skin)?;
-        let bonds = self.bonds(&f, &spheres, periodic.as_ref())?;
+        let bonds = self.bonds(&f, &materials, &spheres, periodic.as_ref())?;
 
         // Time step.
         let dt_safety = match sim.dt_safety {
@@ -680,11 +680,13 @@ impl Resolver<'_> {
         })
     }
 
-    /// `[[bonds]]`: every pair with surfaces within `gap` at the start (nearest images in a periodic cell) gets a
-    /// parallel bond; a later table's law replaces an earlier one's for a pair both would bond.
+    /// `[[bonds]]`: every pair with surfaces within `gap` at the start (nearest images in a periodic cell), both
+    /// of whose materials are listed (any, when none are), gets a parallel bond; a later table's law replaces an
+    /// earlier one's for a pair both would bond.
     fn bonds(
         &self,
         f: &SceneFile,
+        materials: &[Material],
         spheres: &[SphereInit],
         periodic: Option<&Periodic>,
     ) -> Result<Vec<(u32, u32, crate::physics::bond::BondLaw)>, SceneError> {
@@ -700,12 +702,18 @@ impl Resolver<'_> {
                 radius_multiplier: self.positive(&t("radius_multiplier"), b.radius_multiplier)?,
             };
             let gap = self.non_negative(&t("gap"), b.gap)?;
+            let mut allowed = vec![b.materials.is_empty(); materials.len()];
+            for name in &b.materials {
+                allowed[self.material_index(&t("materials"), name, materials)?] = true;
+            }
             let p: Vec<Vec3> = spheres.iter().map(|s| s.position).collect();
             let r: Vec<f64> = spheres.iter().map(|s| s.radius + 0.5 * gap).collect();
             let mut grid = crate::cpu::broad_phase::CellGrid::periodic(periodic.copied());
             grid.rebuild(&p, &r, 0.0);
             for (i, j) in grid.pairs(&p, &r) {
-                out.insert((i, j), law);
+                if allowed[spheres[i as usize].material] && allowed[spheres[j as usize].material] {
+                    out.insert((i, j), law);
+                }
             }
         }
         Ok(out.into_iter().map(|((i, j), l)| (i, j, l)).collect())

@@ -32,6 +32,9 @@ pub struct BondSection {
     /// Bond every pair whose surfaces are closer than this at the start [m] (overlapping pairs included).
     #[serde(default)]
     pub gap: f64,
+    /// Only pairs whose two materials are both among these (default: every material).
+    #[serde(default)]
+    pub materials: Vec<String>,
     /// Bond radius over the smaller sphere's radius (PFC's lambda).
     #[serde(default = "default_one")]
     pub radius_multiplier: f64,
