@@ -442,39 +442,12 @@ fn one_step_forces_match_the_reference() {
             let scene = dense_packing([22, 22, 22], 1.0, 0.02, offset);
             let mut cpu = CpuEngine::new(&scene);
             let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
-            for _ in 0..20 {
-                cpu.advance().unwrap();
-                Engine::step_one(&mut gpu).unwrap();
-                Engine::step_two(&mut gpu);
-            }
-            cpu.step_one().unwrap();
-            Engine::step_one(&mut gpu).unwrap();
-            let (f, t) = gpu.read_forces().unwrap();
-            let fmax = cpu
-                .spheres
-                .force
-                .iter()
-                .map(|v| v.norm())
-                .fold(0.0, f64::max);
-            let tmax = cpu
-                .spheres
-                .torque
-                .iter()
-                .map(|v| v.norm())
-                .fold(0.0, f64::max);
-            let ferr = (0..f.len())
-                .map(|i| (f[i] - cpu.spheres.force[i]).norm())
-                .fold(0.0, f64::max)
-                / fmax;
-            let terr = (0..t.len())
-                .map(|i| (t[i] - cpu.spheres.torque[i]).norm())
-                .fold(0.0, f64::max)
-                / tmax;
+            let (ferr, terr) = common::forces_after(&mut cpu, &mut gpu, 20);
             let sliding = cpu.contact_pairs().filter(|c| c.4).count();
             let total = cpu.contact_pairs().count();
             eprintln!(
                 "{kind:?} offset {offset} m: {} spheres, {total} contacts ({sliding} sliding): worst force error {ferr:.2e}, torque {terr:.2e} of the largest",
-                f.len()
+                scene.spheres.len()
             );
             assert!(
                 sliding * 10 > total && sliding * 10 < 9 * total,

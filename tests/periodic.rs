@@ -12,7 +12,7 @@ use wgdem::engine::Engine;
 use wgdem::scene::generate::Stream;
 
 /// A periodic packing of frictional spheres in a cube of side 10 mm, periodic along `axes`, with random velocities.
-fn cloud(axes: &str, count: usize) -> (tempfile::TempDir, wgdem::scene::Scene) {
+fn cloud(axes: &str) -> (tempfile::TempDir, wgdem::scene::Scene) {
     let text = format!(
         r#"
 [simulation]
@@ -51,7 +51,7 @@ formats = []
     // A jittered 5 x 5 x 5 lattice of spacing 2 mm that tiles the cell: the first layer straddles the faces, the
     // radii (0.95-1.1 mm) make about half the neighbours overlap (by up to 10 %), and 0.5 m/s velocities carry spheres across faces.
     let side = 5;
-    scene.spheres = (0..count.min(side * side * side))
+    scene.spheres = (0..side * side * side)
         .map(|k| {
             let r = 1.0e-3 * (0.95 + 0.15 * rng.next_f64());
             let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
@@ -83,7 +83,7 @@ formats = []
 #[test]
 fn contact_lists_across_faces_equal_brute_force() {
     for axes in ["[\"x\"]", "[\"x\", \"z\"]", "[\"x\", \"y\", \"z\"]"] {
-        let (_dir, scene) = cloud(axes, 600);
+        let (_dir, scene) = cloud(axes);
         let cell = scene.periodic.unwrap();
         let p: Vec<Vec3> = scene.spheres.iter().map(|s| s.position).collect();
         let r: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
@@ -126,7 +126,7 @@ fn contact_lists_across_faces_equal_brute_force() {
 
 #[test]
 fn a_periodic_cloud_conserves_momentum_and_energy() {
-    let (_dir, scene) = cloud("[\"x\", \"y\", \"z\"]", 700);
+    let (_dir, scene) = cloud("[\"x\", \"y\", \"z\"]");
     for kind in kinds() {
         let mut e = engine(&scene, kind);
         let momentum = |o: &wgdem::engine::Observation| {
@@ -271,7 +271,7 @@ fn a_sphere_rolling_across_a_periodic_face_keeps_its_history() {
 /// Forces of the GPU on the periodic cloud after 20 steps against the reference (many contacts across faces).
 #[test]
 fn periodic_forces_match_the_reference() {
-    let (_dir, scene) = cloud("[\"x\", \"y\", \"z\"]", 700);
+    let (_dir, scene) = cloud("[\"x\", \"y\", \"z\"]");
     for kind in common::gpu_kinds() {
         let common::Kind::Gpu(b) = kind else { continue };
         let mut cpu = CpuEngine::new(&scene);
@@ -284,5 +284,4 @@ fn periodic_forces_match_the_reference() {
             "force {ferr:e}, torque {terr:e}"
         );
     }
-    let _ = Stream::new(0);
 }

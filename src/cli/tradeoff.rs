@@ -204,28 +204,54 @@ fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
     })
 }
 
-/// The packing fraction of final centres `positions` in the box of the reference's final centres shrunk by the
-/// largest diameter on every side (the whole box where that leaves nothing).
-fn packing_fraction(positions: &[crate::Vec3], radii: &[f64], reference: &[crate::Vec3]) -> f64 {
-    let Some(first) = reference.first() else {
-        return f64::NAN;
-    };
-    let (lo, hi) = reference
-        .iter()
-        .fold((*first, *first), |(a, b), p| (a.inf(p), b.sup(p)));
-    let d = 2.0 * radii.iter().copied().fold(0.0, f64::max);
-    let (mut min, mut max) = (lo.add_scalar(d), hi.add_scalar(-d));
-    for a in 0..3 {
-        if max[a] <= min[a] {
-            min[a] = lo[a] - 0.5 * d;
-            max[a] = hi[a] + 0.5 * d;
+/// The run every other is compared with, and the box its packing fraction is measured in: the box of its final
+/// centres shrunk by the largest diameter on every side (the whole box where that leaves nothing).
+struct Reference {
+    trace: Trace,
+    radii: Vec<f64>,
+    region: crate::scene::Region,
+    packing_fraction: f64,
+}
+
+impl Reference {
+    fn new(trace: Trace, radii: Vec<f64>) -> Self {
+        let p = &trace.positions;
+        let (lo, hi) = p.iter().fold(
+            (
+                crate::Vec3::repeat(f64::INFINITY),
+                crate::Vec3::repeat(f64::NEG_INFINITY),
+            ),
+            |(a, b), q| (a.inf(q), b.sup(q)),
+        );
+        let d = 2.0 * radii.iter().copied().fold(0.0, f64::max);
+        let (mut min, mut max) = (lo.add_scalar(d), hi.add_scalar(-d));
+        for a in 0..3 {
+            if max[a] <= min[a] {
+                min[a] = lo[a] - 0.5 * d;
+                max[a] = hi[a] + 0.5 * d;
+            }
         }
+        let region = crate::scene::Region {
+            name: "tradeoff".into(),
+            shape: crate::scene::Shape::Box { min, max },
+        };
+        let mut r = Reference {
+            trace,
+            radii,
+            region,
+            packing_fraction: f64::NAN,
+        };
+        r.packing_fraction = r.packing_fraction_of(&r.trace.positions);
+        r
     }
-    let region = crate::scene::Region {
-        name: "tradeoff".into(),
-        shape: crate::scene::Shape::Box { min, max },
-    };
-    1.0 - crate::io::measure::measure(&region, positions, radii, &[]).porosity
+
+    /// The packing fraction of final centres `positions` in the reference's box (NaN without spheres).
+    fn packing_fraction_of(&self, positions: &[crate::Vec3]) -> f64 {
+        if positions.is_empty() {
+            return f64::NAN;
+        }
+        1.0 - crate::io::measure::measure(&self.region, positions, &self.radii, &[]).porosity
+    }
 }
 
 fn row(
@@ -234,9 +260,9 @@ fn row(
     fraction: f64,
     skin: f64,
     t: &Trace,
-    reference: &Trace,
-    radii: &[f64],
+    r: &Reference,
 ) -> TradeoffRow {
+    let reference = &r.trace;
     let peak = reference
         .kinetic
         .iter()
@@ -266,11 +292,8 @@ fn row(
             (t.coordination - reference.coordination).abs()
         },
         energy_residual: t.residual,
-        packing_fraction_error: {
-            let phi = packing_fraction(&t.positions, radii, &reference.positions);
-            let phi_ref = packing_fraction(&reference.positions, radii, &reference.positions);
-            (phi - phi_ref).abs() / phi_ref
-        },
+        packing_fraction_error: (r.packing_fraction_of(&t.positions) - r.packing_fraction).abs()
+            / r.packing_fraction,
     }
 }
 
@@ -281,33 +304,29 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
         scene.skin / (2.0 * scene.spheres.iter().map(|b| b.radius).fold(0.0, f64::max)).max(1e-300);
     let radii: Vec<f64> = scene.spheres.iter().map(|b| b.radius).collect();
     let cpu = |s: &Scene| trace(s, Box::new(CpuEngine::new(s)));
-    let reference = cpu(&variant(scene, DT_FRACTIONS[0], None))?;
-    let mut rows = Vec::new();
-    for &f in &DT_FRACTIONS {
-        let t = if f == DT_FRACTIONS[0] {
-            cpu(&variant(scene, f, None))?
-        } else {
-            match cpu(&variant(scene, f, None)) {
-                Ok(t) => t,
-                Err(e) => {
-                    notes.push(format!("cpu at dt = {f} dt_crit stopped: {e}"));
-                    continue;
-                }
+    let reference = Reference::new(cpu(&variant(scene, DT_FRACTIONS[0], None))?, radii);
+    // The smallest step's row is the reference run itself.
+    let mut rows = vec![row(
+        "dt",
+        "cpu f64",
+        DT_FRACTIONS[0],
+        default_skin,
+        &reference.trace,
+        &reference,
+    )];
+    for &f in &DT_FRACTIONS[1..] {
+        let t = match cpu(&variant(scene, f, None)) {
+            Ok(t) => t,
+            Err(e) => {
+                notes.push(format!("cpu at dt = {f} dt_crit stopped: {e}"));
+                continue;
             }
         };
-        rows.push(row(
-            "dt",
-            "cpu f64",
-            f,
-            default_skin,
-            &t,
-            &reference,
-            &radii,
-        ));
+        rows.push(row("dt", "cpu f64", f, default_skin, &t, &reference));
     }
     for &k in &SKINS {
         let t = cpu(&variant(scene, 0.1, Some(k)))?;
-        rows.push(row("skin", "cpu f64", 0.1, k, &t, &reference, &radii));
+        rows.push(row("skin", "cpu f64", 0.1, k, &t, &reference));
     }
     // The contact model: the scene's own and the other at the same fraction of their own critical steps.
     match other_model(scene) {
@@ -326,7 +345,6 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
                     default_skin,
                     &t,
                     &reference,
-                    &radii,
                 ));
             }
         }
@@ -360,9 +378,7 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
                         let engine = GpuEngine::with_precision(&s, ctx, precision)
                             .map_err(|e| e.to_string())?;
                         match trace(&s, Box::new(engine)) {
-                            Ok(t) => {
-                                rows.push(row("precision", &name, f, 0.0, &t, &reference, &radii))
-                            }
+                            Ok(t) => rows.push(row("precision", &name, f, 0.0, &t, &reference)),
                             Err(e) => {
                                 notes.push(format!("{name} at dt = {f} dt_crit stopped: {e}"))
                             }

@@ -258,8 +258,10 @@ impl CpuEngine {
 
     /// The engine with every feature on, whatever the scene uses (to measure what specialisation saves).
     pub fn unspecialised(scene: &Scene) -> Self {
+        // As `gpu::shader::Features::ALL`: history, moments and rolling moments whatever the laws say.
         CpuEngine {
             friction: true,
+            rolling: true,
             ..CpuEngine::new(scene)
         }
     }
@@ -649,7 +651,11 @@ impl Engine for CpuEngine {
     fn memory_bytes(&self) -> u64 {
         let contacts = (self.contacts.capacity() + self.previous_contacts.capacity())
             * std::mem::size_of::<Contact>()
-            + self.wall_contacts.capacity() * std::mem::size_of::<WallContact>();
+            + self.wall_contacts.capacity() * std::mem::size_of::<WallContact>()
+            + (self.rolling_moments.capacity()
+                + self.previous_rolling.capacity()
+                + self.wall_rolling.capacity())
+                * std::mem::size_of::<Vec3>();
         let neighbours = self.neighbours.capacity() * 8 + self.reference_positions.capacity() * 24;
         (self.spheres.len() * BYTES_PER_SPHERE + contacts + neighbours + self.grid.cell_count() * 4)
             as u64

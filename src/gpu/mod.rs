@@ -153,7 +153,8 @@ struct Groups {
 struct Bonds {
     stage: Stage,
     group: wgpu::BindGroup,
-    buffers: [wgpu::Buffer; 4],
+    /// Offsets, partners and laws.
+    buffers: [wgpu::Buffer; 3],
     /// Bond state: two rows per entry (see `shaders/bonds.wgsl`).
     state: wgpu::Buffer,
     diag: wgpu::Buffer,
@@ -613,7 +614,7 @@ impl GpuEngine {
             engine.bonds = Some(Bonds {
                 stage,
                 group,
-                buffers: [offsets, partners, law_buf, diag.clone()],
+                buffers: [offsets, partners, law_buf],
                 state,
                 diag,
             });
@@ -776,13 +777,13 @@ impl GpuEngine {
             self.cells,
         );
         if let Some(b) = &mut self.bonds {
-            let [offsets, partners, laws, diag] = &b.buffers;
+            let [offsets, partners, laws] = &b.buffers;
             b.group = Self::bond_group(
                 &self.ctx.device,
                 &b.stage,
                 &self.params_buf,
                 &self.spheres,
-                [offsets, partners, laws, &b.state, diag],
+                [offsets, partners, laws, &b.state, &b.diag],
             );
         }
     }
@@ -1110,7 +1111,8 @@ impl GpuEngine {
             total += l.offsets.size() + l.partners.size() + l.history.size();
         }
         if let Some(b) = &self.bonds {
-            total += b.state.size() + b.buffers.iter().map(|x| x.size()).sum::<u64>();
+            total +=
+                b.state.size() + b.diag.size() + b.buffers.iter().map(|x| x.size()).sum::<u64>();
         }
         total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
     }

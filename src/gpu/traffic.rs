@@ -96,11 +96,13 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
                     0
                 },
         ),
-        // Per sphere: its offsets and own position (hi, lo); per wall: the wall (3 rows), its law (2 rows), the
-        // sphere's props; written: force, torque, diag.
+        // Per sphere: its offsets and own position (hi, lo); per wall: the wall and its motion
+        // (`layout::WALL_ROWS` rows), its law (2 rows), the sphere's props; written: force, torque, diag.
         k(
             "forces",
-            n * (8 + 2 * v) + e * (per_entry + history / 2) + n * w * (6 * v + history / 2),
+            n * (8 + 2 * v)
+                + e * (per_entry + history / 2)
+                + n * w * ((super::layout::WALL_ROWS as u64 + 3) * v + history / 2),
             e * history / 2 + n * w * history / 2 + 3 * v * n,
         ),
         // vel, spin, force, torque, props, material; writes vel_before, spin_before, vel (and spin with rotation).
