@@ -12,7 +12,8 @@
 // n + 1 offsets into the bond entries (each bond twice, once from each sphere), partners sorted.
 @group(0) @binding(5) var<storage, read> bond_offsets: array<u32>;
 @group(0) @binding(6) var<storage, read> bond_partners: array<u32>;
-// Per entry two rows (Rust `gpu::layout::bond_law_rows`): kn, ks, tensile strength, shear strength; lambda.
+// Per entry two rows (Rust `gpu::layout::bond_law_rows`): kn, ks, tensile strength, shear strength; lambda,
+// 2D thickness (0 in 3D).
 @group(0) @binding(7) var<storage, read> bond_laws: array<vec4<real>>;
 // Per entry two rows: shear force xyz and normal force w; moment xyz and w = 1 while intact.
 @group(0) @binding(8) var<storage, read_write> bond_state: array<vec4<real>>;
@@ -40,13 +41,19 @@ struct BondOutcome {
     strain_energy: real,
 }
 
-// Twin of Rust `physics::bond::parallel_bond` (law row a = kn, ks, tensile, shear strength; b.x = lambda).
+// Twin of Rust `physics::bond::parallel_bond` (law row a = kn, ks, tensile, shear strength; b.x = lambda, b.y = 2D thickness or 0).
 fn parallel_bond(a: vec4<real>, b: vec4<real>, shear_before: vec3<real>, normal_before: real, moment_before: vec3<real>, ri: real, rj: real, n: vec3<real>, velocity: vec3<real>, rel_spin: vec3<real>, dt: real) -> BondOutcome {
     let pi = real(3.141592653589793);
     let r = b.x * min(ri, rj);
-    let area = pi * r * r;
-    let inertia = 0.25 * pi * r * r * r * r;
-    let polar = 2.0 * inertia;
+    // A round patch, or in 2D (b.y = thickness t) the 2r x t rectangle of PFC2D (twin of `bond_section`).
+    var area = pi * r * r;
+    var inertia = 0.25 * pi * r * r * r * r;
+    var polar = 2.0 * inertia;
+    if (b.y > 0.0) {
+        area = 2.0 * r * b.y;
+        inertia = real(2.0 / 3.0) * r * r * r * b.y;
+        polar = inertia;
+    }
     let un = dot(velocity, n);
     let ut = velocity - n * un;
     let twist_rate = dot(rel_spin, n);

@@ -1,5 +1,5 @@
 // Stage `integrate`: PFC's central difference, step one (velocities, with gravity and local damping; fixed spheres
-// keep theirs) and step two (positions and orientations). Rust: `gpu::integrate` (CPU twin: `cpu::integrate`).
+// keep theirs; 2D discs keep three degrees of freedom) and step two (positions and orientations). Rust: `gpu::integrate` (CPU twin: `cpu::integrate`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
@@ -36,6 +36,8 @@ override LOCAL_DAMPING: bool = true;
 // Fluid drag (Rust `physics::fluid::DragLaw`): 0 none, 1 Stokes, 2 Di Felice; applied loads.
 override DRAG: u32 = 0u;
 override APPLIED: bool = false;
+// 2D discs (Rust `gpu::Features::planar`): velocity z and spin x, y held at zero (three degrees of freedom).
+override PLANAR: bool = false;
 
 // Twin of Rust `physics::fluid::drag_coefficient`: beta with F = beta (u - v).
 fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> real {
@@ -76,21 +78,28 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (LOCAL_DAMPING) {
         fd = local_damping_force(f, v.xyz, alpha);
     }
+    var v1 = v.xyz + (f + fd) * (v.w * dt);
     if (DRAG != 0u) {
         // Trapezoidal in the drag (as the CPU engine): stable for any beta dt / m.
         let u = vec3<real>(params.fluid.xyz);
         let beta = drag_coefficient(real(params.fluid_density), real(params.fluid.w), 2.0 * pos[i].w, length(u - v.xyz));
         let h = 0.5 * beta * v.w * dt;
-        vel[i] = vec4<real>((v.xyz * (1.0 - h) + (f + fd + u * beta) * (v.w * dt)) / (1.0 + h), v.w);
-    } else {
-        vel[i] = vec4<real>(v.xyz + (f + fd) * (v.w * dt), v.w);
+        v1 = (v.xyz * (1.0 - h) + (f + fd + u * beta) * (v.w * dt)) / (1.0 + h);
     }
+    if (PLANAR) {
+        v1.z = 0.0;
+    }
+    vel[i] = vec4<real>(v1, v.w);
     if (ROTATION || APPLIED) {
         var md = vec3<real>(0.0);
         if (LOCAL_DAMPING) {
             md = local_damping_force(m, w.xyz, alpha);
         }
-        spin[i] = vec4<real>(w.xyz + (m + md) * (w.w * dt), w.w);
+        var w1 = w.xyz + (m + md) * (w.w * dt);
+        if (PLANAR) {
+            w1 = vec3<real>(0.0, 0.0, w1.z);
+        }
+        spin[i] = vec4<real>(w1, w.w);
     }
 }
 

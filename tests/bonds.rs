@@ -186,10 +186,21 @@ formats = []
 
 /// A cantilever of 11 bonded spheres (the first fixed, so clamped), a transverse load on the last, settled with
 /// PFC's local damping: the tip deflects by the Euler–Bernoulli P L^3 / (3 EI) with EI = kn I L_b of the bonds
-/// (L_b the sphere spacing) within 0.3 % (measured -0.067 %) — the discrete chain gives P L_b^2 (N^3/3 - N/12) / (kn I), 0.25 % less for
-/// N = 10 bonds, and the bonds' shear compliance N P / (ks A) adds 0.19 %. On every engine.
+/// (L_b the sphere spacing) within 0.3 % (measured -0.067 %) — the discrete chain gives P L_b^2 (N^3/3 - N/12) /
+/// (kn I), 0.25 % less for N = 10 bonds, and the bonds' shear compliance N P / (ks A) adds 0.19 %. On every engine.
 #[test]
 fn a_bonded_cantilever_deflects_like_euler_bernoulli() {
+    cantilever(None);
+}
+
+/// The same in 2D (discs of thickness t = 1 mm, load in the plane): PFC2D's rectangular bond section, I = 2/3 R^3 t
+/// and A = 2 R t; the shear compliance now adds 0.25 %, so the chain is predicted within 0.01 % of Euler–Bernoulli.
+#[test]
+fn a_bonded_cantilever_of_discs_deflects_like_euler_bernoulli() {
+    cantilever(Some(1.0e-3));
+}
+
+fn cantilever(planar: Option<f64>) {
     let (r, kn, ks, p) = (1.0e-3f64, 1.0e12, 1.0e12, 1.0e-3);
     let n = 10.0f64;
     let mut spheres = String::new();
@@ -200,9 +211,19 @@ fn a_bonded_cantilever_deflects_like_euler_bernoulli() {
             k == 0
         );
     }
+    // 3D: loaded along z; 2D: along y, in the plane.
+    let (dimension, load, axis) = match planar {
+        None => (String::new(), format!("[0.0, 0.0, {p:e}]"), 2),
+        Some(t) => (
+            format!("dimension = 2\nthickness = {t:e}"),
+            format!("[0.0, {p:e}, 0.0]"),
+            1,
+        ),
+    };
     let text = format!(
         r#"
 [simulation]
+{dimension}
 duration = 0.008
 dt = 2.0e-7
 gravity = [0.0, 0.0, 0.0]
@@ -225,7 +246,7 @@ shear_strength = 1.0e9
 
 [[loads]]
 spheres = [10]
-force = [0.0, 0.0, {p:e}]
+force = {load}
 
 [output]
 every = 100000
@@ -234,7 +255,10 @@ formats = []
     );
     let (_dir, scene) = scene_text(&text);
     assert_eq!(scene.bonds.len(), 10);
-    let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
+    let inertia = match planar {
+        None => std::f64::consts::PI * r.powi(4) / 4.0,
+        Some(t) => 2.0 / 3.0 * r.powi(3) * t,
+    };
     let (lb, l) = (2.0 * r, 2.0e-3 * n);
     let euler_bernoulli = p * l.powi(3) / (3.0 * kn * inertia * lb);
     for kind in kinds() {
@@ -243,15 +267,15 @@ formats = []
         for k in 0..=scene.steps {
             e.step_one().unwrap();
             if k == scene.steps {
-                tip = e.observe(true).unwrap().spheres[10].position.z;
+                tip = e.observe(true).unwrap().spheres[10].position[axis];
             }
             e.step_two();
         }
         eprintln!(
-            "{kind:?}: tip deflection {tip:.6e} m, Euler–Bernoulli {euler_bernoulli:.6e} m ({:+.3} %)",
+            "{kind:?} {planar:?}: tip deflection {tip:.6e} m, Euler–Bernoulli {euler_bernoulli:.6e} m ({:+.3} %)",
             100.0 * (tip / euler_bernoulli - 1.0)
         );
-        // Predicted: -0.25 % + 0.19 % = -0.06 %; settled to 0.01 % after 0.008 s.
+        // Predicted: -0.25 % + 0.19 % = -0.06 % (2D: -0.25 % + 0.25 %); settled to 0.01 % after 0.008 s.
         assert!(
             (tip / euler_bernoulli - 1.0).abs() < 0.003,
             "{kind:?}: {tip} against {euler_bernoulli}"

@@ -11,7 +11,8 @@ use std::time::Instant;
 pub struct BenchResult {
     pub backend: String,
     /// "full" (the standard scene), "frictionless" (the same with friction 0: the engines carry no shear history
-    /// and sum no moments), or "frictionless-unspecialised" (that scene on engines built with every feature on).
+    /// and sum no moments), "frictionless-unspecialised" (that scene on engines built with every feature on), or
+    /// "discs" (the 2D analogue of the standard scene).
     pub model: String,
     pub n: usize,
     pub threads: usize,
@@ -50,6 +51,18 @@ pub fn lattice_for(n: usize) -> [usize; 3] {
     }
 }
 
+/// The standard scene's material (../shared/bench/README.md: LAMMPS gran/hooke/history's parameters).
+const GLASS: &str = r#"[[materials]]
+name = "glass"
+density = 2500.0
+model = "linear"
+kn = 100.0
+ks = 28.571428571428573
+friction = 0.5
+damping_ratio_normal = 0.215454
+damping_ratio_shear = 0.201532
+"#;
+
 /// The standard benchmark scene (../shared/bench/README.md) as scene-file text.
 pub fn scene_text(counts: [usize; 3], steps: u64) -> String {
     let a = 1.2e-3;
@@ -61,16 +74,7 @@ steps = {steps}
 dt = 4.576456e-5
 gravity = [0.0, 0.0, -9.81]
 
-[[materials]]
-name = "glass"
-density = 2500.0
-model = "linear"
-kn = 100.0
-ks = 28.571428571428573
-friction = 0.5
-damping_ratio_normal = 0.215454
-damping_ratio_shear = 0.201532
-
+{GLASS}
 [[particles.lattice]]
 origin = [0.0, 0.0, 0.0]
 counts = [{nx}, {ny}, {nz}]
@@ -95,6 +99,45 @@ formats = []
     )
 }
 
+/// The standard scene's 2D analogue for about `n` discs (`--model discs`): the same material, lattice spacing,
+/// jitter, step and protocol; discs of thickness d in the x-y plane, 25 layers of n / 25 columns, gravity along
+/// -y, the rectangle [0, nx a] x [0, 50 a].
+pub fn disc_scene_text(n: usize, steps: u64) -> String {
+    let a = 1.2e-3;
+    let nx = (n / 25).max(1);
+    format!(
+        r#"# The 2D analogue of the standard benchmark scene, {count} discs.
+[simulation]
+dimension = 2
+thickness = 1.0e-3
+steps = {steps}
+dt = 4.576456e-5
+gravity = [0.0, -9.81, 0.0]
+
+{GLASS}
+[[particles.lattice]]
+origin = [0.0, 0.0, 0.0]
+counts = [{nx}, 25, 1]
+spacing = {a:e}
+radius = 0.5e-3
+jitter = 0.05e-3
+seed = 12345
+material = "glass"
+
+[[walls.box]]
+min = [0.0, 0.0, -1.0]
+max = [{x:e}, {y:e}, 1.0]
+material = "glass"
+
+[output]
+formats = []
+"#,
+        count = nx * 25,
+        x = nx as f64 * a,
+        y = 50.0 * a,
+    )
+}
+
 /// The standard scene for about `n` spheres.
 pub fn scene(n: usize) -> Result<Scene, String> {
     let text = scene_text(lattice_for(n), 1);
@@ -110,6 +153,8 @@ pub enum Model {
     Frictionless,
     /// Friction 0 on engines built with every feature on.
     FrictionlessUnspecialised,
+    /// The standard scene's 2D analogue (`disc_scene_text`): cost per disc against cost per sphere.
+    Discs,
 }
 
 impl Model {
@@ -118,6 +163,7 @@ impl Model {
             Model::Full => "full",
             Model::Frictionless => "frictionless",
             Model::FrictionlessUnspecialised => "frictionless-unspecialised",
+            Model::Discs => "discs",
         }
     }
 }
@@ -154,10 +200,14 @@ pub fn run(
     repeats: usize,
     model: Model,
 ) -> Result<BenchResult, String> {
-    let scene = if model == Model::Full {
-        scene(n)?
-    } else {
-        frictionless_scene(n)?
+    let scene = match model {
+        Model::Full => scene(n)?,
+        Model::Discs => scene::parse(
+            &disc_scene_text(n, 1),
+            std::path::Path::new("bench_discs.toml"),
+        )
+        .map_err(|e| e.to_string())?,
+        _ => frictionless_scene(n)?,
     };
     let general = model == Model::FrictionlessUnspecialised;
     let n = scene.spheres.len();

@@ -127,7 +127,7 @@ enum Command {
         #[arg(long, default_value = "bench.csv")]
         csv: PathBuf,
         /// full (the standard scene), frictionless (the same with friction 0), frictionless-unspecialised (that
-        /// scene on engines built with every feature on), or all.
+        /// scene on engines built with every feature on), discs (the scene's 2D analogue), or all.
         #[arg(long, default_value = "full")]
         model: String,
     },
@@ -288,14 +288,16 @@ fn dispatch(command: Command) -> Result<(), String> {
                 "full" => vec![Model::Full],
                 "frictionless" => vec![Model::Frictionless],
                 "frictionless-unspecialised" => vec![Model::FrictionlessUnspecialised],
+                "discs" => vec![Model::Discs],
                 "all" => vec![
                     Model::Full,
                     Model::Frictionless,
                     Model::FrictionlessUnspecialised,
+                    Model::Discs,
                 ],
                 other => {
                     return Err(format!(
-                        "--model {other}: must be full, frictionless, frictionless-unspecialised or all"
+                        "--model {other}: must be full, frictionless, frictionless-unspecialised, discs or all"
                     ));
                 }
             };
@@ -387,6 +389,11 @@ pub fn describe(s: &Scene) -> String {
         "backend      {:?} (auto: the GPU on a hardware adapter, else the f64 CPU reference)\n",
         s.backend
     );
+    if let Some(t) = s.thickness {
+        out += &format!(
+            "dimension    2: discs of thickness {t:e} m in the plane z = 0 (m = rho pi r^2 t, I = m r^2 / 2)\n"
+        );
+    }
     out += &format!(
         "spheres      {} ({} fixed), radius {:.4e} .. {:.4e} m\n",
         s.spheres.len(),

@@ -112,7 +112,7 @@ pub fn other_model(scene: &Scene) -> Result<(Scene, &'static str), String> {
     let r = radii[radii.len() / 2];
     let (mut materials, mut label) = (Vec::new(), "");
     for m in &scene.materials {
-        let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let mass = crate::scene::body_mass(m.density, r, scene.thickness).0;
         let (m_star, r_star) = (0.5 * mass, 0.5 * r);
         let mut out = m.clone();
         let (from, to) = match m.model {
@@ -210,11 +210,13 @@ struct Reference {
     trace: Trace,
     radii: Vec<f64>,
     region: crate::scene::Region,
+    /// 2D: the discs' thickness (the packing fraction is then an area fraction).
+    planar: Option<f64>,
     packing_fraction: f64,
 }
 
 impl Reference {
-    fn new(trace: Trace, radii: Vec<f64>) -> Self {
+    fn new(trace: Trace, radii: Vec<f64>, planar: Option<f64>) -> Self {
         let p = &trace.positions;
         let (lo, hi) = p.iter().fold(
             (
@@ -239,6 +241,7 @@ impl Reference {
             trace,
             radii,
             region,
+            planar,
             packing_fraction: f64::NAN,
         };
         r.packing_fraction = r.packing_fraction_of(&r.trace.positions);
@@ -250,7 +253,8 @@ impl Reference {
         if positions.is_empty() {
             return f64::NAN;
         }
-        1.0 - crate::io::measure::measure(&self.region, positions, &self.radii, &[]).porosity
+        1.0 - crate::io::measure::measure(&self.region, positions, &self.radii, &[], self.planar)
+            .porosity
     }
 }
 
@@ -304,7 +308,11 @@ pub fn sweep(scene: &Scene, gpu: bool) -> Result<(Vec<TradeoffRow>, Vec<String>)
         scene.skin / (2.0 * scene.spheres.iter().map(|b| b.radius).fold(0.0, f64::max)).max(1e-300);
     let radii: Vec<f64> = scene.spheres.iter().map(|b| b.radius).collect();
     let cpu = |s: &Scene| trace(s, Box::new(CpuEngine::new(s)));
-    let reference = Reference::new(cpu(&variant(scene, DT_FRACTIONS[0], None))?, radii);
+    let reference = Reference::new(
+        cpu(&variant(scene, DT_FRACTIONS[0], None))?,
+        radii,
+        scene.thickness,
+    );
     // The smallest step's row is the reference run itself.
     let mut rows = vec![row(
         "dt",

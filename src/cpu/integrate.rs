@@ -37,7 +37,8 @@ impl CpuEngine {
     /// Drag and loads do work from outside, booked as boundary work.
     pub(crate) fn integrate_velocities(&mut self) -> Result<VelocityTotals, EngineError> {
         let (dt, g) = (self.dt, self.gravity);
-        let (fluid, applied, periodic) = (self.fluid, &self.applied, self.periodic);
+        let (fluid, applied, periodic, planar) =
+            (self.fluid, &self.applied, self.periodic, self.planar);
         let s = &mut self.spheres;
         let (force, torque, mass, inv_m, inv_i) = (
             &s.force,
@@ -106,7 +107,14 @@ impl CpuEngine {
                     } else {
                         Vec3::zeros()
                     };
-                    let w1 = w0 + (m + md) * (inv_i[i] * dt);
+                    let mut w1 = w0 + (m + md) * (inv_i[i] * dt);
+                    let mut v1 = v1;
+                    if planar {
+                        // 2D: a disc moves in x and y and turns about z only (three degrees of freedom).
+                        v1.z = 0.0;
+                        w1.x = 0.0;
+                        w1.y = 0.0;
+                    }
                     t.boundary_work +=
                         (load.dot(&(0.5 * (v0 + v1))) + moment.dot(&(0.5 * (w0 + w1)))) * dt;
                     if !(v1.iter().all(|x| x.is_finite()) && w1.iter().all(|x| x.is_finite())) {

@@ -149,6 +149,8 @@ pub struct CpuEngine {
     pub(crate) periodic: Option<crate::scene::Periodic>,
     /// Parallel bonds (empty without `[[bonds]]`).
     pub bonds: Vec<Bond>,
+    /// 2D: discs in the plane z = 0 (velocity z and spin x, y held at zero).
+    planar: bool,
 }
 
 impl CpuEngine {
@@ -230,6 +232,7 @@ impl CpuEngine {
             wall_rolling: Vec::new(),
             overlap_limit: crate::engine::overlap_limit(scene),
             periodic: scene.periodic,
+            planar: scene.thickness.is_some(),
             bonds: scene
                 .bonds
                 .iter()

@@ -330,6 +330,11 @@ impl GpuEngine {
         };
         lo -= Vec3::repeat(2.0 * r_max);
         hi += Vec3::repeat(2.0 * r_max);
+        // 2D: one layer of cells (every disc has z = 0), so no empty layer is searched.
+        if scene.thickness.is_some() {
+            lo.z = 0.0;
+            hi.z = 0.0;
+        }
         // Along periodic axes the grid is the cell, tiled by whole cells.
         let periodic_axis = |a: usize| scene.periodic.is_some_and(|p| p.axes[a]);
         if let Some(p) = &scene.periodic {

@@ -146,6 +146,8 @@ pub struct Features {
     pub periodic: bool,
     /// Parallel bonds (the `bonds` stage and its buffers; spins are integrated).
     pub bonds: bool,
+    /// 2D discs: `integrate` holds velocity z and spin x, y at zero.
+    pub planar: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -168,6 +170,7 @@ impl Features {
             applied: !scene.loads.is_empty(),
             periodic: scene.periodic.is_some(),
             bonds: !scene.bonds.is_empty(),
+            planar: scene.thickness.is_some(),
             precision: Precision::F32,
         }
     }
@@ -188,6 +191,7 @@ impl Features {
         applied: false,
         periodic: false,
         bonds: false,
+        planar: false,
         precision: Precision::F32,
     };
 
@@ -221,6 +225,7 @@ impl Features {
                 ),
                 ("APPLIED", b(self.applied)),
                 ("PERIODIC", b(self.periodic)),
+                ("PLANAR", b(self.planar)),
             ],
             "contact_law_probe" => vec![("HERTZ", b(self.hertz))],
             _ => Vec::new(),
@@ -242,9 +247,10 @@ impl Features {
                         rolling: k & 16 != 0,
                         drag,
                         applied,
-                        // Toggled with `applied` (both only add a buffer): every value validated.
+                        // Toggled with `applied` (each only adds a buffer or a line): every value validated.
                         periodic: applied,
                         bonds: applied,
+                        planar: applied,
                         precision: Precision::F32,
                     });
                 }

@@ -145,6 +145,60 @@ impl Shape {
     }
 }
 
+/// 2D (discs of thickness t in the plane z = 0): the region is its cross-section with that plane, its volume the
+/// cross-section's area times t, each disc's solid volume the area of the disc inside times t.
+impl Shape {
+    /// The cross-section's area (a circle of the region sphere's radius: its centre lies in the plane).
+    pub fn planar_area(&self) -> f64 {
+        match *self {
+            Shape::Sphere { radius, .. } => std::f64::consts::PI * radius * radius,
+            Shape::Box { min, max } => (max.x - min.x) * (max.y - min.y),
+        }
+    }
+
+    pub fn contains_planar(&self, p: &Vec3) -> bool {
+        match *self {
+            Shape::Sphere { centre, radius } => {
+                (p.x - centre.x).powi(2) + (p.y - centre.y).powi(2) <= radius * radius
+            }
+            Shape::Box { min, max } => (0..2).all(|c| p[c] >= min[c] && p[c] <= max[c]),
+        }
+    }
+
+    /// The area of the disc (centre c, radius r) inside the cross-section, exact.
+    pub fn disc_area_inside(&self, c: &Vec3, r: f64) -> f64 {
+        match *self {
+            Shape::Sphere { centre, radius } => {
+                circle_intersection_area(radius, r, (c.xy() - centre.xy()).norm())
+            }
+            Shape::Box { min, max } => {
+                disc_rectangle_area(r, min.x - c.x, max.x - c.x, min.y - c.y, max.y - c.y)
+            }
+        }
+    }
+}
+
+/// Area common to two circles of radii a and b whose centres are d apart.
+pub fn circle_intersection_area(a: f64, b: f64, d: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    if d >= a + b {
+        return 0.0;
+    }
+    if d <= (a - b).abs() {
+        return pi * a.min(b).powi(2);
+    }
+    let alpha = ((d * d + a * a - b * b) / (2.0 * d * a))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let beta = ((d * d + b * b - a * a) / (2.0 * d * b))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let kite = ((-d + a + b) * (d + a - b) * (d - a + b) * (d + a + b))
+        .max(0.0)
+        .sqrt();
+    a * a * alpha + b * b * beta - 0.5 * kite
+}
+
 /// Composite 8-point Gauss–Legendre quadrature over `pieces` equal parts of [a, b].
 fn gauss_legendre(f: &dyn Fn(f64) -> f64, a: f64, b: f64, pieces: usize) -> f64 {
     const X: [f64; 4] = [
@@ -227,21 +281,39 @@ pub fn disc_rectangle_area(r: f64, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
     area
 }
 
-/// Measure a region from sphere positions and radii and the contacts of the same step.
+/// Measure a region from sphere positions and radii and the contacts of the same step; `planar`: 2D discs of
+/// this thickness (porosity an area fraction, stress per the cross-section's area times the thickness, as PFC2D).
 pub fn measure(
     region: &Region,
     positions: &[Vec3],
     radii: &[f64],
     contacts: &[ContactRow],
+    planar: Option<f64>,
 ) -> Measurement {
     let shape = &region.shape;
-    let volume = shape.volume();
-    let solid: f64 = positions
-        .iter()
-        .zip(radii)
-        .map(|(p, r)| shape.sphere_volume_inside(p, *r))
-        .sum();
-    let inside: Vec<bool> = positions.iter().map(|p| shape.contains(p)).collect();
+    let (volume, solid) = match planar {
+        None => (
+            shape.volume(),
+            positions
+                .iter()
+                .zip(radii)
+                .map(|(p, r)| shape.sphere_volume_inside(p, *r))
+                .sum::<f64>(),
+        ),
+        Some(t) => (
+            shape.planar_area() * t,
+            positions
+                .iter()
+                .zip(radii)
+                .map(|(p, r)| shape.disc_area_inside(p, *r) * t)
+                .sum(),
+        ),
+    };
+    let contains = |p: &Vec3| match planar {
+        None => shape.contains(p),
+        Some(_) => shape.contains_planar(p),
+    };
+    let inside: Vec<bool> = positions.iter().map(contains).collect();
     let mut z = vec![0u32; positions.len()];
     let (mut in_region, mut sliding) = (0usize, 0usize);
     let mut sigma = nalgebra::Matrix3::<f64>::zeros();
@@ -262,7 +334,7 @@ pub fn measure(
             // The wall is body i, the sphere body j.
             Partner::Wall(_) => add(i, &c.point, c.force, &mut sigma),
         }
-        if shape.contains(&c.point) {
+        if contains(&c.point) {
             in_region += 1;
             sliding += c.sliding as usize;
         }

@@ -122,7 +122,9 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
         let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
         let radii: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
         for r in &scene.output.regions {
-            v.extend(super::measure::measure(r, &positions, &radii, contacts).values());
+            v.extend(
+                super::measure::measure(r, &positions, &radii, contacts, scene.thickness).values(),
+            );
         }
     }
     if !scene.bonds.is_empty() {

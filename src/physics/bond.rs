@@ -15,6 +15,8 @@ pub struct BondLaw {
     pub shear_strength: f64,
     /// Bond radius over the smaller body radius.
     pub radius_multiplier: f64,
+    /// 0: a round cement patch (3D); in 2D the disc thickness t, the patch a 2R x t rectangle (PFC2D).
+    pub thickness: f64,
 }
 
 /// A bond's forces and moment (on body j; body i receives the opposite), carried from step to step.
@@ -44,9 +46,14 @@ pub struct BondOutcome {
     pub strain_energy: f64,
 }
 
-/// Area, moment of inertia and polar moment of a bond of radius r.
-pub fn bond_section(r: f64) -> (f64, f64, f64) {
+/// Area, moment of inertia and polar moment of a bond of radius r: a disc (thickness 0), or in 2D the 2r x t
+/// rectangle of PFC2D (A = 2 r t, I = 2/3 r^3 t; no twisting in the plane, J = I is never loaded).
+pub fn bond_section(r: f64, thickness: f64) -> (f64, f64, f64) {
     let pi = std::f64::consts::PI;
+    if thickness > 0.0 {
+        let i = 2.0 / 3.0 * r.powi(3) * thickness;
+        return (2.0 * r * thickness, i, i);
+    }
     (pi * r * r, 0.25 * pi * r.powi(4), 0.5 * pi * r.powi(4))
 }
 
@@ -76,7 +83,7 @@ pub fn parallel_bond(
     dt: f64,
 ) -> BondOutcome {
     let r = law.radius_multiplier * ri.min(rj);
-    let (area, inertia, polar) = bond_section(r);
+    let (area, inertia, polar) = bond_section(r, law.thickness);
     let un = velocity.dot(&normal);
     let ut = velocity - normal * un;
     let twist_rate = spin.dot(&normal);
@@ -132,12 +139,13 @@ mod tests {
         tensile_strength: 1e6,
         shear_strength: 2e6,
         radius_multiplier: 1.0,
+        thickness: 0.0,
     };
 
     #[test]
     fn pulling_apart_loads_the_bond_in_tension_until_it_breaks() {
         let n = Vec3::new(1.0, 0.0, 0.0);
-        let (area, _, _) = bond_section(1e-3);
+        let (area, _, _) = bond_section(1e-3, 0.0);
         // Separating at 1 mm/s for one step of 1 us: Fn = -kn A du.
         let out = parallel_bond(
             &LAW,
@@ -172,7 +180,7 @@ mod tests {
     fn bending_and_twisting_build_moments_and_stresses() {
         let n = Vec3::new(0.0, 0.0, 1.0);
         let r = 1e-3;
-        let (_, inertia, polar) = bond_section(r);
+        let (_, inertia, polar) = bond_section(r, 0.0);
         let spin = Vec3::new(2.0, 0.0, 3.0);
         let out = parallel_bond(
             &LAW,

@@ -111,7 +111,8 @@ pub struct FillShortfall {
 }
 
 /// Random sequential addition of `count` non-overlapping spheres inside [lo, hi] (each sphere fully inside),
-/// largest radii first, at most `max_attempts` tries per sphere.
+/// largest radii first, at most `max_attempts` tries per sphere. `planar`: discs in the plane z = 0 inside the
+/// x-y rectangle (the packing fraction is then an area fraction).
 pub fn random_fill(
     lo: Vec3,
     hi: Vec3,
@@ -119,6 +120,7 @@ pub fn random_fill(
     sizes: &SizeDistribution,
     seed: u64,
     max_attempts: usize,
+    planar: bool,
 ) -> Result<Vec<(Vec3, f64)>, FillShortfall> {
     let mut rng = Stream::new(seed);
     let mut radii: Vec<f64> = (0..count).map(|_| sizes.draw(&mut rng)).collect();
@@ -127,11 +129,18 @@ pub fn random_fill(
     let key = |p: &Vec3| -> [i64; 3] { [0, 1, 2].map(|c| ((p[c] - lo[c]) / cell).floor() as i64) };
     let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
     let mut placed: Vec<(Vec3, f64)> = Vec::with_capacity(count);
-    let box_volume = (hi - lo).iter().product::<f64>();
+    let axes = if planar { 2 } else { 3 };
+    let box_volume = (hi - lo).iter().take(axes).product::<f64>();
     for &r in &radii {
         let mut ok = false;
         for _ in 0..max_attempts {
-            let p = Vec3::from_fn(|c, _| lo[c] + r + (hi[c] - lo[c] - 2.0 * r) * rng.next_f64());
+            let p = Vec3::from_fn(|c, _| {
+                if c < axes {
+                    lo[c] + r + (hi[c] - lo[c] - 2.0 * r) * rng.next_f64()
+                } else {
+                    0.0
+                }
+            });
             let k = key(&p);
             let mut free = true;
             'search: for dz in -1..=1 {
@@ -159,7 +168,7 @@ pub fn random_fill(
         if !ok {
             let solid: f64 = placed
                 .iter()
-                .map(|s| 4.0 / 3.0 * std::f64::consts::PI * s.1.powi(3))
+                .map(|s| super::body_mass(1.0, s.1, planar.then_some(1.0)).0)
                 .sum();
             return Err(FillShortfall {
                 placed: placed.len(),
@@ -186,7 +195,7 @@ mod tests {
         let sizes = SizeDistribution::Mix(vec![(0.5, 1.0), (1.0, 1.0)]);
         let lo = Vec3::zeros();
         let hi = Vec3::new(20.0, 20.0, 20.0);
-        let s = random_fill(lo, hi, 300, &sizes, 7, 5000).expect("fits");
+        let s = random_fill(lo, hi, 300, &sizes, 7, 5000, false).expect("fits");
         for (a, &(p, r)) in s.iter().enumerate() {
             for c in 0..3 {
                 assert!(p[c] - r >= lo[c] && p[c] + r <= hi[c]);
@@ -203,6 +212,25 @@ mod tests {
     }
 
     #[test]
+    fn planar_random_fill_places_discs_in_the_plane() {
+        let sizes = SizeDistribution::Fixed(0.5);
+        let (lo, hi) = (Vec3::new(0.0, 0.0, -3.0), Vec3::new(10.0, 10.0, 5.0));
+        let s = random_fill(lo, hi, 60, &sizes, 3, 5000, true).expect("fits");
+        for (a, &(p, r)) in s.iter().enumerate() {
+            assert_eq!(p.z, 0.0);
+            assert!(p.x - r >= 0.0 && p.x + r <= 10.0 && p.y - r >= 0.0 && p.y + r <= 10.0);
+            for &(q, rq) in &s[a + 1..] {
+                assert!((p - q).norm() >= r + rq);
+            }
+        }
+        // 9 discs of radius 0.5 cannot fit a 2 x 2 square: the shortfall is an area fraction.
+        let e = random_fill(lo, Vec3::new(2.0, 2.0, 5.0), 9, &sizes, 3, 200, true)
+            .expect_err("cannot fit 9");
+        let expect = e.placed as f64 * std::f64::consts::PI * 0.25 / 4.0;
+        assert!((e.packing_fraction - expect).abs() < 1e-12);
+    }
+
+    #[test]
     fn random_fill_reports_a_box_too_small() {
         let e = random_fill(
             Vec3::zeros(),
@@ -211,6 +239,7 @@ mod tests {
             &SizeDistribution::Fixed(0.5),
             1,
             100,
+            false,
         );
         let e = e.expect_err("cannot fit 50");
         assert!(e.placed < 50 && e.placed >= 1);

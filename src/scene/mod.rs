@@ -135,6 +135,8 @@ pub struct Scene {
     /// The scene file's text (kept for checkpoints).
     pub text: String,
     pub dimension: u32,
+    /// 2D (`dimension = 2`): the discs' thickness [m]; None in 3D.
+    pub thickness: Option<f64>,
     pub gravity: Vec3,
     pub backend: Backend,
     pub materials: Vec<Material>,
@@ -329,7 +331,16 @@ impl Scene {
         s.dt_crit = s
             .spheres
             .iter()
-            .map(|b| sphere_critical_step(b, &s.materials, &s.walls, b.inertial_mass, b.inertia))
+            .map(|b| {
+                sphere_critical_step(
+                    b,
+                    &s.materials,
+                    &s.walls,
+                    b.inertial_mass,
+                    b.inertia,
+                    s.thickness,
+                )
+            })
             .fold(f64::INFINITY, f64::min);
         s
     }
@@ -483,15 +494,26 @@ impl Resolver<'_> {
     fn resolve(&self, f: SceneFile) -> Result<Scene, SceneError> {
         let sim = &f.simulation;
         let dimension = match sim.dimension {
-            3 => 3,
-            2 => {
+            3 | 2 => sim.dimension as u32,
+            d => {
                 return Err(self.invalid(
                     "simulation.dimension",
-                    2,
-                    "2D discs are not implemented yet; use 3",
+                    d,
+                    "must be 3 (spheres) or 2 (discs)",
                 ));
             }
-            d => return Err(self.invalid("simulation.dimension", d, "must be 3 (spheres)")),
+        };
+        // 2D: discs of this thickness in the plane z = 0.
+        let planar = match (dimension, sim.thickness) {
+            (2, t) => Some(self.positive("simulation.thickness", t.unwrap_or(1.0))?),
+            (_, Some(t)) => {
+                return Err(self.invalid(
+                    "simulation.thickness",
+                    t,
+                    "belongs to dimension = 2 (the discs' thickness)",
+                ));
+            }
+            _ => None,
         };
         let backend = Backend::parse(&sim.backend).ok_or_else(|| {
             self.invalid(
@@ -502,17 +524,20 @@ impl Resolver<'_> {
         })?;
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let materials = self.materials(&f)?;
-        let (mut spheres, provenance) = self.spheres(&f, &materials)?;
-        let walls = self.walls(&f, &materials)?;
+        let (mut spheres, provenance) = self.spheres(&f, &materials, planar)?;
+        let walls = self.walls(&f, &materials, planar.is_some())?;
         let fluid = self.fluid(&f)?;
         let loads = self.loads(&f, spheres.len())?;
+        if planar.is_some() {
+            self.check_planar(&f, gravity, &spheres, &provenance, &walls, &loads)?;
+        }
         let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
         let skin = match sim.neighbour_skin {
             Some(v) => self.non_negative("simulation.neighbour_skin", v)?,
             None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
         };
         let periodic = self.periodic(&f, &mut spheres, skin)?;
-        let bonds = self.bonds(&f, &materials, &spheres, periodic.as_ref())?;
+        let bonds = self.bonds(&f, &materials, &spheres, periodic.as_ref(), planar)?;
 
         // Time step.
         let dt_safety = match sim.dt_safety {
@@ -550,7 +575,8 @@ impl Resolver<'_> {
             // Scale inertia until every sphere's critical step is dt / dt_safety.
             let target = dt / dt_safety;
             for s in spheres.iter_mut() {
-                let crit = sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia);
+                let crit =
+                    sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia, planar);
                 if crit < target {
                     let factor = (target / crit).powi(2);
                     s.inertial_mass *= factor;
@@ -560,7 +586,9 @@ impl Resolver<'_> {
         }
         let dt_crit = spheres
             .iter()
-            .map(|s| sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia))
+            .map(|s| {
+                sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia, planar)
+            })
             .fold(f64::INFINITY, f64::min)
             .min(bond_critical_step(&spheres, &bonds));
         let dt = match explicit_dt {
@@ -657,6 +685,7 @@ impl Resolver<'_> {
             file: self.path.to_path_buf(),
             text: self.text.to_string(),
             dimension,
+            thickness: planar,
             gravity,
             backend,
             materials,
@@ -689,6 +718,7 @@ impl Resolver<'_> {
         materials: &[Material],
         spheres: &[SphereInit],
         periodic: Option<&Periodic>,
+        planar: Option<f64>,
     ) -> Result<Vec<(u32, u32, crate::physics::bond::BondLaw)>, SceneError> {
         let mut out: std::collections::BTreeMap<(u32, u32), crate::physics::bond::BondLaw> =
             Default::default();
@@ -700,6 +730,7 @@ impl Resolver<'_> {
                 tensile_strength: self.positive(&t("tensile_strength"), b.tensile_strength)?,
                 shear_strength: self.positive(&t("shear_strength"), b.shear_strength)?,
                 radius_multiplier: self.positive(&t("radius_multiplier"), b.radius_multiplier)?,
+                thickness: planar.unwrap_or(0.0),
             };
             let gap = self.non_negative(&t("gap"), b.gap)?;
             let mut allowed = vec![b.materials.is_empty(); materials.len()];
@@ -1022,10 +1053,13 @@ impl Resolver<'_> {
         ))
     }
 
+    /// Every sphere of the particle tables, in table order. In 2D (`planar` = the thickness t) each is a disc of
+    /// mass rho pi r^2 t and moment of inertia m r^2 / 2; lattices and random fills lie in the plane z = 0.
     fn spheres(
         &self,
         f: &SceneFile,
         materials: &[Material],
+        planar: Option<f64>,
     ) -> Result<(Vec<SphereInit>, Provenance), SceneError> {
         let mut spheres = Vec::new();
         let mut prov = Provenance::default();
@@ -1036,9 +1070,7 @@ impl Resolver<'_> {
                     velocity: Vec3,
                     spin: Vec3,
                     fixed: bool| {
-            let mass =
-                materials[material].density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
-            let inertia = 0.4 * mass * radius * radius;
+            let (mass, inertia) = body_mass(materials[material].density, radius, planar);
             spheres.push(SphereInit {
                 position,
                 velocity,
@@ -1146,10 +1178,21 @@ impl Resolver<'_> {
             let velocity = self.finite3(&format!("{t}.velocity"), l.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), l.spin)?;
             let g = prov.group(t.clone(), self.at(&t), None);
-            for (k, (p, r)) in generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes)
-                .into_iter()
-                .enumerate()
+            if planar.is_some() && counts[2] != 1 {
+                return Err(self.invalid(
+                    &format!("{t}.counts"),
+                    format!("{:?}", l.counts),
+                    "a 2D lattice has one layer: counts = [nx, ny, 1]",
+                ));
+            }
+            for (k, (mut p, r)) in
+                generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes)
+                    .into_iter()
+                    .enumerate()
             {
+                if planar.is_some() {
+                    p.z = 0.0;
+                }
                 push(&mut spheres, p, r, material, velocity, spin, l.fixed);
                 prov.of.push((g, k as u32));
             }
@@ -1159,7 +1202,8 @@ impl Resolver<'_> {
             let lo = self.finite3(&format!("{t}.box_min"), r.box_min)?;
             let hi = self.finite3(&format!("{t}.box_max"), r.box_max)?;
             let sizes = self.sizes(&t, r.radius, r.radius_range, &r.radius_mix)?;
-            if (0..3).any(|c| hi[c] - lo[c] <= 2.0 * sizes.max_radius()) {
+            if (0..3 - planar.is_some() as usize).any(|c| hi[c] - lo[c] <= 2.0 * sizes.max_radius())
+            {
                 return Err(self.invalid(
                     &format!("{t}.box_max"),
                     format!("{:?}", r.box_max),
@@ -1193,7 +1237,7 @@ impl Resolver<'_> {
             let material = self.material_index(&format!("{t}.material"), &r.material, materials)?;
             let velocity = self.finite3(&format!("{t}.velocity"), r.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), r.spin)?;
-            let placed = generate::random_fill(lo, hi, r.count as usize, &sizes, r.seed, r.max_attempts as usize)
+            let placed = generate::random_fill(lo, hi, r.count as usize, &sizes, r.seed, r.max_attempts as usize, planar.is_some())
                 .map_err(|s| {
                     self.invalid(
                         &format!("{t}.count"),
@@ -1237,7 +1281,13 @@ impl Resolver<'_> {
         })
     }
 
-    fn walls(&self, f: &SceneFile, materials: &[Material]) -> Result<Vec<Wall>, SceneError> {
+    /// Plane walls, then the faces of each box (in 2D a box is the rectangle of its x and y faces).
+    fn walls(
+        &self,
+        f: &SceneFile,
+        materials: &[Material],
+        planar: bool,
+    ) -> Result<Vec<Wall>, SceneError> {
         let mut walls = Vec::new();
         for (i, p) in f.walls.plane.iter().enumerate() {
             let t = format!("walls.plane[{i}]");
@@ -1304,7 +1354,7 @@ impl Resolver<'_> {
                 b.phase,
             )?;
             for (k, face) in FACES.iter().enumerate() {
-                if b.open.iter().any(|o| o == face) {
+                if b.open.iter().any(|o| o == face) || (planar && k >= 4) {
                     continue;
                 }
                 let axis = k / 2;
@@ -1323,6 +1373,111 @@ impl Resolver<'_> {
             }
         }
         Ok(walls)
+    }
+
+    /// 2D: everything lies in and acts within the plane z = 0 (discs move in x and y and turn about z).
+    fn check_planar(
+        &self,
+        f: &SceneFile,
+        gravity: Vec3,
+        spheres: &[SphereInit],
+        prov: &Provenance,
+        walls: &[Wall],
+        loads: &[(usize, Vec3, Vec3)],
+    ) -> Result<(), SceneError> {
+        const WHY: &str = "dimension = 2";
+        if gravity.z != 0.0 {
+            return Err(self.invalid(
+                "simulation.gravity",
+                format!("{:?}", gravity.as_slice()),
+                format!("{WHY}: gravity lies in the x-y plane (z component 0)"),
+            ));
+        }
+        for (i, b) in spheres.iter().enumerate() {
+            let bad = if b.position.z != 0.0 {
+                Some(("centre", b.position, "z = 0"))
+            } else if b.velocity.z != 0.0 {
+                Some(("velocity", b.velocity, "a z component of 0"))
+            } else if b.spin.x != 0.0 || b.spin.y != 0.0 {
+                Some(("spin", b.spin, "only a z component (rotation in the plane)"))
+            } else {
+                None
+            };
+            if let Some((what, v, need)) = bad {
+                let (label, at) = prov.describe(i);
+                return Err(SceneError::Invalid {
+                    at,
+                    field: label,
+                    value: format!("{what} {:?}", v.as_slice()),
+                    reason: format!("{WHY}: a disc needs {need}"),
+                });
+            }
+        }
+        for w in walls {
+            let m = &w.motion;
+            let bad = if w.normal.z != 0.0 {
+                Some((
+                    "normal",
+                    w.normal,
+                    "a z component of 0 (a line in the plane)",
+                ))
+            } else if m.velocity.z != 0.0 {
+                Some(("velocity", m.velocity, "a z component of 0"))
+            } else if m.amplitude.z != 0.0 {
+                Some(("amplitude", m.amplitude, "a z component of 0"))
+            } else if m.spin.x != 0.0 || m.spin.y != 0.0 {
+                Some(("spin", m.spin, "only a z component"))
+            } else {
+                None
+            };
+            if let Some((what, v, need)) = bad {
+                let table = w.name.split(' ').next().unwrap_or(&w.name);
+                return Err(self.invalid(
+                    &format!("{table}.{what}"),
+                    format!("{:?}", v.as_slice()),
+                    format!("{WHY}: the wall needs {need}"),
+                ));
+            }
+        }
+        for &(i, force, torque) in loads {
+            if force.z != 0.0 || torque.x != 0.0 || torque.y != 0.0 {
+                return Err(self.invalid(
+                    "loads",
+                    format!(
+                        "force {:?}, torque {:?} on sphere {i}",
+                        force.as_slice(),
+                        torque.as_slice()
+                    ),
+                    format!("{WHY}: loads act in the plane (force z = 0, torque about z only)"),
+                ));
+            }
+        }
+        if f.fluid.is_some() {
+            return Err(self.invalid(
+                "fluid",
+                "[fluid]",
+                format!("{WHY}: drag and buoyancy are modelled for spheres only"),
+            ));
+        }
+        if let Some(p) = &f.periodic
+            && p.axes.iter().any(|a| a == "z")
+        {
+            return Err(self.invalid(
+                "periodic.axes",
+                "\"z\"",
+                format!("{WHY}: only x and y can be periodic"),
+            ));
+        }
+        for (k, m) in f.output.measure.iter().enumerate() {
+            if let Some(c) = m.centre.filter(|c| c[2] != 0.0) {
+                return Err(self.invalid(
+                    &format!("output.measure[{k}].centre"),
+                    format!("{c:?}"),
+                    format!("{WHY}: a measurement circle is centred in the plane z = 0"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn check_initial_state(
@@ -1504,7 +1659,7 @@ fn bond_critical_step(
     let mut k = vec![(0.0, 0.0); spheres.len()];
     for &(i, j, law) in bonds {
         let r = law.radius_multiplier * spheres[i as usize].radius.min(spheres[j as usize].radius);
-        let (area, inertia, _) = crate::physics::bond::bond_section(r);
+        let (area, inertia, _) = crate::physics::bond::bond_section(r, law.thickness);
         for b in [i as usize, j as usize] {
             k[b].0 += law.kn.max(law.ks) * area;
             k[b].1 += law.kn.max(law.ks) * inertia;
@@ -1518,12 +1673,28 @@ fn bond_critical_step(
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Mass and moment of inertia of a sphere of radius r, or in 2D (`planar` = thickness t) of a disc: rho pi r^2 t
+/// and m r^2 / 2 (PFC2D's discs of unit thickness have t = 1).
+pub fn body_mass(density: f64, r: f64, planar: Option<f64>) -> (f64, f64) {
+    match planar {
+        Some(t) => {
+            let m = density * std::f64::consts::PI * r * r * t;
+            (m, 0.5 * m * r * r)
+        }
+        None => {
+            let m = density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+            (m, 0.4 * m * r * r)
+        }
+    }
+}
+
 fn sphere_critical_step(
     s: &SphereInit,
     materials: &[Material],
     walls: &[Wall],
     mass: f64,
     inertia: f64,
+    planar: Option<f64>,
 ) -> f64 {
     let own = &materials[s.material];
     match own.model {
@@ -1532,7 +1703,7 @@ fn sphere_critical_step(
             poisson_ratio,
         } => {
             // Rayleigh step with the inertial density (density scaling raises it).
-            let density = mass / (4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3));
+            let density = mass / body_mass(1.0, s.radius, planar).0;
             timestep::rayleigh_step(s.radius, density, youngs_modulus, poisson_ratio)
         }
         MaterialModel::Linear { .. } => {

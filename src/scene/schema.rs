@@ -112,6 +112,8 @@ pub enum DtSpec {
 pub struct SimulationSection {
     #[serde(default = "default_dimension")]
     pub dimension: i64,
+    /// 2D only: the discs' thickness [m] (default 1), for their mass, inertia and the stresses.
+    pub thickness: Option<f64>,
     pub steps: Option<i64>,
     pub duration: Option<f64>,
     #[serde(default = "default_dt")]
