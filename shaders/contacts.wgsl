@@ -19,14 +19,21 @@
 @group(0) @binding(9) var<storage, read> old_history: array<vec4<real>>;
 @group(0) @binding(10) var<storage, read_write> status: Status;
 @group(0) @binding(11) var<storage, read> pos_lo: array<vec4<real>>;
+// With CLUMPS: each sphere's clump (0xffffffff: none); members of one clump never touch. Else a stand-in.
+@group(0) @binding(12) var<storage, read> clump_of: array<u32>;
 
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
 // stand-ins (Rust `gpu::Features`).
 override HISTORY: bool = true;
 // With rolling resistance each history entry is two rows (shear, rolling moment; Rust `gpu::Features::rolling`).
 override ROLLING: bool = false;
+// Scenes with clumps (Rust `gpu::Features::clumps`).
+override CLUMPS: bool = false;
 
 fn touching(i: u32, j: u32) -> bool {
+    if (CLUMPS && clump_of[i] != 0xffffffffu && clump_of[i] == clump_of[j]) {
+        return false;
+    }
     let a = pos[i];
     let b = pos[j];
     let d = separation(a.xyz, pos_lo[i].xyz, b.xyz, pos_lo[j].xyz);

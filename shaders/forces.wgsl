@@ -114,6 +114,8 @@ fn wall_record_base() -> u32 {
 }
 
 const FIXED: u32 = 0x80000000u;
+// The material index bits (the top two flag fixed spheres and clump members).
+const MATERIAL_BITS: u32 = 0x3fffffffu;
 
 fn relative_velocity(vi: vec3<real>, wi: vec3<real>, vj: vec3<real>, wj: vec3<real>, n: vec3<real>, arm_i: real, arm_j: real) -> vec3<real> {
     return (vj + cross(wj, -n * arm_j)) - (vi + cross(wi, n * arm_i));
@@ -161,7 +163,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let arm_j = pj.w - 0.5 * overlap;
         let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
-        let law = law_at((material[i] & ~FIXED) * nm + (material[j] & ~FIXED));
+        let law = law_at((material[i] & MATERIAL_BITS) * nm + (material[j] & MATERIAL_BITS));
         let row = history_row(k);
         var before = vec3<real>(0.0);
         if (FRICTION) {
@@ -196,7 +198,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * (out.strain_energy + rolling_energy));
     }
     let p = pos[me];
-    let mat = material[me] & ~FIXED;
+    let mat = material[me] & MATERIAL_BITS;
     let time = real(status.step) * dt;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
         let pose = wall_pose(wall_at(w), time);

@@ -3,6 +3,7 @@
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
+//! include shared/quat.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;
@@ -28,6 +29,8 @@
 @group(0) @binding(14) var<storage, read_write> image: array<vec4<i32>>;
 
 const FIXED: u32 = 0x80000000u;
+// A clump member: the `clumps` stage moves it with its clump (Rust `gpu::MEMBER`).
+const MEMBER: u32 = 0x40000000u;
 
 // Specialisations (Rust `gpu::Features`): without friction no contact exerts a moment, so spins never change; without
 // local damping its term is skipped. The results equal the general code's on such a scene up to rounding.
@@ -64,7 +67,7 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let w = spin[i];
     vel_before[i] = v;
     spin_before[i] = w;
-    if ((material[i] & FIXED) != 0u) {
+    if ((material[i] & (FIXED | MEMBER)) != 0u) {
         return;
     }
     let alpha = props[i].y;
@@ -103,14 +106,6 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-// Hamilton product a * b of quaternions stored as (x, y, z, w).
-fn quat_mul(a: vec4<real>, b: vec4<real>) -> vec4<real> {
-    return vec4<real>(
-        a.w * b.xyz + b.w * a.xyz + cross(a.xyz, b.xyz),
-        a.w * b.w - dot(a.xyz, b.xyz),
-    );
-}
-
 @compute @workgroup_size(64)
 fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
@@ -118,6 +113,9 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
         atomicAdd(&status.step, 1u);
     }
     if (i >= params.n) {
+        return;
+    }
+    if ((material[i] & MEMBER) != 0u) {
         return;
     }
     let dt = time_step();
@@ -149,10 +147,7 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     pos[i] = vec4<real>(hi, p.w);
     pos_lo[i] = vec4<real>(rest, 0.0);
     let rot = spin[i].xyz * dt;
-    let angle = length(rot);
-    if (angle > 0.0) {
-        let sc = sin_cos(0.5 * angle);
-        let q = vec4<real>(rot / angle * sc.x, sc.y);
-        orient[i] = normalize(quat_mul(q, orient[i]));
+    if (any(rot != vec3<real>(0.0))) {
+        orient[i] = normalize(quat_mul(quat_turn(rot), orient[i]));
     }
 }

@@ -28,7 +28,6 @@ fn resumed_run_is_bitwise_identical() {
     for kind in kinds() {
         // The two blocks of the elastic cloud are colliding at the checkpoint (contacts with sliding history), and
         // the run is short enough for the software GPU.
-        let every = 1800;
         let scene = load(
             tmp.path(),
             "scenes/checks/cloud_elastic.toml",
@@ -38,70 +37,144 @@ fn resumed_run_is_bitwise_identical() {
                 ("materials[0].restitution", toml::Value::Float(0.7)),
             ],
         );
-        let name = format!("{kind:?}").replace(|c: char| !c.is_alphanumeric(), "");
-        let opts = |out: &std::path::Path, every: Option<u64>| RunOptions {
-            out: Some(out.to_path_buf()),
-            backend: Some(Backend::Cpu),
-            checkpoint_every: every,
-            ..Default::default()
-        };
-        let whole = tmp.path().join(format!("whole{name}"));
-        run_with(
-            &scene,
-            &opts(&whole, None),
-            common::engine(&scene, kind),
-            None,
-        )
-        .unwrap();
-        // A run that checkpoints; its last checkpoint is where the resumed part starts, which then recomputes
-        // everything after it (rows and snapshots after the checkpoint are rewritten).
-        let parted = tmp.path().join(format!("parted{name}"));
-        run_with(
-            &scene,
-            &opts(&parted, Some(every)),
-            common::engine(&scene, kind),
-            None,
-        )
-        .unwrap();
-        let cp = wgdem::io::checkpoint::read(&parted).unwrap();
-        let step = cp.state.step();
-        assert!(step > 0 && step < scene.steps, "checkpoint mid-run");
-        if let EngineState::Cpu(s) = &cp.state {
-            assert!(
-                !s.contacts.is_empty(),
-                "contacts with history at the checkpoint"
-            );
-        }
-        // Damage what comes after the checkpoint, so that the resumed part must write it again.
-        std::fs::write(
-            parted.join(format!("particles_{:06}.csv", scene.steps)),
-            "garbage",
-        )
-        .unwrap();
-        let resumed_scene = wgdem::cli::run::checkpoint_scene(&parted, &cp).unwrap();
-        resume_with(
-            &parted,
-            &opts(&parted, None),
-            &resumed_scene,
-            &cp,
-            common::engine(&resumed_scene, kind),
-        )
-        .unwrap();
-        let (a_series, a_final) = files(&whole);
-        let (b_series, b_final) = files(&parted);
-        let first_difference =
-            |a: &str, b: &str| a.lines().zip(b.lines()).position(|(x, y)| x != y);
-        assert!(
-            a_final == b_final,
-            "{kind:?}: final snapshots differ from line {:?}",
-            first_difference(&a_final, &b_final)
-        );
-        assert!(
-            a_series == b_series,
-            "{kind:?}: series differ from line {:?}",
-            first_difference(&a_series, &b_series)
-        );
+        resumes_identically(&scene, 1800, kind, tmp.path());
     }
+}
+
+/// Clumps (their centres, momenta and orientations) and parallel bonds between them (their forces, moments and
+/// breaks) are in the checkpoint too: two bonded columns of clumps knocked over resume bitwise.
+#[test]
+fn resumed_run_with_clumps_and_bonds_is_bitwise_identical() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = r#"
+[simulation]
+steps = 3000
+dt = 2.0e-6
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "rock"
+density = 2650.0
+model = "linear"
+kn = 1.0e5
+ks = 4.0e4
+friction = 0.5
+restitution = 0.05
+
+[[clumps]]
+name = "pair"
+material = "rock"
+spheres = [[0.0, 0.0, 0.0, 0.002], [0.003, 0.0, 0.0, 0.0015]]
+
+[[particles.clump_lattice]]
+template = "pair"
+origin = [0.0, 0.0, 0.0]
+counts = [2, 1, 4]
+spacing = 0.0073
+random_orientation = true
+seed = 3
+velocity = [0.3, 0.0, -1.5]
+
+[[bonds]]
+gap = 3.0e-3
+normal_stiffness = 1.0e10
+shear_stiffness = 4.0e9
+tensile_strength = 3.0e5
+shear_strength = 3.0e5
+
+[[walls.plane]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "rock"
+
+[output]
+every = 100
+"#;
+    std::fs::write(tmp.path().join("bonded.toml"), text).unwrap();
+    let scene = wgdem::scene::load(&tmp.path().join("bonded.toml")).unwrap();
+    assert!(
+        scene.clumps.len() == 8 && !scene.bonds.is_empty(),
+        "{} bonds",
+        scene.bonds.len()
+    );
+    for kind in kinds() {
+        resumes_identically(&scene, 1500, kind, tmp.path());
+    }
+}
+
+/// Run `scene` whole, then checkpointing every `every` steps and resumed from the last checkpoint: the series and
+/// the final snapshot are byte for byte the same.
+fn resumes_identically(
+    scene: &wgdem::scene::Scene,
+    every: u64,
+    kind: common::Kind,
+    tmp: &std::path::Path,
+) {
+    let name =
+        format!("{kind:?}{}", scene.spheres.len()).replace(|c: char| !c.is_alphanumeric(), "");
+    let opts = |out: &std::path::Path, every: Option<u64>| RunOptions {
+        out: Some(out.to_path_buf()),
+        backend: Some(Backend::Cpu),
+        checkpoint_every: every,
+        ..Default::default()
+    };
+    let whole = tmp.join(format!("whole{name}"));
+    run_with(
+        scene,
+        &opts(&whole, None),
+        common::engine(scene, kind),
+        None,
+    )
+    .unwrap();
+    // A run that checkpoints; its last checkpoint is where the resumed part starts, which then recomputes
+    // everything after it (rows and snapshots after the checkpoint are rewritten).
+    let parted = tmp.join(format!("parted{name}"));
+    run_with(
+        scene,
+        &opts(&parted, Some(every)),
+        common::engine(scene, kind),
+        None,
+    )
+    .unwrap();
+    let cp = wgdem::io::checkpoint::read(&parted).unwrap();
+    let step = cp.state.step();
+    assert!(step > 0 && step < scene.steps, "checkpoint mid-run");
+    if let EngineState::Cpu(s) = &cp.state {
+        assert!(
+            !s.contacts.is_empty() || !s.wall_contacts.is_empty(),
+            "contacts with history at the checkpoint"
+        );
+        assert_eq!(s.clumps.len(), scene.clumps.len());
+        assert_eq!(s.bonds.len(), scene.bonds.len());
+    }
+    // Damage what comes after the checkpoint, so that the resumed part must write it again.
+    std::fs::write(
+        parted.join(format!("particles_{:06}.csv", scene.steps)),
+        "garbage",
+    )
+    .unwrap();
+    let resumed_scene = wgdem::cli::run::checkpoint_scene(&parted, &cp).unwrap();
+    resume_with(
+        &parted,
+        &opts(&parted, None),
+        &resumed_scene,
+        &cp,
+        common::engine(&resumed_scene, kind),
+    )
+    .unwrap();
+    let (a_series, a_final) = files(&whole);
+    let (b_series, b_final) = files(&parted);
+    let first_difference = |a: &str, b: &str| a.lines().zip(b.lines()).position(|(x, y)| x != y);
+    assert!(
+        a_final == b_final,
+        "{kind:?}: final snapshots differ from line {:?}",
+        first_difference(&a_final, &b_final)
+    );
+    assert!(
+        a_series == b_series,
+        "{kind:?}: series differ from line {:?}",
+        first_difference(&a_series, &b_series)
+    );
 }
 
 /// `wgdem resume` itself (CPU checkpoint) picks the engine from the checkpoint.

@@ -21,7 +21,8 @@ struct Params {
     unit: f32,
     // The fluid's density (drag; Rust `scene::Fluid`).
     fluid_density: f32,
-    _pad2: u32,
+    // Clumps (the `clumps` stage's threads; 0 without).
+    n_clumps: u32,
     // xyz = the fluid's velocity, w = its viscosity.
     fluid: vec4<f32>,
     // Cells per metre along each axis (the grid tiles a periodic axis exactly).

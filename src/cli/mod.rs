@@ -462,6 +462,14 @@ pub fn describe(s: &Scene) -> String {
     if !s.bonds.is_empty() {
         out += &format!("bonds        {} parallel bonds\n", s.bonds.len());
     }
+    if !s.clumps.is_empty() {
+        let members: usize = s.clumps.iter().map(|c| c.count).sum();
+        out += &format!(
+            "clumps       {} rigid clumps of {} member spheres (counted among the spheres)\n",
+            s.clumps.len(),
+            members
+        );
+    }
     out += &format!(
         "dt_crit      {:.6e} s{}\n",
         s.dt_crit,

@@ -312,6 +312,14 @@ impl CpuEngine {
             self.grid.rebuild(&s.position, &s.radius, self.skin);
             self.grid
                 .pairs_into(&s.position, &s.radius, self.skin, &mut self.neighbours);
+            // Members of one clump never touch each other.
+            if !self.clump_of.is_empty() {
+                let of = &self.clump_of;
+                self.neighbours.retain(|&(i, j)| {
+                    let c = of[i as usize];
+                    c == u32::MAX || c != of[j as usize]
+                });
+            }
             self.reference_positions.clone_from(&s.position);
             self.neighbour_builds += 1;
         }

@@ -20,7 +20,7 @@ pub struct VelocityTotals {
 }
 
 impl VelocityTotals {
-    fn add(&mut self, o: &VelocityTotals) {
+    pub(crate) fn add(&mut self, o: &VelocityTotals) {
         self.kinetic += o.kinetic;
         self.rotational += o.rotational;
         self.potential += o.potential;
@@ -37,8 +37,14 @@ impl CpuEngine {
     /// Drag and loads do work from outside, booked as boundary work.
     pub(crate) fn integrate_velocities(&mut self) -> Result<VelocityTotals, EngineError> {
         let (dt, g) = (self.dt, self.gravity);
+        let clumped = if self.clumps.is_empty() {
+            VelocityTotals::default()
+        } else {
+            self.integrate_clumps()?
+        };
         let (fluid, applied, periodic, planar) =
             (self.fluid, &self.applied, self.periodic, self.planar);
+        let clump_of = &self.clump_of;
         let s = &mut self.spheres;
         let (force, torque, mass, inv_m, inv_i) = (
             &s.force,
@@ -67,6 +73,10 @@ impl CpuEngine {
                 let mut t = VelocityTotals::default();
                 for k in 0..vel.len() {
                     let i = c * CHUNK + k;
+                    // Clump members moved with their clump (`integrate_clumps`).
+                    if clump_of.get(i).is_some_and(|&c| c != u32::MAX) {
+                        continue;
+                    }
                     let (v0, w0) = (vel[k], spin[k]);
                     vel0[k] = v0;
                     spin0[k] = w0;
@@ -143,7 +153,7 @@ impl CpuEngine {
                 Ok(t)
             })
             .collect();
-        let mut total = VelocityTotals::default();
+        let mut total = clumped;
         for p in parts {
             match p {
                 Ok(t) => total.add(&t),

@@ -2,6 +2,7 @@
 //! checked against it stage by stage: `broad_phase` <-> `shaders/hash.wgsl`, `contacts` <-> `shaders/contacts.wgsl`,
 //! `integrate` <-> `shaders/integrate.wgsl`.
 pub mod broad_phase;
+pub mod clumps;
 pub mod contacts;
 pub mod energy;
 pub mod integrate;
@@ -150,7 +151,10 @@ pub struct CpuEngine {
     /// Parallel bonds (empty without `[[bonds]]`).
     pub bonds: Vec<Bond>,
     /// 2D: discs in the plane z = 0 (velocity z and spin x, y held at zero).
-    planar: bool,
+    pub(crate) planar: bool,
+    /// Clumps (empty without), and each sphere's clump (`u32::MAX`: none; empty without clumps).
+    pub clumps: Vec<clumps::ClumpBody>,
+    pub(crate) clump_of: Vec<u32>,
 }
 
 impl CpuEngine {
@@ -233,6 +237,8 @@ impl CpuEngine {
             overlap_limit: crate::engine::overlap_limit(scene),
             periodic: scene.periodic,
             planar: scene.thickness.is_some(),
+            clumps: scene.clumps.iter().map(clumps::ClumpBody::new).collect(),
+            clump_of: crate::scene::Clump::membership(&scene.clumps, scene.spheres.len()),
             bonds: scene
                 .bonds
                 .iter()
@@ -307,6 +313,9 @@ impl CpuEngine {
     /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt, and the orientation likewise; the clock advances.
     pub fn step_two(&mut self) {
         integrate::advance_positions(&mut self.spheres, self.dt);
+        if !self.clumps.is_empty() {
+            self.advance_clumps();
+        }
         if let Some(cell) = &self.periodic {
             let s = &mut self.spheres;
             for (p, image) in s.position.iter_mut().zip(s.image.iter_mut()) {
@@ -416,6 +425,31 @@ impl CpuEngine {
                 .map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy))
                 .collect(),
             image: s.image.clone(),
+            clumps: self
+                .clumps
+                .iter()
+                .map(|c| {
+                    let q = c.orientation.quaternion();
+                    let mut r = [0.0; 16];
+                    for (k, v) in [c.position, c.velocity, c.angular_momentum, c.spin]
+                        .iter()
+                        .enumerate()
+                    {
+                        r[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
+                    }
+                    r[12..].copy_from_slice(&[q.i, q.j, q.k, q.w]);
+                    r
+                })
+                .collect(),
+            bonds: self
+                .bonds
+                .iter()
+                .map(|b| {
+                    let (sh, m) = (b.state.shear, b.state.moment);
+                    let intact = if b.intact { 1.0 } else { 0.0 };
+                    [b.state.normal, sh.x, sh.y, sh.z, m.x, m.y, m.z, intact]
+                })
+                .collect(),
             rolling: self
                 .rolling_moments
                 .iter()
@@ -509,6 +543,31 @@ impl CpuEngine {
             .collect();
         if self.periodic.is_some() && st.image.len() == n {
             self.spheres.image.clone_from(&st.image);
+        }
+        if st.clumps.len() != self.clumps.len() || st.bonds.len() != self.bonds.len() {
+            return Err(format!(
+                "the checkpoint holds {} clumps and {} bonds, the scene {} and {}",
+                st.clumps.len(),
+                st.bonds.len(),
+                self.clumps.len(),
+                self.bonds.len()
+            ));
+        }
+        for (c, r) in self.clumps.iter_mut().zip(&st.clumps) {
+            let v = |k: usize| Vec3::new(r[3 * k], r[3 * k + 1], r[3 * k + 2]);
+            (c.position, c.velocity, c.angular_momentum, c.spin) = (v(0), v(1), v(2), v(3));
+            // Bit for bit (renormalising would change the last bits of a clump's pose).
+            c.orientation = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
+                r[15], r[12], r[13], r[14],
+            ));
+        }
+        for (b, r) in self.bonds.iter_mut().zip(&st.bonds) {
+            b.state = crate::physics::bond::BondState {
+                normal: r[0],
+                shear: Vec3::new(r[1], r[2], r[3]),
+                moment: Vec3::new(r[4], r[5], r[6]),
+            };
+            b.intact = r[7] > 0.5;
         }
         // The rolling moments sit beside the contacts (zero when the checkpoint has none).
         self.rolling_moments.clear();

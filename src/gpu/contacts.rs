@@ -3,7 +3,7 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 12] = [
+pub const SLOTS: [Slot; 13] = [
     Slot::Uniform,
     Slot::Read,
     Slot::Read,
@@ -16,10 +16,12 @@ pub const SLOTS: [Slot; 12] = [
     Slot::Read,
     Slot::ReadWrite,
     Slot::Read,
+    Slot::Read,
 ];
 pub const ENTRIES: [&str; 2] = ["contacts_count", "contacts_fill"];
 
-/// The contacts stage; without friction it carries no history (HISTORY = false).
+/// The contacts stage; without friction it carries no history (HISTORY = false); with clumps it skips pairs
+/// within a clump (CLUMPS).
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
     Stage::new_in(
         device,

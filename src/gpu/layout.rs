@@ -23,7 +23,8 @@ pub struct GpuParams {
     pub unit: f32,
     /// The fluid's density (drag).
     pub fluid_density: f32,
-    pub _pad2: u32,
+    /// Clumps (the `clumps` stage's threads; 0 without).
+    pub n_clumps: u32,
     /// xyz = the fluid's velocity, w = its viscosity.
     pub fluid: [f32; 4],
     /// Cells per metre along each axis.
@@ -112,6 +113,27 @@ pub fn bond_law_rows(l: &crate::physics::bond::BondLaw) -> [[f64; 4]; 2] {
     ]
 }
 
+/// Rows of a clump in the clump-state buffer (`CLUMP_ROWS` in `shaders/clumps.wgsl`).
+pub const CLUMP_ROWS: usize = 7;
+
+/// A clump's state rows as `shaders/clumps.wgsl` reads them: centre (hi, w = mass), centre low part (w = local
+/// damping), velocity (w = 1 when fixed), angular momentum, spin, orientation (x, y, z, w), principal moments.
+/// `hi` rounds a coordinate to the kernels' float (the rest goes to the low part).
+pub fn clump_rows(c: &crate::scene::Clump, hi: &dyn Fn(f64) -> f64) -> [[f64; 4]; CLUMP_ROWS] {
+    let r = |v: crate::Vec3, w: f64| [v.x, v.y, v.z, w];
+    let x = c.position.map(hi);
+    let q = c.orientation.quaternion();
+    [
+        r(x, c.mass),
+        r(c.position - x, c.local_damping),
+        r(c.velocity, if c.fixed { 1.0 } else { 0.0 }),
+        r(c.angular_momentum(), 0.0),
+        r(c.spin, 0.0),
+        [q.i, q.j, q.k, q.w],
+        r(c.principal, 0.0),
+    ]
+}
+
 /// Rows of a wall in the tables buffer (`wall_at` in `shaders/forces.wgsl`).
 pub const WALL_ROWS: usize = 6;
 
@@ -173,7 +195,7 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("row_threads", offset_of!(GpuParams, row_threads)),
                 ("unit", offset_of!(GpuParams, unit)),
                 ("fluid_density", offset_of!(GpuParams, fluid_density)),
-                ("_pad2", offset_of!(GpuParams, _pad2)),
+                ("n_clumps", offset_of!(GpuParams, n_clumps)),
                 ("fluid", offset_of!(GpuParams, fluid)),
                 ("grid_inv", offset_of!(GpuParams, grid_inv)),
                 ("period", offset_of!(GpuParams, period)),

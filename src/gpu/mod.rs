@@ -2,6 +2,7 @@
 //! device. The host reads back only to observe (output steps) and to check the contact-list capacity every
 //! `CHECK_EVERY` steps. Stages: `hash`, `scan`, `contacts`, `forces`, `integrate` (one WGSL file each).
 pub mod bonds;
+pub mod clumps;
 pub mod contacts;
 pub mod context;
 pub mod forces;
@@ -107,10 +108,12 @@ struct SphereBuffers {
     applied: wgpu::Buffer,
     /// Periods crossed per sphere (vec4<i32>; a stand-in without a periodic cell).
     image: wgpu::Buffer,
+    /// Each sphere's clump (u32, `u32::MAX`: none; a stand-in without clumps).
+    clump_of: wgpu::Buffer,
 }
 
 impl SphereBuffers {
-    fn all(&self) -> [&wgpu::Buffer; 16] {
+    fn all(&self) -> [&wgpu::Buffer; 17] {
         [
             &self.pos,
             &self.pos_lo,
@@ -128,6 +131,7 @@ impl SphereBuffers {
             &self.sorted,
             &self.applied,
             &self.image,
+            &self.clump_of,
         ]
     }
 }
@@ -160,9 +164,25 @@ struct Bonds {
     diag: wgpu::Buffer,
 }
 
+/// The `clumps` stage of a scene with clumps.
+struct Clumps {
+    stage: Stage,
+    group: wgpu::BindGroup,
+    /// `layout::CLUMP_ROWS` rows per clump (see `shaders/clumps.wgsl`).
+    state: wgpu::Buffer,
+    /// Member ranges and member offsets.
+    buffers: [wgpu::Buffer; 2],
+    count: u32,
+}
+
+/// Flags in the high bits of a sphere's material word (WGSL `FIXED`, `MEMBER`).
+const FIXED: u32 = 1 << 31;
+const MEMBER: u32 = 1 << 30;
+
 pub struct GpuEngine {
     ctx: GpuContext,
     bonds: Option<Bonds>,
+    clumps: Option<Clumps>,
     n: u32,
     cells: u32,
     params: GpuParams,
@@ -405,6 +425,7 @@ impl GpuEngine {
             row_threads: ROW_THREADS,
             unit: 1.0,
             fluid_density: scene.fluid.map_or(0.0, |f| f.density) as f32,
+            n_clumps: scene.clumps.len() as u32,
             fluid: scene
                 .fluid
                 .map_or([0.0; 4], |f| v4(f.velocity, f.viscosity)),
@@ -443,9 +464,16 @@ impl GpuEngine {
                 b.inertia,
             ]
         });
+        let clump_of = crate::scene::Clump::membership(&scene.clumps, n);
+        let member = |i: usize| clump_of.get(i).is_some_and(|&c| c != u32::MAX);
         let material: Vec<u32> = s
             .iter()
-            .map(|b| b.material as u32 | if b.fixed { 1 << 31 } else { 0 })
+            .enumerate()
+            .map(|(i, b)| {
+                b.material as u32
+                    | if b.fixed { FIXED } else { 0 }
+                    | if member(i) { MEMBER } else { 0 }
+            })
             .collect();
         let orient = map(&|_| [0.0, 0.0, 0.0, 1.0]);
         // Applied force and moment rows per sphere, only for scenes with loads.
@@ -476,6 +504,7 @@ impl GpuEngine {
             cell_of: buffer(device, "cell_of", 4 * n as u64),
             sorted: buffer(device, "sorted", 4 * n as u64),
             applied: buffer_init(device, "applied", &applied),
+            clump_of: buffer_init(device, "clump_of", bytemuck::cast_slice(&clump_of)),
             image: buffer(
                 device,
                 "image",
@@ -584,7 +613,13 @@ impl GpuEngine {
             dt_crit: scene.dt_crit,
             gravity: scene.gravity,
             mass: s.iter().map(|b| b.mass).collect(),
-            inertial_mass: s.iter().map(|b| b.inertial_mass).collect(),
+            // A member's kinetic energy with its own mass (its inertial mass is the clump's, for the dashpots):
+            // the members' energies sum to the clump's.
+            inertial_mass: s
+                .iter()
+                .enumerate()
+                .map(|(i, b)| if member(i) { b.mass } else { b.inertial_mass })
+                .collect(),
             inertia: s.iter().map(|b| b.inertia).collect(),
             fixed: s.iter().map(|b| b.fixed).collect(),
             backup: Backup {
@@ -595,7 +630,46 @@ impl GpuEngine {
             },
             replays: 0,
             bonds: None,
+            clumps: None,
         };
+        if !scene.clumps.is_empty() {
+            let dev = &engine.ctx.device;
+            let (first, offsets) = clumps::members(&scene.clumps);
+            let rows: Vec<[f64; 4]> = scene
+                .clumps
+                .iter()
+                .flat_map(|c| layout::clump_rows(c, &hi))
+                .collect();
+            let state = buffer_init(dev, "clump_state", &precision.pack(&rows));
+            let first = buffer_init(dev, "clump_first", bytemuck::cast_slice(&first));
+            let offsets = buffer_init(dev, "clump_offsets", &precision.pack(&offsets));
+            let stage = clumps::stage(dev, features)?;
+            let s = &engine.spheres;
+            let group = stage.bind(
+                dev,
+                &[
+                    &engine.params_buf,
+                    &s.pos,
+                    &s.pos_lo,
+                    &s.vel,
+                    &s.spin,
+                    &s.orient,
+                    &s.force,
+                    &s.torque,
+                    &s.applied,
+                    &state,
+                    &first,
+                    &offsets,
+                ],
+            );
+            engine.clumps = Some(Clumps {
+                stage,
+                group,
+                state,
+                buffers: [first, offsets],
+                count: scene.clumps.len() as u32,
+            });
+        }
         if !scene.bonds.is_empty() {
             let dev = &engine.ctx.device;
             let (offsets, partners, laws) = bonds::lists(n, &scene.bonds);
@@ -700,6 +774,7 @@ impl GpuEngine {
                     &old.history,
                     status,
                     &s.pos_lo,
+                    &s.clump_of,
                 ],
             )
         };
@@ -826,6 +901,9 @@ impl GpuEngine {
         if let Some(b) = &self.bonds {
             state.push(("bond_state", b.state.clone()));
         }
+        if let Some(c) = &self.clumps {
+            state.push(("clump_state", c.state.clone()));
+        }
         state
     }
 
@@ -917,6 +995,10 @@ impl GpuEngine {
             }
             st.integrate
                 .dispatch(&mut pass, "integrate_velocities", &g.integrate, n, 64);
+            if let Some(c) = &self.clumps {
+                c.stage
+                    .dispatch(&mut pass, "clump_velocities", &c.group, c.count, 64);
+            }
         }
     }
 
@@ -941,6 +1023,10 @@ impl GpuEngine {
             n.max(1),
             64,
         );
+        if let Some(c) = &self.clumps {
+            c.stage
+                .dispatch(&mut pass, "clump_positions", &c.group, c.count, 64);
+        }
         drop(pass);
         self.parity = 1 - self.parity;
         self.step += 1;
@@ -1097,7 +1183,10 @@ impl GpuEngine {
 
     /// Compute dispatches per step: eight kernels plus the two prefix sums.
     pub fn dispatches_per_step(&self) -> u32 {
-        8 + self.groups.cell_scan.dispatches() + self.groups.list_scan[0].dispatches()
+        8 + self.groups.cell_scan.dispatches()
+            + self.groups.list_scan[0].dispatches()
+            + u32::from(self.bonds.is_some())
+            + 2 * u32::from(self.clumps.is_some())
     }
 
     /// Device memory of the engine's buffers [bytes].
@@ -1118,6 +1207,9 @@ impl GpuEngine {
         if let Some(b) = &self.bonds {
             total +=
                 b.state.size() + b.diag.size() + b.buffers.iter().map(|x| x.size()).sum::<u64>();
+        }
+        if let Some(c) = &self.clumps {
+            total += c.state.size() + c.buffers.iter().map(|x| x.size()).sum::<u64>();
         }
         total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
     }

@@ -2,7 +2,15 @@
 //! Every stage's source and variant is validated with naga by `tests/gpu_shaders.rs` (no adapter needed).
 
 /// The stages, by name (`shaders/<name>.wgsl`).
-pub const STAGES: [&str; 6] = ["hash", "scan", "contacts", "forces", "bonds", "integrate"];
+pub const STAGES: [&str; 7] = [
+    "hash",
+    "scan",
+    "contacts",
+    "forces",
+    "bonds",
+    "integrate",
+    "clumps",
+];
 
 fn raw(name: &str) -> Option<&'static str> {
     Some(match name {
@@ -12,6 +20,8 @@ fn raw(name: &str) -> Option<&'static str> {
         "forces" => include_str!("../../shaders/forces.wgsl"),
         "integrate" => include_str!("../../shaders/integrate.wgsl"),
         "bonds" => include_str!("../../shaders/bonds.wgsl"),
+        "clumps" => include_str!("../../shaders/clumps.wgsl"),
+        "shared/quat.wgsl" => include_str!("../../shaders/shared/quat.wgsl"),
         "shared/params.wgsl" => include_str!("../../shaders/shared/params.wgsl"),
         "shared/status.wgsl" => include_str!("../../shaders/shared/status.wgsl"),
         "shared/grid.wgsl" => include_str!("../../shaders/shared/grid.wgsl"),
@@ -148,6 +158,8 @@ pub struct Features {
     pub bonds: bool,
     /// 2D discs: `integrate` holds velocity z and spin x, y at zero.
     pub planar: bool,
+    /// Clumps (the `clumps` stage and its buffers; `contacts` skips pairs within a clump).
+    pub clumps: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -171,6 +183,7 @@ impl Features {
             periodic: scene.periodic.is_some(),
             bonds: !scene.bonds.is_empty(),
             planar: scene.thickness.is_some(),
+            clumps: !scene.clumps.is_empty(),
             precision: Precision::F32,
         }
     }
@@ -192,6 +205,7 @@ impl Features {
         periodic: false,
         bonds: false,
         planar: false,
+        clumps: false,
         precision: Precision::F32,
     };
 
@@ -210,7 +224,9 @@ impl Features {
                 ("HISTORY", b(self.friction)),
                 ("ROLLING", b(self.rolling)),
                 ("PERIODIC", b(self.periodic)),
+                ("CLUMPS", b(self.clumps)),
             ],
+            "clumps" => vec![("APPLIED", b(self.applied)), ("PLANAR", b(self.planar))],
             "bonds" => vec![("PERIODIC", b(self.periodic))],
             "integrate" => vec![
                 ("ROTATION", b(self.friction || self.bonds)),
@@ -251,6 +267,7 @@ impl Features {
                         periodic: applied,
                         bonds: applied,
                         planar: applied,
+                        clumps: applied,
                         precision: Precision::F32,
                     });
                 }
@@ -261,7 +278,7 @@ impl Features {
 }
 
 /// The stages that compute in `real` and so have an f64 variant.
-pub const REAL_STAGES: [&str; 5] = ["hash", "contacts", "forces", "bonds", "integrate"];
+pub const REAL_STAGES: [&str; 6] = ["hash", "contacts", "forces", "bonds", "integrate", "clumps"];
 
 /// One shader variant: a stage, its precision and its override constants.
 pub type Variant = (&'static str, Precision, Vec<(&'static str, f64)>);

@@ -72,6 +72,12 @@ pub struct CpuState {
     /// Periods crossed per sphere in a periodic cell (empty without one).
     #[serde(default)]
     pub image: Vec<[i32; 3]>,
+    /// Per clump: centre, velocity, angular momentum, spin (3 each) and orientation (i, j, k, w).
+    #[serde(default)]
+    pub clumps: Vec<[f64; 16]>,
+    /// Per parallel bond: normal force, shear force (3), moment (3), 1 while intact.
+    #[serde(default)]
+    pub bonds: Vec<[f64; 8]>,
     /// Cumulative dissipation and boundary work.
     pub cumulative: Energies,
     pub initial_total: Option<f64>,

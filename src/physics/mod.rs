@@ -1,9 +1,10 @@
 //! Shared physical truth: materials and their mixing rules, contact laws, damping, the critical time step, wall
-//! motion.
+//! motion, clump mass properties and rigid-body steps.
 //!
 //! Every function here is small and stateless (LAMMPS GRANULAR style) so that the GPU engine's WGSL copies can be
 //! checked one by one against these Rust originals.
 pub mod bond;
+pub mod clump;
 pub mod contact;
 pub mod damping;
 pub mod fluid;

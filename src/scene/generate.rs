@@ -102,6 +102,22 @@ pub fn lattice(
     out
 }
 
+/// A uniformly random orientation (Shoemake's method from three uniforms), or in 2D a uniform turn about z.
+pub fn random_orientation(rng: &mut Stream, planar: bool) -> nalgebra::UnitQuaternion<f64> {
+    use std::f64::consts::TAU;
+    if planar {
+        return nalgebra::UnitQuaternion::from_axis_angle(&Vec3::z_axis(), TAU * rng.next_f64());
+    }
+    let (u1, u2, u3) = (rng.next_f64(), rng.next_f64(), rng.next_f64());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        b * (TAU * u3).cos(),
+        a * (TAU * u2).sin(),
+        a * (TAU * u2).cos(),
+        b * (TAU * u3).sin(),
+    ))
+}
+
 /// Why a random fill stopped early.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FillShortfall {

@@ -167,6 +167,55 @@ pub struct Scene {
     pub periodic: Option<Periodic>,
     /// Parallel bonds made at the start (`[[bonds]]`): i < j and the law, sorted by (i, j).
     pub bonds: Vec<(u32, u32, crate::physics::bond::BondLaw)>,
+    /// Clumps (`[[clumps]]` templates placed by `particles.clump*`); their members are `spheres[first..first +
+    /// count]`, after every free sphere.
+    pub clumps: Vec<Clump>,
+}
+
+/// A clump at the start of a run: a rigid body whose members are spheres of the scene. Members carry their own
+/// mass and inertia (their energies sum to the clump's) and the clump's mass as inertial mass (what their
+/// contacts' dashpots see, as in PFC).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clump {
+    pub template: String,
+    pub first: usize,
+    pub count: usize,
+    pub mass: f64,
+    /// Principal moments of inertia about the centre of mass.
+    pub principal: Vec3,
+    /// Member centres in the principal frame.
+    pub offsets: Vec<Vec3>,
+    /// Centre of mass, velocity at t = -dt/2, spin, and orientation (principal frame to world).
+    pub position: Vec3,
+    pub velocity: Vec3,
+    pub spin: Vec3,
+    pub orientation: nalgebra::UnitQuaternion<f64>,
+    /// A fixed clump keeps its velocity and spin.
+    pub fixed: bool,
+    pub local_damping: f64,
+}
+
+impl Clump {
+    /// Angular momentum R I R^T w.
+    pub fn angular_momentum(&self) -> Vec3 {
+        let q = &self.orientation;
+        q.transform_vector(
+            &q.inverse_transform_vector(&self.spin)
+                .component_mul(&self.principal),
+        )
+    }
+
+    /// Which clump each sphere belongs to (`u32::MAX`: none); empty without clumps.
+    pub fn membership(clumps: &[Clump], n: usize) -> Vec<u32> {
+        if clumps.is_empty() {
+            return Vec::new();
+        }
+        let mut of = vec![u32::MAX; n];
+        for (c, k) in clumps.iter().enumerate() {
+            of[k.first..k.first + k.count].fill(c as u32);
+        }
+        of
+    }
 }
 
 /// A periodic cell along some axes: positions are kept in [min, max) along them, contacts are between nearest
@@ -524,7 +573,8 @@ impl Resolver<'_> {
         })?;
         let gravity = self.finite3("simulation.gravity", sim.gravity)?;
         let materials = self.materials(&f)?;
-        let (mut spheres, provenance) = self.spheres(&f, &materials, planar)?;
+        let (mut spheres, mut provenance) = self.spheres(&f, &materials, planar)?;
+        let clumps = self.clumps(&f, &materials, planar, &mut spheres, &mut provenance)?;
         let walls = self.walls(&f, &materials, planar.is_some())?;
         let fluid = self.fluid(&f)?;
         let loads = self.loads(&f, spheres.len())?;
@@ -537,7 +587,7 @@ impl Resolver<'_> {
             None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
         };
         let periodic = self.periodic(&f, &mut spheres, skin)?;
-        let bonds = self.bonds(&f, &materials, &spheres, periodic.as_ref(), planar)?;
+        let bonds = self.bonds(&f, &materials, &spheres, periodic.as_ref(), planar, &clumps)?;
 
         // Time step.
         let dt_safety = match sim.dt_safety {
@@ -584,11 +634,24 @@ impl Resolver<'_> {
                 }
             }
         }
+        // A clump member's springs push the clump at its surface: the mass they see is at least
+        // 1 / (1/M + (|d| + r)^2 / I_min), and the member's own inertia bounds the rotation it sees from below.
+        let mut contact_mass: Vec<f64> = spheres.iter().map(|s| s.inertial_mass).collect();
+        for c in &clumps {
+            let i_min = if planar.is_some() {
+                c.principal.z
+            } else {
+                c.principal.min()
+            };
+            for (k, o) in c.offsets.iter().enumerate() {
+                let arm = o.norm() + spheres[c.first + k].radius;
+                contact_mass[c.first + k] = 1.0 / (1.0 / c.mass + arm * arm / i_min);
+            }
+        }
         let dt_crit = spheres
             .iter()
-            .map(|s| {
-                sphere_critical_step(s, &materials, &walls, s.inertial_mass, s.inertia, planar)
-            })
+            .zip(&contact_mass)
+            .map(|(s, &m)| sphere_critical_step(s, &materials, &walls, m, s.inertia, planar))
             .fold(f64::INFINITY, f64::min)
             .min(bond_critical_step(&spheres, &bonds));
         let dt = match explicit_dt {
@@ -642,7 +705,7 @@ impl Resolver<'_> {
             }
             None => DEFAULT_MAX_INITIAL_OVERLAP,
         };
-        self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap)?;
+        self.check_initial_state(&spheres, &provenance, &walls, max_initial_overlap, &clumps)?;
         let output = self.output(&f, steps, dt)?;
         let mut domain =
             match sim.domain {
@@ -706,7 +769,315 @@ impl Resolver<'_> {
             loads,
             periodic,
             bonds,
+            clumps,
         })
+    }
+
+    /// `[[clumps]]` templates and their placements (`particles.clump`, `clump_lattice`, `clump_random`): each
+    /// clump's members are appended to `spheres` (contiguous, after the free spheres) with their provenance.
+    fn clumps(
+        &self,
+        f: &SceneFile,
+        materials: &[Material],
+        planar: Option<f64>,
+        spheres: &mut Vec<SphereInit>,
+        prov: &mut Provenance,
+    ) -> Result<Vec<Clump>, SceneError> {
+        use crate::physics::clump::{Member, mass_properties};
+        use nalgebra::UnitQuaternion;
+        let p = &f.particles;
+        if p.clump.is_empty() && p.clump_lattice.is_empty() && p.clump_random.is_empty() {
+            return Ok(Vec::new());
+        }
+        let sim = &f.simulation;
+        for (on, field, why) in [
+            (
+                sim.density_scaling,
+                "simulation.density_scaling",
+                "is not available with clumps yet",
+            ),
+            (
+                f.fluid.is_some(),
+                "fluid",
+                "drag on clumps is not modelled yet",
+            ),
+            (
+                f.periodic.is_some(),
+                "periodic",
+                "clumps in a periodic cell are not supported yet",
+            ),
+        ] {
+            if on {
+                return Err(self.invalid(field, "set", why));
+            }
+        }
+        // Templates: mass properties, and the bounding radius about the centre of mass.
+        struct Template {
+            name: String,
+            material: usize,
+            radii: Vec<f64>,
+            props: crate::physics::clump::MassProperties,
+            members: Vec<Member>,
+            reach: f64,
+        }
+        let mut templates: Vec<Template> = Vec::new();
+        for (k, c) in f.clumps.iter().enumerate() {
+            let t = format!("clumps[{k}]");
+            if templates.iter().any(|x| x.name == c.name) {
+                return Err(self.invalid(
+                    &format!("{t}.name"),
+                    format!("\"{}\"", c.name),
+                    "defined twice",
+                ));
+            }
+            let material = self.material_index(&format!("{t}.material"), &c.material, materials)?;
+            if c.spheres.is_empty() {
+                return Err(self.invalid(
+                    &format!("{t}.spheres"),
+                    "[]",
+                    "a clump needs at least one sphere",
+                ));
+            }
+            let mut members = Vec::new();
+            for s in &c.spheres {
+                let field = format!("{t}.spheres");
+                let centre = self.finite3(&field, [s[0], s[1], s[2]])?;
+                let r = self.positive(&field, s[3])?;
+                if planar.is_some() && centre.z != 0.0 {
+                    return Err(self.invalid(
+                        &field,
+                        format!("{s:?}"),
+                        "dimension = 2: members lie at z = 0",
+                    ));
+                }
+                let (mass, inertia) = body_mass(materials[material].density, r, planar);
+                members.push(Member {
+                    centre,
+                    radius: r,
+                    mass,
+                    inertia,
+                });
+            }
+            let props = mass_properties(&members, planar.is_some());
+            let reach = props
+                .offsets
+                .iter()
+                .zip(&members)
+                .map(|(o, m)| o.norm() + m.radius)
+                .fold(0.0, f64::max);
+            templates.push(Template {
+                name: c.name.clone(),
+                material,
+                radii: members.iter().map(|m| m.radius).collect(),
+                props,
+                members,
+                reach,
+            });
+        }
+        let template = |field: &str, name: &str| -> Result<usize, SceneError> {
+            templates
+                .iter()
+                .position(|t| t.name == name)
+                .ok_or_else(|| {
+                    let known: Vec<&str> = templates.iter().map(|t| t.name.as_str()).collect();
+                    self.invalid(
+                        field,
+                        format!("\"{name}\""),
+                        format!("no such clump template (defined: {})", known.join(", ")),
+                    )
+                })
+        };
+        let mut clumps = Vec::new();
+        // Place template `k` with its centre of mass at `x`, turned by `turn`.
+        let mut place = |spheres: &mut Vec<SphereInit>,
+                         k: usize,
+                         x: Vec3,
+                         turn: UnitQuaternion<f64>,
+                         velocity: Vec3,
+                         spin: Vec3,
+                         fixed: bool| {
+            let t = &templates[k];
+            let orientation = turn * t.props.axes;
+            let first = spheres.len();
+            for (o, m) in t.props.offsets.iter().zip(&t.members) {
+                let arm = orientation.transform_vector(o);
+                spheres.push(SphereInit {
+                    position: x + arm,
+                    velocity: velocity + spin.cross(&arm),
+                    spin,
+                    radius: m.radius,
+                    material: t.material,
+                    fixed: false,
+                    mass: m.mass,
+                    inertial_mass: t.props.mass,
+                    inertia: m.inertia,
+                });
+            }
+            clumps.push(Clump {
+                template: t.name.clone(),
+                first,
+                count: t.members.len(),
+                mass: t.props.mass,
+                principal: t.props.principal,
+                offsets: t.props.offsets.clone(),
+                position: x,
+                velocity,
+                spin,
+                orientation,
+                fixed,
+                local_damping: materials[t.material].local_damping,
+            });
+            t.radii.len()
+        };
+        let planar_turn = |field: &str, v: Vec3| -> Result<(), SceneError> {
+            if planar.is_some() && (v.x != 0.0 || v.y != 0.0) {
+                return Err(self.invalid(
+                    field,
+                    format!("{:?}", v.as_slice()),
+                    "dimension = 2: turns are about z only",
+                ));
+            }
+            Ok(())
+        };
+        for (i, c) in p.clump.iter().enumerate() {
+            let t = format!("particles.clump[{i}]");
+            let k = template(&format!("{t}.template"), &c.template)?;
+            let rotation = self.finite3(&format!("{t}.rotation"), c.rotation)?;
+            planar_turn(&format!("{t}.rotation"), rotation)?;
+            let g = prov.group(t.clone(), self.at(&t), None);
+            let count = place(
+                spheres,
+                k,
+                self.finite3(&format!("{t}.position"), c.position)?,
+                UnitQuaternion::from_scaled_axis(rotation),
+                self.finite3(&format!("{t}.velocity"), c.velocity)?,
+                self.finite3(&format!("{t}.spin"), c.spin)?,
+                c.fixed,
+            );
+            for m in 0..count {
+                prov.of.push((g, m as u32));
+            }
+        }
+        for (i, l) in p.clump_lattice.iter().enumerate() {
+            let t = format!("particles.clump_lattice[{i}]");
+            let k = template(&format!("{t}.template"), &l.template)?;
+            let origin = self.finite3(&format!("{t}.origin"), l.origin)?;
+            let spacing = self.positive(&format!("{t}.spacing"), l.spacing)?;
+            let mut counts = [0usize; 3];
+            for c in 0..3 {
+                if l.counts[c] <= 0 || (planar.is_some() && c == 2 && l.counts[c] != 1) {
+                    return Err(self.invalid(
+                        &format!("{t}.counts"),
+                        format!("{:?}", l.counts),
+                        "must be three positive integers (in 2D [nx, ny, 1])",
+                    ));
+                }
+                counts[c] = l.counts[c] as usize;
+            }
+            if counts.iter().product::<usize>() * templates[k].radii.len() > MAX_SPHERES {
+                return Err(self.invalid(
+                    &format!("{t}.counts"),
+                    format!("{:?}", l.counts),
+                    format!("more than {MAX_SPHERES} spheres"),
+                ));
+            }
+            let reach = templates[k].reach;
+            if 2.0 * reach > spacing {
+                return Err(self.invalid(
+                    &format!("{t}.spacing"),
+                    spacing,
+                    format!("neighbouring clumps may overlap: need spacing >= the clump's bounding diameter {:e}", 2.0 * reach),
+                ));
+            }
+            let velocity = self.finite3(&format!("{t}.velocity"), l.velocity)?;
+            let mut rng = generate::Stream::new(l.seed);
+            let g = prov.group(t.clone(), self.at(&t), None);
+            let mut member = 0u32;
+            for (mut x, _) in generate::lattice(
+                origin,
+                counts,
+                spacing,
+                0.0,
+                l.seed,
+                &generate::SizeDistribution::Fixed(reach),
+            ) {
+                if planar.is_some() {
+                    x.z = 0.0;
+                }
+                let turn = if l.random_orientation {
+                    generate::random_orientation(&mut rng, planar.is_some())
+                } else {
+                    UnitQuaternion::identity()
+                };
+                for _ in 0..place(spheres, k, x, turn, velocity, Vec3::zeros(), false) {
+                    prov.of.push((g, member));
+                    member += 1;
+                }
+            }
+        }
+        for (i, r) in p.clump_random.iter().enumerate() {
+            let t = format!("particles.clump_random[{i}]");
+            let k = template(&format!("{t}.template"), &r.template)?;
+            let lo = self.finite3(&format!("{t}.box_min"), r.box_min)?;
+            let hi = self.finite3(&format!("{t}.box_max"), r.box_max)?;
+            let reach = templates[k].reach;
+            if (0..3 - planar.is_some() as usize).any(|c| hi[c] - lo[c] <= 2.0 * reach) {
+                return Err(self.invalid(
+                    &format!("{t}.box_max"),
+                    format!("{:?}", r.box_max),
+                    format!("the box must be wider than the clump's bounding diameter {:e} on every axis", 2.0 * reach),
+                ));
+            }
+            if r.count < 0 || r.count as usize * templates[k].radii.len() > MAX_SPHERES {
+                return Err(self.invalid(
+                    &format!("{t}.count"),
+                    r.count,
+                    format!("must be from 0 to {MAX_SPHERES} spheres"),
+                ));
+            }
+            if r.max_attempts <= 0 {
+                return Err(self.invalid(
+                    &format!("{t}.max_attempts"),
+                    r.max_attempts,
+                    "must be positive",
+                ));
+            }
+            let velocity = self.finite3(&format!("{t}.velocity"), r.velocity)?;
+            let sites = generate::random_fill(
+                lo,
+                hi,
+                r.count as usize,
+                &generate::SizeDistribution::Fixed(reach),
+                r.seed,
+                r.max_attempts as usize,
+                planar.is_some(),
+            )
+            .map_err(|s| {
+                self.invalid(
+                    &format!("{t}.count"),
+                    r.count,
+                    format!(
+                        "only {} of {} clumps fit after {} attempts (bounding spheres fill {:.3} of the box); enlarge the box or lower count",
+                        s.placed, s.requested, r.max_attempts, s.packing_fraction
+                    ),
+                )
+            })?;
+            let mut rng = generate::Stream::new(r.seed ^ 0x0C1D);
+            let g = prov.group(t.clone(), self.at(&t), None);
+            let mut member = 0u32;
+            for (x, _) in sites {
+                let turn = if r.random_orientation {
+                    generate::random_orientation(&mut rng, planar.is_some())
+                } else {
+                    UnitQuaternion::identity()
+                };
+                for _ in 0..place(spheres, k, x, turn, velocity, Vec3::zeros(), false) {
+                    prov.of.push((g, member));
+                    member += 1;
+                }
+            }
+        }
+        Ok(clumps)
     }
 
     /// `[[bonds]]`: every pair with surfaces within `gap` at the start (nearest images in a periodic cell), both
@@ -719,7 +1090,14 @@ impl Resolver<'_> {
         spheres: &[SphereInit],
         periodic: Option<&Periodic>,
         planar: Option<f64>,
+        clumps: &[Clump],
     ) -> Result<Vec<(u32, u32, crate::physics::bond::BondLaw)>, SceneError> {
+        let clump_of = Clump::membership(clumps, spheres.len());
+        let same_clump = |i: u32, j: u32| {
+            !clump_of.is_empty()
+                && clump_of[i as usize] != u32::MAX
+                && clump_of[i as usize] == clump_of[j as usize]
+        };
         let mut out: std::collections::BTreeMap<(u32, u32), crate::physics::bond::BondLaw> =
             Default::default();
         for (k, b) in f.bonds.iter().enumerate() {
@@ -742,7 +1120,10 @@ impl Resolver<'_> {
             let mut grid = crate::cpu::broad_phase::CellGrid::periodic(periodic.copied());
             grid.rebuild(&p, &r, 0.0);
             for (i, j) in grid.pairs(&p, &r) {
-                if allowed[spheres[i as usize].material] && allowed[spheres[j as usize].material] {
+                if allowed[spheres[i as usize].material]
+                    && allowed[spheres[j as usize].material]
+                    && !same_clump(i, j)
+                {
                     out.insert((i, j), law);
                 }
             }
@@ -1486,7 +1867,9 @@ impl Resolver<'_> {
         prov: &Provenance,
         walls: &[Wall],
         max_overlap: f64,
+        clumps: &[Clump],
     ) -> Result<(), SceneError> {
+        let clump_of = Clump::membership(clumps, spheres.len());
         for (i, s) in spheres.iter().enumerate() {
             for w in walls {
                 let d = (s.position - w.point).dot(&w.normal);
@@ -1511,6 +1894,13 @@ impl Resolver<'_> {
         for (i, j) in
             crate::cpu::broad_phase::CellGrid::build(&positions, &radii).pairs(&positions, &radii)
         {
+            // Members of one clump overlap by design.
+            if !clump_of.is_empty()
+                && clump_of[i as usize] != u32::MAX
+                && clump_of[i as usize] == clump_of[j as usize]
+            {
+                continue;
+            }
             let (a, b) = (&spheres[i as usize], &spheres[j as usize]);
             let overlap = a.radius + b.radius - (a.position - b.position).norm();
             let allowed = max_overlap * a.radius.min(b.radius);

@@ -24,6 +24,69 @@ pub struct SceneFile {
     /// Parallel bonds made at the start between near spheres.
     #[serde(default)]
     pub bonds: Vec<BondSection>,
+    /// Clump templates (rigid groups of spheres), placed by `particles.clump*`.
+    #[serde(default)]
+    pub clumps: Vec<ClumpSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClumpSection {
+    pub name: String,
+    pub material: String,
+    /// Members as [x, y, z, radius] in the template's frame [m].
+    pub spheres: Vec<[f64; 4]>,
+}
+
+/// One clump: the template's centre of mass goes to `position`, turned by `rotation`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClumpPlacement {
+    pub template: String,
+    pub position: [f64; 3],
+    /// Rotation vector (axis times angle [rad]) applied to the template.
+    #[serde(default)]
+    pub rotation: [f64; 3],
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    #[serde(default)]
+    pub fixed: bool,
+}
+
+/// Clumps on a lattice (one per site, at its centre of mass).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClumpLatticeSection {
+    pub template: String,
+    pub origin: [f64; 3],
+    pub counts: [i64; 3],
+    pub spacing: f64,
+    #[serde(default)]
+    pub random_orientation: bool,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+/// Clumps placed at random in a box (their bounding spheres never overlap), randomly turned by default.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClumpRandomSection {
+    pub template: String,
+    pub box_min: [f64; 3],
+    pub box_max: [f64; 3],
+    pub count: i64,
+    #[serde(default = "default_true")]
+    pub random_orientation: bool,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default = "default_attempts")]
+    pub max_attempts: i64,
+    #[serde(default)]
+    pub velocity: [f64; 3],
 }
 
 #[derive(Debug, Deserialize)]
@@ -177,6 +240,12 @@ pub struct ParticlesSection {
     pub lattice: Vec<LatticeSection>,
     #[serde(default)]
     pub random: Vec<RandomSection>,
+    #[serde(default)]
+    pub clump: Vec<ClumpPlacement>,
+    #[serde(default)]
+    pub clump_lattice: Vec<ClumpLatticeSection>,
+    #[serde(default)]
+    pub clump_random: Vec<ClumpRandomSection>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1,0 +1,44 @@
+//! Stage `clumps` (`shaders/clumps.wgsl`): the clumps' rigid-body step, `clump_velocities` after
+//! `integrate_velocities` and `clump_positions` after `advance_positions`. CPU twin: `cpu::clumps`, the law
+//! `physics::clump`. Built only for scenes with clumps.
+use super::GpuError;
+use super::kernel::{Slot, Stage};
+
+pub const SLOTS: [Slot; 12] = [
+    Slot::Uniform,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::Read,
+    Slot::Read,
+    Slot::Read,
+    Slot::ReadWrite,
+    Slot::Read,
+    Slot::Read,
+];
+pub const ENTRIES: [&str; 2] = ["clump_velocities", "clump_positions"];
+
+pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
+    Stage::new_in(
+        device,
+        "clumps",
+        features.precision,
+        &SLOTS,
+        &ENTRIES,
+        &features.constants("clumps"),
+    )
+}
+
+/// The clumps' member ranges (n + 1 offsets into the spheres) and each member's centre in its clump's
+/// principal frame, in sphere order from the first member.
+pub fn members(clumps: &[crate::scene::Clump]) -> (Vec<u32>, Vec<[f64; 4]>) {
+    let mut first: Vec<u32> = clumps.iter().map(|c| c.first as u32).collect();
+    first.push(clumps.last().map_or(0, |c| (c.first + c.count) as u32));
+    let offsets = clumps
+        .iter()
+        .flat_map(|c| c.offsets.iter().map(|o| [o.x, o.y, o.z, 0.0]))
+        .collect();
+    (first, offsets)
+}
