@@ -200,8 +200,8 @@ formats = []
 
 /// A frictionless sphere falls at speed v onto the end of a resting dumbbell (gravity off, elastic contact):
 /// with the arm (a, 0, r) from the centre, 1/m* = 1/m + 1/M + a^2/I_t and the impulse J = 2 v m*, the sphere
-/// leaves at -v + J/m, the dumbbell at -J/M with spin a J / I_t about y; within 0.5 % on every engine (the
-/// dumbbell turns by 2e-4 rad during the contact, which the hand calculation ignores).
+/// leaves at -v + J/m, the dumbbell at -J/M with spin a J / I_t about y; within 0.5 % on every engine (measured
+/// 2.7e-4, 1e-5, 1e-5: the dumbbell turns a little during the contact, which the hand calculation ignores).
 #[test]
 fn an_impact_on_a_dumbbell_transfers_the_impulse_computed_by_hand() {
     let (r, a, v) = (0.01f64, 0.015f64, 0.5f64);
@@ -273,7 +273,7 @@ formats = []
 /// spheres, thrown onto the floor at 1 m/s: the f32 kernels' forces and moments within 1e-4 of the reference's
 /// after 300 steps (the first bodies on the floor); through the collisions that follow f32 trajectories part
 /// from the reference as for spheres (the same scene with one-sphere clumps parts by 1e-5 m in 1000 steps), so the
-/// f64 kernels are compared there: within 1e-8 after 2500 steps (measured 4.5e-10). Members of one clump are never in contact, and
+/// f64 kernels are compared there: within 1e-8 after 2500 steps (measured 4.5e-10, torques 9.4e-10). Members of one clump are never in contact, and
 /// after 3000 steps every clump is still rigid (member distances kept to 1e-14 m on the CPU, 2e-9 m on the GPU:
 /// its members' f32 offsets). Local damping is left out: its sign switch turns rounding into jumps of the force.
 #[test]
