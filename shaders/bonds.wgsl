@@ -1,7 +1,7 @@
-// Stage `bonds`: PFC's linear parallel bonds, after `forces` and before `integrate`: each sphere gathers its own
+// Stage `bonds`: PFC's linear parallel bonds and contact bonds, after `forces` and before `integrate`: each sphere gathers its own
 // bonds (a fixed per-sphere list made at the start) and adds their forces and moments; every bond is computed in the
 // canonical orientation (lower id = body i) from the state both of its entries hold, so both partners agree on it
-// and on when it breaks. Rust: `gpu::bonds` (CPU twin: `cpu::contacts::bond_forces`, law `physics::bond`).
+// and on when it breaks. Rust: `gpu::bonds` (CPU twin: `cpu::contacts::bond_forces`, laws `physics::bond`).
 //! include shared/params.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -32,6 +32,9 @@ fn bond_carry(v: vec3<real>, n: vec3<real>) -> vec3<real> {
     }
     return p * (m / pn);
 }
+
+// Set on a partner id: a contact bond (Rust `gpu::bonds::CONTACT_BOND`).
+const CONTACT_BOND: u32 = 0x80000000u;
 
 struct BondOutcome {
     shear: vec3<real>,
@@ -70,6 +73,20 @@ fn parallel_bond(a: vec4<real>, b: vec4<real>, shear_before: vec3<real>, normal_
     return BondOutcome(fs, fn_, mb + n * mt, broken, energy);
 }
 
+// Twin of Rust `physics::bond::contact_bond` (law row a = kn, ks, tensile, shear force): the contact glued,
+// incremental normal and shear forces without slip.
+fn contact_bond(a: vec4<real>, shear_before: vec3<real>, normal_before: real, n: vec3<real>, velocity: vec3<real>, dt: real) -> BondOutcome {
+    let un = dot(velocity, n);
+    let fn_ = normal_before - a.x * un * dt;
+    let fs = bond_carry(shear_before, n) - (velocity - n * un) * (a.y * dt);
+    var energy = fn_ * fn_ / (2.0 * a.x);
+    if (a.y > 0.0) {
+        energy = energy + dot(fs, fs) / (2.0 * a.y);
+    }
+    let broken = -fn_ > a.z || length(fs) > a.w;
+    return BondOutcome(fs, fn_, vec3<real>(0.0), broken, energy);
+}
+
 @compute @workgroup_size(64)
 fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
     let me = thread_index(gid);
@@ -87,7 +104,8 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
             d.y = d.y + 1.0;
             continue;
         }
-        let other = bond_partners[k];
+        let entry = bond_partners[k];
+        let other = entry & ~CONTACT_BOND;
         let i = min(me, other);
         let j = max(me, other);
         let pi_ = pos[i];
@@ -99,7 +117,12 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
         let arm_i = pi_.w + 0.5 * gap;
         let arm_j = pj.w + 0.5 * gap;
         let u = (vel[j].xyz + cross(spin[j].xyz, -n * arm_j)) - (vel[i].xyz + cross(spin[i].xyz, n * arm_i));
-        let o = parallel_bond(bond_laws[2u * k], bond_laws[2u * k + 1u], s0.xyz, s0.w, s1.xyz, pi_.w, pj.w, n, u, spin[j].xyz - spin[i].xyz, dt);
+        var o: BondOutcome;
+        if ((entry & CONTACT_BOND) != 0u) {
+            o = contact_bond(bond_laws[2u * k], s0.xyz, s0.w, n, u, dt);
+        } else {
+            o = parallel_bond(bond_laws[2u * k], bond_laws[2u * k + 1u], s0.xyz, s0.w, s1.xyz, pi_.w, pj.w, n, u, spin[j].xyz - spin[i].xyz, dt);
+        }
         if (o.broken) {
             bond_state[2u * k] = vec4<real>(0.0);
             bond_state[2u * k + 1u] = vec4<real>(0.0);

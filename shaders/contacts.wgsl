@@ -21,6 +21,11 @@
 @group(0) @binding(11) var<storage, read> pos_lo: array<vec4<real>>;
 // With CLUMPS: each sphere's clump (0xffffffff: none); members of one clump never touch. Else a stand-in.
 @group(0) @binding(12) var<storage, read> clump_of: array<u32>;
+// With CONTACT_BONDS: the bond lists (`shaders/bonds.wgsl`); a pair glued by an intact contact bond is the bond's,
+// not a contact. Else stand-ins.
+@group(0) @binding(13) var<storage, read> bond_offsets: array<u32>;
+@group(0) @binding(14) var<storage, read> bond_partners: array<u32>;
+@group(0) @binding(15) var<storage, read> bond_state: array<vec4<real>>;
 
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
 // stand-ins (Rust `gpu::Features`).
@@ -29,6 +34,17 @@ override HISTORY: bool = true;
 override ROLLING: bool = false;
 // Scenes with clumps (Rust `gpu::Features::clumps`).
 override CLUMPS: bool = false;
+// Scenes with contact bonds (Rust `gpu::Features::contact_bonds`).
+override CONTACT_BONDS: bool = false;
+
+fn glued(i: u32, j: u32) -> bool {
+    for (var k = bond_offsets[i]; k < bond_offsets[i + 1u]; k = k + 1u) {
+        if (bond_partners[k] == (j | 0x80000000u)) {
+            return bond_state[2u * k + 1u].w > 0.5;
+        }
+    }
+    return false;
+}
 
 fn touching(i: u32, j: u32) -> bool {
     if (CLUMPS && clump_of[i] != 0xffffffffu && clump_of[i] == clump_of[j]) {
@@ -38,7 +54,7 @@ fn touching(i: u32, j: u32) -> bool {
     let b = pos[j];
     let d = separation(a.xyz, pos_lo[i].xyz, b.xyz, pos_lo[j].xyz);
     let reach = a.w + b.w;
-    return dot(d, d) < reach * reach;
+    return dot(d, d) < reach * reach && !(CONTACT_BONDS && glued(i, j));
 }
 
 // Visits the partners of sphere i cell by cell; writes them from `write_at` when `write` is set.

@@ -337,3 +337,116 @@ shear_strength = 2.0e6
         "{err}"
     );
 }
+
+/// PFC's contact bond (`kind = "contact"`): the contact glued with the materials' kn = ks = 1e3 N/m, strengths in
+/// newtons. The same pair pulled apart breaks when the tension kn v t reaches N_c, sheared when ks (3v) t reaches
+/// S_c (no slip before: touching at zero overlap, an ordinary contact could carry no shear at all); within 1 % on
+/// every engine.
+#[test]
+fn a_contact_bonded_pair_breaks_at_its_force_strengths() {
+    let (k, n_c, s_c, v) = (1.0e3, 1.0e-3, 2.0e-3, 1.0e-3);
+    let contact = |text: String| {
+        text.replace(
+            "normal_stiffness = 1.0e12\nshear_stiffness = 4.0e11\ntensile_strength = 1.0e6\nshear_strength = 2.0e6",
+            &format!("kind = \"contact\"\ntensile_strength = {n_c:e}\nshear_strength = {s_c:e}"),
+        )
+        .replace("ks = 1.0e3", "ks = 1.0e3\nfriction = 0.5")
+    };
+    let cases = [
+        (
+            "tension",
+            contact(pair([v, 0.0, 0.0], [0.0; 3])),
+            n_c / (k * v),
+        ),
+        (
+            "shear",
+            contact(pair([0.0, 3.0 * v, 0.0], [0.0; 3])),
+            s_c / (k * 3.0 * v),
+        ),
+    ];
+    assert!(cases[0].1.contains("kind = \"contact\""));
+    for kind in kinds() {
+        for (name, text, expected) in &cases {
+            let t = break_time(text, kind);
+            eprintln!(
+                "{kind:?} contact bond {name}: broke at {t:.5e} s, hand calculation {expected:.5e} s"
+            );
+            assert!(
+                (t / expected - 1.0).abs() < 0.01,
+                "{kind:?} {name}: {t} against {expected}"
+            );
+        }
+    }
+}
+
+/// Bonds made later (`step`): a sphere thrown at a fixed one bounces off (restitution 1), unless a contact bond
+/// made at a step during the impact glues it — it then stays within its largest overlap of touching. No bond
+/// exists before that step, one after; on every engine.
+#[test]
+fn a_contact_bond_made_during_an_impact_keeps_the_pair_together() {
+    let text = |bond_step: Option<u64>| {
+        let bonds = bond_step.map_or(String::new(), |n| {
+            format!(
+                "[[bonds]]\nkind = \"contact\"\nstep = {n}\ngap = 0.0\ntensile_strength = 1.0\nshear_strength = 1.0\n"
+            )
+        });
+        format!(
+            r#"
+[simulation]
+duration = 3.0e-3
+dt = 2.0e-7
+
+[[materials]]
+name = "rock"
+density = 2600.0
+model = "linear"
+kn = 1.0e3
+ks = 1.0e3
+
+[[particles.sphere]]
+position = [0.0, 0.0, 0.0]
+radius = 1.0e-3
+material = "rock"
+fixed = true
+
+[[particles.sphere]]
+position = [2.1e-3, 0.0, 0.0]
+radius = 1.0e-3
+material = "rock"
+velocity = [-0.1, 0.0, 0.0]
+
+{bonds}
+[output]
+every = 100000
+formats = []
+"#
+        )
+    };
+    // Contact from 1.0 ms for about 0.33 ms; the bond is made at 1.15 ms.
+    let step = 5750;
+    for kind in kinds() {
+        for bonded in [false, true] {
+            let (_dir, s) = scene_text(&text(bonded.then_some(step)));
+            let mut e = engine(&s, kind);
+            let mut distance = 0.0;
+            for k in 0..=s.steps {
+                e.step_one().unwrap();
+                if bonded && (k == step - 1 || k == step) {
+                    let o = e.observe(false).unwrap();
+                    assert_eq!(o.stats.bonds, usize::from(k == step), "{kind:?} step {k}");
+                }
+                if k == s.steps {
+                    let o = e.observe(true).unwrap();
+                    distance = (o.spheres[1].position - o.spheres[0].position).norm();
+                }
+                e.step_two();
+            }
+            eprintln!("{kind:?} bonded {bonded}: final distance {distance:.6e} m");
+            if bonded {
+                assert!((distance - 2.0e-3).abs() < 1.2e-5, "{kind:?}: {distance}");
+            } else {
+                assert!(distance > 2.1e-3, "{kind:?}: {distance}");
+            }
+        }
+    }
+}

@@ -41,8 +41,9 @@ fn resumed_run_is_bitwise_identical() {
     }
 }
 
-/// Clumps (their centres, momenta and orientations) and parallel bonds between them (their forces, moments and
-/// breaks) are in the checkpoint too: two bonded columns of clumps knocked over resume bitwise.
+/// Clumps (their centres, momenta and orientations) and bonds between them (their forces, moments and breaks,
+/// and contact bonds made at a later step) are in the checkpoint too: two bonded columns of clumps knocked over
+/// resume bitwise.
 #[test]
 fn resumed_run_with_clumps_and_bonds_is_bitwise_identical() {
     let tmp = tempfile::tempdir().unwrap();
@@ -81,6 +82,13 @@ normal_stiffness = 1.0e10
 shear_stiffness = 4.0e9
 tensile_strength = 3.0e5
 shear_strength = 3.0e5
+
+[[bonds]]
+kind = "contact"
+step = 1000
+gap = 4.0e-3
+tensile_strength = 0.05
+shear_strength = 0.05
 
 [[walls.plane]]
 point = [0.0, 0.0, 0.0]
@@ -145,7 +153,10 @@ fn resumes_identically(
             "contacts with history at the checkpoint"
         );
         assert_eq!(s.clumps.len(), scene.clumps.len());
-        assert_eq!(s.bonds.len(), scene.bonds.len());
+        assert!(
+            s.bonds.len() >= scene.bonds.len(),
+            "bonds made later are kept"
+        );
     }
     // Damage what comes after the checkpoint, so that the resumed part must write it again.
     std::fs::write(

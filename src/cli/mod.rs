@@ -459,8 +459,22 @@ pub fn describe(s: &Scene) -> String {
             p.lengths().as_slice()
         );
     }
-    if !s.bonds.is_empty() {
-        out += &format!("bonds        {} parallel bonds\n", s.bonds.len());
+    if !s.bonds.is_empty() || !s.bond_rules.is_empty() {
+        use crate::physics::bond::BondKind;
+        let contact = s
+            .bonds
+            .iter()
+            .filter(|b| b.2.kind == BondKind::Contact)
+            .count();
+        out += &format!(
+            "bonds        {} parallel and {} contact bonds at the start",
+            s.bonds.len() - contact,
+            contact
+        );
+        for r in &s.bond_rules {
+            out += &format!(", {:?} bonds made at step {}", r.law.kind, r.step);
+        }
+        out += "\n";
     }
     if !s.clumps.is_empty() {
         let members: usize = s.clumps.iter().map(|c| c.count).sum();

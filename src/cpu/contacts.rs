@@ -6,6 +6,7 @@
 use super::{CHUNK, ContactStats, CpuEngine, Spheres};
 use crate::Vec3;
 use crate::physics::PairLaw;
+use crate::physics::bond::BondKind;
 use crate::physics::contact::{
     ContactGeometry, ContactOutcome, ContactState, contact_force, rolling_resistance,
 };
@@ -243,9 +244,18 @@ impl CpuEngine {
             let d = s.position[j] - s.position[i];
             cell.map_or(d, |c| c.min_image(d))
         };
+        // A pair glued by an intact contact bond is the bond's, not a contact (`bond_forces`).
+        let glued: Vec<(u32, u32)> = self
+            .bonds
+            .iter()
+            .filter(|b| b.intact && b.law.kind == BondKind::Contact)
+            .map(|b| (b.i, b.j))
+            .collect();
         for &(i, j) in &self.neighbours {
             let reach = s.radius[i as usize] + s.radius[j as usize];
-            if separation(i as usize, j as usize).norm_squared() < reach * reach {
+            if separation(i as usize, j as usize).norm_squared() < reach * reach
+                && (glued.is_empty() || glued.binary_search(&(i, j)).is_err())
+            {
                 // Without friction no contact has a history to carry.
                 let (state, was) = if self.friction {
                     old.take((i, j), &mut released)
@@ -417,8 +427,8 @@ impl CpuEngine {
         totals
     }
 
-    /// Parallel bonds: each intact bond in parallel (`physics::bond::parallel_bond`), then summed per sphere in
-    /// bond order; a bond past its strength breaks for good and its energy is released.
+    /// Bonds: each intact bond in parallel (`physics::bond::parallel_bond`, `contact_bond`), then summed per
+    /// sphere in bond order; a bond past its strength breaks for good and its energy is released.
     fn bond_forces(&mut self, totals: &mut ForceTotals) {
         if self.bonds.is_empty() {
             return;
@@ -450,15 +460,20 @@ impl CpuEngine {
                     arm_i,
                     arm_j,
                 );
-                let o = crate::physics::bond::parallel_bond(
-                    &b.law,
-                    &b.state,
-                    (s.radius[i], s.radius[j]),
-                    n,
-                    u,
-                    s.spin[j] - s.spin[i],
-                    dt,
-                );
+                let o = match b.law.kind {
+                    BondKind::Parallel => crate::physics::bond::parallel_bond(
+                        &b.law,
+                        &b.state,
+                        (s.radius[i], s.radius[j]),
+                        n,
+                        u,
+                        s.spin[j] - s.spin[i],
+                        dt,
+                    ),
+                    BondKind::Contact => {
+                        crate::physics::bond::contact_bond(&b.law, &b.state, n, u, dt)
+                    }
+                };
                 Some((o, n, arm_i, arm_j))
             })
             .collect();

@@ -148,8 +148,11 @@ pub struct CpuEngine {
     applied: Vec<(Vec3, Vec3)>,
     /// The periodic cell, if any.
     pub(crate) periodic: Option<crate::scene::Periodic>,
-    /// Parallel bonds (empty without `[[bonds]]`).
+    /// Bonds, sorted by (i, j) (empty without `[[bonds]]`).
     pub bonds: Vec<Bond>,
+    /// `[[bonds]]` tables still to apply (by step), and the scene they need.
+    bond_rules: Vec<crate::scene::BondRule>,
+    scene: Option<std::sync::Arc<Scene>>,
     /// 2D: discs in the plane z = 0 (velocity z and spin x, y held at zero).
     pub(crate) planar: bool,
     /// Clumps (empty without), and each sphere's clump (`u32::MAX`: none; empty without clumps).
@@ -239,17 +242,23 @@ impl CpuEngine {
             planar: scene.thickness.is_some(),
             clumps: scene.clumps.iter().map(clumps::ClumpBody::new).collect(),
             clump_of: crate::scene::Clump::membership(&scene.clumps, scene.spheres.len()),
-            bonds: scene
-                .bonds
-                .iter()
-                .map(|&(i, j, law)| Bond {
-                    i,
-                    j,
-                    law,
-                    state: Default::default(),
-                    intact: true,
-                })
-                .collect(),
+            bonds: {
+                let p: Vec<Vec3> = scene.spheres.iter().map(|b| b.position).collect();
+                scene
+                    .bonds
+                    .iter()
+                    .map(|b| Bond {
+                        i: b.0,
+                        j: b.1,
+                        law: b.2,
+                        state: scene.bond_start(b, &p),
+                        intact: true,
+                    })
+                    .collect()
+            },
+            bond_rules: scene.bond_rules.clone(),
+            // Only a scene that makes bonds later keeps a copy (for its radii, materials and clumps).
+            scene: (!scene.bond_rules.is_empty()).then(|| std::sync::Arc::new(scene.clone())),
             fluid: scene
                 .fluid
                 .filter(|f| f.drag != crate::physics::fluid::DragLaw::None),
@@ -281,6 +290,10 @@ impl CpuEngine {
         for w in &mut self.walls {
             w.at(self.time);
         }
+        while self.bond_rules.first().is_some_and(|r| r.step <= self.step) {
+            let rule = self.bond_rules.remove(0);
+            self.make_bonds(&rule);
+        }
         let released = self.detect_contacts();
         let forces = self.compute_forces();
         let inc = self.integrate_velocities()?;
@@ -308,6 +321,27 @@ impl CpuEngine {
             boundary_work: c.boundary_work - 0.5 * self.increments.boundary_work,
         };
         self.check_balance()
+    }
+
+    /// Bond the pairs `rule` picks at the current positions; pairs already bonded keep their bond.
+    fn make_bonds(&mut self, rule: &crate::scene::BondRule) {
+        let Some(scene) = self.scene.clone() else {
+            return;
+        };
+        let p = &self.spheres.position;
+        let fresh = scene.bonds_by_rule(rule, p);
+        let mut all: std::collections::BTreeMap<(u32, u32), Bond> =
+            self.bonds.drain(..).map(|b| ((b.i, b.j), b)).collect();
+        for b in fresh {
+            all.entry((b.0, b.1)).or_insert(Bond {
+                i: b.0,
+                j: b.1,
+                law: b.2,
+                state: scene.bond_start(&b, p),
+                intact: true,
+            });
+        }
+        self.bonds = all.into_values().collect();
     }
 
     /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt, and the orientation likewise; the clock advances.
@@ -445,9 +479,31 @@ impl CpuEngine {
                 .bonds
                 .iter()
                 .map(|b| {
-                    let (sh, m) = (b.state.shear, b.state.moment);
+                    let (sh, m, l) = (b.state.shear, b.state.moment, &b.law);
                     let intact = if b.intact { 1.0 } else { 0.0 };
-                    [b.state.normal, sh.x, sh.y, sh.z, m.x, m.y, m.z, intact]
+                    let kind = match l.kind {
+                        crate::physics::bond::BondKind::Parallel => 0.0,
+                        crate::physics::bond::BondKind::Contact => 1.0,
+                    };
+                    [
+                        b.i as f64,
+                        b.j as f64,
+                        b.state.normal,
+                        sh.x,
+                        sh.y,
+                        sh.z,
+                        m.x,
+                        m.y,
+                        m.z,
+                        intact,
+                        kind,
+                        l.kn,
+                        l.ks,
+                        l.tensile_strength,
+                        l.shear_strength,
+                        l.radius_multiplier,
+                        l.thickness,
+                    ]
                 })
                 .collect(),
             rolling: self
@@ -544,14 +600,19 @@ impl CpuEngine {
         if self.periodic.is_some() && st.image.len() == n {
             self.spheres.image.clone_from(&st.image);
         }
-        if st.clumps.len() != self.clumps.len() || st.bonds.len() != self.bonds.len() {
+        if st.clumps.len() != self.clumps.len() {
             return Err(format!(
-                "the checkpoint holds {} clumps and {} bonds, the scene {} and {}",
+                "the checkpoint holds {} clumps, the scene {}",
                 st.clumps.len(),
-                st.bonds.len(),
                 self.clumps.len(),
-                self.bonds.len()
             ));
+        }
+        if st
+            .bonds
+            .iter()
+            .any(|r| r[0] as usize >= n || r[1] as usize >= n)
+        {
+            return Err("a bond names a sphere the scene does not have".into());
         }
         for (c, r) in self.clumps.iter_mut().zip(&st.clumps) {
             let v = |k: usize| Vec3::new(r[3 * k], r[3 * k + 1], r[3 * k + 2]);
@@ -561,14 +622,39 @@ impl CpuEngine {
                 r[15], r[12], r[13], r[14],
             ));
         }
-        for (b, r) in self.bonds.iter_mut().zip(&st.bonds) {
-            b.state = crate::physics::bond::BondState {
-                normal: r[0],
-                shear: Vec3::new(r[1], r[2], r[3]),
-                moment: Vec3::new(r[4], r[5], r[6]),
-            };
-            b.intact = r[7] > 0.5;
-        }
+        // The bonds made so far, and the tables still to come.
+        self.bonds = st
+            .bonds
+            .iter()
+            .map(|r| Bond {
+                i: r[0] as u32,
+                j: r[1] as u32,
+                state: crate::physics::bond::BondState {
+                    normal: r[2],
+                    shear: Vec3::new(r[3], r[4], r[5]),
+                    moment: Vec3::new(r[6], r[7], r[8]),
+                },
+                intact: r[9] > 0.5,
+                law: crate::physics::bond::BondLaw {
+                    kind: if r[10] > 0.5 {
+                        crate::physics::bond::BondKind::Contact
+                    } else {
+                        crate::physics::bond::BondKind::Parallel
+                    },
+                    kn: r[11],
+                    ks: r[12],
+                    tensile_strength: r[13],
+                    shear_strength: r[14],
+                    radius_multiplier: r[15],
+                    thickness: r[16],
+                },
+            })
+            .collect();
+        self.bond_rules = self
+            .scene
+            .as_ref()
+            .map_or(Vec::new(), |s| s.bond_rules.clone());
+        self.bond_rules.retain(|r| r.step >= st.step);
         // The rolling moments sit beside the contacts (zero when the checkpoint has none).
         self.rolling_moments.clear();
         self.wall_rolling.clear();

@@ -3,7 +3,7 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 13] = [
+pub const SLOTS: [Slot; 16] = [
     Slot::Uniform,
     Slot::Read,
     Slot::Read,
@@ -17,11 +17,14 @@ pub const SLOTS: [Slot; 13] = [
     Slot::ReadWrite,
     Slot::Read,
     Slot::Read,
+    Slot::Read,
+    Slot::Read,
+    Slot::Read,
 ];
 pub const ENTRIES: [&str; 2] = ["contacts_count", "contacts_fill"];
 
 /// The contacts stage; without friction it carries no history (HISTORY = false); with clumps it skips pairs
-/// within a clump (CLUMPS).
+/// within a clump (CLUMPS), with contact bonds pairs glued by an intact one (CONTACT_BONDS).
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
     Stage::new_in(
         device,

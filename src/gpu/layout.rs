@@ -109,7 +109,15 @@ impl From<&crate::physics::PairLaw> for GpuLaw {
 pub fn bond_law_rows(l: &crate::physics::bond::BondLaw) -> [[f64; 4]; 2] {
     [
         [l.kn, l.ks, l.tensile_strength, l.shear_strength],
-        [l.radius_multiplier, l.thickness, 0.0, 0.0],
+        [
+            l.radius_multiplier,
+            l.thickness,
+            match l.kind {
+                crate::physics::bond::BondKind::Parallel => 0.0,
+                crate::physics::bond::BondKind::Contact => 1.0,
+            },
+            0.0,
+        ],
     ]
 }
 

@@ -182,6 +182,10 @@ const MEMBER: u32 = 1 << 30;
 pub struct GpuEngine {
     ctx: GpuContext,
     bonds: Option<Bonds>,
+    /// `[[bonds]]` tables made later in the run (by step) and the scene they need; None without.
+    later_bonds: Option<(std::sync::Arc<Scene>, Vec<crate::scene::BondRule>)>,
+    /// A one-row stand-in for the bond lists `contacts` binds while there are no bonds.
+    bond_standin: wgpu::Buffer,
     clumps: Option<Clumps>,
     n: u32,
     cells: u32,
@@ -318,6 +322,9 @@ impl GpuEngine {
             applied: own.applied,
             periodic: own.periodic,
             bonds: own.bonds,
+            contact_bonds: own.contact_bonds,
+            clumps: own.clumps,
+            planar: own.planar,
             ..features
         };
         let precision = features.precision;
@@ -566,6 +573,7 @@ impl GpuEngine {
             forces: forces::stage(device, features, record)?,
             integrate: integrate::stage(device, features)?,
         };
+        let bond_standin = buffer(device, "bond_standin", MIN_BUFFER);
         let mut engine = GpuEngine {
             groups: Self::make_groups(
                 device,
@@ -579,6 +587,7 @@ impl GpuEngine {
                 &wall_history,
                 &tables,
                 &record_out,
+                [&bond_standin; 3],
                 n,
                 cells,
             ),
@@ -630,6 +639,8 @@ impl GpuEngine {
             },
             replays: 0,
             bonds: None,
+            later_bonds: None,
+            bond_standin,
             clumps: None,
         };
         if !scene.clumps.is_empty() {
@@ -671,32 +682,17 @@ impl GpuEngine {
             });
         }
         if !scene.bonds.is_empty() {
-            let dev = &engine.ctx.device;
-            let (offsets, partners, laws) = bonds::lists(n, &scene.bonds);
-            let law_rows: Vec<[f64; 4]> = laws.iter().flat_map(layout::bond_law_rows).collect();
-            let state_rows: Vec<[f64; 4]> = (0..partners.len())
-                .flat_map(|_| [[0.0; 4], [0.0, 0.0, 0.0, 1.0]])
+            let p: Vec<Vec3> = s.iter().map(|b| b.position).collect();
+            let made: Vec<_> = scene
+                .bonds
+                .iter()
+                .map(|b| (b.0, b.1, b.2, scene.bond_start(b, &p), true))
                 .collect();
-            let offsets = buffer_init(dev, "bond_offsets", bytemuck::cast_slice(&offsets));
-            let partners = buffer_init(dev, "bond_partners", bytemuck::cast_slice(&partners));
-            let law_buf = buffer_init(dev, "bond_laws", &precision.pack(&law_rows));
-            let state = buffer_init(dev, "bond_state", &precision.pack(&state_rows));
-            let diag = buffer(dev, "bond_diag", row * n as u64);
-            let stage = bonds::stage(dev, features)?;
-            let group = Self::bond_group(
-                dev,
-                &stage,
-                &engine.params_buf,
-                &engine.spheres,
-                [&offsets, &partners, &law_buf, &state, &diag],
-            );
-            engine.bonds = Some(Bonds {
-                stage,
-                group,
-                buffers: [offsets, partners, law_buf],
-                state,
-                diag,
-            });
+            engine.install_bonds(&made)?;
+        }
+        if !scene.bond_rules.is_empty() {
+            engine.later_bonds =
+                Some((std::sync::Arc::new(scene.clone()), scene.bond_rules.clone()));
         }
         engine.backup.buffers = engine
             .backup_sources()
@@ -754,6 +750,7 @@ impl GpuEngine {
         wall_history: &wgpu::Buffer,
         tables: &wgpu::Buffer,
         record: &wgpu::Buffer,
+        [bond_offsets, bond_partners, bond_state]: [&wgpu::Buffer; 3],
         n: usize,
         cells: u32,
     ) -> Groups {
@@ -775,6 +772,9 @@ impl GpuEngine {
                     status,
                     &s.pos_lo,
                     &s.clump_of,
+                    bond_offsets,
+                    bond_partners,
+                    bond_state,
                 ],
             )
         };
@@ -841,6 +841,11 @@ impl GpuEngine {
     }
 
     fn rebuild_groups(&mut self) {
+        let standin = &self.bond_standin;
+        let bond_lists = match &self.bonds {
+            Some(b) => [&b.buffers[0], &b.buffers[1], &b.state],
+            None => [standin; 3],
+        };
         self.groups = Self::make_groups(
             &self.ctx.device,
             &self.stages,
@@ -853,6 +858,7 @@ impl GpuEngine {
             &self.wall_history,
             &self.tables,
             &self.record_out,
+            bond_lists,
             self.n as usize,
             self.cells,
         );
@@ -866,6 +872,155 @@ impl GpuEngine {
                 [offsets, partners, laws, &b.state, &b.diag],
             );
         }
+    }
+
+    /// Make the bond lists, their stage and buffers from `made` (i < j, law, state, intact), and rebind what
+    /// reads them (the backup mirrors too: the bond state is part of a step's state).
+    #[allow(clippy::type_complexity)]
+    fn install_bonds(
+        &mut self,
+        made: &[(
+            u32,
+            u32,
+            crate::physics::bond::BondLaw,
+            crate::physics::bond::BondState,
+            bool,
+        )],
+    ) -> Result<(), GpuError> {
+        let precision = self.features.precision;
+        let l = bonds::lists(self.n as usize, made);
+        self.install_bond_bytes([
+            bytemuck::cast_slice(&l.offsets),
+            bytemuck::cast_slice(&l.partners),
+            &precision.pack(&l.laws),
+            &precision.pack(&l.states),
+        ])
+    }
+
+    /// `install_bonds` from the buffers' bytes (offsets, partners, laws, state), as a checkpoint holds them.
+    fn install_bond_bytes(
+        &mut self,
+        [offsets, partners, laws, state]: [&[u8]; 4],
+    ) -> Result<(), GpuError> {
+        let precision = self.features.precision;
+        let dev = &self.ctx.device;
+        let offsets = buffer_init(dev, "bond_offsets", offsets);
+        let partners = buffer_init(dev, "bond_partners", partners);
+        let law_buf = buffer_init(dev, "bond_laws", laws);
+        let state = buffer_init(dev, "bond_state", state);
+        let diag = buffer(dev, "bond_diag", precision.row() * self.n as u64);
+        let stage = match self.bonds.take() {
+            Some(b) => b.stage,
+            None => bonds::stage(dev, self.features)?,
+        };
+        let group = Self::bond_group(
+            dev,
+            &stage,
+            &self.params_buf,
+            &self.spheres,
+            [&offsets, &partners, &law_buf, &state, &diag],
+        );
+        self.bonds = Some(Bonds {
+            stage,
+            group,
+            buffers: [offsets, partners, law_buf],
+            state,
+            diag,
+        });
+        self.rebuild_groups();
+        self.backup.buffers = self
+            .backup_sources()
+            .iter()
+            .map(|b| self.mirror(b))
+            .collect();
+        self.backup.due = true;
+        Ok(())
+    }
+
+    /// At a `[[bonds]]` table's step: read the positions and the bonds so far back, add the table's bonds
+    /// (pairs already bonded keep theirs) and install the lists. One round trip per table.
+    fn apply_bond_rules(&mut self) -> Result<(), GpuError> {
+        let Some((scene, rules)) = self.later_bonds.take() else {
+            return Ok(());
+        };
+        let (due, rest): (Vec<_>, Vec<_>) = rules.into_iter().partition(|r| r.step <= self.step);
+        if due.is_empty() {
+            self.later_bonds = Some((scene, rest));
+            return Ok(());
+        }
+        self.check(false)?;
+        let s = &self.spheres;
+        let (pos, pos_lo) = (s.pos.clone(), s.pos_lo.clone());
+        let mut bufs = vec![&pos, &pos_lo];
+        let old = self.bonds.as_ref().map(|b| {
+            (
+                b.buffers[0].clone(),
+                b.buffers[1].clone(),
+                b.buffers[2].clone(),
+                b.state.clone(),
+            )
+        });
+        if let Some(o) = &old {
+            bufs.extend([&o.0, &o.1, &o.2, &o.3]);
+        }
+        let raw = self.read(&bufs)?;
+        let precision = self.features.precision;
+        let (hi, lo) = (precision.unpack(&raw[0]), precision.unpack(&raw[1]));
+        let v3 = |a: &[f64; 4]| Vec3::new(a[0], a[1], a[2]);
+        let p: Vec<Vec3> = (0..self.n as usize)
+            .map(|i| v3(&hi[i]) + v3(&lo[i]))
+            .collect();
+        // The bonds so far, from the entry of their lower sphere.
+        let mut all: std::collections::BTreeMap<(u32, u32), _> = Default::default();
+        if old.is_some() {
+            let offsets: &[u32] = bytemuck::cast_slice(&raw[2]);
+            let partners: &[u32] = bytemuck::cast_slice(&raw[3]);
+            let (laws, states) = (precision.unpack(&raw[4]), precision.unpack(&raw[5]));
+            for i in 0..self.n as usize {
+                for k in offsets[i] as usize..offsets[i + 1] as usize {
+                    let j = partners[k] & !bonds::CONTACT_BOND;
+                    if j as usize <= i {
+                        continue;
+                    }
+                    let (a, b) = (laws[2 * k], laws[2 * k + 1]);
+                    let law = crate::physics::bond::BondLaw {
+                        kind: if b[2] > 0.5 {
+                            crate::physics::bond::BondKind::Contact
+                        } else {
+                            crate::physics::bond::BondKind::Parallel
+                        },
+                        kn: a[0],
+                        ks: a[1],
+                        tensile_strength: a[2],
+                        shear_strength: a[3],
+                        radius_multiplier: b[0],
+                        thickness: b[1],
+                    };
+                    let (s0, s1) = (states[2 * k], states[2 * k + 1]);
+                    let state = crate::physics::bond::BondState {
+                        normal: s0[3],
+                        shear: v3(&s0),
+                        moment: v3(&s1),
+                    };
+                    all.insert((i as u32, j), (law, state, s1[3] > 0.5));
+                }
+            }
+        }
+        for rule in &due {
+            for b in scene.bonds_by_rule(rule, &p) {
+                all.entry((b.0, b.1))
+                    .or_insert_with(|| (b.2, scene.bond_start(&b, &p), true));
+            }
+        }
+        let made: Vec<_> = all
+            .into_iter()
+            .map(|((i, j), (law, st, intact))| (i, j, law, st, intact))
+            .collect();
+        self.install_bonds(&made)?;
+        if !rest.is_empty() {
+            self.later_bonds = Some((scene, rest));
+        }
+        Ok(())
     }
 
     /// The bind group of the `bonds` stage.
@@ -899,7 +1054,13 @@ impl GpuEngine {
             ("status", self.status.clone()),
         ];
         if let Some(b) = &self.bonds {
-            state.push(("bond_state", b.state.clone()));
+            // The lists too: tables applied later in the run change them.
+            state.extend([
+                ("bond_offsets", b.buffers[0].clone()),
+                ("bond_partners", b.buffers[1].clone()),
+                ("bond_laws", b.buffers[2].clone()),
+                ("bond_state", b.state.clone()),
+            ]);
         }
         if let Some(c) = &self.clumps {
             state.push(("clump_state", c.state.clone()));
@@ -1389,6 +1550,10 @@ impl GpuEngine {
 
 impl Engine for GpuEngine {
     fn step_one(&mut self) -> Result<(), EngineError> {
+        if self.later_bonds.is_some() {
+            self.apply_bond_rules()
+                .map_err(|e| EngineError::Gpu(e.to_string()))?;
+        }
         self.encode_step_one();
         Ok(())
     }
@@ -1612,6 +1777,25 @@ impl Engine for GpuEngine {
         self.submit();
         if st.capacity > self.params.capacity {
             self.grow(st.capacity);
+        }
+        // The bonds as they were then (tables applied later may have added some), and the tables still to come.
+        let saved = |name: &str| {
+            st.buffers
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, w)| bytemuck::cast_slice::<u32, u8>(w))
+        };
+        if let (Some(o), Some(p), Some(l), Some(b)) = (
+            saved("bond_offsets"),
+            saved("bond_partners"),
+            saved("bond_laws"),
+            saved("bond_state"),
+        ) {
+            self.install_bond_bytes([o, p, l, b])
+                .map_err(|e| e.to_string())?;
+        }
+        if let Some((_, rules)) = &mut self.later_bonds {
+            rules.retain(|r| r.step >= st.step);
         }
         let (names, buffers) = self.state_buffers_at(st.parity);
         if names.len() != st.buffers.len() {

@@ -160,6 +160,8 @@ pub struct Features {
     pub planar: bool,
     /// Clumps (the `clumps` stage and its buffers; `contacts` skips pairs within a clump).
     pub clumps: bool,
+    /// Contact bonds (`contacts` skips the pairs they glue).
+    pub contact_bonds: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -181,9 +183,15 @@ impl Features {
             drag: scene.fluid.map(|f| f.drag).unwrap_or_default(),
             applied: !scene.loads.is_empty(),
             periodic: scene.periodic.is_some(),
-            bonds: !scene.bonds.is_empty(),
+            bonds: !scene.bonds.is_empty() || !scene.bond_rules.is_empty(),
             planar: scene.thickness.is_some(),
             clumps: !scene.clumps.is_empty(),
+            contact_bonds: scene
+                .bonds
+                .iter()
+                .map(|b| b.2.kind)
+                .chain(scene.bond_rules.iter().map(|r| r.law.kind))
+                .any(|k| k == crate::physics::bond::BondKind::Contact),
             precision: Precision::F32,
         }
     }
@@ -206,6 +214,7 @@ impl Features {
         bonds: false,
         planar: false,
         clumps: false,
+        contact_bonds: false,
         precision: Precision::F32,
     };
 
@@ -225,6 +234,7 @@ impl Features {
                 ("ROLLING", b(self.rolling)),
                 ("PERIODIC", b(self.periodic)),
                 ("CLUMPS", b(self.clumps)),
+                ("CONTACT_BONDS", b(self.contact_bonds)),
             ],
             "clumps" => vec![("APPLIED", b(self.applied)), ("PLANAR", b(self.planar))],
             "bonds" => vec![("PERIODIC", b(self.periodic))],
@@ -268,6 +278,7 @@ impl Features {
                         bonds: applied,
                         planar: applied,
                         clumps: applied,
+                        contact_bonds: applied,
                         precision: Precision::F32,
                     });
                 }

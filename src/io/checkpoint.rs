@@ -75,9 +75,10 @@ pub struct CpuState {
     /// Per clump: centre, velocity, angular momentum, spin (3 each) and orientation (i, j, k, w).
     #[serde(default)]
     pub clumps: Vec<[f64; 16]>,
-    /// Per parallel bond: normal force, shear force (3), moment (3), 1 while intact.
+    /// Per bond: i, j; normal force, shear force (3), moment (3), 1 while intact; its law: kind (0 parallel,
+    /// 1 contact), kn, ks, tensile and shear strength, radius multiplier, thickness.
     #[serde(default)]
-    pub bonds: Vec<[f64; 8]>,
+    pub bonds: Vec<[f64; 17]>,
     /// Cumulative dissipation and boundary work.
     pub cumulative: Energies,
     pub initial_total: Option<f64>,

@@ -1,16 +1,29 @@
 //! PFC's linear parallel bond: a cement patch of radius R = lambda min(R1, R2) between two bodies, in parallel with
 //! their contact, carrying force and moment through normal and shear stiffnesses per unit area; it breaks when the
 //! largest normal stress sigma = -Fn/A + |Mb| R/I or shear stress tau = |Fs|/A + |Mt| R/J exceeds its strength.
-//! WGSL twin: `parallel_bond` in `shaders/bonds.wgsl`.
+//! PFC's contact bond glues the contact itself (`contact_bond`). WGSL twins: `parallel_bond`, `contact_bond` in
+//! `shaders/bonds.wgsl`.
 use crate::Vec3;
+
+/// Which cement a bond is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BondKind {
+    /// PFC's linear parallel bond: a cement patch beside the contact (stiffness per area, strengths in Pa).
+    #[default]
+    Parallel,
+    /// PFC's contact bond: the contact itself glued (the contact's kn, ks; no slip, tension allowed; strengths
+    /// in N); once broken the pair is an ordinary frictional contact.
+    Contact,
+}
 
 /// A bond's stiffness and strength.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BondLaw {
-    /// Normal and shear stiffness per unit area [Pa/m].
+    pub kind: BondKind,
+    /// Parallel: normal and shear stiffness per unit area [Pa/m]; contact: the contact's springs [N/m].
     pub kn: f64,
     pub ks: f64,
-    /// Tensile and shear strength [Pa].
+    /// Parallel: tensile and shear strength [Pa]; contact: the largest tension and shear force [N].
     pub tensile_strength: f64,
     pub shear_strength: f64,
     /// Bond radius over the smaller body radius.
@@ -129,11 +142,109 @@ pub fn parallel_bond(
     }
 }
 
+/// One step of a contact bond: the contact glued, with the contact's springs. Normal force (compression
+/// positive, tension allowed) and shear force grow incrementally, dFn = -kn u_n dt and dFs = -ks u_t dt (the shear
+/// force carried into the new tangent plane), without slip; it breaks when the tension exceeds `tensile_strength`
+/// or the shear force `shear_strength` (forces). A bond starts from `bond_start`. `sigma`, `tau` report
+/// the tension and the shear force [N]; no moment.
+pub fn contact_bond(
+    law: &BondLaw,
+    before: &BondState,
+    normal: Vec3,
+    velocity: Vec3,
+    dt: f64,
+) -> BondOutcome {
+    let un = velocity.dot(&normal);
+    let fn_ = before.normal - law.kn * un * dt;
+    let fs = carry(before.shear, normal) - (velocity - normal * un) * (law.ks * dt);
+    let (sigma, tau) = (-fn_, fs.norm());
+    let strain_energy = fn_ * fn_ / (2.0 * law.kn)
+        + if law.ks > 0.0 {
+            fs.norm_squared() / (2.0 * law.ks)
+        } else {
+            0.0
+        };
+    let broken = sigma > law.tensile_strength || tau > law.shear_strength;
+    let state = if broken {
+        BondState::default()
+    } else {
+        BondState {
+            normal: fn_,
+            shear: fs,
+            moment: Vec3::zeros(),
+        }
+    };
+    BondOutcome {
+        state,
+        force_on_j: normal * state.normal + state.shear,
+        moment_on_j: Vec3::zeros(),
+        sigma,
+        tau,
+        broken,
+        strain_energy,
+    }
+}
+
+/// A bond's state when it is made between spheres overlapping by `overlap` (negative: a gap): a parallel bond
+/// forms stress-free; a contact bond takes over the contact's normal force kn * overlap (zero across a gap, so
+/// it forms stress-free there).
+pub fn bond_start(law: &BondLaw, overlap: f64) -> BondState {
+    match law.kind {
+        BondKind::Parallel => BondState::default(),
+        BondKind::Contact => BondState {
+            normal: law.kn * overlap.max(0.0),
+            ..BondState::default()
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    #[test]
+    fn a_contact_bond_holds_tension_without_slip_until_its_strength() {
+        let law = BondLaw {
+            kind: BondKind::Contact,
+            kn: 1e4,
+            ks: 4e3,
+            tensile_strength: 1.005,
+            shear_strength: 2.002,
+            radius_multiplier: 1.0,
+            thickness: 0.0,
+        };
+        let n = Vec3::x();
+        // Made at an overlap of 10 um: the contact's 0.1 N. Pulled apart at 1 m/s in steps of 1 us: 0.01 N
+        // less per step, tension from step 10, broken when it passes 1.005 N (step 110).
+        let mut st = bond_start(&law, 10e-6);
+        assert_eq!(st.normal, 0.1);
+        for k in 0..200 {
+            let o = contact_bond(&law, &st, n, Vec3::x(), 1e-6);
+            if o.broken {
+                assert_eq!(k, 110, "broke at step {k}");
+                break;
+            }
+            assert!((o.force_on_j.x - (0.1 - 0.01 * (k + 1) as f64)).abs() < 1e-12);
+            st = o.state;
+        }
+        // Sheared at 1 m/s: 1.6 N after 400 steps (no Coulomb limit), broken past 2.002 N (step 500).
+        let mut st = bond_start(&law, 0.0);
+        for k in 0..600 {
+            let o = contact_bond(&law, &st, n, Vec3::y(), 1e-6);
+            if k == 399 {
+                assert!((o.force_on_j.y + 1.6).abs() < 1e-9 && !o.broken);
+            }
+            if o.broken {
+                assert_eq!(k, 500, "broke at step {k}");
+                return;
+            }
+            st = o.state;
+        }
+        panic!("never broke");
+    }
+
     const LAW: BondLaw = BondLaw {
+        kind: BondKind::Parallel,
         kn: 1e12,
         ks: 4e11,
         tensile_strength: 1e6,

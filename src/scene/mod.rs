@@ -165,11 +165,90 @@ pub struct Scene {
     pub loads: Vec<(usize, Vec3, Vec3)>,
     /// The periodic cell (`[periodic]`), if any.
     pub periodic: Option<Periodic>,
-    /// Parallel bonds made at the start (`[[bonds]]`): i < j and the law, sorted by (i, j).
+    /// Bonds made at the start (`[[bonds]]` at step 0): i < j and the law, sorted by (i, j).
     pub bonds: Vec<(u32, u32, crate::physics::bond::BondLaw)>,
+    /// `[[bonds]]` tables made later in the run, by step; the engines apply them (`Scene::bonds_by_rule`).
+    pub bond_rules: Vec<BondRule>,
     /// Clumps (`[[clumps]]` templates placed by `particles.clump*`); their members are `spheres[first..first +
     /// count]`, after every free sphere.
     pub clumps: Vec<Clump>,
+}
+
+/// A `[[bonds]]` table: bond every pair (not of one clump) with both materials allowed whose surfaces are closer
+/// than `gap` at `step`; a contact bond takes the pair's contact springs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BondRule {
+    pub step: u64,
+    pub gap: f64,
+    /// By material index.
+    pub allowed: Vec<bool>,
+    pub law: crate::physics::bond::BondLaw,
+}
+
+impl Scene {
+    /// The state a bond between spheres i and j at `positions` starts from (`physics::bond::bond_start`).
+    pub fn bond_start(
+        &self,
+        (i, j, law): &(u32, u32, crate::physics::bond::BondLaw),
+        positions: &[Vec3],
+    ) -> crate::physics::bond::BondState {
+        let (i, j) = (*i as usize, *j as usize);
+        let d = positions[j] - positions[i];
+        let d = self.periodic.map_or(d, |c| c.min_image(d));
+        let overlap = self.spheres[i].radius + self.spheres[j].radius - d.norm();
+        crate::physics::bond::bond_start(law, overlap)
+    }
+
+    /// The bonds `rule` makes between spheres at `positions` (radii and materials the scene's), i < j, sorted.
+    pub fn bonds_by_rule(
+        &self,
+        rule: &BondRule,
+        positions: &[Vec3],
+    ) -> Vec<(u32, u32, crate::physics::bond::BondLaw)> {
+        bonds_by_rule(
+            rule,
+            &self.spheres,
+            positions,
+            self.periodic.as_ref(),
+            &self.clumps,
+            &self.materials,
+        )
+    }
+}
+
+fn bonds_by_rule(
+    rule: &BondRule,
+    spheres: &[SphereInit],
+    positions: &[Vec3],
+    periodic: Option<&Periodic>,
+    clumps: &[Clump],
+    materials: &[Material],
+) -> Vec<(u32, u32, crate::physics::bond::BondLaw)> {
+    use crate::physics::bond::BondKind;
+    let clump_of = Clump::membership(clumps, spheres.len());
+    let same_clump = |i: u32, j: u32| {
+        !clump_of.is_empty()
+            && clump_of[i as usize] != u32::MAX
+            && clump_of[i as usize] == clump_of[j as usize]
+    };
+    let r: Vec<f64> = spheres.iter().map(|s| s.radius + 0.5 * rule.gap).collect();
+    let mut grid = crate::cpu::broad_phase::CellGrid::periodic(periodic.copied());
+    grid.rebuild(positions, &r, 0.0);
+    let mut out = Vec::new();
+    for (i, j) in grid.pairs(positions, &r) {
+        let (a, b) = (spheres[i as usize].material, spheres[j as usize].material);
+        if !(rule.allowed[a] && rule.allowed[b]) || same_clump(i, j) {
+            continue;
+        }
+        let mut law = rule.law;
+        if law.kind == BondKind::Contact
+            && let ContactModel::Linear { kn, ks } = mix(&materials[a], &materials[b], false).model
+        {
+            (law.kn, law.ks) = (kn, ks);
+        }
+        out.push((i, j, law));
+    }
+    out
 }
 
 /// A clump at the start of a run: a rigid body whose members are spheres of the scene. Members carry their own
@@ -587,7 +666,8 @@ impl Resolver<'_> {
             None => DEFAULT_SKIN_FRACTION * 2.0 * r_max,
         };
         let periodic = self.periodic(&f, &mut spheres, skin)?;
-        let bonds = self.bonds(&f, &materials, &spheres, periodic.as_ref(), planar, &clumps)?;
+        let (bonds, bond_rules) =
+            self.bonds(&f, &materials, &spheres, periodic.as_ref(), planar, &clumps)?;
 
         // Time step.
         let dt_safety = match sim.dt_safety {
@@ -769,6 +849,7 @@ impl Resolver<'_> {
             loads,
             periodic,
             bonds,
+            bond_rules,
             clumps,
         })
     }
@@ -1080,9 +1161,10 @@ impl Resolver<'_> {
         Ok(clumps)
     }
 
-    /// `[[bonds]]`: every pair with surfaces within `gap` at the start (nearest images in a periodic cell), both
-    /// of whose materials are listed (any, when none are), gets a parallel bond; a later table's law replaces an
-    /// earlier one's for a pair both would bond.
+    /// `[[bonds]]`: the rules, and the bonds of those at step 0 (every pair with surfaces within `gap`, nearest
+    /// images in a periodic cell, both of whose materials are listed — any, when none are — and not of one clump);
+    /// a later table's law replaces an earlier one's for a pair both would bond.
+    #[allow(clippy::type_complexity)]
     fn bonds(
         &self,
         f: &SceneFile,
@@ -1091,44 +1173,107 @@ impl Resolver<'_> {
         periodic: Option<&Periodic>,
         planar: Option<f64>,
         clumps: &[Clump],
-    ) -> Result<Vec<(u32, u32, crate::physics::bond::BondLaw)>, SceneError> {
-        let clump_of = Clump::membership(clumps, spheres.len());
-        let same_clump = |i: u32, j: u32| {
-            !clump_of.is_empty()
-                && clump_of[i as usize] != u32::MAX
-                && clump_of[i as usize] == clump_of[j as usize]
-        };
-        let mut out: std::collections::BTreeMap<(u32, u32), crate::physics::bond::BondLaw> =
-            Default::default();
+    ) -> Result<
+        (
+            Vec<(u32, u32, crate::physics::bond::BondLaw)>,
+            Vec<BondRule>,
+        ),
+        SceneError,
+    > {
+        use crate::physics::bond::{BondKind, BondLaw};
+        let mut out: std::collections::BTreeMap<(u32, u32), BondLaw> = Default::default();
+        let mut later = Vec::new();
         for (k, b) in f.bonds.iter().enumerate() {
             let t = |x: &str| format!("bonds[{k}].{x}");
-            let law = crate::physics::bond::BondLaw {
-                kn: self.positive(&t("normal_stiffness"), b.normal_stiffness)?,
-                ks: self.positive(&t("shear_stiffness"), b.shear_stiffness)?,
+            let kind = match b.kind.as_str() {
+                "parallel" => BondKind::Parallel,
+                "contact" => BondKind::Contact,
+                other => {
+                    return Err(self.invalid(
+                        &t("kind"),
+                        format!("\"{other}\""),
+                        "must be \"parallel\" or \"contact\"",
+                    ));
+                }
+            };
+            let (kn, ks) = match kind {
+                BondKind::Parallel => {
+                    let need = |field: &str, v: Option<f64>| {
+                        let v = v.ok_or_else(|| {
+                            self.invalid(&t(field), "(missing)", "a parallel bond needs it [Pa/m]")
+                        })?;
+                        self.positive(&t(field), v)
+                    };
+                    (
+                        need("normal_stiffness", b.normal_stiffness)?,
+                        need("shear_stiffness", b.shear_stiffness)?,
+                    )
+                }
+                BondKind::Contact => {
+                    for (field, v) in [
+                        ("normal_stiffness", b.normal_stiffness),
+                        ("shear_stiffness", b.shear_stiffness),
+                    ] {
+                        if let Some(v) = v {
+                            return Err(self.invalid(
+                                &t(field),
+                                v,
+                                "a contact bond has the contact's stiffness (the materials' kn, ks)",
+                            ));
+                        }
+                    }
+                    if let Some(m) = materials
+                        .iter()
+                        .find(|m| !matches!(m.model, MaterialModel::Linear { .. }))
+                    {
+                        return Err(self.invalid(
+                            &t("kind"),
+                            "\"contact\"",
+                            format!(
+                                "PFC's contact bond belongs to the linear model; material \"{}\" is not linear",
+                                m.name
+                            ),
+                        ));
+                    }
+                    (0.0, 0.0)
+                }
+            };
+            if b.step < 0 {
+                return Err(self.invalid(&t("step"), b.step, "must be zero or a positive step"));
+            }
+            let law = BondLaw {
+                kind,
+                kn,
+                ks,
                 tensile_strength: self.positive(&t("tensile_strength"), b.tensile_strength)?,
                 shear_strength: self.positive(&t("shear_strength"), b.shear_strength)?,
                 radius_multiplier: self.positive(&t("radius_multiplier"), b.radius_multiplier)?,
                 thickness: planar.unwrap_or(0.0),
             };
-            let gap = self.non_negative(&t("gap"), b.gap)?;
             let mut allowed = vec![b.materials.is_empty(); materials.len()];
             for name in &b.materials {
                 allowed[self.material_index(&t("materials"), name, materials)?] = true;
             }
+            let rule = BondRule {
+                step: b.step as u64,
+                gap: self.non_negative(&t("gap"), b.gap)?,
+                allowed,
+                law,
+            };
+            if rule.step > 0 {
+                later.push(rule);
+                continue;
+            }
             let p: Vec<Vec3> = spheres.iter().map(|s| s.position).collect();
-            let r: Vec<f64> = spheres.iter().map(|s| s.radius + 0.5 * gap).collect();
-            let mut grid = crate::cpu::broad_phase::CellGrid::periodic(periodic.copied());
-            grid.rebuild(&p, &r, 0.0);
-            for (i, j) in grid.pairs(&p, &r) {
-                if allowed[spheres[i as usize].material]
-                    && allowed[spheres[j as usize].material]
-                    && !same_clump(i, j)
-                {
-                    out.insert((i, j), law);
-                }
+            for (i, j, l) in bonds_by_rule(&rule, spheres, &p, periodic, clumps, materials) {
+                out.insert((i, j), l);
             }
         }
-        Ok(out.into_iter().map(|((i, j), l)| (i, j, l)).collect())
+        later.sort_by_key(|r| r.step);
+        Ok((
+            out.into_iter().map(|((i, j), l)| (i, j, l)).collect(),
+            later,
+        ))
     }
 
     /// `[periodic]`: the axes and the cell, and every sphere wrapped into it. The cell must hold three of the
@@ -2047,7 +2192,11 @@ fn bond_critical_step(
         return f64::INFINITY;
     }
     let mut k = vec![(0.0, 0.0); spheres.len()];
-    for &(i, j, law) in bonds {
+    // A contact bond has the contact's springs, already in the spheres' own steps.
+    for &(i, j, law) in bonds
+        .iter()
+        .filter(|b| b.2.kind == crate::physics::bond::BondKind::Parallel)
+    {
         let r = law.radius_multiplier * spheres[i as usize].radius.min(spheres[j as usize].radius);
         let (area, inertia, _) = crate::physics::bond::bond_section(r, law.thickness);
         for b in [i as usize, j as usize] {

@@ -92,7 +92,13 @@ pub struct ClumpRandomSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BondSection {
-    /// Bond every pair whose surfaces are closer than this at the start [m] (overlapping pairs included).
+    /// "parallel" (PFC's linear parallel bond) or "contact" (PFC's contact bond).
+    #[serde(default = "default_parallel")]
+    pub kind: String,
+    /// The step at which the bonds are made (from the positions then).
+    #[serde(default)]
+    pub step: i64,
+    /// Bond every pair whose surfaces are closer than this [m] (overlapping pairs included).
     #[serde(default)]
     pub gap: f64,
     /// Only pairs whose two materials are both among these (default: every material).
@@ -101,16 +107,20 @@ pub struct BondSection {
     /// Bond radius over the smaller sphere's radius (PFC's lambda).
     #[serde(default = "default_one")]
     pub radius_multiplier: f64,
-    /// Normal and shear stiffness per unit area [Pa/m].
-    pub normal_stiffness: f64,
-    pub shear_stiffness: f64,
-    /// Tensile and shear strength [Pa].
+    /// Parallel bonds: normal and shear stiffness per unit area [Pa/m] (a contact bond has the contact's).
+    pub normal_stiffness: Option<f64>,
+    pub shear_stiffness: Option<f64>,
+    /// Tensile and shear strength: parallel [Pa], contact [N].
     pub tensile_strength: f64,
     pub shear_strength: f64,
 }
 
 fn default_one() -> f64 {
     1.0
+}
+
+fn default_parallel() -> String {
+    "parallel".into()
 }
 
 #[derive(Debug, Deserialize)]
