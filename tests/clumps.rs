@@ -457,3 +457,29 @@ position = [0.0, 0.0, 0.0]
         assert!(e.contains(field) && e.contains("clumps.toml"), "{to}: {e}");
     }
 }
+
+/// A scene without clumps or bonds pays for neither: no `clumps` or `bonds` stage, the clump-id buffer a one-row
+/// stand-in, no clump or bond state on the CPU; one with them builds both.
+#[test]
+fn scenes_without_clumps_or_bonds_allocate_none_of_their_buffers() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = common::load(dir.path(), "scenes/checks/box_damped.toml", &[]);
+    let cpu = wgdem::cpu::CpuEngine::new(&plain);
+    assert!(cpu.clumps.is_empty() && cpu.bonds.is_empty());
+    let (_d, clumped) =
+        scene_text(&std::fs::read_to_string(common::repo("scenes/clumps_pour.toml")).unwrap());
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let ctx = || wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let g = wgdem::gpu::GpuEngine::new(&plain, ctx()).unwrap();
+        let (stages, ids) = g.optional_stages();
+        assert!(
+            stages.is_empty() && ids <= 32,
+            "{b:?}: {stages:?}, {ids} B of clump ids"
+        );
+        let g = wgdem::gpu::GpuEngine::new(&clumped, ctx()).unwrap();
+        let (stages, ids) = g.optional_stages();
+        assert_eq!(stages, ["clumps"], "{b:?}");
+        assert_eq!(ids, 4 * clumped.spheres.len() as u64);
+    }
+}

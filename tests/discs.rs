@@ -300,3 +300,78 @@ fn out_of_plane_input_is_refused_with_the_field_named() {
         .to_string();
     assert!(e.contains("simulation.thickness"), "{e}");
 }
+
+/// Clumps of discs (PFC2D's clumps): a two-disc template poured in 2D turns about z only (its inertia about z is
+/// the members' own m r^2 / 2 plus m d^2), stays in the plane exactly on every engine, and the GPU's forces follow
+/// the reference's within 1e-4 while the first bodies land (f32), within 1e-8 through the collisions (f64).
+#[test]
+fn clumps_of_discs_stay_in_the_plane_and_match_the_reference() {
+    let text = pour().replace(
+        "[[particles.random]]",
+        r#"[[clumps]]
+name = "pair"
+material = "glass"
+spheres = [[0.0, 0.0, 0.0, 0.0012], [0.0018, 0.0, 0.0, 0.0009]]
+
+[[particles.clump_random]]
+template = "pair"
+box_min = [0.0, 0.08, 0.0]
+box_max = [0.05, 0.1, 0.0]
+count = 25
+velocity = [0.0, -0.5, 0.0]
+
+[[particles.random]]"#,
+    );
+    let (_dir, scene) = scene_text(&text);
+    assert_eq!(scene.clumps.len(), 25);
+    let c = &scene.clumps[0];
+    let m = |r: f64| 2500.0 * std::f64::consts::PI * r * r;
+    let (m1, m2) = (m(0.0012), m(0.0009));
+    let d = 0.0018;
+    let izz =
+        0.5 * m1 * 0.0012f64.powi(2) + 0.5 * m2 * 0.0009f64.powi(2) + m1 * m2 / (m1 + m2) * d * d;
+    assert!(
+        (c.principal.z / izz - 1.0).abs() < 1e-12,
+        "{} vs {izz}",
+        c.principal.z
+    );
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let ctx = || wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
+        let mut gpu = wgdem::gpu::GpuEngine::new(&scene, ctx()).unwrap();
+        let (f, t) = forces_after(&mut cpu, &mut gpu, 100);
+        eprintln!("{b:?} f32: clumps of discs, forces {f:.2e}, torques {t:.2e} of the largest");
+        assert!(f < 1e-4 && t < 1e-4, "{b:?}: forces {f}, torques {t}");
+        // Through the collisions f32 parts from the reference (as in 3D): the f64 kernels where there are some.
+        if ctx().has_f64() {
+            let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
+            let p = wgdem::gpu::shader::Precision::F64;
+            let mut gpu = wgdem::gpu::GpuEngine::with_precision(&scene, ctx(), p).unwrap();
+            let (f, t) = forces_after(&mut cpu, &mut gpu, 1000);
+            eprintln!("{b:?} f64: forces {f:.2e}, torques {t:.2e} after 1000 steps");
+            assert!(f < 1e-8 && t < 1e-8, "{b:?}: forces {f}, torques {t}");
+        }
+    }
+    for kind in kinds() {
+        let mut e = engine(&scene, kind);
+        for _ in 0..2000 {
+            e.step_one().unwrap();
+            e.step_two();
+        }
+        e.step_one().unwrap();
+        let o = e.observe(true).unwrap();
+        assert!(
+            o.stats.contacts > 50,
+            "{kind:?}: {} contacts",
+            o.stats.contacts
+        );
+        for s in &o.spheres {
+            assert_eq!(
+                [s.position.z, s.velocity.z, s.spin.x, s.spin.y],
+                [0.0; 4],
+                "{kind:?}"
+            );
+        }
+    }
+}

@@ -1350,6 +1350,19 @@ impl GpuEngine {
             + 2 * u32::from(self.clumps.is_some())
     }
 
+    /// The stages built only for scenes that need them ("bonds", "clumps"), and the bytes of the per-sphere
+    /// buffers they add to the core stages (the clump ids `contacts` reads; a one-row stand-in without clumps).
+    pub fn optional_stages(&self) -> (Vec<&'static str>, u64) {
+        let mut v = Vec::new();
+        if self.bonds.is_some() {
+            v.push("bonds");
+        }
+        if self.clumps.is_some() {
+            v.push("clumps");
+        }
+        (v, self.spheres.clump_of.size())
+    }
+
     /// Device memory of the engine's buffers [bytes].
     pub fn memory_bytes(&self) -> u64 {
         let s = &self.spheres;
