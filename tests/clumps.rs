@@ -411,6 +411,76 @@ formats = []
     }
 }
 
+/// A fixed clump is a body of prescribed motion: a dumbbell held still is hit by a frictionless sphere, which
+/// rebounds elastically at its own speed (within 0.5 %) while the dumbbell's members keep zero velocity exactly;
+/// its energy is not counted (as for fixed spheres). On every engine.
+#[test]
+fn a_fixed_clump_keeps_its_motion_and_reflects_a_sphere() {
+    let v = 0.5f64;
+    let text = format!(
+        r#"
+[simulation]
+duration = 0.0004
+dt = 5.0e-7
+
+[[materials]]
+name = "rock"
+density = 2650.0
+model = "linear"
+kn = 1.0e7
+ks = 4.0e6
+
+{DUMBBELL}
+[[particles.clump]]
+template = "dumbbell"
+position = [0.0, 0.0, 0.0]
+fixed = true
+
+[[particles.sphere]]
+position = [0.015, 0.0, 0.0201]
+radius = 0.01
+material = "rock"
+velocity = [0.0, 0.0, -{v}]
+
+[output]
+every = 100000
+formats = []
+"#
+    );
+    let (_dir, scene) = scene_text(&text);
+    assert!(scene.spheres[1].fixed && scene.spheres[2].fixed);
+    for kind in kinds() {
+        let mut e = engine(&scene, kind);
+        let mut o = None;
+        for k in 0..=scene.steps {
+            e.step_one().unwrap();
+            if k == scene.steps {
+                o = Some(e.observe(true).unwrap());
+            }
+            e.step_two();
+        }
+        let o = o.unwrap();
+        let (s, d0, d1) = (o.spheres[0], o.spheres[1], o.spheres[2]);
+        eprintln!("{kind:?}: sphere leaves at {:.6} (+{v})", s.velocity.z);
+        assert!(
+            (s.velocity.z / v - 1.0).abs() < 5e-3,
+            "{kind:?}: {}",
+            s.velocity.z
+        );
+        assert_eq!(
+            [d0.velocity, d1.velocity, d0.spin],
+            [Vec3::zeros(); 3],
+            "{kind:?}"
+        );
+        let ke = 0.5 * scene.spheres[0].mass * s.velocity.norm_squared();
+        assert!(
+            (o.energies.kinetic / ke - 1.0).abs() < 1e-6,
+            "{kind:?}: {} vs {ke}",
+            o.energies.kinetic
+        );
+    }
+}
+
 /// What clumps refuse, each naming the field and the value.
 #[test]
 fn bad_clump_input_is_refused_with_the_field_named() {

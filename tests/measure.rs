@@ -177,3 +177,56 @@ formats = []
         );
     }
 }
+
+/// The angle of repose of synthetic heaps: discs of radius r packed in rows under the surface h = H - d tan(theta)
+/// (2D, both sides of the axis), and spheres filling a cone (3D); `heap_angle` recovers theta within 1 degree for
+/// 25, 30 and 35 degrees. A flat bed gives no angle (NaN).
+#[test]
+fn the_heap_angle_of_synthetic_heaps() {
+    let r = 1.0e-3f64;
+    for theta in [25.0f64, 30.0, 35.0] {
+        let t = theta.to_radians().tan();
+        let height = 0.05;
+        let mut planar = Vec::new();
+        let mut cone = Vec::new();
+        let mut y = r;
+        while y < height {
+            let reach = (height - y) / t;
+            let mut x = -reach;
+            while x <= reach {
+                planar.push(wgdem::Vec3::new(x, y, 0.0));
+                let mut z = -reach;
+                while z <= reach {
+                    if (x * x + z * z).sqrt() <= reach {
+                        cone.push(wgdem::Vec3::new(x, z, y));
+                    }
+                    z += 4.0 * r;
+                }
+                x += 2.0 * r;
+            }
+            y += 2.0 * r;
+        }
+        let a2 = wgdem::io::measure::heap_angle(
+            &planar,
+            &vec![r; planar.len()],
+            wgdem::Vec3::zeros(),
+            wgdem::Vec3::y(),
+        );
+        let a3 = wgdem::io::measure::heap_angle(
+            &cone,
+            &vec![r; cone.len()],
+            wgdem::Vec3::zeros(),
+            wgdem::Vec3::z(),
+        );
+        eprintln!("theta {theta}: 2D {a2:.2}, 3D {a3:.2} degrees");
+        assert!(
+            (a2 - theta).abs() < 1.0 && (a3 - theta).abs() < 1.0,
+            "{theta}: {a2} {a3}"
+        );
+    }
+    let flat: Vec<wgdem::Vec3> = (0..50)
+        .map(|k| wgdem::Vec3::new(k as f64 * 2e-3, 1e-3, 0.0))
+        .collect();
+    let a = wgdem::io::measure::heap_angle(&flat, &[r; 50], wgdem::Vec3::zeros(), wgdem::Vec3::y());
+    assert!(a.is_nan() || a < 0.5, "{a}");
+}

@@ -349,7 +349,8 @@ fn observe(
 ) -> Result<crate::cpu::Energies, Fault> {
     let o = &scene.output;
     let snapshot = o.snapshots || k == scene.steps;
-    let rows = snapshot || o.vtk || o.lammps || !o.regions.is_empty() || o.contacts;
+    let rows =
+        snapshot || o.vtk || o.lammps || !o.regions.is_empty() || o.contacts || o.heap.is_some();
     let obs = engine.observe(rows).map_err(Fault::Engine)?;
     let contacts = if !scene.walls.is_empty() || o.needs_pair_contacts() {
         engine.contacts().map_err(Fault::Engine)?

@@ -115,10 +115,14 @@ impl CpuEngine {
                     (load.dot(&(0.5 * (s.velocity[i] + v))) + moment.dot(&(0.5 * (w0 + w1)))) * dt;
                 s.velocity_before[i] = s.velocity[i];
                 s.spin_before[i] = s.spin[i];
-                t.kinetic += 0.25 * s.mass[i] * (s.velocity[i].norm_squared() + v.norm_squared());
-                t.rotational +=
-                    0.25 * s.inertia[i] * (s.spin[i].norm_squared() + w1.norm_squared());
-                t.potential -= s.mass[i] * g.dot(&s.position[i]);
+                // As for fixed spheres, a fixed clump's energy is not the system's.
+                if !body.fixed {
+                    t.kinetic +=
+                        0.25 * s.mass[i] * (s.velocity[i].norm_squared() + v.norm_squared());
+                    t.rotational +=
+                        0.25 * s.inertia[i] * (s.spin[i].norm_squared() + w1.norm_squared());
+                    t.potential -= s.mass[i] * g.dot(&s.position[i]);
+                }
                 s.velocity[i] = v;
                 s.spin[i] = w1;
             }

@@ -1,5 +1,6 @@
 //! Measurement regions (PFC's measurement spheres, and boxes): porosity, coordination number, sliding fraction and
-//! the average stress tensor from contact forces and branch vectors; columns of `series.csv`. Tested against closed
+//! the average stress tensor from contact forces and branch vectors; the angle of repose of a heap; columns of
+//! `series.csv`. Tested against closed
 //! forms in `tests/measure.rs`.
 use crate::Vec3;
 use crate::engine::{ContactRow, Partner};
@@ -197,6 +198,57 @@ pub fn circle_intersection_area(a: f64, b: f64, d: f64) -> f64 {
         .max(0.0)
         .sqrt();
     a * a * alpha + b * b * beta - 0.5 * kite
+}
+
+/// The angle of repose of a heap [degrees]: along `up` (against gravity) from `foot`, each sphere's top h and its
+/// distance d from the axis; the surface is the highest top in each ring (band in 2D) of width one largest
+/// diameter, and the angle is atan of the least-squares slope of those tops over the middle of the heap's reach
+/// (from 20 % to 80 % of the farthest sphere's distance, where the heap is neither its rounded top nor its toe).
+/// NaN with fewer than three such rings or no slope down.
+pub fn heap_angle(positions: &[Vec3], radii: &[f64], foot: Vec3, up: Vec3) -> f64 {
+    let Some(up) = up.try_normalize(0.0) else {
+        return f64::NAN;
+    };
+    let width = 2.0 * radii.iter().copied().fold(0.0, f64::max);
+    let points: Vec<(f64, f64)> = positions
+        .iter()
+        .zip(radii)
+        .map(|(p, r)| {
+            let x = p - foot;
+            let h = x.dot(&up);
+            ((x - up * h).norm(), h + r)
+        })
+        .collect();
+    let reach = points.iter().map(|p| p.0).fold(0.0, f64::max);
+    if width <= 0.0 || reach <= 0.0 {
+        return f64::NAN;
+    }
+    let bins = (reach / width).ceil() as usize + 1;
+    let mut top = vec![f64::NEG_INFINITY; bins];
+    for &(d, h) in &points {
+        let b = ((d / width) as usize).min(bins - 1);
+        top[b] = top[b].max(h);
+    }
+    let (mut n, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (b, &h) in top.iter().enumerate() {
+        let d = (b as f64 + 0.5) * width;
+        if h.is_finite() && d >= 0.2 * reach && d <= 0.8 * reach {
+            n += 1.0;
+            sx += d;
+            sy += h;
+            sxx += d * d;
+            sxy += d * h;
+        }
+    }
+    let denominator = n * sxx - sx * sx;
+    if n < 3.0 || denominator <= 0.0 {
+        return f64::NAN;
+    }
+    let slope = (n * sxy - sx * sy) / denominator;
+    if slope >= 0.0 {
+        return f64::NAN;
+    }
+    (-slope).atan().to_degrees()
 }
 
 /// Composite 8-point Gauss–Legendre quadrature over `pieces` equal parts of [a, b].

@@ -102,7 +102,10 @@ pub fn series_header(scene: &Scene) -> String {
             h.push_str(&c);
         }
     }
-    if !scene.bonds.is_empty() {
+    if scene.output.heap.is_some() {
+        h.push_str(",heap_angle");
+    }
+    if !scene.bonds.is_empty() || !scene.bond_rules.is_empty() {
         h.push_str(",bonds,broken_bonds,bond_energy");
     }
     h
@@ -127,7 +130,17 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
             );
         }
     }
-    if !scene.bonds.is_empty() {
+    if let Some(foot) = scene.output.heap {
+        let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
+        let radii: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
+        v.push(super::measure::heap_angle(
+            &positions,
+            &radii,
+            foot,
+            -scene.gravity,
+        ));
+    }
+    if !scene.bonds.is_empty() || !scene.bond_rules.is_empty() {
         let s = &obs.stats;
         v.extend([s.bonds as f64, s.broken_bonds as f64, s.bond_energy]);
     }

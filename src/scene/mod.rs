@@ -105,6 +105,8 @@ pub struct OutputSpec {
     pub contacts: bool,
     /// Measurement regions, columns of `series.csv`.
     pub regions: Vec<Region>,
+    /// The foot of a heap's axis (`output.heap`): the angle of repose is the `heap_angle` column.
+    pub heap: Option<Vec3>,
 }
 
 impl OutputSpec {
@@ -988,7 +990,8 @@ impl Resolver<'_> {
                     spin,
                     radius: m.radius,
                     material: t.material,
-                    fixed: false,
+                    // A fixed clump's members are fixed bodies to their contacts (infinite mass).
+                    fixed,
                     mass: m.mass,
                     inertial_mass: t.props.mass,
                     inertia: m.inertia,
@@ -2160,6 +2163,10 @@ impl Resolver<'_> {
             .as_ref()
             .map(PathBuf::from)
             .unwrap_or_else(|| PathBuf::from("out").join(stem));
+        let heap = match o.heap {
+            Some(p) => Some(self.finite3("output.heap", p)?),
+            None => None,
+        };
         Ok(OutputSpec {
             dir,
             every,
@@ -2168,6 +2175,7 @@ impl Resolver<'_> {
             lammps,
             contacts,
             regions,
+            heap,
         })
     }
 }

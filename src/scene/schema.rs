@@ -399,6 +399,8 @@ pub struct OutputSection {
     pub formats: Option<Vec<String>>,
     #[serde(default)]
     pub measure: Vec<MeasureSection>,
+    /// The point on the floor under a heap's axis (the axis runs against gravity): `heap_angle` in series.csv.
+    pub heap: Option<[f64; 3]>,
 }
 
 /// A measurement region: a sphere (`centre`, `radius`) or a box (`min`, `max`).
