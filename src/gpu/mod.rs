@@ -441,7 +441,6 @@ impl GpuEngine {
             period_lo,
             cell_min,
             cell_min_lo,
-            ..Default::default()
         };
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
