@@ -103,6 +103,20 @@ fn a_bonded_pair_breaks_at_its_strength_in_tension_shear_and_bending() {
 /// and `series.csv` reports the bonds.
 #[test]
 fn a_bonded_lattice_matches_the_reference_and_reports_its_bonds() {
+    bonded_lattice(
+        "normal_stiffness = 1.0e12\nshear_stiffness = 4.0e11\ntensile_strength = 1.0e5\nshear_strength = 2.0e5",
+    );
+}
+
+/// The same with contact bonds (strengths 3 mN: 191 of 540 break within the 50 steps): the same bonds break on the
+/// GPU, forces and torques within 1e-3 of the largest (measured 2.1e-4; the glued pairs are left out of both
+/// engines' contact lists).
+#[test]
+fn a_contact_bonded_lattice_matches_the_reference() {
+    bonded_lattice("kind = \"contact\"\ntensile_strength = 3.0e-3\nshear_strength = 3.0e-3");
+}
+
+fn bonded_lattice(law: &str) {
     use wgdem::engine::Engine;
     let text = r#"
 [simulation]
@@ -127,16 +141,14 @@ material = "rock"
 
 [[bonds]]
 gap = 1.0e-6
-normal_stiffness = 1.0e12
-shear_stiffness = 4.0e11
-tensile_strength = 1.0e5
-shear_strength = 2.0e5
+LAW
 
 [output]
 every = 10
 formats = []
-"#;
-    let (_dir, mut scene) = scene_text(text);
+"#
+    .replace("LAW", law);
+    let (_dir, mut scene) = scene_text(&text);
     assert_eq!(scene.bonds.len(), 3 * 6 * 6 * 5);
     let mut rng = wgdem::scene::generate::Stream::new(5);
     for s in &mut scene.spheres {
