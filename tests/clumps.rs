@@ -481,7 +481,7 @@ formats = []
     }
 }
 
-/// What clumps refuse, each naming the field and the value.
+/// What clumps refuse, each naming the field and the value (counts too large to multiply out included).
 #[test]
 fn bad_clump_input_is_refused_with_the_field_named() {
     let base = format!(
@@ -495,7 +495,17 @@ template = "dumbbell"
 position = [0.0, 0.0, 0.0]
 "#
     );
-    let cases: [(&str, &str, &str); 5] = [
+    let cases: [(&str, &str, &str); 7] = [
+        (
+            "[[particles.clump]]",
+            "[[particles.clump_random]]\ntemplate = \"dumbbell\"\nbox_min = [0.0, 0.0, 1.0]\nbox_max = [1.0, 1.0, 2.0]\ncount = 9000000000000000000\n\n[[particles.clump]]",
+            "particles.clump_random[0].count",
+        ),
+        (
+            "[[particles.clump]]",
+            "[[particles.clump_lattice]]\ntemplate = \"dumbbell\"\norigin = [0.0, 0.0, 1.0]\ncounts = [4000000000, 4000000000, 4000000000]\nspacing = 0.1\n\n[[particles.clump]]",
+            "particles.clump_lattice[0].counts",
+        ),
         (
             "template = \"dumbbell\"",
             "template = \"cube\"",

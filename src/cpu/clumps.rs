@@ -56,18 +56,21 @@ impl CpuEngine {
         let s = &mut self.spheres;
         for body in self.clumps.iter_mut() {
             let members = body.first..body.first + body.count;
-            let (mut f, mut m, mut contact_power) = (Vec3::zeros(), Vec3::zeros(), 0.0);
+            let (mut f, mut m) = (Vec3::zeros(), Vec3::zeros());
             for i in members.clone() {
                 let arm = s.position[i] - body.position;
                 let (load, moment) = self.applied.get(i).copied().unwrap_or_default();
                 f += s.force[i] + load;
                 m += arm.cross(&(s.force[i] + load)) + s.torque[i] + moment;
-                contact_power += s.force[i].dot(&s.velocity[i]) + s.torque[i].dot(&s.spin[i]);
             }
             let (v0, w0) = (body.velocity, body.spin);
             if body.fixed {
                 // Prescribed motion: what the others push against it is work from outside.
-                t.boundary_work -= contact_power * dt;
+                let power: f64 = members
+                    .clone()
+                    .map(|i| s.force[i].dot(&s.velocity[i]) + s.torque[i].dot(&s.spin[i]))
+                    .sum();
+                t.boundary_work -= power * dt;
             } else {
                 f += g * body.mass;
                 let (fd, md) = if body.alpha > 0.0 {

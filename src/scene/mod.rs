@@ -602,23 +602,73 @@ impl Resolver<'_> {
         }
     }
 
+    /// A lattice table's `counts`: three positive integers (one layer in 2D), and at most `MAX_SPHERES` spheres
+    /// with `per_site` of them at each site.
+    fn lattice_counts(
+        &self,
+        table: &str,
+        counts: [i64; 3],
+        per_site: usize,
+        planar: Option<f64>,
+    ) -> Result<[usize; 3], SceneError> {
+        let field = format!("{table}.counts");
+        if counts.iter().any(|&c| c <= 0) {
+            return Err(self.invalid(
+                &field,
+                format!("{counts:?}"),
+                "must be three positive integers",
+            ));
+        }
+        if planar.is_some() && counts[2] != 1 {
+            return Err(self.invalid(
+                &field,
+                format!("{counts:?}"),
+                "a 2D lattice has one layer: counts = [nx, ny, 1]",
+            ));
+        }
+        let total = counts
+            .iter()
+            .try_fold(per_site, |acc, &c| acc.checked_mul(c as usize));
+        if total.is_none_or(|t| t > MAX_SPHERES) {
+            return Err(self.invalid(
+                &field,
+                format!("{counts:?}"),
+                format!("more than {MAX_SPHERES} spheres"),
+            ));
+        }
+        Ok(counts.map(|c| c as usize))
+    }
+
     fn material_index(
         &self,
         field: &str,
         name: &str,
         materials: &[Material],
     ) -> Result<usize, SceneError> {
-        materials
-            .iter()
-            .position(|m| m.name == name)
-            .ok_or_else(|| {
-                let known: Vec<&str> = materials.iter().map(|m| m.name.as_str()).collect();
-                self.invalid(
-                    field,
-                    format!("\"{name}\""),
-                    format!("no such material (defined: {})", known.join(", ")),
-                )
-            })
+        self.index_by_name(
+            field,
+            name,
+            materials.iter().map(|m| m.name.as_str()),
+            "material",
+        )
+    }
+
+    /// The position of `name` among `names`, or an error naming the field and what is defined.
+    fn index_by_name<'n>(
+        &self,
+        field: &str,
+        name: &str,
+        names: impl Iterator<Item = &'n str> + Clone,
+        what: &str,
+    ) -> Result<usize, SceneError> {
+        names.clone().position(|n| n == name).ok_or_else(|| {
+            let known: Vec<&str> = names.collect();
+            self.invalid(
+                field,
+                format!("\"{name}\""),
+                format!("no such {what} (defined: {})", known.join(", ")),
+            )
+        })
     }
 
     fn resolve(&self, f: SceneFile) -> Result<Scene, SceneError> {
@@ -957,18 +1007,13 @@ impl Resolver<'_> {
                 reach,
             });
         }
-        let template = |field: &str, name: &str| -> Result<usize, SceneError> {
-            templates
-                .iter()
-                .position(|t| t.name == name)
-                .ok_or_else(|| {
-                    let known: Vec<&str> = templates.iter().map(|t| t.name.as_str()).collect();
-                    self.invalid(
-                        field,
-                        format!("\"{name}\""),
-                        format!("no such clump template (defined: {})", known.join(", ")),
-                    )
-                })
+        let template = |field: &str, name: &str| {
+            self.index_by_name(
+                field,
+                name,
+                templates.iter().map(|t| t.name.as_str()),
+                "clump template",
+            )
         };
         let mut clumps = Vec::new();
         // Place template `k` with its centre of mass at `x`, turned by `turn`.
@@ -1047,24 +1092,7 @@ impl Resolver<'_> {
             let k = template(&format!("{t}.template"), &l.template)?;
             let origin = self.finite3(&format!("{t}.origin"), l.origin)?;
             let spacing = self.positive(&format!("{t}.spacing"), l.spacing)?;
-            let mut counts = [0usize; 3];
-            for c in 0..3 {
-                if l.counts[c] <= 0 || (planar.is_some() && c == 2 && l.counts[c] != 1) {
-                    return Err(self.invalid(
-                        &format!("{t}.counts"),
-                        format!("{:?}", l.counts),
-                        "must be three positive integers (in 2D [nx, ny, 1])",
-                    ));
-                }
-                counts[c] = l.counts[c] as usize;
-            }
-            if counts.iter().product::<usize>() * templates[k].radii.len() > MAX_SPHERES {
-                return Err(self.invalid(
-                    &format!("{t}.counts"),
-                    format!("{:?}", l.counts),
-                    format!("more than {MAX_SPHERES} spheres"),
-                ));
-            }
+            let counts = self.lattice_counts(&t, l.counts, templates[k].radii.len(), planar)?;
             let reach = templates[k].reach;
             if 2.0 * reach > spacing {
                 return Err(self.invalid(
@@ -1112,7 +1140,8 @@ impl Resolver<'_> {
                     format!("the box must be wider than the clump's bounding diameter {:e} on every axis", 2.0 * reach),
                 ));
             }
-            if r.count < 0 || r.count as usize * templates[k].radii.len() > MAX_SPHERES {
+            let members = (r.count as usize).checked_mul(templates[k].radii.len());
+            if r.count < 0 || members.is_none_or(|m| m > MAX_SPHERES) {
                 return Err(self.invalid(
                     &format!("{t}.count"),
                     r.count,
@@ -1671,25 +1700,7 @@ impl Resolver<'_> {
         for (i, l) in f.particles.lattice.iter().enumerate() {
             let t = format!("particles.lattice[{i}]");
             let origin = self.finite3(&format!("{t}.origin"), l.origin)?;
-            let mut counts = [0usize; 3];
-            for c in 0..3 {
-                if l.counts[c] <= 0 {
-                    return Err(self.invalid(
-                        &format!("{t}.counts"),
-                        format!("{:?}", l.counts),
-                        "must be three positive integers",
-                    ));
-                }
-                counts[c] = l.counts[c] as usize;
-            }
-            let total = counts.iter().try_fold(1usize, |acc, &c| acc.checked_mul(c));
-            if total.is_none_or(|t| t > MAX_SPHERES) {
-                return Err(self.invalid(
-                    &format!("{t}.counts"),
-                    format!("{:?}", l.counts),
-                    format!("more than {MAX_SPHERES} spheres"),
-                ));
-            }
+            let counts = self.lattice_counts(&t, l.counts, 1, planar)?;
             let spacing = self.positive(&format!("{t}.spacing"), l.spacing)?;
             let jitter = self.non_negative(&format!("{t}.jitter"), l.jitter)?;
             let sizes = self.sizes(&t, l.radius, l.radius_range, &l.radius_mix)?;
@@ -1707,13 +1718,6 @@ impl Resolver<'_> {
             let velocity = self.finite3(&format!("{t}.velocity"), l.velocity)?;
             let spin = self.finite3(&format!("{t}.spin"), l.spin)?;
             let g = prov.group(t.clone(), self.at(&t), None);
-            if planar.is_some() && counts[2] != 1 {
-                return Err(self.invalid(
-                    &format!("{t}.counts"),
-                    format!("{:?}", l.counts),
-                    "a 2D lattice has one layer: counts = [nx, ny, 1]",
-                ));
-            }
             for (k, (mut p, r)) in
                 generate::lattice(origin, counts, spacing, jitter, l.seed, &sizes)
                     .into_iter()
