@@ -3,63 +3,7 @@
 // exactly opposite forces and identical histories. Rust: `gpu::forces` (CPU twin: `cpu::contacts`).
 //! include shared/params.wgsl
 //! include shared/contact.wgsl
-
-// A wall as Rust `gpu::layout::wall_rows` writes it: the plane at t = 0 and its motion (`physics::motion`).
-struct Wall {
-    // xyz = a point of the plane at t = 0, w = ramp time.
-    origin: vec4<real>,
-    // xyz = unit normal into the domain at t = 0, w = angular frequency 2 pi f of the sinusoid.
-    normal: vec4<real>,
-    // xyz = translation velocity, w = phase of the sinusoid.
-    velocity: vec4<real>,
-    // xyz = sinusoid amplitude.
-    amplitude: vec4<real>,
-    // xyz = angular velocity.
-    spin: vec4<real>,
-    // xyz = centre of rotation at t = 0.
-    pivot: vec4<real>,
-}
-
-// Twin of Rust `physics::motion::WallPose`.
-struct WallPose {
-    point: vec3<real>,
-    normal: vec3<real>,
-    velocity: vec3<real>,
-    spin: vec3<real>,
-    centre: vec3<real>,
-}
-
-// Twin of Rust `physics::motion::rotate` (Rodrigues).
-fn rotate(v: vec3<real>, spin: vec3<real>, t: real) -> vec3<real> {
-    let rate = length(spin);
-    if (rate == 0.0) {
-        return v;
-    }
-    let axis = spin / rate;
-    let sc = sin_cos(rate * t);
-    return v * sc.y + cross(axis, v) * sc.x + axis * (dot(axis, v) * (1.0 - sc.y));
-}
-
-// Twin of Rust `physics::motion::wall_pose` (with `wall_translation`).
-fn wall_pose(w: Wall, t: real) -> WallPose {
-    let ramp = w.origin.w;
-    var d = w.velocity.xyz * (t - 0.5 * ramp);
-    var v = w.velocity.xyz;
-    if (ramp > 0.0 && t < ramp) {
-        d = w.velocity.xyz * (0.5 * t * t / ramp);
-        v = w.velocity.xyz * (t / ramp);
-    }
-    let omega = w.normal.w;
-    if (omega != 0.0) {
-        let phase = w.velocity.w;
-        let now = sin_cos(omega * t + phase);
-        let start = sin_cos(phase);
-        d = d + w.amplitude.xyz * (now.x - start.x);
-        v = v + w.amplitude.xyz * (omega * now.y);
-    }
-    let centre = w.pivot.xyz + d;
-    return WallPose(centre + rotate(w.origin.xyz - w.pivot.xyz, w.spin.xyz, t), rotate(w.normal.xyz, w.spin.xyz, t), v, w.spin.xyz, centre);
-}
+//! include shared/wall.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
@@ -68,7 +12,7 @@ fn wall_pose(w: Wall, t: real) -> WallPose {
 @group(0) @binding(4) var<storage, read> props: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read> material: array<u32>;
 // The scene's tables as vec4 rows (one buffer, so that the stage fits 16 storage bindings): n_materials^2 sphere
-// laws then n_materials * n_walls wall laws (2 rows each, Rust `GpuLaw`), then the walls (3 rows each, `GpuWall`).
+// laws then n_materials * n_walls wall laws (2 rows each, Rust `GpuLaw`), then the walls (`shared/wall.wgsl`).
 @group(0) @binding(6) var<storage, read> tables: array<vec4<real>>;
 // Per-contact forces, kept by the recording variant (Rust `GpuEngine::contacts`): with RECORD_PAIRS, one row per
 // list entry (xyz = force on the partner with the higher id, w = 1 when sliding); with RECORD_WALLS, after them,
@@ -91,6 +35,8 @@ fn wall_pose(w: Wall, t: real) -> WallPose {
 // of the variant that runs on the steps nobody observes.
 override RECORD_PAIRS: bool = false;
 override RECORD_WALLS: bool = false;
+// The record buffer holds pair rows before the wall rows (Rust `forces::Record::pairs`).
+override PAIR_ROWS: bool = false;
 // Rolling resistance (Rust `gpu::Features::rolling`): each history entry is two rows, shear then rolling moment.
 override ROLLING: bool = false;
 
@@ -98,19 +44,10 @@ fn history_row(k: u32) -> u32 {
     return select(k, 2u * k, ROLLING);
 }
 
-fn law_at(k: u32) -> Law {
-    let a = tables[2u * k];
-    let b = tables[2u * k + 1u];
-    return Law(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
-}
-
-fn wall_at(w: u32) -> Wall {
-    let base = 2u * params.n_materials * (params.n_materials + params.n_walls) + 6u * w;
-    return Wall(tables[base], tables[base + 1u], tables[base + 2u], tables[base + 3u], tables[base + 4u], tables[base + 5u]);
-}
-
+// Where the wall rows of `record` begin: after a row per list entry when the buffer has them (the scene's
+// outputs record pairs), whichever variant runs.
 fn wall_record_base() -> u32 {
-    return select(0u, params.capacity, RECORD_PAIRS);
+    return select(0u, params.capacity, PAIR_ROWS);
 }
 
 const FIXED: u32 = 0x80000000u;

@@ -190,6 +190,8 @@ pub struct Observation {
     pub stats: ContactStats,
     /// Per-sphere rows (empty unless asked for).
     pub spheres: Vec<SphereRow>,
+    /// Where each wall is at the step (servo walls move as their loads say, the others as prescribed).
+    pub walls: Vec<crate::physics::motion::WallPose>,
 }
 
 pub trait Engine {

@@ -562,6 +562,8 @@ fn too_large_a_scene_is_refused_with_what_fits() {
             material: 0,
             deformable: false,
             bounds: None,
+            face: None,
+            servo: None,
         };
         scene.walls = vec![wall; walls_needed];
         let msg = match GpuEngine::new(&scene, ctx) {

@@ -111,14 +111,17 @@ struct ContactOutcome {
     shear_stiffness: real,
 }
 
+// The elastic normal response of the scene's model (Rust `physics::contact::normal_response`).
+fn normal_response(law: Law, r_star: real, overlap: real) -> NormalResponse {
+    if (HERTZ) {
+        return hertz_normal(law.k_normal, law.k_shear, r_star, overlap);
+    }
+    return linear_normal(law.k_normal, law.k_shear, overlap);
+}
+
 fn contact_force(law: Law, geo: ContactGeometry, shear_before: vec3<real>, dt: real) -> ContactOutcome {
     let n = geo.normal;
-    var elastic: NormalResponse;
-    if (HERTZ) {
-        elastic = hertz_normal(law.k_normal, law.k_shear, geo.r_star, geo.overlap);
-    } else {
-        elastic = linear_normal(law.k_normal, law.k_shear, geo.overlap);
-    }
+    let elastic = normal_response(law, geo.r_star, geo.overlap);
     let un = dot(geo.relative_velocity, n);
     let ut = geo.relative_velocity - n * un;
 

@@ -377,7 +377,7 @@ fn observe(
                 .map(|f| crate::Vec3::new(f[0], f[1], f[2]))
                 .collect();
             out(crate::io::vtk::write_walls(
-                dir, scene, obs.step, obs.time, &forces,
+                dir, scene, obs.step, &obs.walls, &forces,
             ))?;
         }
         if o.contacts {

@@ -22,6 +22,10 @@ pub struct WallState {
     pub point: Vec3,
     pub normal: Vec3,
     pub pose: WallPose,
+    /// A servo wall's displacement along its normal so far and its velocity this step (`cpu::servo`); zero for
+    /// other walls.
+    pub servo_offset: f64,
+    pub servo_velocity: f64,
 }
 
 impl WallState {
@@ -34,12 +38,16 @@ impl WallState {
             point: pose.point,
             normal: pose.normal,
             pose,
+            servo_offset: 0.0,
+            servo_velocity: 0.0,
         }
     }
 
-    /// Move to time t.
+    /// Move to time t: the prescribed motion plus the servo's displacement and velocity along the normal.
     pub fn at(&mut self, t: f64) {
-        self.pose = wall_pose(&self.motion, self.origin, self.origin_normal, t);
+        let n = self.origin_normal;
+        self.pose = wall_pose(&self.motion, self.origin + n * self.servo_offset, n, t);
+        self.pose.velocity += n * self.servo_velocity;
         self.point = self.pose.point;
         self.normal = self.pose.normal;
     }

@@ -6,6 +6,7 @@ pub mod clumps;
 pub mod contacts;
 pub mod energy;
 pub mod integrate;
+pub mod servo;
 
 use crate::Vec3;
 pub use crate::engine::EngineError;
@@ -158,6 +159,12 @@ pub struct CpuEngine {
     /// Clumps (empty without), and each sphere's clump (`u32::MAX`: none; empty without clumps).
     pub clumps: Vec<clumps::ClumpBody>,
     pub(crate) clump_of: Vec<u32>,
+    /// Servo-controlled walls (wall index, servo; empty without), each wall's box face, the boxes and the 2D
+    /// thickness (for face areas).
+    pub(crate) servos: Vec<(usize, crate::scene::WallServo)>,
+    pub(crate) wall_faces: Vec<Option<(usize, usize)>>,
+    pub(crate) boxes: Vec<crate::scene::BoxWalls>,
+    pub(crate) thickness: Option<f64>,
 }
 
 impl CpuEngine {
@@ -242,6 +249,15 @@ impl CpuEngine {
             planar: scene.thickness.is_some(),
             clumps: scene.clumps.iter().map(clumps::ClumpBody::new).collect(),
             clump_of: crate::scene::Clump::membership(&scene.clumps, scene.spheres.len()),
+            servos: scene
+                .walls
+                .iter()
+                .enumerate()
+                .filter_map(|(k, w)| w.servo.map(|s| (k, s)))
+                .collect(),
+            wall_faces: scene.walls.iter().map(|w| w.face).collect(),
+            boxes: scene.boxes.clone(),
+            thickness: scene.thickness,
             bonds: {
                 let p: Vec<Vec3> = scene.spheres.iter().map(|b| b.position).collect();
                 scene
@@ -296,6 +312,7 @@ impl CpuEngine {
         }
         let released = self.detect_contacts();
         let forces = self.compute_forces();
+        self.servo_walls();
         let inc = self.integrate_velocities()?;
         let viscous = self.viscous_dissipation();
         self.increments = energy::Increments {
@@ -524,6 +541,14 @@ impl CpuEngine {
                     )
                 })
                 .collect(),
+            servo: if self.servos.is_empty() {
+                Vec::new()
+            } else {
+                self.walls
+                    .iter()
+                    .map(|w| [w.servo_offset, w.servo_velocity])
+                    .collect()
+            },
             cumulative: self.cumulative,
             initial_total: self.initial_total,
             initial_potential: self.initial_potential,
@@ -556,6 +581,18 @@ impl CpuEngine {
                 .any(|c| bad(c.0, c.1, self.walls.len()))
         {
             return Err("a contact names a sphere or wall the scene does not have".into());
+        }
+        if st.servo.len() != if self.servos.is_empty() { 0 } else { self.walls.len() } {
+            return Err(format!(
+                "the checkpoint holds servo states for {} walls, the scene has {} walls and {} servos",
+                st.servo.len(),
+                self.walls.len(),
+                self.servos.len()
+            ));
+        }
+        for (w, v) in self.walls.iter_mut().zip(&st.servo) {
+            w.servo_offset = v[0];
+            w.servo_velocity = v[1];
         }
         let s = &mut self.spheres;
         for i in 0..n {
@@ -747,6 +784,7 @@ impl Engine for CpuEngine {
             energies: self.report,
             stats: self.stats,
             spheres: rows,
+            walls: self.walls.iter().map(|w| w.pose).collect(),
         })
     }
 

@@ -40,21 +40,32 @@ impl Record {
     }
 }
 
-/// The override constants of one variant.
-pub fn constants(features: Features, record: Record) -> Vec<(&'static str, f64)> {
+/// The override constants of one variant; `pair_rows`: the record buffer holds pair rows before the wall rows
+/// (the scene records pairs), whichever variant runs.
+pub fn constants(features: Features, record: Record, pair_rows: bool) -> Vec<(&'static str, f64)> {
     let b = |x: bool| if x { 1.0 } else { 0.0 };
     let mut c = features.constants("forces");
     c.push(("RECORD_PAIRS", b(record.pairs)));
     c.push(("RECORD_WALLS", b(record.walls)));
+    c.push(("PAIR_ROWS", b(pair_rows)));
     c
 }
 
-/// The forces stage specialised for the scene's physics (`Features`): variant 0 records nothing; variant 1, built
-/// only when the scene's outputs need per-contact forces, records what `record` names.
+/// What the variant of the unobserved steps records: the wall rows when servo walls read them, else nothing.
+pub fn every_step(features: Features) -> Record {
+    Record {
+        pairs: false,
+        walls: features.servo,
+    }
+}
+
+/// The forces stage specialised for the scene's physics (`Features`): variant 0 records what every step needs
+/// (`every_step`); variant 1, built only when the scene's outputs need per-contact forces, records what `record`
+/// names.
 pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Result<Stage, GpuError> {
-    let mut variants = vec![constants(features, Record::default())];
+    let mut variants = vec![constants(features, every_step(features), record.pairs)];
     if record.any() {
-        variants.push(constants(features, record));
+        variants.push(constants(features, record, record.pairs));
     }
     Stage::with_variants(
         device,

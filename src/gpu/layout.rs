@@ -156,8 +156,47 @@ pub fn wall_rows(w: &crate::scene::Wall) -> [[f64; 4]; WALL_ROWS] {
         r(m.velocity, m.phase),
         r(m.amplitude, 0.0),
         r(m.spin, 0.0),
-        r(m.pivot, 0.0),
+        r(m.pivot, m.start),
     ]
+}
+
+/// Rows of a servo wall in the servo buffer (`shaders/servo.wgsl`).
+pub const SERVO_ROWS: usize = 6;
+
+/// A servo wall as `shaders/servo.wgsl` reads it: its law, the walls that bound its face's area, its point at
+/// t = 0, and its state (displacement hi + lo, velocity, stress), zero at the start.
+pub fn servo_rows(scene: &crate::scene::Scene, k: usize) -> Option<[[f64; 4]; SERVO_ROWS]> {
+    let w = &scene.walls[k];
+    let s = w.servo?;
+    let mut faces = [-1.0; 4];
+    let mut open = [0.0; 2];
+    if let (None, Some((b, face))) = (s.area, w.face) {
+        let bx = &scene.boxes[b];
+        let axis = face / 2;
+        for (j, other) in [(axis + 1) % 3, (axis + 2) % 3].into_iter().enumerate() {
+            match scene.thickness {
+                Some(t) if other == 2 => open[j] = t,
+                _ => {
+                    open[j] = bx.max[other] - bx.min[other];
+                    if let (Some(lo), Some(hi)) = (bx.faces[2 * other], bx.faces[2 * other + 1]) {
+                        faces[2 * j] = lo as f64;
+                        faces[2 * j + 1] = hi as f64;
+                    }
+                }
+            }
+        }
+    }
+    let l = s.law;
+    // f32 has no room for an infinite end; a time no run reaches stands in.
+    let until = l.until.min(1e30);
+    Some([
+        [k as f64, l.stress, l.gain, l.max_velocity],
+        [l.from, until, s.area.unwrap_or(0.0), 0.0],
+        faces,
+        [open[0], open[1], 0.0, 0.0],
+        [w.point.x, w.point.y, w.point.z, 0.0],
+        [0.0; 4],
+    ])
 }
 
 /// WGSL twin: `ScanParams` in `shaders/scan.wgsl`.

@@ -12,6 +12,7 @@ pub mod kernel;
 pub mod layout;
 pub mod render;
 pub mod scan;
+pub mod servo;
 pub mod shader;
 pub mod traffic;
 
@@ -165,6 +166,17 @@ struct Bonds {
 }
 
 /// The `clumps` stage of a scene with clumps.
+/// The servo stage of a scene with servo-controlled walls.
+struct Servo {
+    stage: Stage,
+    group: wgpu::BindGroup,
+    /// `layout::SERVO_ROWS` rows per servo wall (see `shaders/servo.wgsl`).
+    state: wgpu::Buffer,
+    count: u32,
+    /// The servo walls' indices, in the buffer's order.
+    walls: Vec<usize>,
+}
+
 struct Clumps {
     stage: Stage,
     group: wgpu::BindGroup,
@@ -187,6 +199,7 @@ pub struct GpuEngine {
     /// A one-row stand-in for the bond lists `contacts` binds while there are no bonds.
     bond_standin: wgpu::Buffer,
     clumps: Option<Clumps>,
+    servo: Option<Servo>,
     n: u32,
     cells: u32,
     params: GpuParams,
@@ -641,7 +654,29 @@ impl GpuEngine {
             later_bonds: None,
             bond_standin,
             clumps: None,
+            servo: None,
         };
+        if features.servo {
+            let walls: Vec<usize> = (0..scene.walls.len())
+                .filter(|&k| scene.walls[k].servo.is_some())
+                .collect();
+            let rows: Vec<[f64; 4]> = walls
+                .iter()
+                .filter_map(|&k| layout::servo_rows(scene, k))
+                .flatten()
+                .collect();
+            let dev = &engine.ctx.device;
+            let state = buffer_init(dev, "servo", &precision.pack(&rows));
+            let stage = servo::stage(dev, features, record.pairs)?;
+            let group = Self::servo_group(&engine, &stage, &state);
+            engine.servo = Some(Servo {
+                stage,
+                group,
+                state,
+                count: walls.len() as u32,
+                walls,
+            });
+        }
         if !scene.clumps.is_empty() {
             let dev = &engine.ctx.device;
             let (first, offsets) = clumps::members(&scene.clumps);
@@ -839,6 +874,24 @@ impl GpuEngine {
         }
     }
 
+    fn servo_group(&self, stage: &Stage, state: &wgpu::Buffer) -> wgpu::BindGroup {
+        let s = &self.spheres;
+        stage.bind(
+            &self.ctx.device,
+            &[
+                &self.params_buf,
+                &s.pos,
+                &s.pos_lo,
+                &s.material,
+                &self.tables,
+                &self.record_out,
+                state,
+                &self.status,
+                &s.props,
+            ],
+        )
+    }
+
     fn rebuild_groups(&mut self) {
         let standin = &self.bond_standin;
         let bond_lists = match &self.bonds {
@@ -861,6 +914,12 @@ impl GpuEngine {
             self.n as usize,
             self.cells,
         );
+        if let Some(v) = &self.servo {
+            let group = self.servo_group(&v.stage, &v.state);
+            if let Some(v) = &mut self.servo {
+                v.group = group;
+            }
+        }
         if let Some(b) = &mut self.bonds {
             let [offsets, partners, laws] = &b.buffers;
             b.group = Self::bond_group(
@@ -1064,6 +1123,10 @@ impl GpuEngine {
         if let Some(c) = &self.clumps {
             state.push(("clump_state", c.state.clone()));
         }
+        if let Some(v) = &self.servo {
+            // The servo moves its walls in the tables.
+            state.extend([("tables", self.tables.clone()), ("servo", v.state.clone())]);
+        }
         state
     }
 
@@ -1150,6 +1213,11 @@ impl GpuEngine {
             let variant = usize::from(self.recording && self.record.any());
             st.forces
                 .dispatch_variant(&mut pass, "forces", variant, &g.forces[p], n, 64);
+            if let Some(v) = &self.servo {
+                // One workgroup per servo wall.
+                v.stage
+                    .dispatch(&mut pass, "servo_walls", &v.group, 64 * v.count, 64);
+            }
             if let Some(b) = &self.bonds {
                 b.stage.dispatch(&mut pass, "bonds", &b.group, n, 64);
             }
@@ -1421,6 +1489,31 @@ impl GpuEngine {
 
     /// The contacts of the current step with the forces the recording variant kept (sphere pairs when the
     /// scene's outputs need them, wall contacts when it has walls); geometry from the f64 positions.
+    /// Each wall's pose at the current step (after its step one): as prescribed, and for a servo wall with the
+    /// displacement and velocity its servo gave this step, from the servo state's bytes (`servo_state`).
+    fn wall_poses(&self, servo_state: &[u8]) -> Vec<crate::physics::motion::WallPose> {
+        let time = self.step as f64 * self.dt;
+        let mut poses: Vec<_> = self.walls.iter().map(|w| w.pose(time)).collect();
+        if let Some(v) = &self.servo {
+            let rows = self.features.precision.unpack(servo_state);
+            for (j, &k) in v.walls.iter().enumerate() {
+                let st = rows[layout::SERVO_ROWS * j + 5];
+                // The state holds the next step's displacement; this step's is one step of velocity back.
+                let offset = st[0] + st[1] - st[2] * self.dt;
+                let w = &self.walls[k];
+                let mut p = crate::physics::motion::wall_pose(
+                    &w.motion,
+                    w.point + w.normal * offset,
+                    w.normal,
+                    time,
+                );
+                p.velocity += w.normal * st[3];
+                poses[k] = p;
+            }
+        }
+        poses
+    }
+
     pub fn contacts(&mut self) -> Result<Vec<ContactRow>, GpuError> {
         self.check(true)?;
         if self.recorded_step != Some(self.step) {
@@ -1436,6 +1529,9 @@ impl GpuEngine {
             l.offsets.clone(),
             l.partners.clone(),
             self.record_out.clone(),
+            self.servo
+                .as_ref()
+                .map_or(self.status.clone(), |v| v.state.clone()),
         ];
         let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
         let raw = self.read(&refs)?;
@@ -1477,14 +1573,14 @@ impl GpuEngine {
             }
         }
         if self.record.walls {
-            let time = self.step as f64 * self.dt;
+            let poses = self.wall_poses(&raw[5]);
             for i in 0..n {
                 for w in 0..self.n_walls {
                     let out = record[wall_base + i * self.n_walls + w];
                     if out[3] < 0.5 {
                         continue;
                     }
-                    let pose = self.walls[w].pose(time);
+                    let pose = poses[w];
                     let normal = pose.normal;
                     let overlap = radius(i) - (position(i) - pose.point).dot(&normal);
                     rows.push(ContactRow {
@@ -1600,6 +1696,9 @@ impl Engine for GpuEngine {
             self.bonds
                 .as_ref()
                 .map_or(self.status.clone(), |b| b.diag.clone()),
+            self.servo
+                .as_ref()
+                .map_or(self.status.clone(), |v| v.state.clone()),
         ];
         let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
         let raw = self
@@ -1725,6 +1824,7 @@ impl Engine for GpuEngine {
             energies: e,
             stats,
             spheres: rows,
+            walls: self.wall_poses(&raw[11]),
         })
     }
 

@@ -2,11 +2,12 @@
 //! Every stage's source and variant is validated with naga by `tests/gpu_shaders.rs` (no adapter needed).
 
 /// The stages, by name (`shaders/<name>.wgsl`).
-pub const STAGES: [&str; 7] = [
+pub const STAGES: [&str; 8] = [
     "hash",
     "scan",
     "contacts",
     "forces",
+    "servo",
     "bonds",
     "integrate",
     "clumps",
@@ -21,6 +22,8 @@ fn raw(name: &str) -> Option<&'static str> {
         "integrate" => include_str!("../../shaders/integrate.wgsl"),
         "bonds" => include_str!("../../shaders/bonds.wgsl"),
         "clumps" => include_str!("../../shaders/clumps.wgsl"),
+        "servo" => include_str!("../../shaders/servo.wgsl"),
+        "shared/wall.wgsl" => include_str!("../../shaders/shared/wall.wgsl"),
         "shared/quat.wgsl" => include_str!("../../shaders/shared/quat.wgsl"),
         "shared/params.wgsl" => include_str!("../../shaders/shared/params.wgsl"),
         "shared/status.wgsl" => include_str!("../../shaders/shared/status.wgsl"),
@@ -162,6 +165,8 @@ pub struct Features {
     pub clumps: bool,
     /// Contact bonds (`contacts` skips the pairs they glue).
     pub contact_bonds: bool,
+    /// Servo-controlled walls (the `servo` stage; `forces` keeps the wall rows of `record` on every step).
+    pub servo: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -192,6 +197,7 @@ impl Features {
                 .map(|b| b.2.kind)
                 .chain(scene.bond_rules.iter().map(|r| r.law.kind))
                 .any(|k| k == crate::physics::bond::BondKind::Contact),
+            servo: scene.walls.iter().any(|w| w.servo.is_some()),
             precision: Precision::F32,
         }
     }
@@ -215,6 +221,7 @@ impl Features {
         planar: false,
         clumps: false,
         contact_bonds: false,
+        servo: false,
         precision: Precision::F32,
     };
 
@@ -254,6 +261,8 @@ impl Features {
                 ("PLANAR", b(self.planar)),
             ],
             "contact_law_probe" => vec![("HERTZ", b(self.hertz))],
+            // The record's layout (pair rows first) is the forces stage's: see `forces::pair_rows`.
+            "servo" => vec![("HERTZ", b(self.hertz)), ("VISCOUS", b(self.viscous))],
             _ => Vec::new(),
         }
     }
@@ -279,6 +288,7 @@ impl Features {
                         planar: applied,
                         clumps: applied,
                         contact_bonds: applied,
+                        servo: applied,
                         precision: Precision::F32,
                     });
                 }
@@ -289,7 +299,15 @@ impl Features {
 }
 
 /// The stages that compute in `real` and so have an f64 variant.
-pub const REAL_STAGES: [&str; 6] = ["hash", "contacts", "forces", "bonds", "integrate", "clumps"];
+pub const REAL_STAGES: [&str; 7] = [
+    "hash",
+    "contacts",
+    "forces",
+    "servo",
+    "bonds",
+    "integrate",
+    "clumps",
+];
 
 /// One shader variant: a stage, its precision and its override constants.
 pub type Variant = (&'static str, Precision, Vec<(&'static str, f64)>);
@@ -311,16 +329,17 @@ pub fn variants() -> Vec<Variant> {
         for &precision in precisions {
             let mut seen: Vec<Vec<(&'static str, f64)>> = Vec::new();
             for f in Features::every() {
-                let records: &[(bool, bool)] = if stage == "forces" {
+                let records: &[(bool, bool)] = if stage == "forces" || stage == "servo" {
                     &[(false, false), (true, false), (false, true), (true, true)]
                 } else {
                     &[(false, false)]
                 };
                 for &(pairs, walls) in records {
-                    let c = if stage == "forces" {
-                        super::forces::constants(f, super::forces::Record { pairs, walls })
-                    } else {
-                        f.constants(stage)
+                    let record = super::forces::Record { pairs, walls };
+                    let c = match stage {
+                        "forces" => super::forces::constants(f, record, pairs),
+                        "servo" => super::servo::constants(f, pairs),
+                        _ => f.constants(stage),
                     };
                     if !seen.contains(&c) {
                         seen.push(c.clone());

@@ -79,6 +79,9 @@ pub struct CpuState {
     /// 1 contact), kn, ks, tensile and shear strength, radius multiplier, thickness.
     #[serde(default)]
     pub bonds: Vec<[f64; 17]>,
+    /// Per wall: the servo's displacement along the normal and its velocity (empty without servo walls).
+    #[serde(default)]
+    pub servo: Vec<[f64; 2]>,
     /// Cumulative dissipation and boundary work.
     pub cumulative: Energies,
     pub initial_total: Option<f64>,

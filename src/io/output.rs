@@ -96,6 +96,21 @@ pub fn series_header(scene: &Scene) -> String {
     for k in 0..scene.walls.len() {
         let _ = write!(h, ",wall{k}_fx,wall{k}_fy,wall{k}_fz");
     }
+    for (k, w) in scene.walls.iter().enumerate() {
+        if w.servo.is_some() || w.face.is_some() {
+            let _ = write!(h, ",wall{k}_stress");
+        }
+    }
+    let axes: &[&str] = if scene.thickness.is_some() { &["x", "y"] } else { &["x", "y", "z"] };
+    for b in 0..scene.boxes.len() {
+        for a in axes {
+            let _ = write!(h, ",box{b}_strain_{a}");
+        }
+        let _ = write!(
+            h,
+            ",box{b}_volumetric_strain,box{b}_mean_stress,box{b}_deviatoric_stress"
+        );
+    }
     for r in &scene.output.regions {
         for c in super::measure::columns(&r.name) {
             h.push(',');
@@ -121,6 +136,7 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
         }
     }
     let mut v: Vec<f64> = wall_force.iter().flat_map(|f| [f.x, f.y, f.z]).collect();
+    v.extend(wall_stresses(scene, obs, &wall_force));
     if !scene.output.regions.is_empty() {
         let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
         let radii: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
@@ -143,6 +159,49 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
     if !scene.bonds.is_empty() || !scene.bond_rules.is_empty() {
         let s = &obs.stats;
         v.extend([s.bonds as f64, s.broken_bonds as f64, s.bond_energy]);
+    }
+    v
+}
+
+/// The `wall<k>_stress` and `box<b>_*` values: each servo wall's or box face's normal stress (compression
+/// positive, over its current area), and per box its strains (compression positive), volumetric strain
+/// 1 - V/V0, mean stress and deviatoric stress (3D: sigma_z - (sigma_x + sigma_y)/2, the axial axis z;
+/// 2D: sigma_y - sigma_x), an axis's stress being the mean of its faces'.
+fn wall_stresses(scene: &Scene, obs: &Observation, wall_force: &[crate::Vec3]) -> Vec<f64> {
+    let points: Vec<crate::Vec3> = obs.walls.iter().map(|p| p.point).collect();
+    let mut stress = vec![f64::NAN; scene.walls.len()];
+    let mut v = Vec::new();
+    for (k, w) in scene.walls.iter().enumerate() {
+        if let Some(area) = w.area(scene, &points) {
+            // The force on the wall is minus the contacts' on the spheres: its push into the wall is compression.
+            stress[k] = -wall_force[k].dot(&obs.walls[k].normal) / area;
+            v.push(stress[k]);
+        }
+    }
+    let dims = if scene.thickness.is_some() { 2 } else { 3 };
+    for b in &scene.boxes {
+        let e = b.strains(&points);
+        v.extend(e.iter().take(dims));
+        let extents = b.extents(&points);
+        let v0: f64 = (b.max - b.min).iter().take(dims).product();
+        let now: f64 = extents.iter().take(dims).product();
+        let closed = (0..dims).all(|a| b.faces[2 * a].is_some() && b.faces[2 * a + 1].is_some());
+        v.push(if closed { 1.0 - now / v0 } else { f64::NAN });
+        let axis = |a: usize| {
+            let s: Vec<f64> = [b.faces[2 * a], b.faces[2 * a + 1]]
+                .iter()
+                .flatten()
+                .map(|&k| stress[k])
+                .collect();
+            if s.is_empty() { f64::NAN } else { s.iter().sum::<f64>() / s.len() as f64 }
+        };
+        let sigma: Vec<f64> = (0..dims).map(axis).collect();
+        v.push(sigma.iter().sum::<f64>() / dims as f64);
+        v.push(if dims == 3 {
+            sigma[2] - 0.5 * (sigma[0] + sigma[1])
+        } else {
+            sigma[1] - sigma[0]
+        });
     }
     v
 }

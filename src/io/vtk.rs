@@ -87,10 +87,14 @@ fn export(
     Ok(path)
 }
 
-/// The four corners of a wall as drawn at time t: a box face is its rectangle; an infinite plane is a square about
-/// the point nearest to `centre`, of half-width `half`.
-pub fn wall_corners(wall: &crate::scene::Wall, time: f64, centre: Vec3, half: f64) -> [Vec3; 4] {
-    let pose = wall.pose(time);
+/// The four corners of a wall as drawn where it is (`pose`): a box face is its rectangle; an infinite plane is a
+/// square about the point nearest to `centre`, of half-width `half`.
+pub fn wall_corners(
+    wall: &crate::scene::Wall,
+    pose: &crate::physics::motion::WallPose,
+    centre: Vec3,
+    half: f64,
+) -> [Vec3; 4] {
     // Box faces only translate; planes may also turn.
     let shift = pose.point - wall.point;
     let n = pose.normal;
@@ -137,14 +141,14 @@ pub fn write_walls(
     dir: &Path,
     scene: &Scene,
     step: u64,
-    time: f64,
+    poses: &[crate::physics::motion::WallPose],
     wall_force: &[Vec3],
 ) -> Result<PathBuf, OutputError> {
     let (centre, half) = scene_extent(scene);
     let nw = scene.walls.len();
     let mut points = Vec::with_capacity(12 * nw);
-    for w in &scene.walls {
-        for c in wall_corners(w, time, centre, half) {
+    for (w, pose) in scene.walls.iter().zip(poses) {
+        for c in wall_corners(w, pose, centre, half) {
             points.extend([c.x, c.y, c.z]);
         }
     }
@@ -156,7 +160,7 @@ pub fn write_walls(
             cell: vec![
                 Attribute::vectors("force").with_data(flat3(wall_force.iter().copied())),
                 Attribute::vectors("velocity")
-                    .with_data(flat3(scene.walls.iter().map(|w| w.pose(time).velocity))),
+                    .with_data(flat3(poses.iter().map(|p| p.velocity))),
                 Attribute::scalars("wall", 1).with_data((0..nw as i32).collect::<Vec<i32>>()),
             ],
         },

@@ -187,6 +187,14 @@ pub struct ContactOutcome {
     pub shear_stiffness: f64,
 }
 
+/// The elastic normal response of a pair's model at an overlap (WGSL twin: `normal_response`).
+pub fn normal_response(law: &PairLaw, r_star: f64, overlap: f64) -> NormalResponse {
+    match law.model {
+        ContactModel::Linear { kn, ks } => linear_normal(kn, ks, overlap),
+        ContactModel::HertzMindlin { e_star, g_star } => hertz_normal(e_star, g_star, r_star, overlap),
+    }
+}
+
 /// One contact: elastic normal force, normal dashpot (optionally clipped so that the normal force never
 /// attracts), incremental shear spring with history, Coulomb limit mu * F_n(elastic) as in PFC, and a shear
 /// dashpot that is inactive while sliding (PFC's convention).
@@ -197,12 +205,7 @@ pub fn contact_force(
     dt: f64,
 ) -> ContactOutcome {
     let n = geo.normal;
-    let elastic = match law.model {
-        ContactModel::Linear { kn, ks } => linear_normal(kn, ks, geo.overlap),
-        ContactModel::HertzMindlin { e_star, g_star } => {
-            hertz_normal(e_star, g_star, geo.r_star, geo.overlap)
-        }
-    };
+    let elastic = normal_response(law, geo.r_star, geo.overlap);
     let un = geo.relative_velocity.dot(&n);
     let ut = geo.relative_velocity - n * un;
 

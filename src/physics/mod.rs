@@ -10,6 +10,7 @@ pub mod damping;
 pub mod fluid;
 pub mod material;
 pub mod motion;
+pub mod servo;
 pub mod timestep;
 
 pub use contact::{ContactOutcome, ContactState, contact_force};

@@ -20,6 +20,8 @@ pub struct WallMotion {
     pub spin: Vec3,
     /// Centre of rotation at t = 0 (it moves with the translation).
     pub pivot: Vec3,
+    /// The motion begins at this time [s]; before it the wall rests where it starts.
+    pub start: f64,
 }
 
 impl WallMotion {
@@ -51,6 +53,7 @@ impl WallPose {
 
 /// Translation at time t: (displacement, velocity).
 pub fn wall_translation(m: &WallMotion, t: f64) -> (Vec3, Vec3) {
+    let t = (t - m.start).max(0.0);
     let (mut d, mut v) = if m.ramp_time > 0.0 && t < m.ramp_time {
         (
             m.velocity * (0.5 * t * t / m.ramp_time),
@@ -82,11 +85,12 @@ pub fn rotate(v: Vec3, spin: Vec3, t: f64) -> Vec3 {
 pub fn wall_pose(m: &WallMotion, origin: Vec3, normal: Vec3, t: f64) -> WallPose {
     let (d, v) = wall_translation(m, t);
     let centre = m.pivot + d;
+    let turned = (t - m.start).max(0.0);
     WallPose {
-        point: centre + rotate(origin - m.pivot, m.spin, t),
-        normal: rotate(normal, m.spin, t),
+        point: centre + rotate(origin - m.pivot, m.spin, turned),
+        normal: rotate(normal, m.spin, turned),
         velocity: v,
-        spin: m.spin,
+        spin: if t < m.start { Vec3::zeros() } else { m.spin },
         centre,
     }
 }
@@ -134,5 +138,21 @@ mod tests {
         let v = p.velocity_at(Vec3::new(1.0, 2.0, 0.0));
         assert!((v - Vec3::new(-std::f64::consts::PI, 0.0, 0.0)).norm() < 1e-12);
         assert!(!m.is_rest() && WallMotion::default().is_rest());
+    }
+
+    #[test]
+    fn a_motion_waits_for_its_start() {
+        let m = WallMotion {
+            velocity: Vec3::new(0.0, 0.0, -0.2),
+            spin: Vec3::new(0.0, 0.0, 1.0),
+            start: 0.5,
+            ..WallMotion::default()
+        };
+        let (o, n) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -1.0));
+        let before = wall_pose(&m, o, n, 0.4);
+        assert_eq!((before.point, before.velocity, before.spin), (o, Vec3::zeros(), Vec3::zeros()));
+        let after = wall_pose(&m, o, n, 0.75);
+        assert!((after.point - Vec3::new(0.0, 0.0, 0.95)).norm() < 1e-15);
+        assert_eq!((after.velocity, after.spin), (m.velocity, m.spin));
     }
 }

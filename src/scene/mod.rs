@@ -59,12 +59,98 @@ pub struct Wall {
     pub deformable: bool,
     /// For a face of a `walls.box`: the box (min, max), which bounds the face when drawn.
     pub bounds: Option<(Vec3, Vec3)>,
+    /// For a face of a `walls.box`: the box's index in `Scene::boxes` and the face (0..6: -x, +x, -y, +y, -z, +z).
+    pub face: Option<(usize, usize)>,
+    /// Servo control of the wall's normal stress (it then moves along its normal as `physics::servo` says).
+    pub servo: Option<WallServo>,
+}
+
+/// A servo-controlled wall: the law and the area its stress is measured over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallServo {
+    pub law: crate::physics::servo::Servo,
+    /// A plane's given area [m^2]; None for a box face (its current face area, `BoxWalls::face_area`).
+    pub area: Option<f64>,
+}
+
+/// The faces of one `walls.box` (walls by index; None where a face is open or, in 2D, the z faces).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoxWalls {
+    pub min: Vec3,
+    pub max: Vec3,
+    pub faces: [Option<usize>; 6],
+}
+
+impl BoxWalls {
+    /// The box's current edge lengths from its walls' current points (an axis with an open face keeps its
+    /// initial length).
+    pub fn extents(&self, points: &[Vec3]) -> Vec3 {
+        let mut e = self.max - self.min;
+        for a in 0..3 {
+            if let (Some(lo), Some(hi)) = (self.faces[2 * a], self.faces[2 * a + 1]) {
+                e[a] = points[hi][a] - points[lo][a];
+            }
+        }
+        e
+    }
+
+    /// The current area of the faces normal to `axis` (in 2D, `thickness` stands for the z extent).
+    pub fn face_area(&self, axis: usize, points: &[Vec3], thickness: Option<f64>) -> f64 {
+        let mut e = self.extents(points);
+        if let Some(t) = thickness {
+            e.z = t;
+        }
+        e[(axis + 1) % 3] * e[(axis + 2) % 3]
+    }
+
+    /// Engineering strain along each axis, compression positive: (L0 - L) / L0; NaN on an axis with an open face.
+    pub fn strains(&self, points: &[Vec3]) -> Vec3 {
+        let (e, e0) = (self.extents(points), self.max - self.min);
+        Vec3::from_fn(|a, _| {
+            if self.faces[2 * a].is_some() && self.faces[2 * a + 1].is_some() {
+                (e0[a] - e[a]) / e0[a]
+            } else {
+                f64::NAN
+            }
+        })
+    }
 }
 
 impl Wall {
     /// Where the wall is at time t (`physics::motion::wall_pose`).
     pub fn pose(&self, t: f64) -> crate::physics::motion::WallPose {
         crate::physics::motion::wall_pose(&self.motion, self.point, self.normal, t)
+    }
+
+    /// The area a wall's stress is measured over, given every wall's current point: a servo plane's given area,
+    /// a box face's current face; None for other walls.
+    pub fn area(&self, scene: &Scene, points: &[Vec3]) -> Option<f64> {
+        if self.face.is_none() && self.servo.is_none() {
+            return None;
+        }
+        Some(wall_area(
+            self.servo.and_then(|s| s.area),
+            self.face,
+            &scene.boxes,
+            scene.thickness,
+            points,
+        ))
+    }
+}
+
+/// The area a wall's stress acts on: `given` (a servo plane's), else its box face's current area (`face`: box,
+/// face index); NaN for neither.
+pub fn wall_area(
+    given: Option<f64>,
+    face: Option<(usize, usize)>,
+    boxes: &[BoxWalls],
+    thickness: Option<f64>,
+    points: &[Vec3],
+) -> f64 {
+    match (given, face) {
+        (Some(a), _) => a,
+        (None, Some((b, k))) => boxes[b].face_area(k / 2, points, thickness),
+        (None, None) => f64::NAN,
     }
 }
 
@@ -144,6 +230,8 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub spheres: Vec<SphereInit>,
     pub walls: Vec<Wall>,
+    /// The `walls.box` tables' faces (the walls they made), for face areas and the box strains.
+    pub boxes: Vec<BoxWalls>,
     /// The time step used [s].
     pub dt: f64,
     /// The critical time step estimate [s] (after density scaling, if on).
@@ -706,7 +794,7 @@ impl Resolver<'_> {
         let materials = self.materials(&f)?;
         let (mut spheres, mut provenance) = self.spheres(&f, &materials, planar)?;
         let clumps = self.clumps(&f, &materials, planar, &mut spheres, &mut provenance)?;
-        let walls = self.walls(&f, &materials, planar.is_some())?;
+        let (walls, boxes) = self.walls(&f, &materials, planar.is_some())?;
         let fluid = self.fluid(&f)?;
         let loads = self.loads(&f, spheres.len())?;
         if planar.is_some() {
@@ -886,6 +974,7 @@ impl Resolver<'_> {
             materials,
             spheres,
             walls,
+            boxes,
             dt,
             dt_crit,
             dt_auto: explicit_dt.is_none(),
@@ -1814,13 +1903,70 @@ impl Resolver<'_> {
         })
     }
 
+    /// A servo table's law, validated (`t` names the table).
+    #[allow(clippy::too_many_arguments)]
+    fn servo_law(
+        &self,
+        t: &str,
+        stress: f64,
+        gain: Option<f64>,
+        max_velocity: f64,
+        from: f64,
+        until: Option<f64>,
+    ) -> Result<crate::physics::servo::Servo, SceneError> {
+        let gain = gain.unwrap_or(0.8);
+        if !(gain > 0.0 && gain <= 1.0) {
+            return Err(self.invalid(
+                &format!("{t}.gain"),
+                gain,
+                "must be in (0, 1] (PFC's alpha; 0.8 by default)",
+            ));
+        }
+        let from = self.non_negative(&format!("{t}.from"), from)?;
+        let until = until.unwrap_or(f64::INFINITY);
+        if until.is_nan() || until <= from {
+            return Err(self.invalid(&format!("{t}.until"), until, "must be later than from"));
+        }
+        Ok(crate::physics::servo::Servo {
+            stress: self.non_negative(&format!("{t}.stress"), stress)?,
+            gain,
+            max_velocity: self.positive(&format!("{t}.max_velocity"), max_velocity)?,
+            from,
+            until,
+        })
+    }
+
+    /// The faces a box table names, as indices 0..6 (-x, +x, -y, +y, -z, +z).
+    fn face_indices(&self, field: &str, names: &[String], planar: bool) -> Result<Vec<usize>, SceneError> {
+        const FACES: [&str; 6] = ["-x", "+x", "-y", "+y", "-z", "+z"];
+        let mut out = Vec::new();
+        for o in names {
+            let Some(k) = FACES.iter().position(|f| f == o) else {
+                return Err(self.invalid(
+                    field,
+                    format!("\"{o}\""),
+                    "faces are \"-x\", \"+x\", \"-y\", \"+y\", \"-z\", \"+z\"",
+                ));
+            };
+            if planar && k >= 4 {
+                return Err(self.invalid(
+                    field,
+                    format!("\"{o}\""),
+                    "dimension = 2: a box has no z faces",
+                ));
+            }
+            out.push(k);
+        }
+        Ok(out)
+    }
+
     /// Plane walls, then the faces of each box (in 2D a box is the rectangle of its x and y faces).
     fn walls(
         &self,
         f: &SceneFile,
         materials: &[Material],
         planar: bool,
-    ) -> Result<Vec<Wall>, SceneError> {
+    ) -> Result<(Vec<Wall>, Vec<BoxWalls>), SceneError> {
         let mut walls = Vec::new();
         for (i, p) in f.walls.plane.iter().enumerate() {
             let t = format!("walls.plane[{i}]");
@@ -1846,6 +1992,32 @@ impl Resolver<'_> {
                 Some(q) => self.finite3(&format!("{t}.pivot"), q)?,
                 None => point,
             };
+            motion.start = self.non_negative(&format!("{t}.start"), p.start)?;
+            let servo = match &p.servo {
+                None => None,
+                Some(v) => {
+                    let ts = format!("{t}.servo");
+                    let law = self.servo_law(&ts, v.stress, v.gain, v.max_velocity, v.from, v.until)?;
+                    let Some(area) = v.area else {
+                        return Err(self.invalid(
+                            &format!("{ts}.area"),
+                            "(missing)",
+                            "a servo plane needs the area its stress acts on [m^2]",
+                        ));
+                    };
+                    if motion.spin != Vec3::zeros() {
+                        return Err(self.invalid(
+                            &format!("{t}.spin"),
+                            format!("{:?}", p.spin),
+                            "a servo-controlled wall keeps its orientation (no spin)",
+                        ));
+                    }
+                    Some(WallServo {
+                        law,
+                        area: Some(self.positive(&format!("{ts}.area"), area)?),
+                    })
+                }
+            };
             walls.push(Wall {
                 name: t.clone(),
                 point,
@@ -1854,8 +2026,11 @@ impl Resolver<'_> {
                 material: self.material_index(&format!("{t}.material"), &p.material, materials)?,
                 deformable: p.deformable,
                 bounds: None,
+                face: None,
+                servo,
             });
         }
+        let mut boxes = Vec::new();
         for (i, b) in f.walls.boxes.iter().enumerate() {
             let t = format!("walls.box[{i}]");
             let lo = self.finite3(&format!("{t}.min"), b.min)?;
@@ -1868,17 +2043,9 @@ impl Resolver<'_> {
                 ));
             }
             const FACES: [&str; 6] = ["-x", "+x", "-y", "+y", "-z", "+z"];
-            for o in &b.open {
-                if !FACES.contains(&o.as_str()) {
-                    return Err(self.invalid(
-                        &format!("{t}.open"),
-                        format!("\"{o}\""),
-                        "faces are \"-x\", \"+x\", \"-y\", \"+y\", \"-z\", \"+z\"",
-                    ));
-                }
-            }
+            let open = self.face_indices(&format!("{t}.open"), &b.open, false)?;
             let material = self.material_index(&format!("{t}.material"), &b.material, materials)?;
-            let motion = self.motion(
+            let mut motion = self.motion(
                 &t,
                 b.velocity,
                 b.ramp_time,
@@ -1886,26 +2053,87 @@ impl Resolver<'_> {
                 b.frequency,
                 b.phase,
             )?;
+            motion.start = self.non_negative(&format!("{t}.start"), b.start)?;
+            // Per-face servos and moves.
+            let mut servo: [Option<WallServo>; 6] = [None; 6];
+            for (j, v) in b.servo.iter().enumerate() {
+                let ts = format!("{t}.servo[{j}]");
+                let law = self.servo_law(&ts, v.stress, v.gain, v.max_velocity, v.from, v.until)?;
+                for k in self.face_indices(&format!("{ts}.faces"), &v.faces, planar)? {
+                    if servo[k].is_some() || open.contains(&k) {
+                        return Err(self.invalid(
+                            &format!("{ts}.faces"),
+                            format!("\"{}\"", FACES[k]),
+                            "names a face that is open or already has a servo",
+                        ));
+                    }
+                    servo[k] = Some(WallServo { law, area: None });
+                }
+            }
+            let mut moved: [Option<WallMotion>; 6] = [None; 6];
+            for (j, m) in b.moves.iter().enumerate() {
+                let tm = format!("{t}.move[{j}]");
+                if !motion.is_rest() {
+                    return Err(self.invalid(
+                        &format!("{tm}.faces"),
+                        format!("{:?}", m.faces),
+                        "a box that moves as a whole (velocity, amplitude) cannot also move single faces",
+                    ));
+                }
+                if !m.speed.is_finite() {
+                    return Err(self.invalid(&format!("{tm}.speed"), m.speed, "must be finite"));
+                }
+                let start = self.non_negative(&format!("{tm}.start"), m.start)?;
+                let ramp_time = self.non_negative(&format!("{tm}.ramp_time"), m.ramp_time)?;
+                for k in self.face_indices(&format!("{tm}.faces"), &m.faces, planar)? {
+                    if moved[k].is_some() || open.contains(&k) {
+                        return Err(self.invalid(
+                            &format!("{tm}.faces"),
+                            format!("\"{}\"", FACES[k]),
+                            "names a face that is open or already moves",
+                        ));
+                    }
+                    let mut v = Vec3::zeros();
+                    v[k / 2] = if k % 2 == 0 { m.speed } else { -m.speed };
+                    moved[k] = Some(WallMotion {
+                        velocity: v,
+                        ramp_time,
+                        start,
+                        ..WallMotion::default()
+                    });
+                }
+            }
+            let mut faces = [None; 6];
             for (k, face) in FACES.iter().enumerate() {
-                if b.open.iter().any(|o| o == face) || (planar && k >= 4) {
+                if open.contains(&k) || (planar && k >= 4) {
                     continue;
                 }
                 let axis = k / 2;
                 let lower = k % 2 == 0;
                 let mut normal = Vec3::zeros();
                 normal[axis] = if lower { 1.0 } else { -1.0 };
+                let point = if lower { lo } else { hi };
+                let m = moved[k].unwrap_or(motion);
+                faces[k] = Some(walls.len());
                 walls.push(Wall {
                     name: format!("{t} {face}"),
-                    point: if lower { lo } else { hi },
+                    point,
                     normal,
-                    motion,
+                    motion: m,
                     material,
                     deformable: b.deformable,
                     bounds: Some((lo, hi)),
+                    face: Some((i, k)),
+                    servo: servo[k],
                 });
             }
+            boxes.push(BoxWalls {
+                min: lo,
+                max: hi,
+                faces,
+            });
         }
-        Ok(walls)
+        Ok((walls, boxes))
     }
 
     /// 2D: everything lies in and acts within the plane z = 0 (discs move in x and y and turn about z).

@@ -361,8 +361,55 @@ pub struct PlaneSection {
     #[serde(default)]
     pub spin: [f64; 3],
     pub pivot: Option<[f64; 3]>,
+    /// The prescribed motion begins at this time [s].
+    #[serde(default)]
+    pub start: f64,
     #[serde(default)]
     pub deformable: bool,
+    /// Servo control of the normal stress (`physics::servo`); a plane needs its loaded `area`.
+    pub servo: Option<ServoSection>,
+}
+
+/// A servo on a plane wall: `servo = { stress = 1e5, area = 0.01, max_velocity = 0.1 }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSection {
+    /// Target normal stress [Pa], compression positive.
+    pub stress: f64,
+    /// The loaded area [m^2] (planes only; a box face's is its current face).
+    pub area: Option<f64>,
+    /// PFC's alpha (default 0.8).
+    pub gain: Option<f64>,
+    pub max_velocity: f64,
+    #[serde(default)]
+    pub from: f64,
+    pub until: Option<f64>,
+}
+
+/// `[[walls.box.servo]]`: servo control of some faces of a box (their stress over their current area).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxServoSection {
+    pub faces: Vec<String>,
+    pub stress: f64,
+    pub gain: Option<f64>,
+    pub max_velocity: f64,
+    #[serde(default)]
+    pub from: f64,
+    pub until: Option<f64>,
+}
+
+/// `[[walls.box.move]]`: some faces of a box move along their normals into the box at `speed` (negative: out),
+/// from `start`, reaching the speed over `ramp_time`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxMoveSection {
+    pub faces: Vec<String>,
+    pub speed: f64,
+    #[serde(default)]
+    pub start: f64,
+    #[serde(default)]
+    pub ramp_time: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -386,8 +433,15 @@ pub struct BoxSection {
     pub frequency: f64,
     #[serde(default)]
     pub phase: f64,
+    /// The box's prescribed motion begins at this time [s].
+    #[serde(default)]
+    pub start: f64,
     #[serde(default)]
     pub deformable: bool,
+    #[serde(default)]
+    pub servo: Vec<BoxServoSection>,
+    #[serde(default, rename = "move")]
+    pub moves: Vec<BoxMoveSection>,
 }
 
 #[derive(Debug, Default, Deserialize)]

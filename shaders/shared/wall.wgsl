@@ -1,0 +1,79 @@
+// Walls as the stages read them from the tables buffer: the plane at t = 0, its prescribed motion and a servo's
+// velocity, and where that puts the wall at a time. Twin of Rust `physics::motion`; rows written by
+// `gpu::layout::wall_rows`. The including stage declares `tables` and `params`.
+// A wall as Rust `gpu::layout::wall_rows` writes it: the plane at t = 0 and its motion (`physics::motion`).
+struct Wall {
+    // xyz = a point of the plane at t = 0, w = ramp time.
+    origin: vec4<real>,
+    // xyz = unit normal into the domain at t = 0, w = angular frequency 2 pi f of the sinusoid.
+    normal: vec4<real>,
+    // xyz = translation velocity, w = phase of the sinusoid.
+    velocity: vec4<real>,
+    // xyz = sinusoid amplitude, w = a servo's velocity along the normal this step (`shaders/servo.wgsl`).
+    amplitude: vec4<real>,
+    // xyz = angular velocity.
+    spin: vec4<real>,
+    // xyz = centre of rotation at t = 0, w = the time the motion starts.
+    pivot: vec4<real>,
+}
+
+// Twin of Rust `physics::motion::WallPose`.
+struct WallPose {
+    point: vec3<real>,
+    normal: vec3<real>,
+    velocity: vec3<real>,
+    spin: vec3<real>,
+    centre: vec3<real>,
+}
+
+// Twin of Rust `physics::motion::rotate` (Rodrigues).
+fn rotate(v: vec3<real>, spin: vec3<real>, t: real) -> vec3<real> {
+    let rate = length(spin);
+    if (rate == 0.0) {
+        return v;
+    }
+    let axis = spin / rate;
+    let sc = sin_cos(rate * t);
+    return v * sc.y + cross(axis, v) * sc.x + axis * (dot(axis, v) * (1.0 - sc.y));
+}
+
+// Twin of Rust `physics::motion::wall_pose` (with `wall_translation`).
+fn wall_pose(w: Wall, time: real) -> WallPose {
+    let t = max(time - w.pivot.w, 0.0);
+    let ramp = w.origin.w;
+    var d = w.velocity.xyz * (t - 0.5 * ramp);
+    var v = w.velocity.xyz;
+    if (ramp > 0.0 && t < ramp) {
+        d = w.velocity.xyz * (0.5 * t * t / ramp);
+        v = w.velocity.xyz * (t / ramp);
+    }
+    let omega = w.normal.w;
+    if (omega != 0.0) {
+        let phase = w.velocity.w;
+        let now = sin_cos(omega * t + phase);
+        let start = sin_cos(phase);
+        d = d + w.amplitude.xyz * (now.x - start.x);
+        v = v + w.amplitude.xyz * (omega * now.y);
+    }
+    // A servo wall's velocity (it keeps its orientation, so the normal at t = 0 is its normal).
+    v = v + w.normal.xyz * w.amplitude.w;
+    let centre = w.pivot.xyz + d;
+    let turning = select(vec3<real>(0.0), w.spin.xyz, time >= w.pivot.w);
+    return WallPose(centre + rotate(w.origin.xyz - w.pivot.xyz, w.spin.xyz, t), rotate(w.normal.xyz, w.spin.xyz, t), v, turning, centre);
+}
+
+fn wall_at(w: u32) -> Wall {
+    let base = wall_base(w);
+    return Wall(tables[base], tables[base + 1u], tables[base + 2u], tables[base + 3u], tables[base + 4u], tables[base + 5u]);
+}
+
+// The first row of wall w in `tables` (after the sphere and wall laws, 2 rows each).
+fn wall_base(w: u32) -> u32 {
+    return 2u * params.n_materials * (params.n_materials + params.n_walls) + 6u * w;
+}
+
+fn law_at(k: u32) -> Law {
+    let a = tables[2u * k];
+    let b = tables[2u * k + 1u];
+    return Law(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
+}
