@@ -75,6 +75,46 @@ fn effective_mass(i: u32, j: u32) -> real {
     return mi * mj / (mi + mj);
 }
 
+// A sphere's contact with a plane through the wall's (or mesh triangle's) point along `n` (towards the sphere),
+// the wall moving as `pose` says; the wall is body i. Twin of Rust `cpu::contacts::wall_contact`.
+struct PlaneOut {
+    // On the sphere.
+    force: vec3<real>,
+    torque: vec3<real>,
+    // The new shear and rolling histories.
+    shear: vec3<real>,
+    moment: vec3<real>,
+    sliding: bool,
+    normal_force: real,
+    // Energy in the springs.
+    energy: real,
+}
+
+fn plane_contact(me: u32, n: vec3<real>, overlap: real, pose: WallPose, law: Law, shear_before: vec3<real>, rolled_before: vec3<real>, dt: real) -> PlaneOut {
+    let p = pos[me];
+    let arm = p.w - 0.5 * overlap;
+    // The wall's velocity at the contact point (translation and spin about its moving centre).
+    let contact_point = (p.xyz - pose.centre) + pos_lo[me].xyz - n * arm;
+    let wall_velocity = pose.velocity + cross(pose.spin, contact_point);
+    let u = relative_velocity(wall_velocity, vec3<real>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
+    let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz + pose.spin, n) * dt, p.w, props[me].z);
+    let out = contact_force(law, geo, shear_before, dt);
+    var moment = vec3<real>(0.0);
+    var rolling_energy: real = 0.0;
+    if (ROLLING && law.rolling_friction > 0.0) {
+        let r = rolling_resistance(rolled_before, n, geo.twist, (spin[me].xyz - pose.spin) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+        moment = r.moment;
+        rolling_energy = r.strain_energy;
+    }
+    var torque = vec3<real>(0.0);
+    if (FRICTION) {
+        torque = cross(-n * arm, out.force_on_j) + moment;
+    }
+    return PlaneOut(out.force_on_j, torque, out.shear, moment, out.sliding, out.normal_force, out.strain_energy + rolling_energy);
+}
+
+//! include shared/mesh.wgsl
+
 @compute @workgroup_size(64)
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     let me = thread_index(gid);
@@ -156,42 +196,35 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             continue;
         }
-        let arm = p.w - 0.5 * overlap;
-        // The wall's velocity at the contact point (translation and spin about its moving centre).
-        let contact_point = (p.xyz - pose.centre) + pos_lo[me].xyz - n * arm;
-        let wall_velocity = pose.velocity + cross(pose.spin, contact_point);
-        let u = relative_velocity(wall_velocity, vec3<real>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
-        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz + pose.spin, n) * dt, p.w, props[me].z);
         let law = law_at(nm * nm + mat * params.n_walls + w);
-        var before = vec3<real>(0.0);
         let touching = FRICTION && wall_history[row].w > 0.5;
+        var before = vec3<real>(0.0);
+        var rolled = vec3<real>(0.0);
         if (touching) {
             before = wall_history[row].xyz;
+            if (ROLLING) {
+                rolled = wall_history[row + 1u].xyz;
+            }
         }
-        let out = contact_force(law, geo, before, dt);
+        let out = plane_contact(me, n, overlap, pose, law, before, rolled, dt);
         if (FRICTION) {
             wall_history[row] = vec4<real>(out.shear, 1.0);
         }
-        var moment = vec3<real>(0.0);
-        var rolling_energy: real = 0.0;
-        if (ROLLING && law.rolling_friction > 0.0) {
-            var rolled = vec3<real>(0.0);
-            if (touching) {
-                rolled = wall_history[row + 1u].xyz;
-            }
-            let r = rolling_resistance(rolled, n, geo.twist, (spin[me].xyz - pose.spin) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
-            wall_history[row + 1u] = vec4<real>(r.moment, 0.0);
-            moment = r.moment;
-            rolling_energy = r.strain_energy;
+        if (ROLLING) {
+            wall_history[row + 1u] = vec4<real>(out.moment, 0.0);
         }
         if (RECORD_WALLS) {
-            record[wall_record_base() + slot] = vec4<real>(out.force_on_j, select(real(1.0), real(2.0), out.sliding));
+            record[wall_record_base() + slot] = vec4<real>(out.force, select(real(1.0), real(2.0), out.sliding));
         }
-        f = f + out.force_on_j;
-        if (FRICTION) {
-            t = t + cross(-n * arm, out.force_on_j) + moment;
-        }
-        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.strain_energy + rolling_energy);
+        f = f + out.force;
+        t = t + out.torque;
+        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.energy);
+    }
+    if (MESHES) {
+        let m = mesh_contacts(me, time, dt);
+        f = f + m.force;
+        t = t + m.torque;
+        d = vec4<real>(d.x + m.diag.x, max(d.y, m.diag.y), max(d.z, m.diag.z), d.w + m.diag.w);
     }
     force[me] = vec4<real>(f, 0.0);
     torque[me] = vec4<real>(t, 0.0);

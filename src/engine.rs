@@ -152,6 +152,8 @@ pub struct SphereRow {
 pub enum Partner {
     Sphere(u32),
     Wall(u32),
+    /// A mesh wall (by index in `Scene::meshes`).
+    Mesh(u32),
 }
 
 /// One contact at an observed step (the contact network and the measurements are made of these).

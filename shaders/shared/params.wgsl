@@ -32,6 +32,11 @@ struct Params {
     period_lo: vec4<f32>,
     cell_min: vec4<f32>,
     cell_min_lo: vec4<f32>,
+    // Mesh walls, and the first rows of the walls and of the meshes in the tables (Rust `GpuParams`).
+    n_meshes: u32,
+    wall_rows: u32,
+    mesh_rows: u32,
+    _pad0: u32,
 }
 
 // A periodic cell along some axes (Rust `gpu::Features::periodic`): nearest-image separations, wrapped cells

@@ -55,6 +55,10 @@ fn wall_pose(w: Wall, time: real) -> WallPose {
         d = d + w.amplitude.xyz * (now.x - start.x);
         v = v + w.amplitude.xyz * (omega * now.y);
     }
+    if (time < w.pivot.w) {
+        d = vec3<real>(0.0);
+        v = vec3<real>(0.0);
+    }
     // A servo wall's velocity (it keeps its orientation, so the normal at t = 0 is its normal).
     v = v + w.normal.xyz * w.amplitude.w;
     let centre = w.pivot.xyz + d;
@@ -67,9 +71,9 @@ fn wall_at(w: u32) -> Wall {
     return Wall(tables[base], tables[base + 1u], tables[base + 2u], tables[base + 3u], tables[base + 4u], tables[base + 5u]);
 }
 
-// The first row of wall w in `tables` (after the sphere and wall laws, 2 rows each).
+// The first row of wall w in `tables` (after the sphere, wall and mesh laws, 2 rows each).
 fn wall_base(w: u32) -> u32 {
-    return 2u * params.n_materials * (params.n_materials + params.n_walls) + 6u * w;
+    return params.wall_rows + 6u * w;
 }
 
 fn law_at(k: u32) -> Law {

@@ -145,11 +145,19 @@ pub struct Contact {
     pub record: ContactRecord,
 }
 
+/// `WallContact::mesh` of a plane wall's contact.
+pub const NO_MESH: u32 = u32::MAX;
+
 /// A sphere–wall contact; the wall plays body i, the sphere body j.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct WallContact {
     pub sphere: u32,
+    /// The wall, or for a mesh contact the plane through its closest point (`CpuEngine::walls` after the plane
+    /// walls, made anew each step).
     pub wall: u32,
+    /// For a mesh contact the mesh and triangle; `NO_MESH` for a plane wall.
+    pub mesh: u32,
+    pub triangle: u32,
     pub state: ContactState,
     pub record: ContactRecord,
 }
@@ -286,7 +294,10 @@ impl CpuEngine {
 
         let previous = std::mem::take(&mut self.wall_contacts);
         let previous_rolling = std::mem::take(&mut self.wall_rolling);
-        let mut old = Carry::new(&previous);
+        // Plane-wall contacts come first, then the mesh contacts.
+        let planes = previous.iter().take_while(|c| c.mesh == NO_MESH).count();
+        let mut old = Carry::new(&previous[..planes]);
+        self.walls.truncate(self.n_walls);
         for (i, (p, r)) in s.position.iter().zip(&s.radius).enumerate() {
             for (w, wall) in self.walls.iter().enumerate() {
                 if (p - wall.point).dot(&wall.normal) < *r {
@@ -302,6 +313,8 @@ impl CpuEngine {
                     self.wall_contacts.push(WallContact {
                         sphere: i as u32,
                         wall: w as u32,
+                        mesh: NO_MESH,
+                        triangle: 0,
                         state,
                         record: ContactRecord::default(),
                     });
@@ -309,6 +322,10 @@ impl CpuEngine {
             }
         }
         old.finish(&mut released);
+        if !self.meshes.is_empty() {
+            let rolling_old = previous_rolling.get(planes..).unwrap_or(&[]);
+            released += self.detect_mesh_contacts(&previous[planes..], rolling_old);
+        }
         released
     }
 
@@ -362,10 +379,15 @@ impl CpuEngine {
                 dt,
             );
         };
-        let nw = walls.len();
+        let (nw, mesh_laws, n_meshes) = (self.n_walls, &self.mesh_laws, self.meshes.len());
         let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
             let i = c.sphere as usize;
-            let law = &wall_laws[s.material[i] as usize * nw + c.wall as usize];
+            let m = s.material[i] as usize;
+            let law = if c.mesh == NO_MESH {
+                &wall_laws[m * nw + c.wall as usize]
+            } else {
+                &mesh_laws[m * n_meshes + c.mesh as usize]
+            };
             wall_contact(
                 s,
                 law,

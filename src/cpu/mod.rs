@@ -6,6 +6,7 @@ pub mod clumps;
 pub mod contacts;
 pub mod energy;
 pub mod integrate;
+pub mod mesh;
 pub mod servo;
 
 use crate::Vec3;
@@ -162,6 +163,11 @@ pub struct CpuEngine {
     /// Servo-controlled walls (wall index, servo; empty without), each wall's box face, the boxes and the 2D
     /// thickness (for face areas).
     pub(crate) servos: Vec<(usize, crate::scene::WallServo)>,
+    /// The plane walls' count (`walls` holds them, then a plane per mesh contact), the mesh walls and their laws
+    /// by `material * n_meshes + mesh`.
+    pub(crate) n_walls: usize,
+    pub(crate) meshes: Vec<mesh::MeshBody>,
+    pub(crate) mesh_laws: Vec<PairLaw>,
     pub(crate) wall_faces: Vec<Option<(usize, usize)>>,
     pub(crate) boxes: Vec<crate::scene::BoxWalls>,
     pub(crate) thickness: Option<f64>,
@@ -249,6 +255,20 @@ impl CpuEngine {
             planar: scene.thickness.is_some(),
             clumps: scene.clumps.iter().map(clumps::ClumpBody::new).collect(),
             clump_of: crate::scene::Clump::membership(&scene.clumps, scene.spheres.len()),
+            n_walls: scene.walls.len(),
+            meshes: scene
+                .meshes
+                .iter()
+                .map(|m| {
+                    let mesh = std::sync::Arc::new(m.clone());
+                    let (pose, turned) = mesh.pose(0.0);
+                    mesh::MeshBody { mesh, pose, turned }
+                })
+                .collect(),
+            mesh_laws: (0..nm)
+                .flat_map(|a| scene.meshes.iter().map(move |m| (a, m)))
+                .map(|(a, m)| scene.mesh_law(a, m))
+                .collect(),
             servos: scene
                 .walls
                 .iter()
@@ -303,8 +323,11 @@ impl CpuEngine {
     /// Step one of the leapfrog at t = step * dt: contacts and forces from x(t) and v(t - dt/2), then
     /// v(t + dt/2). Afterwards `energies()` and `stats()` describe time t.
     pub fn step_one(&mut self) -> Result<(), EngineError> {
-        for w in &mut self.walls {
+        for w in self.walls.iter_mut().take(self.n_walls) {
             w.at(self.time);
+        }
+        for m in &mut self.meshes {
+            m.at(self.time);
         }
         while self.bond_rules.first().is_some_and(|r| r.step <= self.step) {
             let rule = self.bond_rules.remove(0);
@@ -529,9 +552,24 @@ impl CpuEngine {
                 .chain(&self.wall_rolling)
                 .map(v3)
                 .collect(),
+            mesh_contacts: self
+                .wall_contacts
+                .iter()
+                .filter(|c| c.mesh != contacts::NO_MESH)
+                .map(|c| {
+                    (
+                        c.sphere,
+                        c.mesh,
+                        c.triangle,
+                        v3(&c.state.shear),
+                        c.record.shear_strain_energy,
+                    )
+                })
+                .collect(),
             wall_contacts: self
                 .wall_contacts
                 .iter()
+                .filter(|c| c.mesh == contacts::NO_MESH)
                 .map(|c| {
                     (
                         c.sphere,
@@ -578,7 +616,11 @@ impl CpuEngine {
             || st
                 .wall_contacts
                 .iter()
-                .any(|c| bad(c.0, c.1, self.walls.len()))
+                .any(|c| bad(c.0, c.1, self.n_walls))
+            || st
+                .mesh_contacts
+                .iter()
+                .any(|c| bad(c.0, c.1, self.meshes.len()))
         {
             return Err("a contact names a sphere or wall the scene does not have".into());
         }
@@ -627,12 +669,24 @@ impl CpuEngine {
                 let mut k = WallContact {
                     sphere: c.0,
                     wall: c.1,
+                    mesh: contacts::NO_MESH,
                     state: state(c.2),
                     ..WallContact::default()
                 };
                 k.record.shear_strain_energy = c.3;
                 k
             })
+            .chain(st.mesh_contacts.iter().map(|c| {
+                let mut k = WallContact {
+                    sphere: c.0,
+                    mesh: c.1,
+                    triangle: c.2,
+                    state: state(c.3),
+                    ..WallContact::default()
+                };
+                k.record.shear_strain_energy = c.4;
+                k
+            }))
             .collect();
         if self.periodic.is_some() && st.image.len() == n {
             self.spheres.image.clone_from(&st.image);
@@ -784,7 +838,7 @@ impl Engine for CpuEngine {
             energies: self.report,
             stats: self.stats,
             spheres: rows,
-            walls: self.walls.iter().map(|w| w.pose).collect(),
+            walls: self.walls.iter().take(self.n_walls).map(|w| w.pose).collect(),
         })
     }
 
@@ -801,7 +855,11 @@ impl Engine for CpuEngine {
         });
         let walls = self.wall_contacts.iter().map(|c| ContactRow {
             i: c.sphere,
-            partner: Partner::Wall(c.wall),
+            partner: if c.mesh == contacts::NO_MESH {
+                Partner::Wall(c.wall)
+            } else {
+                Partner::Mesh(c.mesh)
+            },
             point: s.position[c.sphere as usize] - c.record.normal * c.record.arm_j,
             normal: c.record.normal,
             overlap: c.record.overlap,

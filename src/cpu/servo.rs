@@ -9,9 +9,9 @@ impl CpuEngine {
     /// Per wall: the normal force (from its contacts' forces on the spheres, pushing them off the wall), and the
     /// sums of those contacts' normal tangent stiffnesses and normal dashpot coefficients.
     pub(crate) fn wall_loads(&self) -> Vec<[f64; 3]> {
-        let nw = self.walls.len();
+        let nw = self.n_walls;
         let mut loads = vec![[0.0; 3]; nw];
-        for c in &self.wall_contacts {
+        for c in self.wall_contacts.iter().filter(|c| c.mesh == super::contacts::NO_MESH) {
             let (w, i) = (c.wall as usize, c.sphere as usize);
             let law = &self.wall_laws[self.spheres.material[i] as usize * nw + w];
             let k = normal_response(law, self.spheres.radius[i], c.record.overlap).normal_stiffness;
@@ -30,7 +30,7 @@ impl CpuEngine {
             return;
         }
         let loads = self.wall_loads();
-        let points: Vec<Vec3> = self.walls.iter().map(|w| w.point).collect();
+        let points: Vec<Vec3> = self.walls.iter().take(self.n_walls).map(|w| w.point).collect();
         for &(k, servo) in &self.servos {
             let law = servo.law;
             let v = if law.active(self.time) {

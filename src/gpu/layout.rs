@@ -34,8 +34,14 @@ pub struct GpuParams {
     pub period_lo: [f32; 4],
     pub cell_min: [f32; 4],
     pub cell_min_lo: [f32; 4],
+    /// Mesh walls, and where in the tables the walls' and the meshes' rows begin (`shared/wall.wgsl`,
+    /// `shared/mesh.wgsl`).
+    pub n_meshes: u32,
+    pub wall_rows: u32,
+    pub mesh_rows: u32,
+    pub _pad0: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuParams>() == 192);
+const _: () = assert!(std::mem::size_of::<GpuParams>() == 208);
 
 /// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in `shaders/shared/params.wgsl`.
 #[repr(C)]
@@ -160,6 +166,63 @@ pub fn wall_rows(w: &crate::scene::Wall) -> [[f64; 4]; WALL_ROWS] {
     ]
 }
 
+/// Rows of a mesh's header in the tables (`mesh_at` in `shaders/shared/mesh.wgsl`).
+pub const MESH_ROWS: usize = 9;
+
+/// The meshes' rows of the tables, from row `base`: each mesh's header (`MESH_ROWS`: its motion as a wall
+/// through its pivot, its triangles' range and grid), then every triangle (3 rows: corner xyz, w = the corner's
+/// vertex index within its mesh), then each grid's cell offsets and triangle lists (4 values a row). Indices
+/// are stored as floats: exact below 2^24, which `Scene` meshes stay under (checked by the caller).
+pub fn mesh_rows(meshes: &[crate::scene::Mesh], base: usize) -> Vec<[f64; 4]> {
+    let headers = MESH_ROWS * meshes.len();
+    let triangles: usize = meshes.iter().map(|m| m.triangles.len()).sum();
+    let mut packed_at = base + headers + 3 * triangles;
+    let mut rows = Vec::new();
+    let mut first = 0usize;
+    let mut packed: Vec<[f64; 4]> = Vec::new();
+    let pack = |values: &[u32], out: &mut Vec<[f64; 4]>| {
+        for c in values.chunks(4) {
+            let mut r = [0.0; 4];
+            for (k, v) in c.iter().enumerate() {
+                r[k] = *v as f64;
+            }
+            out.push(r);
+        }
+    };
+    for m in meshes {
+        let g = &m.grid;
+        let motion = &m.motion;
+        let r = |v: crate::Vec3, x: f64| [v.x, v.y, v.z, x];
+        let offsets_at = packed_at;
+        let ids_at = offsets_at + g.offsets.len().div_ceil(4);
+        packed_at = ids_at + g.ids.len().div_ceil(4);
+        pack(&g.offsets, &mut packed);
+        pack(&g.ids, &mut packed);
+        rows.extend([
+            r(motion.pivot, motion.ramp_time),
+            r(crate::Vec3::z(), 2.0 * std::f64::consts::PI * motion.frequency),
+            r(motion.velocity, motion.phase),
+            r(motion.amplitude, 0.0),
+            r(motion.spin, 0.0),
+            r(motion.pivot, motion.start),
+            [first as f64, m.triangles.len() as f64, offsets_at as f64, ids_at as f64],
+            r(g.origin, g.cell),
+            [g.dims[0] as f64, g.dims[1] as f64, g.dims[2] as f64, 0.0],
+        ]);
+        first += m.triangles.len();
+    }
+    for m in meshes {
+        for t in &m.triangles {
+            for &k in t {
+                let v = m.vertices[k as usize];
+                rows.push([v.x, v.y, v.z, k as f64]);
+            }
+        }
+    }
+    rows.extend(packed);
+    rows
+}
+
 /// Rows of a servo wall in the servo buffer (`shaders/servo.wgsl`).
 pub const SERVO_ROWS: usize = 6;
 
@@ -249,6 +312,10 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("period_lo", offset_of!(GpuParams, period_lo)),
                 ("cell_min", offset_of!(GpuParams, cell_min)),
                 ("cell_min_lo", offset_of!(GpuParams, cell_min_lo)),
+                ("n_meshes", offset_of!(GpuParams, n_meshes)),
+                ("wall_rows", offset_of!(GpuParams, wall_rows)),
+                ("mesh_rows", offset_of!(GpuParams, mesh_rows)),
+                ("_pad0", offset_of!(GpuParams, _pad0)),
             ],
         ),
         (

@@ -166,6 +166,10 @@ struct Bonds {
 }
 
 /// The `clumps` stage of a scene with clumps.
+/// Mesh contacts a sphere may have at once on the GPU (`MESH_SLOTS` in `shaders/shared/mesh.wgsl`); the CPU
+/// reference has no limit.
+pub const MESH_SLOTS: usize = 6;
+
 /// The servo stage of a scene with servo-controlled walls.
 struct Servo {
     stage: Stage,
@@ -454,6 +458,11 @@ impl GpuEngine {
             period_lo,
             cell_min,
             cell_min_lo,
+            n_meshes: scene.meshes.len() as u32,
+            // The tables: the laws (2 rows each: sphere pairs, sphere-wall, sphere-mesh), the walls, the meshes.
+            wall_rows: (2 * nm * (nm + nw + scene.meshes.len())) as u32,
+            mesh_rows: (2 * nm * (nm + nw + scene.meshes.len()) + layout::WALL_ROWS * nw) as u32,
+            _pad0: 0,
         };
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -540,12 +549,14 @@ impl GpuEngine {
             Self::lists(device, n, capacity, features),
             Self::lists(device, n, capacity, features),
         ];
+        // Each sphere's mesh contacts (`shaders/shared/mesh.wgsl`), after its wall contacts.
+        let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
         // Shear history exists only with friction; otherwise a one-row stand-in fills the binding.
         let wall_history = buffer(
             device,
             "wall_history",
             if features.friction {
-                features.history_rows() * row * (n * nw) as u64
+                features.history_rows() * row * (n * (nw + mesh_slots)) as u64
             } else {
                 MIN_BUFFER
             },
@@ -563,20 +574,38 @@ impl GpuEngine {
                 table_rows.extend(layout::law_rows(&scene.wall_law(m, w)));
             }
         }
+        for m in 0..nm {
+            for mesh in &scene.meshes {
+                table_rows.extend(layout::law_rows(&scene.mesh_law(m, mesh)));
+            }
+        }
+        debug_assert_eq!(table_rows.len(), params.wall_rows as usize);
         for w in &scene.walls {
             table_rows.extend(layout::wall_rows(w));
+        }
+        debug_assert_eq!(table_rows.len(), params.mesh_rows as usize);
+        table_rows.extend(layout::mesh_rows(&scene.meshes, table_rows.len()));
+        if table_rows.len() >= 1 << 24 {
+            return Err(GpuError::TooLarge {
+                what: "table rows (laws, walls, meshes)".into(),
+                needed: table_rows.len() as u64,
+                fits: 1 << 24,
+                limit: "indices kept as f32".into(),
+            });
         }
         let tables = precision.pack(&table_rows);
         let tables = buffer_init(device, "tables", &tables);
 
         let record = forces::Record {
             pairs: scene.output.needs_pair_contacts(),
-            walls: nw > 0,
+            walls: nw > 0 || features.meshes,
         };
+        // Per sphere a row per wall and two per mesh slot (force, then normal and overlap).
+        let wall_rows = n * (nw + 2 * mesh_slots);
         let record_out = buffer(
             device,
             "record",
-            Self::record_size(record, capacity, n * nw, precision),
+            Self::record_size(record, capacity, wall_rows, precision),
         );
         let stages = Stages {
             hash: hash::stage(device, precision)?,
@@ -1366,10 +1395,11 @@ impl GpuEngine {
             Self::lists(device, self.n as usize, capacity, self.features),
         ];
         if self.record.pairs {
+            let slots = if self.features.meshes { MESH_SLOTS } else { 0 };
             let size = Self::record_size(
                 self.record,
                 capacity,
-                self.n as usize * self.n_walls,
+                self.n as usize * (self.n_walls + 2 * slots),
                 self.features.precision,
             );
             self.record_out = buffer(device, "record", size);
@@ -1591,6 +1621,29 @@ impl GpuEngine {
                         overlap,
                         force: v3(&out),
                         sliding: out[3] > 1.5,
+                    });
+                }
+            }
+        }
+        if self.features.meshes {
+            let base = wall_base + n * self.n_walls;
+            for i in 0..n {
+                for slot in 0..MESH_SLOTS {
+                    let k = base + 2 * (i * MESH_SLOTS + slot);
+                    let (out, geo) = (record[k], record[k + 1]);
+                    if out[3] < 0.5 {
+                        continue;
+                    }
+                    let code = out[3] as u32 - 1;
+                    let normal = v3(&geo);
+                    rows.push(ContactRow {
+                        i: i as u32,
+                        partner: Partner::Mesh(code / 2),
+                        point: position(i) - normal * (radius(i) - 0.5 * geo[3]),
+                        normal,
+                        overlap: geo[3],
+                        force: v3(&out),
+                        sliding: code % 2 == 1,
                     });
                 }
             }

@@ -24,6 +24,7 @@ fn raw(name: &str) -> Option<&'static str> {
         "clumps" => include_str!("../../shaders/clumps.wgsl"),
         "servo" => include_str!("../../shaders/servo.wgsl"),
         "shared/wall.wgsl" => include_str!("../../shaders/shared/wall.wgsl"),
+        "shared/mesh.wgsl" => include_str!("../../shaders/shared/mesh.wgsl"),
         "shared/quat.wgsl" => include_str!("../../shaders/shared/quat.wgsl"),
         "shared/params.wgsl" => include_str!("../../shaders/shared/params.wgsl"),
         "shared/status.wgsl" => include_str!("../../shaders/shared/status.wgsl"),
@@ -167,6 +168,8 @@ pub struct Features {
     pub contact_bonds: bool,
     /// Servo-controlled walls (the `servo` stage; `forces` keeps the wall rows of `record` on every step).
     pub servo: bool,
+    /// Mesh walls (`forces` looks up triangles; history slots per sphere after the wall histories).
+    pub meshes: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -198,6 +201,7 @@ impl Features {
                 .chain(scene.bond_rules.iter().map(|r| r.law.kind))
                 .any(|k| k == crate::physics::bond::BondKind::Contact),
             servo: scene.walls.iter().any(|w| w.servo.is_some()),
+            meshes: !scene.meshes.is_empty(),
             precision: Precision::F32,
         }
     }
@@ -222,6 +226,7 @@ impl Features {
         clumps: false,
         contact_bonds: false,
         servo: false,
+        meshes: false,
         precision: Precision::F32,
     };
 
@@ -235,6 +240,7 @@ impl Features {
                 ("VISCOUS", b(self.viscous)),
                 ("ROLLING", b(self.rolling)),
                 ("PERIODIC", b(self.periodic)),
+                ("MESHES", b(self.meshes)),
             ],
             "contacts" => vec![
                 ("HISTORY", b(self.friction)),
@@ -289,6 +295,7 @@ impl Features {
                         clumps: applied,
                         contact_bonds: applied,
                         servo: applied,
+                        meshes: applied,
                         precision: Precision::F32,
                     });
                 }

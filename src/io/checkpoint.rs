@@ -65,6 +65,10 @@ pub struct CpuState {
     pub contacts: Vec<(u32, u32, [f64; 3], f64)>,
     /// Sphere–wall contacts: sphere, wall, shear force, energy in the shear spring.
     pub wall_contacts: Vec<(u32, u32, [f64; 3], f64)>,
+    /// Sphere–mesh contacts: sphere, mesh, triangle, shear force, energy in the shear spring (after the wall
+    /// contacts in the rolling moments' order).
+    #[serde(default)]
+    pub mesh_contacts: Vec<(u32, u32, u32, [f64; 3], f64)>,
     /// Rolling-resistance moments of the sphere–sphere then the sphere–wall contacts, in their order (empty
     /// without rolling resistance).
     #[serde(default)]

@@ -384,7 +384,7 @@ pub fn measure(
                 add(j as usize, &c.point, c.force, &mut sigma);
             }
             // The wall is body i, the sphere body j.
-            Partner::Wall(_) => add(i, &c.point, c.force, &mut sigma),
+            Partner::Wall(_) | Partner::Mesh(_) => add(i, &c.point, c.force, &mut sigma),
         }
         if contains(&c.point) {
             in_region += 1;

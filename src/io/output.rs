@@ -96,6 +96,9 @@ pub fn series_header(scene: &Scene) -> String {
     for k in 0..scene.walls.len() {
         let _ = write!(h, ",wall{k}_fx,wall{k}_fy,wall{k}_fz");
     }
+    for m in 0..scene.meshes.len() {
+        let _ = write!(h, ",mesh{m}_fx,mesh{m}_fy,mesh{m}_fz");
+    }
     for (k, w) in scene.walls.iter().enumerate() {
         if w.servo.is_some() || w.face.is_some() {
             let _ = write!(h, ",wall{k}_stress");
@@ -136,6 +139,13 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
         }
     }
     let mut v: Vec<f64> = wall_force.iter().flat_map(|f| [f.x, f.y, f.z]).collect();
+    let mut mesh_force = vec![crate::Vec3::zeros(); scene.meshes.len()];
+    for c in contacts {
+        if let Partner::Mesh(m) = c.partner {
+            mesh_force[m as usize] -= c.force;
+        }
+    }
+    v.extend(mesh_force.iter().flat_map(|f| [f.x, f.y, f.z]));
     v.extend(wall_stresses(scene, obs, &wall_force));
     if !scene.output.regions.is_empty() {
         let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
@@ -320,7 +330,8 @@ pub fn write_snapshot(
 pub const CONTACTS_HEADER: &str =
     "i,j,kind,px,py,pz,nx,ny,nz,overlap,normal_force,fsx,fsy,fsz,sliding";
 
-/// `contacts_NNNNNN.csv`: one row per contact; `kind` is `sphere` (j is the partner sphere, i < j) or `wall` (j is
+/// `contacts_NNNNNN.csv`: one row per contact; `kind` is `sphere` (j is the partner sphere, i < j), `mesh` (j is the
+/// mesh's index) or `wall` (j is
 /// the wall's index); the normal points from i to j (from the wall to the sphere), the forces act on j.
 pub fn write_contacts(
     dir: &Path,
@@ -334,6 +345,7 @@ pub fn write_contacts(
         let (kind, j) = match c.partner {
             Partner::Sphere(j) => ("sphere", j),
             Partner::Wall(w) => ("wall", w),
+            Partner::Mesh(m) => ("mesh", m),
         };
         let (p, n, fs) = (c.point, c.normal, c.shear_force());
         let _ = writeln!(

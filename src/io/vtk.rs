@@ -181,7 +181,7 @@ pub fn write_contacts(
         let a = obs.spheres[c.i as usize].position;
         let b = match c.partner {
             Partner::Sphere(j) => obs.spheres[j as usize].position,
-            Partner::Wall(_) => c.point,
+            Partner::Wall(_) | Partner::Mesh(_) => c.point,
         };
         points.extend([a.x, a.y, a.z, b.x, b.y, b.z]);
     }

@@ -9,6 +9,7 @@ pub mod contact;
 pub mod damping;
 pub mod fluid;
 pub mod material;
+pub mod mesh;
 pub mod motion;
 pub mod servo;
 pub mod timestep;

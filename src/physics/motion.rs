@@ -53,7 +53,10 @@ impl WallPose {
 
 /// Translation at time t: (displacement, velocity).
 pub fn wall_translation(m: &WallMotion, t: f64) -> (Vec3, Vec3) {
-    let t = (t - m.start).max(0.0);
+    if t < m.start {
+        return (Vec3::zeros(), Vec3::zeros());
+    }
+    let t = t - m.start;
     let (mut d, mut v) = if m.ramp_time > 0.0 && t < m.ramp_time {
         (
             m.velocity * (0.5 * t * t / m.ramp_time),

@@ -77,7 +77,7 @@ mod tests {
         let (k, dt, target) = (5e6, 1e-5, 200.0);
         for c in [0.0, 50.0 * k * dt] {
             let (mut x, mut v): (f64, f64) = (0.0, 0.0);
-            for _ in 0..400 {
+            for _ in 0..3000 {
                 let touching = x > 0.0;
                 let f = if touching { k * x + c * v } else { 0.0 };
                 let (ks, cs) = if touching { (k, c) } else { (0.0, 0.0) };

@@ -65,6 +65,35 @@ pub struct Wall {
     pub servo: Option<WallServo>,
 }
 
+/// A triangle-mesh wall (`walls.mesh`): vertices (shared between triangles, so that seams are known), triangles
+/// (vertex indices), the grid that finds a sphere's nearby triangles, and a rigid motion (`physics::motion`: the
+/// mesh moves as a wall through `motion.pivot` would).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    /// `walls.mesh[0] (hopper.stl)`.
+    pub name: String,
+    pub vertices: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+    pub grid: crate::physics::mesh::MeshGrid,
+    pub motion: WallMotion,
+    pub material: usize,
+    pub deformable: bool,
+}
+
+impl Mesh {
+    /// Where the mesh is at time t: its pose as a wall through the pivot (centre, velocity, spin) and the angle
+    /// turned so far, as the time its spin has acted (`physics::motion::rotate` of the body-frame vectors).
+    pub fn pose(&self, t: f64) -> (crate::physics::motion::WallPose, f64) {
+        let p = crate::physics::motion::wall_pose(
+            &self.motion,
+            self.motion.pivot,
+            Vec3::z(),
+            t,
+        );
+        (p, (t - self.motion.start).max(0.0))
+    }
+}
+
 /// A servo-controlled wall: the law and the area its stress is measured over.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallServo {
@@ -232,6 +261,8 @@ pub struct Scene {
     pub walls: Vec<Wall>,
     /// The `walls.box` tables' faces (the walls they made), for face areas and the box strains.
     pub boxes: Vec<BoxWalls>,
+    /// Triangle-mesh walls.
+    pub meshes: Vec<Mesh>,
     /// The time step used [s].
     pub dt: f64,
     /// The critical time step estimate [s] (after density scaling, if on).
@@ -453,6 +484,12 @@ pub struct Fluid {
     pub buoyancy: bool,
 }
 
+/// The box of some points (None for none).
+fn point_bounds_of(points: &[Vec3]) -> Option<(Vec3, Vec3)> {
+    let first = *points.first()?;
+    Some(points.iter().fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
+}
+
 /// The box of the sphere centres and wall points (None when there are neither).
 pub fn point_bounds(spheres: &[SphereInit], walls: &[Wall]) -> Option<(Vec3, Vec3)> {
     let mut points = spheres
@@ -569,6 +606,15 @@ impl Scene {
             &self.materials[sphere_material],
             &self.materials[wall.material],
             !wall.deformable,
+        )
+    }
+
+    /// The contact law between a sphere material and a mesh wall.
+    pub fn mesh_law(&self, sphere_material: usize, mesh: &Mesh) -> crate::physics::PairLaw {
+        mix(
+            &self.materials[sphere_material],
+            &self.materials[mesh.material],
+            !mesh.deformable,
         )
     }
 }
@@ -795,6 +841,8 @@ impl Resolver<'_> {
         let (mut spheres, mut provenance) = self.spheres(&f, &materials, planar)?;
         let clumps = self.clumps(&f, &materials, planar, &mut spheres, &mut provenance)?;
         let (walls, boxes) = self.walls(&f, &materials, planar.is_some())?;
+        let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        let meshes = self.meshes(&f, &materials, planar.is_some(), r_max)?;
         let fluid = self.fluid(&f)?;
         let loads = self.loads(&f, spheres.len())?;
         if planar.is_some() {
@@ -975,6 +1023,7 @@ impl Resolver<'_> {
             spheres,
             walls,
             boxes,
+            meshes,
             dt,
             dt_crit,
             dt_auto: explicit_dt.is_none(),
@@ -1901,6 +1950,83 @@ impl Resolver<'_> {
             phase,
             ..WallMotion::default()
         })
+    }
+
+    /// `[[walls.mesh]]`: each STL file read (ASCII or binary; identical corners shared), scaled, moved, its
+    /// degenerate triangles dropped, and its grid built for spheres up to `r_max`.
+    fn meshes(
+        &self,
+        f: &SceneFile,
+        materials: &[Material],
+        planar: bool,
+        r_max: f64,
+    ) -> Result<Vec<Mesh>, SceneError> {
+        let mut out = Vec::new();
+        for (i, m) in f.walls.mesh.iter().enumerate() {
+            let t = format!("walls.mesh[{i}]");
+            if planar {
+                return Err(self.invalid(
+                    &format!("{t}.file"),
+                    format!("\"{}\"", m.file),
+                    "dimension = 2: mesh walls are 3D (use plane walls for the lines of a 2D scene)",
+                ));
+            }
+            let material = self.material_index(&format!("{t}.material"), &m.material, materials)?;
+            let scale = self.positive(&format!("{t}.scale"), m.scale.unwrap_or(1.0))?;
+            let offset = self.finite3(&format!("{t}.offset"), m.offset)?;
+            let path = self.path.parent().unwrap_or(Path::new(".")).join(&m.file);
+            let bad = |why: String| self.invalid(&format!("{t}.file"), format!("\"{}\"", m.file), why);
+            let mut file = std::fs::File::open(&path)
+                .map_err(|e| bad(format!("cannot open {}: {e}", path.display())))?;
+            let stl = stl_io::read_stl(&mut file)
+                .map_err(|e| bad(format!("{} is not a readable STL file: {e}", path.display())))?;
+            let vertices: Vec<Vec3> = stl
+                .vertices
+                .iter()
+                .map(|v| Vec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale + offset)
+                .collect();
+            if let Some(v) = vertices.iter().find(|v| !v.iter().all(|x| x.is_finite())) {
+                return Err(bad(format!("a vertex is not finite: {v:?}")));
+            }
+            let size = point_bounds_of(&vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
+            let triangles: Vec<[u32; 3]> = stl
+                .faces
+                .iter()
+                .map(|f| f.vertices.map(|k| k as u32))
+                .filter(|c| {
+                    let [a, b, d] = c.map(|k| vertices[k as usize]);
+                    (b - a).cross(&(d - a)).norm() > 1e-12 * size * size
+                })
+                .collect();
+            if triangles.is_empty() {
+                return Err(bad("has no triangles of non-zero area".into()));
+            }
+            let mut motion = self.motion(
+                &t,
+                m.velocity,
+                m.ramp_time,
+                m.amplitude,
+                m.frequency,
+                m.phase,
+            )?;
+            motion.spin = self.finite3(&format!("{t}.spin"), m.spin)?;
+            motion.start = self.non_negative(&format!("{t}.start"), m.start)?;
+            motion.pivot = match m.pivot {
+                Some(q) => self.finite3(&format!("{t}.pivot"), q)?,
+                None => vertices.iter().sum::<Vec3>() / vertices.len() as f64,
+            };
+            let grid = crate::physics::mesh::MeshGrid::new(&vertices, &triangles, r_max);
+            out.push(Mesh {
+                name: format!("{t} ({})", m.file),
+                vertices,
+                triangles,
+                grid,
+                motion,
+                material,
+                deformable: m.deformable,
+            });
+        }
+        Ok(out)
     }
 
     /// A servo table's law, validated (`t` names the table).

@@ -337,6 +337,40 @@ pub struct WallsSection {
     pub plane: Vec<PlaneSection>,
     #[serde(default, rename = "box")]
     pub boxes: Vec<BoxSection>,
+    #[serde(default)]
+    pub mesh: Vec<MeshSection>,
+}
+
+/// `[[walls.mesh]]`: a triangle mesh from an STL file (ASCII or binary), placed by `scale` then `offset`, moving
+/// rigidly like a plane wall.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshSection {
+    /// Relative to the scene file.
+    pub file: String,
+    pub material: String,
+    /// Multiplies the file's coordinates (e.g. 0.001 for a file in millimetres).
+    pub scale: Option<f64>,
+    #[serde(default)]
+    pub offset: [f64; 3],
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub ramp_time: f64,
+    #[serde(default)]
+    pub amplitude: [f64; 3],
+    #[serde(default)]
+    pub frequency: f64,
+    #[serde(default)]
+    pub phase: f64,
+    /// Angular velocity [rad/s] about `pivot` (default: the mesh's centroid of vertices).
+    #[serde(default)]
+    pub spin: [f64; 3],
+    pub pivot: Option<[f64; 3]>,
+    #[serde(default)]
+    pub start: f64,
+    #[serde(default)]
+    pub deformable: bool,
 }
 
 #[derive(Debug, Deserialize)]
