@@ -1,7 +1,8 @@
 //! Servo-controlled walls (`physics::servo`, `cpu::servo`, `shaders/servo.wgsl`) on the CPU reference and every GPU
 //! backend: a servo plate pressing a bed of fixed spheres settles where the springs carry its target force (closed
-//! form), and a box of loose spheres whose six faces are servo-controlled consolidates to the target stress on
-//! every face, the GPU's strains agreeing with the CPU's.
+//! form); a box of loose spheres whose six faces are servo-controlled consolidates to the target stress on every
+//! face, then is sheared by its platens (a small triaxial test) with its sides held, strains as the platens'
+//! motion says, and the GPU's peak deviator near the CPU's.
 mod common;
 use common::{Kind, engine, kinds, run_on, scene_text};
 
@@ -79,7 +80,7 @@ fn a_servo_plate_settles_where_the_springs_carry_its_target_force() {
 /// 280 loose spheres in a 50 mm box whose faces all close in under a servo until each carries 20 kPa.
 const CONSOLIDATE: &str = r#"
 [simulation]
-duration = 0.08
+duration = 0.1
 dt = "auto"
 dt_safety = 0.2
 gravity = [0.0, 0.0, 0.0]
@@ -117,33 +118,68 @@ interval = 0.002
 formats = []
 "#;
 
+/// The consolidated box sheared: from 0.1 s the platens close at 10 mm/s each while the side walls hold 20 kPa
+/// (a small triaxial test, as `scenes/triaxial_*.toml` run at full size); strains from the start of shearing.
+fn triaxial() -> String {
+    CONSOLIDATE
+        .replace("duration = 0.1\n", "duration = 0.16\n")
+        .replace(
+            "faces = [\"-x\", \"+x\", \"-y\", \"+y\", \"-z\", \"+z\"]\nstress = 2.0e4\nmax_velocity = 0.2\n",
+            "faces = [\"-x\", \"+x\", \"-y\", \"+y\"]\nstress = 2.0e4\nmax_velocity = 0.2\n\n\
+             [[walls.box.servo]]\nfaces = [\"-z\", \"+z\"]\nstress = 2.0e4\nmax_velocity = 0.2\nuntil = 0.1\n\n\
+             [[walls.box.move]]\nfaces = [\"-z\", \"+z\"]\nspeed = 0.01\nstart = 0.1\n",
+        )
+        .replace("material = \"sand\"\n\n[[walls.box.servo]]", "material = \"sand\"\nstrain_from = 0.1\n\n[[walls.box.servo]]")
+}
+
 #[test]
-fn a_servo_box_consolidates_to_its_target_stress_on_every_face() {
-    let (_dir, scene) = scene_text(CONSOLIDATE);
-    let mut strains = Vec::new();
+fn a_sheared_box_keeps_its_confinement_and_strains_as_its_platens_move() {
+    let (_dir, scene) = scene_text(&triaxial());
+    assert_eq!(scene.boxes[0].strain_from, 0.1);
+    let mut peaks = Vec::new();
     for kind in kinds() {
         let r = run_on(&scene, kind);
-        let last = |c: &str| *r.series.col(c).last().unwrap();
-        for k in 0..6 {
-            let s = last(&format!("wall{k}_stress"));
-            assert!((s / 2.0e4 - 1.0).abs() < 0.02, "{}: face {k} at {s} Pa", r.label);
+        let (t, ez, q) = (r.series.col("time"), r.series.col("box0_strain_z"), r.series.col("box0_deviatoric_stress"));
+        let length = r.series.col("box0_length_z");
+        // Strain from the first row at or after 0.1 s; the platens close at 2 x 10 mm/s from 0.1 s exactly.
+        let k0 = t.iter().position(|&x| x >= 0.1).unwrap();
+        assert!(ez[..k0].iter().all(|e| e.is_nan()), "{}: no strain before strain_from", r.label);
+        let last = t.len() - 1;
+        let expected = 2.0 * 0.01 * (t[last] - t[k0]) / length[k0];
+        assert!((ez[last] - expected).abs() < 1e-9, "{}: ez {} against {expected}", r.label, ez[last]);
+        assert!((length[k0] - length[last] - 0.02 * (t[last] - t[k0])).abs() < 1e-9, "{}", r.label);
+        // The sides hold their 20 kPa within 5 % on average while the deviator builds up (the servo's lag grows
+        // with the speed the walls must follow at: its gain counts the contact dashpots).
+        for k in 0..4 {
+            let s = r.series.col(&format!("wall{k}_stress"));
+            let mean = s[k0 + 5..].iter().sum::<f64>() / (s.len() - k0 - 5) as f64;
+            eprintln!("{}: side {k} holds {mean:.0} Pa on average", r.label);
+            assert!((mean / 2.0e4 - 1.0).abs() < 0.05, "{}: side {k} at {mean} Pa", r.label);
         }
-        let p = last("box0_mean_stress");
-        let ev = last("box0_volumetric_strain");
-        let e: Vec<f64> = ["x", "y", "z"].iter().map(|a| last(&format!("box0_strain_{a}"))).collect();
+        // Consolidation: over the 20 ms before shearing every face held its 20 kPa within 2 %, and the loose
+        // packing compacted (the box's volume against its first row's).
+        for k in 0..6 {
+            let s = r.series.col(&format!("wall{k}_stress"));
+            let before = &s[k0 - 10..k0];
+            let mean = before.iter().sum::<f64>() / 10.0;
+            assert!((mean / 2.0e4 - 1.0).abs() < 0.02, "{}: face {k} at {mean} Pa consolidated", r.label);
+        }
+        let volume = |k: usize| {
+            ["x", "y", "z"].iter().map(|a| r.series.col(&format!("box0_length_{a}"))[k]).product::<f64>()
+        };
+        let compaction = 1.0 - volume(k0) / volume(0);
+        let porosity = r.series.col("box0_porosity")[k0];
+        assert!(compaction > 0.3, "{}: the loose packing must compact: {compaction}", r.label);
+        let peak = q[k0..].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         eprintln!(
-            "{}: mean stress {p:.1} Pa, deviator {:.1} Pa, strains {e:.4?}, volumetric {ev:.4}",
-            r.label,
-            last("box0_deviatoric_stress")
+            "{}: consolidated by {compaction:.4} of the volume to porosity {porosity:.4}; axial strain {:.4} (closed form {expected:.4}), peak deviator {peak:.0} Pa",
+            r.label, ez[last]
         );
-        // The volumetric strain is the box's: 1 - (1 - ex)(1 - ey)(1 - ez).
-        let from_axes = 1.0 - e.iter().map(|x| 1.0 - x).product::<f64>();
-        assert!((ev - from_axes).abs() < 1e-12, "{}", r.label);
-        assert!(ev > 0.05, "{}: the loose packing must compact, ev = {ev}", r.label);
-        strains.push((r.label.clone(), ev));
+        assert!(peak > 0.5 * 2.0e4, "{}: a frictional packing carries a deviator, peak {peak}", r.label);
+        peaks.push((r.label.clone(), peak));
     }
-    let cpu = strains[0].1;
-    for (label, ev) in &strains[1..] {
-        assert!((ev / cpu - 1.0).abs() < 0.02, "{label}: ev {ev} against the CPU's {cpu}");
+    let cpu = peaks[0].1;
+    for (label, p) in &peaks[1..] {
+        assert!((p / cpu - 1.0).abs() < 0.15, "{label}: peak deviator {p} against the CPU's {cpu}");
     }
 }

@@ -194,7 +194,8 @@ fn run_loop(
     let mut done = first;
     let mut interrupted = None;
     let mut last_checkpoint = (first > 0).then_some(first);
-    let wants_contacts = !scene.walls.is_empty() || scene.output.needs_pair_contacts();
+    let wants_contacts =
+        !scene.walls.is_empty() || !scene.meshes.is_empty() || scene.output.needs_pair_contacts();
     for k in first..=scene.steps {
         let stop = STOP.swap(false, Ordering::SeqCst) && k < scene.steps;
         if stop {
@@ -269,6 +270,7 @@ fn run_loop(
     }
     bar.finish_and_clear();
     series.flush()?;
+    crate::io::plot::write_plots(&dir, scene, &series)?;
     let wall = start.elapsed().as_secs_f64();
     let energies = last.unwrap_or_default();
     let summary = Summary {
@@ -352,12 +354,12 @@ fn observe(
     let rows =
         snapshot || o.vtk || o.lammps || !o.regions.is_empty() || o.contacts || o.heap.is_some();
     let obs = engine.observe(rows).map_err(Fault::Engine)?;
-    let contacts = if !scene.walls.is_empty() || o.needs_pair_contacts() {
+    let contacts = if !scene.walls.is_empty() || !scene.meshes.is_empty() || o.needs_pair_contacts() {
         engine.contacts().map_err(Fault::Engine)?
     } else {
         Vec::new()
     };
-    let extras = output::series_extras(scene, &obs, &contacts);
+    let extras = output::series_extras(scene, &obs, &contacts, series);
     series.push(obs.time, obs.step, &obs.energies, &obs.stats, &extras);
     let out = |r: Result<PathBuf, OutputError>| r.map(|_| ()).map_err(Fault::Output);
     if snapshot {

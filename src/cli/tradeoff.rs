@@ -425,7 +425,7 @@ pub fn csv(rows: &[TradeoffRow]) -> String {
 }
 
 /// A font for the plot's text, from the system's DejaVu (plotters draws no text without one).
-fn register_font() -> bool {
+pub(crate) fn register_font() -> bool {
     for path in [
         "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
         "/usr/share/fonts/TTF/DejaVuSans.ttf",

@@ -154,6 +154,8 @@ pub struct CpuEngine {
     pub bonds: Vec<Bond>,
     /// `[[bonds]]` tables still to apply (by step), and the scene they need.
     bond_rules: Vec<crate::scene::BondRule>,
+    /// `[[changes]]` still to apply (by step).
+    changes: Vec<crate::scene::FrictionChange>,
     scene: Option<std::sync::Arc<Scene>>,
     /// 2D: discs in the plane z = 0 (velocity z and spin x, y held at zero).
     pub(crate) planar: bool,
@@ -294,7 +296,9 @@ impl CpuEngine {
             },
             bond_rules: scene.bond_rules.clone(),
             // Only a scene that makes bonds later keeps a copy (for its radii, materials and clumps).
-            scene: (!scene.bond_rules.is_empty()).then(|| std::sync::Arc::new(scene.clone())),
+            scene: (!scene.bond_rules.is_empty() || !scene.changes.is_empty())
+                .then(|| std::sync::Arc::new(scene.clone())),
+            changes: scene.changes.clone(),
             fluid: scene
                 .fluid
                 .filter(|f| f.drag != crate::physics::fluid::DragLaw::None),
@@ -329,6 +333,9 @@ impl CpuEngine {
         for m in &mut self.meshes {
             m.at(self.time);
         }
+        if self.changes.first().is_some_and(|c| c.step <= self.step) {
+            self.apply_changes();
+        }
         while self.bond_rules.first().is_some_and(|r| r.step <= self.step) {
             let rule = self.bond_rules.remove(0);
             self.make_bonds(&rule);
@@ -361,6 +368,15 @@ impl CpuEngine {
             boundary_work: c.boundary_work - 0.5 * self.increments.boundary_work,
         };
         self.check_balance()
+    }
+
+    /// The contact laws of the materials as `[[changes]]` have them at the current step; those changes are done.
+    fn apply_changes(&mut self) {
+        let step = self.step;
+        self.changes.retain(|c| c.step > step);
+        if let Some(scene) = &self.scene {
+            (self.laws, self.wall_laws, self.mesh_laws) = scene.law_tables(&scene.materials_at(step));
+        }
     }
 
     /// Bond the pairs `rule` picks at the current positions; pairs already bonded keep their bond.
@@ -746,6 +762,9 @@ impl CpuEngine {
             .as_ref()
             .map_or(Vec::new(), |s| s.bond_rules.clone());
         self.bond_rules.retain(|r| r.step >= st.step);
+        self.changes = self.scene.as_ref().map_or(Vec::new(), |s| s.changes.clone());
+        self.step = st.step;
+        self.apply_changes();
         // The rolling moments sit beside the contacts (zero when the checkpoint has none).
         self.rolling_moments.clear();
         self.wall_rolling.clear();

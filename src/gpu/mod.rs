@@ -204,6 +204,8 @@ pub struct GpuEngine {
     bond_standin: wgpu::Buffer,
     clumps: Option<Clumps>,
     servo: Option<Servo>,
+    /// `[[changes]]` still to apply (by step) and the scene whose laws they change; None without.
+    changes: Option<(std::sync::Arc<Scene>, Vec<crate::scene::FrictionChange>)>,
     n: u32,
     cells: u32,
     params: GpuParams,
@@ -684,6 +686,8 @@ impl GpuEngine {
             bond_standin,
             clumps: None,
             servo: None,
+            changes: (!scene.changes.is_empty())
+                .then(|| (std::sync::Arc::new(scene.clone()), scene.changes.clone())),
         };
         if features.servo {
             let walls: Vec<usize> = (0..scene.walls.len())
@@ -1026,6 +1030,28 @@ impl GpuEngine {
 
     /// At a `[[bonds]]` table's step: read the positions and the bonds so far back, add the table's bonds
     /// (pairs already bonded keep theirs) and install the lists. One round trip per table.
+    /// Rewrite the law rows of the tables for the materials `[[changes]]` give at the current step (the work
+    /// queued so far runs first: it used the old laws); a backup is then due, so that a replay never goes back
+    /// past the change.
+    fn apply_changes(&mut self) {
+        let Some((scene, pending)) = &mut self.changes else {
+            return;
+        };
+        let step = self.step;
+        pending.retain(|c| c.step > step);
+        let (pairs, walls, meshes) = scene.law_tables(&scene.materials_at(step));
+        let rows: Vec<[f64; 4]> = pairs
+            .iter()
+            .chain(&walls)
+            .chain(&meshes)
+            .flat_map(layout::law_rows)
+            .collect();
+        self.submit();
+        let bytes = self.features.precision.pack(&rows);
+        self.ctx.queue.write_buffer(&self.tables, 0, &bytes);
+        self.backup.due = true;
+    }
+
     fn apply_bond_rules(&mut self) -> Result<(), GpuError> {
         let Some((scene, rules)) = self.later_bonds.take() else {
             return Ok(());
@@ -1711,6 +1737,14 @@ impl GpuEngine {
 
 impl Engine for GpuEngine {
     fn step_one(&mut self) -> Result<(), EngineError> {
+        let step = self.step;
+        if self
+            .changes
+            .as_ref()
+            .is_some_and(|(_, c)| c.first().is_some_and(|c| c.step <= step))
+        {
+            self.apply_changes();
+        }
         if self.later_bonds.is_some() {
             self.apply_bond_rules()
                 .map_err(|e| EngineError::Gpu(e.to_string()))?;
@@ -1983,6 +2017,10 @@ impl Engine for GpuEngine {
         }
         self.step = st.step;
         self.parity = st.parity;
+        if let Some((scene, pending)) = &mut self.changes {
+            *pending = scene.changes.clone();
+            self.apply_changes();
+        }
         self.backup.due = true;
         Ok(())
     }

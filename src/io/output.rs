@@ -107,11 +107,14 @@ pub fn series_header(scene: &Scene) -> String {
     let axes: &[&str] = if scene.thickness.is_some() { &["x", "y"] } else { &["x", "y", "z"] };
     for b in 0..scene.boxes.len() {
         for a in axes {
+            let _ = write!(h, ",box{b}_length_{a}");
+        }
+        for a in axes {
             let _ = write!(h, ",box{b}_strain_{a}");
         }
         let _ = write!(
             h,
-            ",box{b}_volumetric_strain,box{b}_mean_stress,box{b}_deviatoric_stress"
+            ",box{b}_volumetric_strain,box{b}_porosity,box{b}_mean_stress,box{b}_deviatoric_stress"
         );
     }
     for r in &scene.output.regions {
@@ -119,6 +122,7 @@ pub fn series_header(scene: &Scene) -> String {
             h.push(',');
             h.push_str(&c);
         }
+        let _ = write!(h, ",{0}_mass,{0}_outflow", r.name);
     }
     if scene.output.heap.is_some() {
         h.push_str(",heap_angle");
@@ -131,7 +135,15 @@ pub fn series_header(scene: &Scene) -> String {
 
 /// The scene-specific values of a `series.csv` row, in `series_header` order: the force on each wall (minus the
 /// sum of its contact forces on the spheres) and each region's measurement.
-pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) -> Vec<f64> {
+/// `series` holds the rows before (the last one for the regions' outflow, the boxes' strain references).
+pub fn series_extras(
+    scene: &Scene,
+    obs: &Observation,
+    contacts: &[ContactRow],
+    series: &mut Series,
+) -> Vec<f64> {
+    let previous = series.last.clone();
+    let previous = previous.as_ref().map(|(t, v)| (*t, v.as_slice()));
     let mut wall_force = vec![crate::Vec3::zeros(); scene.walls.len()];
     for c in contacts {
         if let Partner::Wall(w) = c.partner {
@@ -146,7 +158,7 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
         }
     }
     v.extend(mesh_force.iter().flat_map(|f| [f.x, f.y, f.z]));
-    v.extend(wall_stresses(scene, obs, &wall_force));
+    v.extend(wall_stresses(scene, obs, &wall_force, &mut series.box_reference));
     if !scene.output.regions.is_empty() {
         let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
         let radii: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
@@ -154,6 +166,21 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
             v.extend(
                 super::measure::measure(r, &positions, &radii, contacts, scene.thickness).values(),
             );
+            // The mass of the spheres whose centres are inside, and the rate it falls at since the row before.
+            let inside = |p: &crate::Vec3| match scene.thickness {
+                Some(_) => r.shape.contains_planar(p),
+                None => r.shape.contains(p),
+            };
+            let mass: f64 = positions
+                .iter()
+                .zip(&scene.spheres)
+                .filter(|(p, _)| inside(p))
+                .map(|(_, s)| s.mass)
+                .sum();
+            let outflow = previous.map_or(f64::NAN, |(t, row)| {
+                (row[v.len()] - mass) / (obs.time - t)
+            });
+            v.extend([mass, outflow]);
         }
     }
     if let Some(foot) = scene.output.heap {
@@ -175,9 +202,14 @@ pub fn series_extras(scene: &Scene, obs: &Observation, contacts: &[ContactRow]) 
 
 /// The `wall<k>_stress` and `box<b>_*` values: each servo wall's or box face's normal stress (compression
 /// positive, over its current area), and per box its strains (compression positive), volumetric strain
-/// 1 - V/V0, mean stress and deviatoric stress (3D: sigma_z - (sigma_x + sigma_y)/2, the axial axis z;
+/// 1 - V/V0, porosity (every sphere counted as inside), mean stress and deviatoric stress (3D: sigma_z - (sigma_x + sigma_y)/2, the axial axis z;
 /// 2D: sigma_y - sigma_x), an axis's stress being the mean of its faces'.
-fn wall_stresses(scene: &Scene, obs: &Observation, wall_force: &[crate::Vec3]) -> Vec<f64> {
+fn wall_stresses(
+    scene: &Scene,
+    obs: &Observation,
+    wall_force: &[crate::Vec3],
+    reference: &mut [Option<crate::Vec3>],
+) -> Vec<f64> {
     let points: Vec<crate::Vec3> = obs.walls.iter().map(|p| p.point).collect();
     let mut stress = vec![f64::NAN; scene.walls.len()];
     let mut v = Vec::new();
@@ -189,14 +221,38 @@ fn wall_stresses(scene: &Scene, obs: &Observation, wall_force: &[crate::Vec3]) -
         }
     }
     let dims = if scene.thickness.is_some() { 2 } else { 3 };
-    for b in &scene.boxes {
-        let e = b.strains(&points);
-        v.extend(e.iter().take(dims));
+    for (b, reference) in scene.boxes.iter().zip(reference.iter_mut()) {
         let extents = b.extents(&points);
-        let v0: f64 = (b.max - b.min).iter().take(dims).product();
-        let now: f64 = extents.iter().take(dims).product();
+        if reference.is_none() && obs.time >= b.strain_from {
+            *reference = Some(extents);
+        }
+        v.extend(extents.iter().take(dims));
         let closed = (0..dims).all(|a| b.faces[2 * a].is_some() && b.faces[2 * a + 1].is_some());
-        v.push(if closed { 1.0 - now / v0 } else { f64::NAN });
+        match reference {
+            Some(r) => {
+                v.extend((0..dims).map(|a| {
+                    if b.faces[2 * a].is_some() && b.faces[2 * a + 1].is_some() {
+                        (r[a] - extents[a]) / r[a]
+                    } else {
+                        f64::NAN
+                    }
+                }));
+                let ratio: f64 = (0..dims).map(|a| extents[a] / r[a]).product();
+                v.push(if closed { 1.0 - ratio } else { f64::NAN });
+            }
+            None => v.extend(std::iter::repeat_n(f64::NAN, dims + 1)),
+        }
+        let now: f64 = extents.iter().take(dims).product();
+        // Every sphere counted as inside (in 2D the disc area, the box's area in the plane).
+        let solid: f64 = scene
+            .spheres
+            .iter()
+            .map(|s| match scene.thickness {
+                Some(_) => std::f64::consts::PI * s.radius * s.radius,
+                None => 4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3),
+            })
+            .sum();
+        v.push(if closed { 1.0 - solid / now } else { f64::NAN });
         let axis = |a: usize| {
             let s: Vec<f64> = [b.faces[2 * a], b.faces[2 * a + 1]]
                 .iter()
@@ -221,14 +277,39 @@ fn wall_stresses(scene: &Scene, obs: &Observation, wall_force: &[crate::Vec3]) -
 pub struct Series {
     path: PathBuf,
     text: String,
+    /// The last row's time and scene-specific values.
+    last: Option<(f64, Vec<f64>)>,
+    /// Per box, its edge lengths its strains are measured from (`BoxWalls::strain_from`; None until then).
+    pub box_reference: Vec<Option<crate::Vec3>>,
 }
 
 impl Series {
+    /// The values of some columns, row by row (NaN where a value does not parse).
+    pub fn columns(&self, names: &[&str]) -> Vec<Vec<f64>> {
+        let mut lines = self.text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let at: Vec<Option<usize>> = names.iter().map(|n| header.iter().position(|h| h == n)).collect();
+        let mut out = vec![Vec::new(); names.len()];
+        for line in lines {
+            let cells: Vec<&str> = line.split(',').collect();
+            for (k, a) in at.iter().enumerate() {
+                let v = a
+                    .and_then(|a| cells.get(a))
+                    .and_then(|c| c.parse::<f64>().ok())
+                    .unwrap_or(f64::NAN);
+                out[k].push(v);
+            }
+        }
+        out
+    }
+
     pub fn new(dir: &Path, scene: &Scene) -> Self {
         let header = series_header(scene);
         Series {
             path: dir.join("series.csv"),
             text: format!("{header}\n"),
+            last: None,
+            box_reference: vec![None; scene.boxes.len()],
         }
     }
 
@@ -247,11 +328,41 @@ impl Series {
                 kept.push('\n');
             }
         }
-        Ok(Series { path, text: kept })
+        let mut series = Series {
+            path,
+            text: kept,
+            last: None,
+            box_reference: vec![None; scene.boxes.len()],
+        };
+        // The boxes' strain references: their lengths at the first row kept at or after `strain_from`.
+        let dims = if scene.thickness.is_some() { 2 } else { 3 };
+        let axes = ["x", "y", "z"];
+        let mut names = vec!["time".to_string()];
+        for b in 0..scene.boxes.len() {
+            names.extend(axes[..dims].iter().map(|a| format!("box{b}_length_{a}")));
+        }
+        let refs: Vec<&str> = names.iter().map(|n| n.as_str()).collect();
+        let columns = series.columns(&refs);
+        for (b, bx) in scene.boxes.iter().enumerate() {
+            if let Some(row) = columns[0].iter().position(|&t| t >= bx.strain_from) {
+                let mut r = bx.max - bx.min;
+                for a in 0..dims {
+                    r[a] = columns[1 + b * dims + a][row];
+                }
+                series.box_reference[b] = Some(r);
+            }
+        }
+        Ok(series)
     }
 
     /// One row: the common columns, then `extras` (see `series_extras`).
+    /// The last row's time and scene-specific values (none yet: None).
+    pub fn last(&self) -> Option<(f64, &[f64])> {
+        self.last.as_ref().map(|(t, v)| (*t, v.as_slice()))
+    }
+
     pub fn push(&mut self, time: f64, step: u64, e: &Energies, s: &ContactStats, extras: &[f64]) {
+        self.last = Some((time, extras.to_vec()));
         let _ = writeln!(
             self.text,
             "{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e}",

@@ -94,6 +94,14 @@ impl Mesh {
     }
 }
 
+/// From step `step` on, material `material` has friction `friction`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrictionChange {
+    pub step: u64,
+    pub material: usize,
+    pub friction: f64,
+}
+
 /// A servo-controlled wall: the law and the area its stress is measured over.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallServo {
@@ -108,6 +116,8 @@ pub struct BoxWalls {
     pub min: Vec3,
     pub max: Vec3,
     pub faces: [Option<usize>; 6],
+    /// The box's strains in `series.csv` are measured from its size at the first output at or after this time.
+    pub strain_from: f64,
 }
 
 impl BoxWalls {
@@ -132,17 +142,6 @@ impl BoxWalls {
         e[(axis + 1) % 3] * e[(axis + 2) % 3]
     }
 
-    /// Engineering strain along each axis, compression positive: (L0 - L) / L0; NaN on an axis with an open face.
-    pub fn strains(&self, points: &[Vec3]) -> Vec3 {
-        let (e, e0) = (self.extents(points), self.max - self.min);
-        Vec3::from_fn(|a, _| {
-            if self.faces[2 * a].is_some() && self.faces[2 * a + 1].is_some() {
-                (e0[a] - e[a]) / e0[a]
-            } else {
-                f64::NAN
-            }
-        })
-    }
 }
 
 impl Wall {
@@ -222,6 +221,8 @@ pub struct OutputSpec {
     pub regions: Vec<Region>,
     /// The foot of a heap's axis (`output.heap`): the angle of repose is the `heap_angle` column.
     pub heap: Option<Vec3>,
+    /// `[[output.plot]]`: (PNG file name, x column, y columns) of `series.csv`, drawn at the end of the run.
+    pub plots: Vec<(String, String, Vec<String>)>,
 }
 
 impl OutputSpec {
@@ -263,6 +264,8 @@ pub struct Scene {
     pub boxes: Vec<BoxWalls>,
     /// Triangle-mesh walls.
     pub meshes: Vec<Mesh>,
+    /// Friction changes during the run, by step (`[[changes]]`).
+    pub changes: Vec<FrictionChange>,
     /// The time step used [s].
     pub dt: f64,
     /// The critical time step estimate [s] (after density scaling, if on).
@@ -300,6 +303,8 @@ pub struct Scene {
 #[derive(Clone, Debug, PartialEq)]
 pub struct BondRule {
     pub step: u64,
+    /// `time` as the table gave it (resolved into `step`).
+    pub time: Option<f64>,
     pub gap: f64,
     /// By material index.
     pub allowed: Vec<bool>,
@@ -554,7 +559,35 @@ impl Scene {
 
     /// Whether any contact has friction (else no tangential force, moment or shear history exists).
     pub fn has_friction(&self) -> bool {
-        self.laws().iter().any(|l| l.friction > 0.0)
+        self.laws().iter().any(|l| l.friction > 0.0) || self.changes.iter().any(|c| c.friction > 0.0)
+    }
+
+    /// The materials at a step: the scene's with every `[[changes]]` entry up to that step applied.
+    pub fn materials_at(&self, step: u64) -> Vec<Material> {
+        let mut m = self.materials.clone();
+        for c in self.changes.iter().filter(|c| c.step <= step) {
+            m[c.material].friction = c.friction;
+        }
+        m
+    }
+
+    /// The contact laws with these materials: sphere pairs (`a * n + b`), sphere-wall (`material * n_walls +
+    /// wall`), sphere-mesh (`material * n_meshes + mesh`).
+    pub fn law_tables(
+        &self,
+        materials: &[Material],
+    ) -> (Vec<crate::physics::PairLaw>, Vec<crate::physics::PairLaw>, Vec<crate::physics::PairLaw>) {
+        let n = materials.len();
+        let pairs = (0..n * n).map(|k| mix(&materials[k / n], &materials[k % n], false)).collect();
+        let walls = (0..n)
+            .flat_map(|a| self.walls.iter().map(move |w| (a, w)))
+            .map(|(a, w)| mix(&materials[a], &materials[w.material], !w.deformable))
+            .collect();
+        let meshes = (0..n)
+            .flat_map(|a| self.meshes.iter().map(move |m| (a, m)))
+            .map(|(a, m)| mix(&materials[a], &materials[m.material], !m.deformable))
+            .collect();
+        (pairs, walls, meshes)
     }
 
     /// Whether any contact has rolling resistance (a rolling moment with its own history).
@@ -843,6 +876,16 @@ impl Resolver<'_> {
         let (walls, boxes) = self.walls(&f, &materials, planar.is_some())?;
         let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
         let meshes = self.meshes(&f, &materials, planar.is_some(), r_max)?;
+        // (time, material, friction); the times become steps once dt is known.
+        let mut change_times = Vec::new();
+        for (i, c) in f.changes.iter().enumerate() {
+            let t = format!("changes[{i}]");
+            change_times.push((
+                self.non_negative(&format!("{t}.time"), c.time)?,
+                self.material_index(&format!("{t}.material"), &c.material, &materials)?,
+                self.non_negative(&format!("{t}.friction"), c.friction)?,
+            ));
+        }
         let fluid = self.fluid(&f)?;
         let loads = self.loads(&f, spheres.len())?;
         if planar.is_some() {
@@ -944,6 +987,22 @@ impl Resolver<'_> {
                 dt_safety * dt_crit
             }
         };
+        let mut changes: Vec<FrictionChange> = change_times
+            .iter()
+            .map(|&(time, material, friction)| FrictionChange {
+                step: (time / dt).round() as u64,
+                material,
+                friction,
+            })
+            .collect();
+        changes.sort_by_key(|c| c.step);
+        let mut bond_rules = bond_rules;
+        for r in &mut bond_rules {
+            if let Some(t) = r.time {
+                r.step = ((t / dt).round() as u64).max(1);
+            }
+        }
+        bond_rules.sort_by_key(|r| r.step);
         let steps = match (sim.steps, sim.duration) {
             (Some(_), Some(_)) => {
                 return Err(self.invalid(
@@ -1012,7 +1071,7 @@ impl Resolver<'_> {
                 }
             }
         }
-        Ok(Scene {
+        let scene = Scene {
             file: self.path.to_path_buf(),
             text: self.text.to_string(),
             dimension,
@@ -1024,6 +1083,7 @@ impl Resolver<'_> {
             walls,
             boxes,
             meshes,
+            changes,
             dt,
             dt_crit,
             dt_auto: explicit_dt.is_none(),
@@ -1041,7 +1101,33 @@ impl Resolver<'_> {
             bonds,
             bond_rules,
             clumps,
-        })
+        };
+        // A plot names columns the scene's series.csv has, and a plain file name.
+        let header = crate::io::output::series_header(&scene);
+        let columns: Vec<&str> = header.split(',').collect();
+        for (i, (file, x, ys)) in scene.output.plots.iter().enumerate() {
+            let t = format!("output.plot[{i}]");
+            if !file.ends_with(".png") || file.contains(['/', '\\']) {
+                return Err(self.invalid(
+                    &format!("{t}.file"),
+                    format!("\"{file}\""),
+                    "must be a file name ending in .png (it is written into the output directory)",
+                ));
+            }
+            for (field, name) in std::iter::once(("x", x)).chain(ys.iter().map(|y| ("y", y))) {
+                if !columns.contains(&name.as_str()) {
+                    return Err(self.invalid(
+                        &format!("{t}.{field}"),
+                        format!("\"{name}\""),
+                        format!("is not a column of this scene's series.csv ({})", columns.join(", ")),
+                    ));
+                }
+            }
+            if ys.is_empty() {
+                return Err(self.invalid(&format!("{t}.y"), "[]", "names no column"));
+            }
+        }
+        Ok(scene)
     }
 
     /// `[[clumps]]` templates and their placements (`particles.clump`, `clump_lattice`, `clump_random`): each
@@ -1424,8 +1510,17 @@ impl Resolver<'_> {
             for name in &b.materials {
                 allowed[self.material_index(&t("materials"), name, materials)?] = true;
             }
+            let at_time = match b.time {
+                Some(_) if b.step != 0 => {
+                    return Err(self.invalid(&t("time"), b.time.unwrap_or(0.0), "give step or time, not both"));
+                }
+                Some(time) => Some(self.non_negative(&t("time"), time)?).filter(|&t| t > 0.0),
+                None => None,
+            };
             let rule = BondRule {
-                step: b.step as u64,
+                // A time becomes a step once dt is known (`resolve`).
+                step: if at_time.is_some() { u64::MAX } else { b.step as u64 },
+                time: at_time,
                 gap: self.non_negative(&t("gap"), b.gap)?,
                 allowed,
                 law,
@@ -2257,6 +2352,7 @@ impl Resolver<'_> {
                 min: lo,
                 max: hi,
                 faces,
+                strain_from: self.non_negative(&format!("{t}.strain_from"), b.strain_from)?,
             });
         }
         Ok((walls, boxes))
@@ -2534,6 +2630,11 @@ impl Resolver<'_> {
             contacts,
             regions,
             heap,
+            plots: o
+                .plot
+                .iter()
+                .map(|p| (p.file.clone(), p.x.clone(), p.y.clone()))
+                .collect(),
         })
     }
 }

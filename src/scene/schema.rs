@@ -27,6 +27,18 @@ pub struct SceneFile {
     /// Clump templates (rigid groups of spheres), placed by `particles.clump*`.
     #[serde(default)]
     pub clumps: Vec<ClumpSection>,
+    /// Material properties changed during the run (PFC's `ball attribute friction` between stages).
+    #[serde(default)]
+    pub changes: Vec<ChangeSection>,
+}
+
+/// `[[changes]]`: from `time` on, `material` has friction `friction`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChangeSection {
+    pub time: f64,
+    pub material: String,
+    pub friction: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -98,6 +110,8 @@ pub struct BondSection {
     /// The step at which the bonds are made (from the positions then).
     #[serde(default)]
     pub step: i64,
+    /// Or the time [s] at which they are made (the step nearest to it).
+    pub time: Option<f64>,
     /// Bond every pair whose surfaces are closer than this [m] (overlapping pairs included).
     #[serde(default)]
     pub gap: f64,
@@ -476,6 +490,9 @@ pub struct BoxSection {
     pub servo: Vec<BoxServoSection>,
     #[serde(default, rename = "move")]
     pub moves: Vec<BoxMoveSection>,
+    /// `series.csv` measures the box's strains from its size at the first output at or after this time [s].
+    #[serde(default)]
+    pub strain_from: f64,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -489,6 +506,18 @@ pub struct OutputSection {
     pub measure: Vec<MeasureSection>,
     /// The point on the floor under a heap's axis (the axis runs against gravity): `heap_angle` in series.csv.
     pub heap: Option<[f64; 3]>,
+    /// PNG plots of `series.csv` columns, drawn when the run ends.
+    #[serde(default)]
+    pub plot: Vec<PlotSection>,
+}
+
+/// `[[output.plot]]`: `file` (a PNG in the output directory), the `series.csv` column `x` and the columns `y`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSection {
+    pub file: String,
+    pub x: String,
+    pub y: Vec<String>,
 }
 
 /// A measurement region: a sphere (`centre`, `radius`) or a box (`min`, `max`).

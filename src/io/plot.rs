@@ -1,0 +1,91 @@
+//! `[[output.plot]]`: PNG line plots of `series.csv` columns (plotters), drawn when a run ends — completed,
+//! interrupted or failed — from the rows written. Counterpart of `cli::tradeoff::plot` (its log-log plot).
+use super::output::{OutputError, Series};
+use crate::scene::Scene;
+use std::path::Path;
+
+/// Draw every plot the scene asks for into `dir`.
+pub fn write_plots(dir: &Path, scene: &Scene, series: &Series) -> Result<(), OutputError> {
+    for (file, x, ys) in &scene.output.plots {
+        let mut names = vec![x.as_str()];
+        names.extend(ys.iter().map(|y| y.as_str()));
+        let columns = series.columns(&names);
+        let path = dir.join(file);
+        draw(&path, x, ys, &columns).map_err(|message| OutputError::Write {
+            path: path.clone(),
+            source: std::io::Error::other(message),
+        })?;
+    }
+    Ok(())
+}
+
+fn draw(path: &Path, x: &str, ys: &[String], columns: &[Vec<f64>]) -> Result<(), String> {
+    use plotters::prelude::*;
+    let text = crate::cli::tradeoff::register_font();
+    let finite = |a: f64, b: f64| a.is_finite() && b.is_finite();
+    let lines: Vec<Vec<(f64, f64)>> = columns[1..]
+        .iter()
+        .map(|c| {
+            columns[0]
+                .iter()
+                .zip(c)
+                .filter(|(a, b)| finite(**a, **b))
+                .map(|(a, b)| (*a, *b))
+                .collect()
+        })
+        .collect();
+    let all = lines.iter().flatten();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(a, b) in all {
+        (x0, x1, y0, y1) = (x0.min(a), x1.max(a), y0.min(b), y1.max(b));
+    }
+    if !x0.is_finite() {
+        // Nothing finite to draw yet (say, a run that stopped at once): an empty frame.
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let pad = |a: f64, b: f64| if b > a { 0.05 * (b - a) } else { a.abs().max(1.0) * 0.05 };
+    let (px, py) = (pad(x0, x1), pad(y0, y1));
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(20);
+    if text {
+        builder
+            .caption(format!("{} against {x}", ys.join(", ")), ("sans-serif", 20))
+            .x_label_area_size(45)
+            .y_label_area_size(80);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(x0 - px..x1 + px, y0 - py..y1 + py)
+        .map_err(|x| e(&x))?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc(x)
+            .y_label_formatter(&|v| format!("{v:.3e}"))
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    let colours = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN];
+    for (k, (line, name)) in lines.iter().zip(ys).enumerate() {
+        let colour = colours[k % colours.len()];
+        let drawn = chart
+            .draw_series(LineSeries::new(line.iter().copied(), colour))
+            .map_err(|x| e(&x))?;
+        if text {
+            drawn
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    root.present().map_err(|x| e(&x))
+}

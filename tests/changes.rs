@@ -1,0 +1,74 @@
+//! `[[changes]]` (material friction changed during the run) on the CPU reference and every GPU backend: a ball
+//! sliding without friction keeps its speed; from the change on it slows at mu g, as the closed form says, and a
+//! checkpoint taken after the change resumes with the new friction.
+mod common;
+use common::{engine, kinds, scene_text};
+
+const SLIDE: &str = r#"
+[simulation]
+duration = 0.1
+dt = 1.0e-5
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "steel"
+density = 7800.0
+model = "linear"
+kn = 1.0e6
+ks = 1.0e6
+friction = 0.0
+restitution = 0.5
+
+[[particles.sphere]]
+position = [0.0, 0.0, 0.0099996943]
+velocity = [1.0, 0.0, 0.0]
+radius = 0.01
+material = "steel"
+
+[[walls.plane]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "steel"
+
+[[changes]]
+time = 0.05
+material = "steel"
+friction = 0.5
+
+[output]
+every = 1000000
+formats = []
+"#;
+
+#[test]
+fn a_ball_slows_at_mu_g_once_its_friction_is_switched_on() {
+    let (_dir, scene) = scene_text(SLIDE);
+    assert_eq!(scene.changes[0].step, 5000);
+    for kind in kinds() {
+        let mut e = engine(&scene, kind);
+        let mut at = |e: &mut Box<dyn wgdem::engine::Engine>, steps: u64| {
+            for _ in 0..steps {
+                e.step_one().unwrap();
+                e.step_two();
+            }
+            e.step_one().unwrap();
+            let v = e.observe(true).unwrap().spheres[0].velocity.x;
+            e.step_two();
+            v
+        };
+        let before = at(&mut e, 4990);
+        let state = e.save_state().unwrap();
+        // Still sliding 0.0498 s after the change (rolling starts after 2/7 v / (mu g) = 0.058 s).
+        let after = at(&mut e, 4988);
+        // Observed at step 9979, 4979 steps after the change (the shear spring takes ~20 steps to load).
+        let expected = 1.0 - 0.5 * 9.81 * 0.04979;
+        eprintln!("{kind:?}: {before:.6} m/s before the change, {after:.6} after (mu g t: {expected:.6})");
+        assert!((before - 1.0).abs() < 1e-6, "{kind:?}: {before}");
+        assert!((after - expected).abs() < 2e-3, "{kind:?}: {after}");
+        // Resumed from just before the change, the run does the same.
+        let mut resumed = engine(&scene, kind);
+        resumed.restore_state(&state).unwrap();
+        let again = at(&mut resumed, 4988);
+        assert!((again - after).abs() < 1e-9, "{kind:?}: resumed {again}");
+    }
+}
