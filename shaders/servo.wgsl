@@ -14,9 +14,10 @@
 // The forces stage's wall rows (after the pair rows when PAIR_ROWS): xyz = force on the sphere, w > 0 in contact.
 @group(0) @binding(5) var<storage, read> record: array<vec4<real>>;
 // Per servo wall, Rust `gpu::layout::servo_rows` (SERVO_ROWS rows): 0: wall, target stress, gain, max velocity;
-// 1: from, until, given area (0: a box face's), -; 2: the walls bounding the face on its two other axes (lower,
-// upper, lower, upper; -1 where open); 3: those axes' extents when a face is open (2D: the thickness second);
-// 4: xyz = the wall's point at t = 0; 5 (state): displacement for the next step as hi + lo, the velocity for the
+// 1: from, until, given area (0: a box face's; 1 for a mesh, whose target is a force), -; 2: the walls bounding
+// the face on its two other axes (lower, upper, lower, upper; -1 where open); 3: those axes' extents when a face is
+// open (2D: the thickness second), the cyclic target's amplitude and frequency; 4: xyz = the wall's point at
+// t = 0, a mesh's axis; 5 (state): displacement for the next step as hi + lo, the velocity for the
 // next step and the one of this step.
 @group(0) @binding(6) var<storage, read_write> servo: array<vec4<real>>;
 @group(0) @binding(7) var<storage, read> status: StatusView;
@@ -54,32 +55,76 @@ fn extent(lower: real, upper: real, fallback: real, time: real) -> real {
 
 var<workgroup> partial: array<vec3<real>, 64>;
 
-@compute @workgroup_size(64)
-fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let base = SERVO_ROWS * group.x;
-    let head = servo[base];
-    let w = u32(head.x);
-    let dt = time_step();
-    let time = real(status.step) * dt;
-    let pose = wall_pose(wall_at(w), time);
-    let n = pose.normal;
+// The mesh contacts' rows of `record` (after the wall rows): per sphere MESH_SLOTS pairs of rows, force and code
+// (0: none, else 1 + sliding + 2 mesh), then normal and overlap (`shared/mesh.wgsl`).
+const MESH_SLOTS: u32 = 6u;
+
+// Twin of Rust `physics::servo::Servo::target`.
+fn servo_target(mean: real, amplitude: real, frequency: real, time: real, since: real) -> real {
+    return mean + amplitude * sin(6.283185307179586 * frequency * (time - since));
+}
+
+// One sphere's contribution to servo `w` (a wall, or n_walls + a mesh): force along the servo's direction, and
+// normal stiffness and dashpot coefficient times (n . direction)^2.
+fn wall_load(i: u32, w: u32, n: vec3<real>, point: vec3<real>, first: u32) -> vec3<real> {
+    let p = pos[i];
     let nm = params.n_materials;
-    let first = select(0u, params.capacity, PAIR_ROWS);
-    // Normal force, stiffness and dashpot sums.
+    let mat = material[i] & MATERIAL_BITS;
     var sum = vec3<real>(0.0);
-    for (var i = lid; i < params.n; i = i + 64u) {
+    if (w < params.n_walls) {
         let r = record[first + i * params.n_walls + w];
         if (r.w > 0.5) {
-            let p = pos[i];
-            let overlap = (p.w - dot(p.xyz - pose.point, n)) - dot(pos_lo[i].xyz, n);
-            let law = law_at(nm * nm + (material[i] & MATERIAL_BITS) * params.n_walls + w);
+            let overlap = (p.w - dot(p.xyz - point, n)) - dot(pos_lo[i].xyz, n);
+            let law = law_at(nm * nm + mat * params.n_walls + w);
             let k = normal_response(law, p.w, overlap).normal_stiffness;
             var c: real = 0.0;
             if (VISCOUS) {
                 c = dashpot_coefficient(law.damping_ratio_normal, k, props[i].z);
             }
-            sum = sum + vec3<real>(dot(r.xyz, n), k, c);
+            sum = vec3<real>(dot(r.xyz, n), k, c);
         }
+        return sum;
+    }
+    let m = w - params.n_walls;
+    let law = law_at(nm * nm + nm * params.n_walls + mat * params.n_meshes + m);
+    let base = first + params.n * params.n_walls + 2u * MESH_SLOTS * i;
+    for (var s = 0u; s < MESH_SLOTS; s = s + 1u) {
+        let r = record[base + 2u * s];
+        if (r.w < 0.5 || (u32(r.w) - 1u) / 2u != m) {
+            continue;
+        }
+        let geo = record[base + 2u * s + 1u];
+        let along = dot(geo.xyz, n);
+        let k = normal_response(law, p.w, geo.w).normal_stiffness;
+        var c: real = 0.0;
+        if (VISCOUS) {
+            c = dashpot_coefficient(law.damping_ratio_normal, k, props[i].z);
+        }
+        sum = sum + vec3<real>(dot(r.xyz, n), k * along * along, c * along * along);
+    }
+    return sum;
+}
+
+@compute @workgroup_size(64)
+fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let base = SERVO_ROWS * group.x;
+    let head = servo[base];
+    let w = u32(head.x);
+    let is_mesh = w >= params.n_walls;
+    let dt = time_step();
+    let time = real(status.step) * dt;
+    // The servo's direction: a wall's normal where it is now, a mesh's axis.
+    var n = servo[base + 4u].xyz;
+    var point = vec3<real>(0.0);
+    if (!is_mesh) {
+        let pose = wall_pose(wall_at(w), time);
+        n = pose.normal;
+        point = pose.point;
+    }
+    let first = select(0u, params.capacity, PAIR_ROWS);
+    var sum = vec3<real>(0.0);
+    for (var i = lid; i < params.n; i = i + 64u) {
+        sum = sum + wall_load(i, w, n, point, first);
     }
     partial[lid] = sum;
     workgroupBarrier();
@@ -102,7 +147,8 @@ fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocatio
     }
     var v: real = 0.0;
     if (time >= window.x && time < window.y) {
-        v = servo_velocity(head.y * area, total.x, total.y, total.z, head.z, dt, head.w);
+        let aim = servo_target(head.y, open.z, open.w, time, window.x);
+        v = servo_velocity(aim * area, total.x, total.y, total.z, head.z, dt, head.w);
     }
     // The displacement as an unevaluated sum hi + lo (Fast2Sum: |hi| >= |v dt| once it has grown), so that
     // small steps are not lost to f32 rounding.
@@ -113,6 +159,13 @@ fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocatio
     let hi = (s + e) * unit;
     let lo = e - (hi - s) * unit;
     servo[base + 5u] = vec4<real>(hi, lo, v, state.z);
+    if (is_mesh) {
+        // The mesh's header (`shared/mesh.wgsl`): velocity along its axis in row 3's w, displacement in row 4's w.
+        let row = params.mesh_rows + 9u * (w - params.n_walls);
+        tables[row + 3u] = vec4<real>(tables[row + 3u].xyz, v);
+        tables[row + 4u] = vec4<real>(tables[row + 4u].xyz, hi + lo);
+        return;
+    }
     let row = wall_base(w);
     let origin = servo[base + 4u];
     tables[row] = vec4<real>(origin.xyz + n * (hi + lo), tables[row].w);

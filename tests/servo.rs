@@ -77,6 +77,66 @@ fn a_servo_plate_settles_where_the_springs_carry_its_target_force() {
     }
 }
 
+/// The bed of `BED` pressed by a square mesh plate (two STL triangles) under force control: 2,500 N, then a
+/// cycle of 1,000 N at 25 Hz about it.
+fn mesh_bed(dir: &std::path::Path, cyclic: bool) -> wgdem::scene::Scene {
+    let (lo, hi, z) = (0.0, 0.1, 0.0105);
+    let stl = format!(
+        "solid plate\nfacet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {lo} {z}\nvertex {hi} {hi} {z}\nendloop\nendfacet\n\
+         facet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {hi} {z}\nvertex {lo} {hi} {z}\nendloop\nendfacet\nendsolid plate\n"
+    );
+    std::fs::write(dir.join("plate.stl"), stl).unwrap();
+    let cycle = if cyclic { ", amplitude = 1000.0, frequency = 25.0, from = 0.01" } else { "" };
+    let text = BED
+        .replace("duration = 1.0e-2", if cyclic { "duration = 5.0e-2" } else { "duration = 1.0e-2" })
+        .replace(
+            "[[walls.plane]]\npoint = [0.05, 0.05, 0.0105]\nnormal = [0.0, 0.0, -1.0]\nmaterial = \"steel\"\nservo = { stress = 2.5e5, area = 0.01, max_velocity = 1.0 }",
+            &format!("[[walls.mesh]]\nfile = \"plate.stl\"\nmaterial = \"steel\"\nservo = {{ force = 2500.0, axis = [0.0, 0.0, -1.0], max_velocity = 1.0{cycle} }}"),
+        );
+    let path = dir.join("mesh_bed.toml");
+    std::fs::write(&path, text).unwrap();
+    wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
+    let dir = tempfile::tempdir().unwrap();
+    for cyclic in [false, true] {
+        let scene = mesh_bed(dir.path(), cyclic);
+        assert!(scene.walls.is_empty() && scene.meshes[0].servo.is_some());
+        for kind in kinds() {
+            let mut e = engine(&scene, kind);
+            let mut worst: f64 = 0.0;
+            for k in 0..=scene.steps {
+                let t = k as f64 * scene.dt;
+                let observed = k == scene.steps || (cyclic && t > 0.02 && k % 25 == 0);
+                if observed {
+                    e.record_next_step();
+                }
+                e.step_one().unwrap();
+                if observed {
+                    let force: f64 = e.contacts().unwrap().iter().map(|c| c.force.dot(&c.normal)).sum();
+                    let target = if cyclic {
+                        2500.0 + 1000.0 * (2.0 * std::f64::consts::PI * 25.0 * (t - 0.01)).sin()
+                    } else {
+                        2500.0
+                    };
+                    worst = worst.max((force - target).abs() / 2500.0);
+                }
+                e.step_two();
+            }
+            eprintln!("{kind:?} {}: force off its target by at most {worst:.2e} of 2,500 N", if cyclic { "cyclic" } else { "constant" });
+            let tol = match (cyclic, kind) {
+                (false, Kind::Cpu) => 1e-9,
+                (false, Kind::Gpu(_)) => 2e-5,
+                // Following a 25 Hz cycle the servo lags by about a step's response.
+                (true, _) => 0.02,
+            };
+            assert!(worst < tol, "{kind:?} cyclic {cyclic}: {worst}");
+        }
+    }
+}
+
 /// 280 loose spheres in a 50 mm box whose faces all close in under a servo until each carries 20 kPa.
 const CONSOLIDATE: &str = r#"
 [simulation]

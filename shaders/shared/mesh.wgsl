@@ -94,6 +94,14 @@ fn mesh_body(m: u32) -> Wall {
     return Wall(tables[h], tables[h + 1u], tables[h + 2u], tables[h + 3u], tables[h + 4u], tables[h + 5u]);
 }
 
+// Where the mesh is: its pose as a wall through its pivot, moved along its axis (row 1) by a force control's
+// displacement (row 4's w; `shaders/servo.wgsl`), whose velocity `wall_pose` adds.
+fn mesh_pose(body: Wall, time: real) -> WallPose {
+    var pose = wall_pose(body, time);
+    pose.centre = pose.centre + body.normal.xyz * body.spin.w;
+    return pose;
+}
+
 // History entry of a sphere's mesh slot (after the sphere-wall entries).
 fn mesh_slot(me: u32, s: u32) -> u32 {
     return params.n * params.n_walls + me * MESH_SLOTS + s;
@@ -135,7 +143,7 @@ fn mesh_contacts(me: u32, time: real, dt: real) -> MeshOut {
     for (var m = 0u; m < params.n_meshes; m = m + 1u) {
         let h = mesh_header(m);
         let body = mesh_body(m);
-        let pose = wall_pose(body, time);
+        let pose = mesh_pose(body, time);
         let turned = max(time - body.pivot.w, 0.0);
         let range = tables[h + 6u];
         let grid = tables[h + 7u];
@@ -242,7 +250,7 @@ fn mesh_contacts(me: u32, time: real, dt: real) -> MeshOut {
             continue;
         }
         let m = kept_mesh[s];
-        let pose = wall_pose(mesh_body(m), time);
+        let pose = mesh_pose(mesh_body(m), time);
         let law = law_at(nm * nm + nm * params.n_walls + mat * params.n_meshes + m);
         var before = vec3<real>(0.0);
         var rolled = vec3<real>(0.0);

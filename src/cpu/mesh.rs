@@ -16,11 +16,29 @@ pub struct MeshBody {
     /// The pose of the mesh (as a wall through its pivot) and the time its spin has turned it.
     pub pose: WallPose,
     pub turned: f64,
+    /// A force-controlled mesh's displacement along its axis so far and its velocity this step (`cpu::servo`).
+    pub servo_offset: f64,
+    pub servo_velocity: f64,
 }
 
 impl MeshBody {
+    pub fn new(mesh: std::sync::Arc<crate::scene::Mesh>) -> Self {
+        let (pose, turned) = mesh.pose(0.0);
+        MeshBody {
+            mesh,
+            pose,
+            turned,
+            servo_offset: 0.0,
+            servo_velocity: 0.0,
+        }
+    }
+
     pub fn at(&mut self, t: f64) {
         (self.pose, self.turned) = self.mesh.pose(t);
+        if let Some(s) = self.mesh.servo {
+            self.pose.centre += s.axis * self.servo_offset;
+            self.pose.velocity += s.axis * self.servo_velocity;
+        }
     }
 
     /// A point of the scene in the mesh's frame (where the mesh was at t = 0).

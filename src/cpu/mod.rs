@@ -261,11 +261,7 @@ impl CpuEngine {
             meshes: scene
                 .meshes
                 .iter()
-                .map(|m| {
-                    let mesh = std::sync::Arc::new(m.clone());
-                    let (pose, turned) = mesh.pose(0.0);
-                    mesh::MeshBody { mesh, pose, turned }
-                })
+                .map(|m| mesh::MeshBody::new(std::sync::Arc::new(m.clone())))
                 .collect(),
             mesh_laws: (0..nm)
                 .flat_map(|a| scene.meshes.iter().map(move |m| (a, m)))
@@ -595,14 +591,13 @@ impl CpuEngine {
                     )
                 })
                 .collect(),
-            servo: if self.servos.is_empty() {
-                Vec::new()
-            } else {
-                self.walls
-                    .iter()
-                    .map(|w| [w.servo_offset, w.servo_velocity])
-                    .collect()
-            },
+            servo: self
+                .walls
+                .iter()
+                .take(self.n_walls)
+                .map(|w| [w.servo_offset, w.servo_velocity])
+                .chain(self.meshes.iter().map(|m| [m.servo_offset, m.servo_velocity]))
+                .collect(),
             cumulative: self.cumulative,
             initial_total: self.initial_total,
             initial_potential: self.initial_potential,
@@ -640,17 +635,22 @@ impl CpuEngine {
         {
             return Err("a contact names a sphere or wall the scene does not have".into());
         }
-        if st.servo.len() != if self.servos.is_empty() { 0 } else { self.walls.len() } {
+        // Servo states: per wall, then per mesh (older checkpoints: none, all at rest).
+        if !st.servo.is_empty() && st.servo.len() != self.n_walls + self.meshes.len() {
             return Err(format!(
-                "the checkpoint holds servo states for {} walls, the scene has {} walls and {} servos",
+                "the checkpoint holds servo states for {} walls and meshes, the scene has {}",
                 st.servo.len(),
-                self.walls.len(),
-                self.servos.len()
+                self.n_walls + self.meshes.len()
             ));
         }
-        for (w, v) in self.walls.iter_mut().zip(&st.servo) {
+        let (walls, meshes) = st.servo.split_at(st.servo.len().min(self.n_walls));
+        for (w, v) in self.walls.iter_mut().zip(walls) {
             w.servo_offset = v[0];
             w.servo_velocity = v[1];
+        }
+        for (m, v) in self.meshes.iter_mut().zip(meshes) {
+            m.servo_offset = v[0];
+            m.servo_velocity = v[1];
         }
         let s = &mut self.spheres;
         for i in 0..n {

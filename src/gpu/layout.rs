@@ -198,9 +198,12 @@ pub fn mesh_rows(meshes: &[crate::scene::Mesh], base: usize) -> Vec<[f64; 4]> {
         packed_at = ids_at + g.ids.len().div_ceil(4);
         pack(&g.offsets, &mut packed);
         pack(&g.ids, &mut packed);
+        // Row 1's xyz: a force-controlled mesh's axis (its servo velocity, row 3's w, is along it; row 4's w is
+        // its displacement along it).
+        let axis = m.servo.map_or(crate::Vec3::z(), |s| s.axis);
         rows.extend([
             r(motion.pivot, motion.ramp_time),
-            r(crate::Vec3::z(), 2.0 * std::f64::consts::PI * motion.frequency),
+            r(axis, 2.0 * std::f64::consts::PI * motion.frequency),
             r(motion.velocity, motion.phase),
             r(motion.amplitude, 0.0),
             r(motion.spin, 0.0),
@@ -249,17 +252,48 @@ pub fn servo_rows(scene: &crate::scene::Scene, k: usize) -> Option<[[f64; 4]; SE
             }
         }
     }
-    let l = s.law;
+    Some(servo_law_rows(
+        k,
+        &s.law,
+        s.area.unwrap_or(0.0),
+        faces,
+        open,
+        w.point,
+    ))
+}
+
+/// A force-controlled mesh as `shaders/servo.wgsl` reads it: index n_walls + m, area 1 (its target is a force),
+/// row 4 its axis.
+pub fn mesh_servo_rows(scene: &crate::scene::Scene, m: usize) -> Option<[[f64; 4]; SERVO_ROWS]> {
+    let s = scene.meshes[m].servo?;
+    Some(servo_law_rows(
+        scene.walls.len() + m,
+        &s.law,
+        1.0,
+        [-1.0; 4],
+        [0.0; 2],
+        s.axis,
+    ))
+}
+
+fn servo_law_rows(
+    index: usize,
+    l: &crate::physics::servo::Servo,
+    area: f64,
+    faces: [f64; 4],
+    open: [f64; 2],
+    point: crate::Vec3,
+) -> [[f64; 4]; SERVO_ROWS] {
     // f32 has no room for an infinite end; a time no run reaches stands in.
     let until = l.until.min(1e30);
-    Some([
-        [k as f64, l.stress, l.gain, l.max_velocity],
-        [l.from, until, s.area.unwrap_or(0.0), 0.0],
+    [
+        [index as f64, l.stress, l.gain, l.max_velocity],
+        [l.from, until, area, 0.0],
         faces,
-        [open[0], open[1], 0.0, 0.0],
-        [w.point.x, w.point.y, w.point.z, 0.0],
+        [open[0], open[1], l.amplitude, l.frequency],
+        [point.x, point.y, point.z, 0.0],
         [0.0; 4],
-    ])
+    ]
 }
 
 /// WGSL twin: `ScanParams` in `shaders/scan.wgsl`.

@@ -690,12 +690,21 @@ impl GpuEngine {
                 .then(|| (std::sync::Arc::new(scene.clone()), scene.changes.clone())),
         };
         if features.servo {
+            // Servo walls, then force-controlled meshes (as n_walls + mesh).
             let walls: Vec<usize> = (0..scene.walls.len())
                 .filter(|&k| scene.walls[k].servo.is_some())
+                .chain(
+                    (0..scene.meshes.len())
+                        .filter(|&m| scene.meshes[m].servo.is_some())
+                        .map(|m| scene.walls.len() + m),
+                )
                 .collect();
             let rows: Vec<[f64; 4]> = walls
                 .iter()
-                .filter_map(|&k| layout::servo_rows(scene, k))
+                .filter_map(|&k| match k.checked_sub(scene.walls.len()) {
+                    None => layout::servo_rows(scene, k),
+                    Some(m) => layout::mesh_servo_rows(scene, m),
+                })
                 .flatten()
                 .collect();
             let dev = &engine.ctx.device;
@@ -1553,6 +1562,9 @@ impl GpuEngine {
         if let Some(v) = &self.servo {
             let rows = self.features.precision.unpack(servo_state);
             for (j, &k) in v.walls.iter().enumerate() {
+                if k >= self.walls.len() {
+                    continue;
+                }
                 let st = rows[layout::SERVO_ROWS * j + 5];
                 // The state holds the next step's displacement; this step's is one step of velocity back.
                 let offset = st[0] + st[1] - st[2] * self.dt;

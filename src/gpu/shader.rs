@@ -200,7 +200,8 @@ impl Features {
                 .map(|b| b.2.kind)
                 .chain(scene.bond_rules.iter().map(|r| r.law.kind))
                 .any(|k| k == crate::physics::bond::BondKind::Contact),
-            servo: scene.walls.iter().any(|w| w.servo.is_some()),
+            servo: scene.walls.iter().any(|w| w.servo.is_some())
+                || scene.meshes.iter().any(|m| m.servo.is_some()),
             meshes: !scene.meshes.is_empty(),
             precision: Precision::F32,
         }

@@ -14,11 +14,20 @@ pub struct Servo {
     /// The servo acts for from <= t < until [s]; outside it the wall keeps only its prescribed motion.
     pub from: f64,
     pub until: f64,
+    /// A cyclic target: `stress + amplitude sin(2 pi frequency (t - from))` (zero amplitude: constant).
+    pub amplitude: f64,
+    pub frequency: f64,
 }
 
 impl Servo {
     pub fn active(&self, t: f64) -> bool {
         t >= self.from && t < self.until
+    }
+
+    /// The target at time t (WGSL twin in `shaders/servo.wgsl`).
+    pub fn target(&self, t: f64) -> f64 {
+        self.stress
+            + self.amplitude * (2.0 * std::f64::consts::PI * self.frequency * (t - self.from)).sin()
     }
 }
 
@@ -68,6 +77,23 @@ mod tests {
         assert_eq!(servo_velocity(10.0, 0.0, 0.0, 0.0, 0.8, dt, 0.5), 0.5);
         assert_eq!(servo_velocity(0.0, 10.0, 0.0, 0.0, 0.8, dt, 0.5), -0.5);
         assert_eq!(servo_velocity(0.0, 0.0, 0.0, 0.0, 0.8, dt, 0.5), 0.0);
+    }
+
+    #[test]
+    fn a_cyclic_target_swings_about_its_mean() {
+        let s = Servo {
+            stress: 100.0,
+            gain: 0.8,
+            max_velocity: 1.0,
+            from: 0.5,
+            until: f64::INFINITY,
+            amplitude: 40.0,
+            frequency: 2.0,
+        };
+        assert!((s.target(0.5) - 100.0).abs() < 1e-12);
+        assert!((s.target(0.625) - 140.0).abs() < 1e-12);
+        assert!((s.target(0.875) - 60.0).abs() < 1e-12);
+        assert!(!s.active(0.4) && s.active(0.5));
     }
 
     #[test]

@@ -78,6 +78,16 @@ pub struct Mesh {
     pub motion: WallMotion,
     pub material: usize,
     pub deformable: bool,
+    /// Force control: the mesh moves along `axis` (unit) so that the spheres' force on it along `-axis` (its push
+    /// along `axis`) follows the servo's target [N] (`law.stress` is then a force).
+    pub servo: Option<MeshServo>,
+}
+
+/// A force-controlled mesh wall.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshServo {
+    pub law: crate::physics::servo::Servo,
+    pub axis: Vec3,
 }
 
 impl Mesh {
@@ -2111,6 +2121,37 @@ impl Resolver<'_> {
                 None => vertices.iter().sum::<Vec3>() / vertices.len() as f64,
             };
             let grid = crate::physics::mesh::MeshGrid::new(&vertices, &triangles, r_max);
+            let servo = match &m.servo {
+                None => None,
+                Some(v) => {
+                    let ts = format!("{t}.servo");
+                    let mut law = self.servo_law(&ts, v.force, v.gain, v.max_velocity, v.from, v.until)?;
+                    law.amplitude = self.non_negative(&format!("{ts}.amplitude"), v.amplitude)?;
+                    law.frequency = self.non_negative(&format!("{ts}.frequency"), v.frequency)?;
+                    if law.amplitude > law.stress {
+                        return Err(self.invalid(
+                            &format!("{ts}.amplitude"),
+                            law.amplitude,
+                            format!("must not exceed force ({}): the target would pull", law.stress),
+                        ));
+                    }
+                    let axis = self.finite3(&format!("{ts}.axis"), v.axis)?;
+                    if axis.norm() == 0.0 {
+                        return Err(self.invalid(&format!("{ts}.axis"), format!("{:?}", v.axis), "must not be zero"));
+                    }
+                    if motion.spin != Vec3::zeros() {
+                        return Err(self.invalid(
+                            &format!("{t}.spin"),
+                            format!("{:?}", m.spin),
+                            "a force-controlled mesh keeps its orientation (no spin)",
+                        ));
+                    }
+                    Some(MeshServo {
+                        law,
+                        axis: axis.normalize(),
+                    })
+                }
+            };
             out.push(Mesh {
                 name: format!("{t} ({})", m.file),
                 vertices,
@@ -2119,6 +2160,7 @@ impl Resolver<'_> {
                 motion,
                 material,
                 deformable: m.deformable,
+                servo,
             });
         }
         Ok(out)
@@ -2154,6 +2196,8 @@ impl Resolver<'_> {
             max_velocity: self.positive(&format!("{t}.max_velocity"), max_velocity)?,
             from,
             until,
+            amplitude: 0.0,
+            frequency: 0.0,
         })
     }
 

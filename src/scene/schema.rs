@@ -385,6 +385,26 @@ pub struct MeshSection {
     pub start: f64,
     #[serde(default)]
     pub deformable: bool,
+    /// Force control (PFC's servo on a force): `servo = { force, axis, max_velocity, amplitude, frequency }`.
+    pub servo: Option<MeshServoSection>,
+}
+
+/// A mesh's servo: it moves along `axis` so that its push along `axis` on the spheres follows
+/// `force + amplitude sin(2 pi frequency (t - from))` [N].
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshServoSection {
+    pub force: f64,
+    pub axis: [f64; 3],
+    pub max_velocity: f64,
+    pub gain: Option<f64>,
+    #[serde(default)]
+    pub amplitude: f64,
+    #[serde(default)]
+    pub frequency: f64,
+    #[serde(default)]
+    pub from: f64,
+    pub until: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
