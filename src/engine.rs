@@ -194,6 +194,8 @@ pub struct Observation {
     pub spheres: Vec<SphereRow>,
     /// Where each wall is at the step (servo walls move as their loads say, the others as prescribed).
     pub walls: Vec<crate::physics::motion::WallPose>,
+    /// How far each mesh wall's centre has moved from where its file put it.
+    pub meshes: Vec<Vec3>,
 }
 
 pub trait Engine {

@@ -858,6 +858,11 @@ impl Engine for CpuEngine {
             stats: self.stats,
             spheres: rows,
             walls: self.walls.iter().take(self.n_walls).map(|w| w.pose).collect(),
+            meshes: self
+                .meshes
+                .iter()
+                .map(|m| m.pose.centre - m.mesh.motion.pivot)
+                .collect(),
         })
     }
 

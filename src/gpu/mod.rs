@@ -204,6 +204,8 @@ pub struct GpuEngine {
     bond_standin: wgpu::Buffer,
     clumps: Option<Clumps>,
     servo: Option<Servo>,
+    /// The mesh walls (their motion and servo, for observations).
+    meshes: Vec<crate::scene::Mesh>,
     /// `[[changes]]` still to apply (by step) and the scene whose laws they change; None without.
     changes: Option<(std::sync::Arc<Scene>, Vec<crate::scene::FrictionChange>)>,
     n: u32,
@@ -655,6 +657,7 @@ impl GpuEngine {
             domain: scene.domain,
             overlap_limit: crate::engine::overlap_limit(scene),
             walls: scene.walls.clone(),
+            meshes: scene.meshes.clone(),
             periodic: scene.periodic,
             stages,
             parity: 0,
@@ -1582,6 +1585,30 @@ impl GpuEngine {
         poses
     }
 
+    /// Each mesh's displacement at the current step: as prescribed, plus a force control's along its axis (from
+    /// the servo state's bytes, as `wall_poses`).
+    fn mesh_shifts(&self, servo_state: &[u8]) -> Vec<Vec3> {
+        let time = self.step as f64 * self.dt;
+        let mut out: Vec<Vec3> = self
+            .meshes
+            .iter()
+            .map(|m| m.pose(time).0.centre - m.motion.pivot)
+            .collect();
+        if let Some(v) = &self.servo {
+            let rows = self.features.precision.unpack(servo_state);
+            for (j, &k) in v.walls.iter().enumerate() {
+                let Some(m) = k.checked_sub(self.walls.len()) else {
+                    continue;
+                };
+                let st = rows[layout::SERVO_ROWS * j + 5];
+                if let Some(s) = self.meshes[m].servo {
+                    out[m] += s.axis * (st[0] + st[1] - st[2] * self.dt);
+                }
+            }
+        }
+        out
+    }
+
     pub fn contacts(&mut self) -> Result<Vec<ContactRow>, GpuError> {
         self.check(true)?;
         if self.recorded_step != Some(self.step) {
@@ -1924,6 +1951,7 @@ impl Engine for GpuEngine {
             stats,
             spheres: rows,
             walls: self.wall_poses(&raw[11]),
+            meshes: self.mesh_shifts(&raw[11]),
         })
     }
 

@@ -97,7 +97,7 @@ pub fn series_header(scene: &Scene) -> String {
         let _ = write!(h, ",wall{k}_fx,wall{k}_fy,wall{k}_fz");
     }
     for m in 0..scene.meshes.len() {
-        let _ = write!(h, ",mesh{m}_fx,mesh{m}_fy,mesh{m}_fz");
+        let _ = write!(h, ",mesh{m}_fx,mesh{m}_fy,mesh{m}_fz,mesh{m}_dx,mesh{m}_dy,mesh{m}_dz");
     }
     for (k, w) in scene.walls.iter().enumerate() {
         if w.servo.is_some() || w.face.is_some() {
@@ -157,7 +157,10 @@ pub fn series_extras(
             mesh_force[m as usize] -= c.force;
         }
     }
-    v.extend(mesh_force.iter().flat_map(|f| [f.x, f.y, f.z]));
+    for (m, f) in mesh_force.iter().enumerate() {
+        let d = obs.meshes.get(m).copied().unwrap_or_default();
+        v.extend([f.x, f.y, f.z, d.x, d.y, d.z]);
+    }
     v.extend(wall_stresses(scene, obs, &wall_force, &mut series.box_reference));
     if !scene.output.regions.is_empty() {
         let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();

@@ -6,12 +6,18 @@ use std::path::Path;
 
 /// Draw every plot the scene asks for into `dir`.
 pub fn write_plots(dir: &Path, scene: &Scene, series: &Series) -> Result<(), OutputError> {
-    for (file, x, ys) in &scene.output.plots {
-        let mut names = vec![x.as_str()];
-        names.extend(ys.iter().map(|y| y.as_str()));
-        let columns = series.columns(&names);
-        let path = dir.join(file);
-        draw(&path, x, ys, &columns).map_err(|message| OutputError::Write {
+    for plot in &scene.output.plots {
+        let mut names = vec!["time", plot.x.as_str()];
+        names.extend(plot.y.iter().map(|y| y.as_str()));
+        let all = series.columns(&names);
+        // The rows from `from` on.
+        let keep: Vec<bool> = all[0].iter().map(|&t| t >= plot.from).collect();
+        let columns: Vec<Vec<f64>> = all[1..]
+            .iter()
+            .map(|c| c.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| *v).collect())
+            .collect();
+        let path = dir.join(&plot.file);
+        draw(&path, &plot.x, &plot.y, &columns).map_err(|message| OutputError::Write {
             path: path.clone(),
             source: std::io::Error::other(message),
         })?;

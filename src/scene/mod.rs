@@ -231,8 +231,8 @@ pub struct OutputSpec {
     pub regions: Vec<Region>,
     /// The foot of a heap's axis (`output.heap`): the angle of repose is the `heap_angle` column.
     pub heap: Option<Vec3>,
-    /// `[[output.plot]]`: (PNG file name, x column, y columns) of `series.csv`, drawn at the end of the run.
-    pub plots: Vec<(String, String, Vec<String>)>,
+    /// `[[output.plot]]`: PNG plots of `series.csv` columns, drawn at the end of the run.
+    pub plots: Vec<Plot>,
 }
 
 impl OutputSpec {
@@ -240,6 +240,15 @@ impl OutputSpec {
     pub fn needs_pair_contacts(&self) -> bool {
         self.contacts || !self.regions.is_empty()
     }
+}
+
+/// A plot of `series.csv` columns (`[[output.plot]]`): `y` against `x` over the rows from time `from` on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plot {
+    pub file: String,
+    pub x: String,
+    pub y: Vec<String>,
+    pub from: f64,
 }
 
 /// The shape of a measurement region.
@@ -1115,8 +1124,12 @@ impl Resolver<'_> {
         // A plot names columns the scene's series.csv has, and a plain file name.
         let header = crate::io::output::series_header(&scene);
         let columns: Vec<&str> = header.split(',').collect();
-        for (i, (file, x, ys)) in scene.output.plots.iter().enumerate() {
+        for (i, plot) in scene.output.plots.iter().enumerate() {
+            let (file, x, ys) = (&plot.file, &plot.x, &plot.y);
             let t = format!("output.plot[{i}]");
+            if !plot.from.is_finite() {
+                return Err(self.invalid(&format!("{t}.from"), plot.from, "must be finite"));
+            }
             if !file.ends_with(".png") || file.contains(['/', '\\']) {
                 return Err(self.invalid(
                     &format!("{t}.file"),
@@ -2677,7 +2690,12 @@ impl Resolver<'_> {
             plots: o
                 .plot
                 .iter()
-                .map(|p| (p.file.clone(), p.x.clone(), p.y.clone()))
+                .map(|p| Plot {
+                    file: p.file.clone(),
+                    x: p.x.clone(),
+                    y: p.y.clone(),
+                    from: p.from,
+                })
                 .collect(),
         })
     }

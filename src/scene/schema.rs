@@ -538,6 +538,9 @@ pub struct PlotSection {
     pub file: String,
     pub x: String,
     pub y: Vec<String>,
+    /// Only the rows from this time on [s].
+    #[serde(default)]
+    pub from: f64,
 }
 
 /// A measurement region: a sphere (`centre`, `radius`) or a box (`min`, `max`).
