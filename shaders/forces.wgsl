@@ -138,7 +138,11 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let overlap = pi.w + pj.w - dist;
         let arm_i = pi.w - 0.5 * overlap;
         let arm_j = pj.w - 0.5 * overlap;
-        let u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
+        var u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
+        if (DEFORM) {
+            // A deforming cell's flow moves j relative to i (Rust `Periodic::flow`).
+            u = u + vec3<real>(params.strain_rate.xyz) * dv;
+        }
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
         let law = law_at((material[i] & MATERIAL_BITS) * nm + (material[j] & MATERIAL_BITS));
         let row = history_row(k);

@@ -129,6 +129,14 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     let lo = pos_lo[i].xyz + err;
     var hi = (s + lo) * unit;
     var rest = lo - (hi - s);
+    if (DEFORM) {
+        // The cell's flow: x = c + (x - c) f about the centre c, the change added to hi + lo exactly (two-sum).
+        let rel = (hi - vec3<real>(params.cell_centre.xyz)) - vec3<real>(params.cell_centre_lo.xyz) + rest;
+        let d = two_sum(hi, rel * vec3<real>(params.remap.xyz));
+        let r = d[1] + rest;
+        hi = (d[0] + r) * unit;
+        rest = r - (hi - d[0]);
+    }
     if (PERIODIC) {
         // Back into the cell: k = -1, 0 or 1 periods per axis (a step moves less than a radius), subtracted from
         // the hi + lo pair exactly (two-sum), then renormalised; the crossings are counted in `image`.

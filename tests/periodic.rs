@@ -1,8 +1,8 @@
 //! Periodic cells (`[periodic]`) on the CPU reference and every GPU backend: contact lists across faces, edges
 //! and corners equal the brute-force nearest-image search; a sphere rolling across a periodic face follows the
 //! same trajectory as in an unbounded domain (its contact history survives the wrap); a dense periodic cloud of
-//! elastic spheres conserves momentum to rounding and energy within the leapfrog's bound; and its one-step
-//! forces on the GPU match the reference.
+//! elastic spheres conserves momentum to rounding and energy within the leapfrog's bound; its one-step forces on
+//! the GPU match the reference; and a shrinking cell squeezes a ring of spheres as its flow says (closed form).
 mod common;
 use common::{engine, kinds, scene_text};
 use wgdem::Vec3;
@@ -215,6 +215,7 @@ fn a_sphere_rolling_across_a_periodic_face_keeps_its_history() {
         axes: [true, false, false],
         min: Vec3::zeros(),
         max: Vec3::new(period, 0.0, 0.0),
+        strain_rate: Vec3::zeros(),
     });
     wrapped.domain.min.x = f64::NEG_INFINITY;
     wrapped.domain.max.x = f64::INFINITY;
@@ -283,5 +284,98 @@ fn periodic_forces_match_the_reference() {
             ferr < 1e-3 && terr < 1e-3,
             "force {ferr:e}, torque {terr:e}"
         );
+    }
+}
+
+/// A ring of 4 touching spheres (r = 10 mm) along a periodic x of 80 mm, the cell shrinking at a true strain rate
+/// of -1 /s: the homogeneous flow keeps them on the ring, each contact's overlap 2r - L(t)/4 with
+/// L = 80 mm exp(-t), and its dashpot sees the flow's approach speed L/4 per second.
+const SHRINK: &str = r#"
+[simulation]
+duration = 0.01
+dt = 2.0e-6
+gravity = [0.0, 0.0, 0.0]
+
+[[materials]]
+name = "m"
+density = 2500.0
+model = "linear"
+kn = 1.0e5
+ks = 8.0e4
+friction = 0.3
+restitution = 0.5
+
+[[particles.lattice]]
+origin = [0.0, -0.01, -0.01]
+spacing = 0.02
+counts = [4, 1, 1]
+radius = 0.01
+material = "m"
+
+[periodic]
+axes = ["x"]
+min = [0.0, -0.5, -0.5]
+max = [0.08, 0.5, 0.5]
+strain_rate = [-1.0, 0.0, 0.0]
+
+[output]
+every = 1000000
+formats = []
+
+[[output.measure]]           # so that the GPU keeps per-contact forces at output steps
+name = "all"
+min = [0.0, -0.5, -0.5]
+max = [0.08, 0.5, 0.5]
+"#;
+
+#[test]
+fn a_shrinking_cell_squeezes_a_ring_of_spheres_as_its_flow_says() {
+    let (_dir, scene) = scene_text(SHRINK);
+    let law = scene.pair_law(0, 0);
+    let kn = match law.model {
+        wgdem::physics::ContactModel::Linear { kn, .. } => kn,
+        _ => unreachable!(),
+    };
+    let m = scene.spheres[0].mass;
+    let c = 2.0 * law.damping_ratio_normal * (kn * 0.5 * m).sqrt();
+    for kind in kinds() {
+        let mut e = engine(&scene, kind);
+        let first = {
+            e.step_one().unwrap();
+            let total = e.observe(false).unwrap().energies.total();
+            e.step_two();
+            total
+        };
+        for _ in 1..scene.steps {
+            e.step_one().unwrap();
+            e.step_two();
+        }
+        e.record_next_step();
+        e.step_one().unwrap();
+        let obs = e.observe(true).unwrap();
+        let t = scene.steps as f64 * scene.dt;
+        let l = 0.08 * (-t).exp();
+        let expected = kn * (0.02 - l / 4.0) + c * l / 4.0;
+        let forces: Vec<f64> = e.contacts().unwrap().iter().map(|k| k.force.dot(&k.normal)).collect();
+        let worst = forces.iter().map(|f| (f / expected - 1.0).abs()).fold(0.0, f64::max);
+        let xs: Vec<f64> = obs.spheres.iter().map(|s| s.position.x).collect();
+        let spacing = (1..4).map(|k| (xs[k] - xs[k - 1] - l / 4.0).abs()).fold(0.0, f64::max);
+        eprintln!(
+            "{kind:?}: {} contacts, normal force {:.6} N against kn (2r - L/4) + c L/4 = {expected:.6} N (worst {worst:.2e}); spacing off L/4 by {spacing:.2e} m; energy balance {:.2e} J of {:.2e} J boundary work",
+            forces.len(),
+            forces[0],
+            obs.energies.total() - first,
+            obs.energies.boundary_work
+        );
+        assert_eq!(forces.len(), 4, "{kind:?}: the ring closes across the face");
+        let tol = match kind {
+            common::Kind::Cpu => 1e-6,
+            common::Kind::Gpu(_) => 1e-4,
+        };
+        assert!(worst < tol && spacing < 1e-9, "{kind:?}: forces {forces:?}, spacing {spacing}");
+        if let common::Kind::Cpu = kind {
+            let balance = (obs.energies.total() - first).abs();
+            assert!(balance < 1e-3 * obs.energies.boundary_work.abs(), "energy balance {balance}");
+        }
     }
 }

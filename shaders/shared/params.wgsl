@@ -37,11 +37,20 @@ struct Params {
     wall_rows: u32,
     mesh_rows: u32,
     _pad0: u32,
+    // A deforming periodic cell (Rust `GpuParams`, rewritten each step): strain rate, centre (hi + lo), and the
+    // factor minus 1 this step stretches positions by about the centre.
+    strain_rate: vec4<f32>,
+    cell_centre: vec4<f32>,
+    cell_centre_lo: vec4<f32>,
+    remap: vec4<f32>,
 }
 
 // A periodic cell along some axes (Rust `gpu::Features::periodic`): nearest-image separations, wrapped cells
 // and positions.
 override PERIODIC: bool = false;
+// The periodic cell deforms (Rust `gpu::Features::deform`): positions are remapped each step and the cell's flow
+// enters the pairs' relative velocity.
+override DEFORM: bool = false;
 
 // a + b as an unevaluated sum (s, e), exactly (Knuth's two-sum; `params.unit` keeps it from being simplified).
 fn two_sum(a: vec3<real>, b: vec3<real>) -> array<vec3<real>, 2> {

@@ -35,6 +35,11 @@ impl CellGrid {
         }
     }
 
+    /// The periodic cell has moved on (a deforming cell): the next rebuild tiles it.
+    pub fn set_cell(&mut self, cell: Periodic) {
+        self.periodic = Some(cell);
+    }
+
     /// Re-sort into cells of edge >= 2 r_max + margin, reusing the buffers. The grid spans the spheres' bounding
     /// box (the period along periodic axes); its cell count is kept below 8 N + 64 (cells grow for very dispersed
     /// scenes) so memory stays O(N).

@@ -436,6 +436,10 @@ impl CpuEngine {
                 s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force)) - m;
                 s.torque[j] += (-r.normal * r.arm_j).cross(&r.force) + m;
             }
+            // A deforming cell's work on the pair: its flow moves j against the contact force.
+            if let Some(c) = cell.filter(|c| c.deforms()) {
+                totals.boundary_work -= r.force.dot(&c.flow(r.normal * (r.arm_i + r.arm_j))) * dt;
+            }
             accumulate(&mut totals, r);
         }
         for (k, c) in self.wall_contacts.iter().enumerate() {
@@ -537,11 +541,13 @@ impl CpuEngine {
     /// velocities at t - dt/2 and t + dt/2 (the geometry held at t).
     pub(crate) fn viscous_dissipation(&self) -> f64 {
         let (s, dt) = (&self.spheres, self.dt);
+        let cell = self.periodic;
         let pair = |c: &Contact| -> f64 {
             let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
             if r.viscous_force == Vec3::zeros() {
                 return 0.0;
             }
+            let flow = cell.map_or(Vec3::zeros(), |c| c.flow(r.normal * (r.arm_i + r.arm_j)));
             let u = relative_velocity(
                 s.velocity[i],
                 s.spin[i],
@@ -550,7 +556,7 @@ impl CpuEngine {
                 r.normal,
                 r.arm_i,
                 r.arm_j,
-            );
+            ) + flow;
             -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
         };
         let wall = |c: &WallContact| -> f64 {
@@ -595,6 +601,7 @@ fn sphere_contact(
     let n = d / dist;
     let overlap = s.radius[i] + s.radius[j] - dist;
     let (arm_i, arm_j) = (s.radius[i] - 0.5 * overlap, s.radius[j] - 0.5 * overlap);
+    // In a deforming cell the homogeneous flow moves j relative to i too.
     let u = relative_velocity(
         s.velocity[i],
         s.spin[i],
@@ -603,7 +610,7 @@ fn sphere_contact(
         n,
         arm_i,
         arm_j,
-    );
+    ) + cell.map_or(Vec3::zeros(), |c| c.flow(d));
     let geo = ContactGeometry {
         normal: n,
         overlap,

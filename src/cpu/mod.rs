@@ -150,6 +150,8 @@ pub struct CpuEngine {
     applied: Vec<(Vec3, Vec3)>,
     /// The periodic cell, if any.
     pub(crate) periodic: Option<crate::scene::Periodic>,
+    /// The periodic cell at t = 0 (a deforming cell is `cell0.at(t)` at time t).
+    cell0: Option<crate::scene::Periodic>,
     /// Bonds, sorted by (i, j) (empty without `[[bonds]]`).
     pub bonds: Vec<Bond>,
     /// `[[bonds]]` tables still to apply (by step), and the scene they need.
@@ -254,6 +256,7 @@ impl CpuEngine {
             wall_rolling: Vec::new(),
             overlap_limit: crate::engine::overlap_limit(scene),
             periodic: scene.periodic,
+            cell0: scene.periodic,
             planar: scene.thickness.is_some(),
             clumps: scene.clumps.iter().map(clumps::ClumpBody::new).collect(),
             clump_of: crate::scene::Clump::membership(&scene.clumps, scene.spheres.len()),
@@ -401,6 +404,23 @@ impl CpuEngine {
         integrate::advance_positions(&mut self.spheres, self.dt);
         if !self.clumps.is_empty() {
             self.advance_clumps();
+        }
+        if let (Some(old), Some(start)) = (self.periodic, self.cell0.filter(|c| c.deforms())) {
+            // The cell deforms about its centre; the homogeneous flow carries the spheres with it.
+            let new = start.at((self.step + 1) as f64 * self.dt);
+            let c = 0.5 * (new.min + new.max);
+            let f = Vec3::from_fn(|a, _| {
+                if new.axes[a] {
+                    (new.max[a] - new.min[a]) / (old.max[a] - old.min[a])
+                } else {
+                    1.0
+                }
+            });
+            for p in self.spheres.position.iter_mut() {
+                *p = c + (*p - c).component_mul(&f);
+            }
+            self.periodic = Some(new);
+            self.grid.set_cell(new);
         }
         if let Some(cell) = &self.periodic {
             let s = &mut self.spheres;
@@ -704,6 +724,11 @@ impl CpuEngine {
                 k
             }))
             .collect();
+        if let Some(c) = self.cell0 {
+            let cell = c.at(st.step as f64 * self.dt);
+            self.periodic = Some(cell);
+            self.grid.set_cell(cell);
+        }
         if self.periodic.is_some() && st.image.len() == n {
             self.spheres.image.clone_from(&st.image);
         }

@@ -40,8 +40,14 @@ pub struct GpuParams {
     pub wall_rows: u32,
     pub mesh_rows: u32,
     pub _pad0: u32,
+    /// A deforming periodic cell: xyz = true strain rate [1/s]; its centre as hi + lo; xyz = the factor minus 1 by
+    /// which this step's `advance_positions` stretches positions about the centre.
+    pub strain_rate: [f32; 4],
+    pub cell_centre: [f32; 4],
+    pub cell_centre_lo: [f32; 4],
+    pub remap: [f32; 4],
 }
-const _: () = assert!(std::mem::size_of::<GpuParams>() == 208);
+const _: () = assert!(std::mem::size_of::<GpuParams>() == 272);
 
 /// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in `shaders/shared/params.wgsl`.
 #[repr(C)]
@@ -350,6 +356,10 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("wall_rows", offset_of!(GpuParams, wall_rows)),
                 ("mesh_rows", offset_of!(GpuParams, mesh_rows)),
                 ("_pad0", offset_of!(GpuParams, _pad0)),
+                ("strain_rate", offset_of!(GpuParams, strain_rate)),
+                ("cell_centre", offset_of!(GpuParams, cell_centre)),
+                ("cell_centre_lo", offset_of!(GpuParams, cell_centre_lo)),
+                ("remap", offset_of!(GpuParams, remap)),
             ],
         ),
         (

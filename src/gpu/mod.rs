@@ -206,6 +206,8 @@ pub struct GpuEngine {
     servo: Option<Servo>,
     /// The mesh walls (their motion and servo, for observations).
     meshes: Vec<crate::scene::Mesh>,
+    /// A deforming periodic cell at t = 0 (None otherwise).
+    cell0: Option<crate::scene::Periodic>,
     /// `[[changes]]` still to apply (by step) and the scene whose laws they change; None without.
     changes: Option<(std::sync::Arc<Scene>, Vec<crate::scene::FrictionChange>)>,
     n: u32,
@@ -393,7 +395,17 @@ impl GpuEngine {
                 }
             }
         }
-        let extent = hi - lo;
+        let mut extent = hi - lo;
+        // A deforming cell: whole cells of at least a diameter in the shortest the cell gets (the grid is
+        // rescaled with the cell each step).
+        if let Some(p) = scene.periodic.filter(|p| p.deforms()) {
+            let end = p.at(scene.steps as f64 * scene.dt);
+            for a in 0..3 {
+                if p.axes[a] {
+                    extent[a] = extent[a].min(end.max[a] - end.min[a]);
+                }
+            }
+        }
         let mut cell = (2.0 * r_max).max(extent.max() * 1e-6).max(1e-30) * (1.0 + 1e-6);
         let max_cells = (8 * n + 64).min(fits as usize - 1);
         let dims = loop {
@@ -411,7 +423,7 @@ impl GpuEngine {
         };
         let grid_inv = [0, 1, 2].map(|c| {
             if periodic_axis(c) {
-                (dims[c] as f64 / extent[c]) as f32
+                (dims[c] as f64 / (hi[c] - lo[c])) as f32
             } else {
                 (1.0 / cell) as f32
             }
@@ -467,11 +479,16 @@ impl GpuEngine {
             wall_rows: (2 * nm * (nm + nw + scene.meshes.len())) as u32,
             mesh_rows: (2 * nm * (nm + nw + scene.meshes.len()) + layout::WALL_ROWS * nw) as u32,
             _pad0: 0,
+            // Set each step for a deforming cell (`deform_params`).
+            strain_rate: [0.0; 4],
+            cell_centre: [0.0; 4],
+            cell_centre_lo: [0.0; 4],
+            remap: [0.0; 4],
         };
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let status = buffer_init(device, "status", bytemuck::bytes_of(&GpuStatus::default()));
 
@@ -658,6 +675,7 @@ impl GpuEngine {
             overlap_limit: crate::engine::overlap_limit(scene),
             walls: scene.walls.clone(),
             meshes: scene.meshes.clone(),
+            cell0: scene.periodic.filter(|c| c.deforms()),
             periodic: scene.periodic,
             stages,
             parity: 0,
@@ -1228,7 +1246,43 @@ impl GpuEngine {
     }
 
     /// Encode step one: hash, contacts, forces, velocities.
+    /// A deforming cell: the cell at the current step in the parameters (period, lower corner, the grid over it,
+    /// the flow and this step's remap), written after the work queued so far (which used the cell before).
+    fn deform_params(&mut self) {
+        let Some(start) = self.cell0 else {
+            return;
+        };
+        let (t, dt) = (self.step as f64 * self.dt, self.dt);
+        let cell = start.at(t);
+        self.periodic = Some(cell);
+        let split = |v: Vec3| {
+            (
+                [v.x as f32, v.y as f32, v.z as f32, 0.0],
+                [f32_rest(v.x), f32_rest(v.y), f32_rest(v.z), 0.0],
+            )
+        };
+        let p = &mut self.params;
+        (p.period, p.period_lo) = split(cell.lengths());
+        (p.cell_min, p.cell_min_lo) = split(cell.min);
+        (p.cell_centre, p.cell_centre_lo) = split(0.5 * (cell.min + cell.max));
+        for a in 0..3 {
+            if cell.axes[a] {
+                p.grid_origin[a] = cell.min[a] as f32;
+                p.grid_inv[a] = (p.grid_dims[a] as f64 / (cell.max[a] - cell.min[a])) as f32;
+                p.strain_rate[a] = start.strain_rate[a] as f32;
+                p.remap[a] = (start.strain_rate[a] * dt).exp_m1() as f32;
+            }
+        }
+        self.submit();
+        self.ctx
+            .queue
+            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+    }
+
     fn encode_step_one(&mut self) {
+        if self.cell0.is_some() {
+            self.deform_params();
+        }
         if self.backup.due {
             let sources = self.backup_sources();
             let targets = std::mem::take(&mut self.backup.buffers);
@@ -1426,7 +1480,7 @@ impl GpuEngine {
         self.params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(&self.params),
-            usage: wgpu::BufferUsages::UNIFORM,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         self.lists = [
             Self::lists(device, self.n as usize, capacity, self.features),

@@ -170,6 +170,8 @@ pub struct Features {
     pub servo: bool,
     /// Mesh walls (`forces` looks up triangles; history slots per sphere after the wall histories).
     pub meshes: bool,
+    /// A deforming periodic cell (`integrate` remaps positions, `forces` adds the cell's flow).
+    pub deform: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -203,6 +205,7 @@ impl Features {
             servo: scene.walls.iter().any(|w| w.servo.is_some())
                 || scene.meshes.iter().any(|m| m.servo.is_some()),
             meshes: !scene.meshes.is_empty(),
+            deform: scene.periodic.is_some_and(|c| c.deforms()),
             precision: Precision::F32,
         }
     }
@@ -228,6 +231,7 @@ impl Features {
         contact_bonds: false,
         servo: false,
         meshes: false,
+        deform: false,
         precision: Precision::F32,
     };
 
@@ -242,6 +246,7 @@ impl Features {
                 ("ROLLING", b(self.rolling)),
                 ("PERIODIC", b(self.periodic)),
                 ("MESHES", b(self.meshes)),
+                ("DEFORM", b(self.deform)),
             ],
             "contacts" => vec![
                 ("HISTORY", b(self.friction)),
@@ -266,6 +271,7 @@ impl Features {
                 ("APPLIED", b(self.applied)),
                 ("PERIODIC", b(self.periodic)),
                 ("PLANAR", b(self.planar)),
+                ("DEFORM", b(self.deform)),
             ],
             "contact_law_probe" => vec![("HERTZ", b(self.hertz))],
             // The record's layout (pair rows first) is the forces stage's: see `forces::pair_rows`.
@@ -297,6 +303,7 @@ impl Features {
                         contact_bonds: applied,
                         servo: applied,
                         meshes: applied,
+                        deform: applied,
                         precision: Precision::F32,
                     });
                 }

@@ -449,9 +449,34 @@ pub struct Periodic {
     pub axes: [bool; 3],
     pub min: Vec3,
     pub max: Vec3,
+    /// A deforming cell: its true strain rate along each periodic axis [1/s] (negative: shrinking), about its
+    /// centre, so that L(t) = L(0) exp(rate t); the spheres are carried by the homogeneous flow (positions remapped
+    /// each step, the flow's velocity in every contact's relative velocity). Zero: a fixed cell.
+    pub strain_rate: Vec3,
 }
 
 impl Periodic {
+    /// Whether the cell deforms.
+    pub fn deforms(&self) -> bool {
+        self.strain_rate != Vec3::zeros()
+    }
+
+    /// The cell at time t, this one being the cell at t = 0.
+    pub fn at(&self, t: f64) -> Periodic {
+        let c = 0.5 * (self.min + self.max);
+        let half = Vec3::from_fn(|a, _| 0.5 * (self.max[a] - self.min[a]) * (self.strain_rate[a] * t).exp());
+        Periodic {
+            min: c - half,
+            max: c + half,
+            ..*self
+        }
+    }
+
+    /// The velocity of the cell's homogeneous flow at separation d (j relative to i): rate (x) d.
+    pub fn flow(&self, d: Vec3) -> Vec3 {
+        self.strain_rate.component_mul(&d)
+    }
+
     /// The period along axis a (0 where the axis is not periodic).
     pub fn length(&self, a: usize) -> f64 {
         if self.axes[a] {
@@ -1006,6 +1031,28 @@ impl Resolver<'_> {
                 dt_safety * dt_crit
             }
         };
+        // A shrinking cell must stay at least 3 x (largest diameter + skin) long to the end.
+        if let Some(cell) = periodic.filter(|c| c.deforms()) {
+            let duration = match (sim.steps, sim.duration) {
+                (Some(n), _) => n.max(0) as f64 * dt,
+                (None, Some(d)) => d,
+                (None, None) => 0.0,
+            };
+            let end = cell.at(duration);
+            let r_max = spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+            let need = 3.0 * (2.0 * r_max + skin);
+            if let Some(a) = (0..3).find(|&a| cell.axes[a] && end.max[a] - end.min[a] < need) {
+                return Err(self.invalid(
+                    "periodic.strain_rate",
+                    format!("{:?}", cell.strain_rate.as_slice()),
+                    format!(
+                        "the cell would shrink to {:.4e} m along {} by the end of the run, less than 3 x (largest diameter + skin) = {need:.4e} m",
+                        end.max[a] - end.min[a],
+                        ["x", "y", "z"][a]
+                    ),
+                ));
+            }
+        }
         let mut changes: Vec<FrictionChange> = change_times
             .iter()
             .map(|&(time, material, friction)| FrictionChange {
@@ -1015,6 +1062,15 @@ impl Resolver<'_> {
             })
             .collect();
         changes.sort_by_key(|c| c.step);
+        if let Some(cell) = periodic.filter(|c| c.deforms()) {
+            if !bonds.is_empty() || !bond_rules.is_empty() {
+                return Err(self.invalid(
+                    "periodic.strain_rate",
+                    format!("{:?}", cell.strain_rate.as_slice()),
+                    "a deforming cell cannot hold bonds yet",
+                ));
+            }
+        }
         let mut bond_rules = bond_rules;
         for r in &mut bond_rules {
             if let Some(t) = r.time {
@@ -1609,7 +1665,20 @@ impl Resolver<'_> {
                 ));
             }
         }
-        let cell = Periodic { axes, min, max };
+        let strain_rate = self.finite3("periodic.strain_rate", p.strain_rate)?;
+        if let Some(a) = (0..3).find(|&a| !axes[a] && strain_rate[a] != 0.0) {
+            return Err(self.invalid(
+                "periodic.strain_rate",
+                format!("{:?}", p.strain_rate),
+                format!("axis {} is not periodic: its rate must be 0", ["x", "y", "z"][a]),
+            ));
+        }
+        let cell = Periodic {
+            axes,
+            min,
+            max,
+            strain_rate,
+        };
         for s in spheres.iter_mut() {
             s.position = cell.wrap(s.position).0;
         }

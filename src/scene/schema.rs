@@ -145,6 +145,9 @@ pub struct PeriodicSection {
     /// The cell's corners (only the periodic axes' components are used).
     pub min: [f64; 3],
     pub max: [f64; 3],
+    /// A deforming cell: true strain rate per periodic axis [1/s] (negative compresses).
+    #[serde(default)]
+    pub strain_rate: [f64; 3],
 }
 
 #[derive(Debug, Deserialize)]
