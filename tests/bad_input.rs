@@ -244,32 +244,58 @@ fn boundary_and_output_mistakes_name_their_field() {
     let wall = "[[walls.plane]]\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"grain\"\n";
     let cases: &[(&str, &str, &str)] = &[
         // A servo plane without its area; a gain out of range.
-        (wall, &format!("{wall}servo = {{ stress = 1.0e4, max_velocity = 0.1 }}\n"), "walls.plane[0].servo.area"),
         (
             wall,
-            &format!("{wall}servo = {{ stress = 1.0e4, area = 0.01, max_velocity = 0.1, gain = 1.5 }}\n"),
+            &format!("{wall}servo = {{ stress = 1.0e4, max_velocity = 0.1 }}\n"),
+            "walls.plane[0].servo.area",
+        ),
+        (
+            wall,
+            &format!(
+                "{wall}servo = {{ stress = 1.0e4, area = 0.01, max_velocity = 0.1, gain = 1.5 }}\n"
+            ),
             "walls.plane[0].servo.gain",
         ),
         // A box servo naming a face twice; a face that is not one.
         (
             wall,
-            &format!("{wall}\n[[walls.box]]\nmin = [-1.0, -1.0, -1.0]\nmax = [1.0, 1.0, 1.0]\nmaterial = \"grain\"\n[[walls.box.servo]]\nfaces = [\"-x\", \"-x\"]\nstress = 1.0\nmax_velocity = 1.0\n"),
+            &format!(
+                "{wall}\n[[walls.box]]\nmin = [-1.0, -1.0, -1.0]\nmax = [1.0, 1.0, 1.0]\nmaterial = \"grain\"\n[[walls.box.servo]]\nfaces = [\"-x\", \"-x\"]\nstress = 1.0\nmax_velocity = 1.0\n"
+            ),
             "walls.box[0].servo[0].faces",
         ),
         (
             wall,
-            &format!("{wall}\n[[walls.box]]\nmin = [-1.0, -1.0, -1.0]\nmax = [1.0, 1.0, 1.0]\nmaterial = \"grain\"\n[[walls.box.move]]\nfaces = [\"top\"]\nspeed = 1.0\n"),
+            &format!(
+                "{wall}\n[[walls.box]]\nmin = [-1.0, -1.0, -1.0]\nmax = [1.0, 1.0, 1.0]\nmaterial = \"grain\"\n[[walls.box.move]]\nfaces = [\"top\"]\nspeed = 1.0\n"
+            ),
             "walls.box[0].move[0].faces",
         ),
         // A mesh file that is not there.
-        (wall, &format!("{wall}\n[[walls.mesh]]\nfile = \"nowhere.stl\"\nmaterial = \"grain\"\n"), "walls.mesh[0].file"),
+        (
+            wall,
+            &format!("{wall}\n[[walls.mesh]]\nfile = \"nowhere.stl\"\nmaterial = \"grain\"\n"),
+            "walls.mesh[0].file",
+        ),
         // A plot of a column the series does not have; a friction change of an unknown material.
-        (wall, &format!("{wall}\n[[output.plot]]\nfile = \"a.png\"\nx = \"time\"\ny = [\"nonsense\"]\n"), "output.plot[0].y"),
-        (wall, &format!("{wall}\n[[changes]]\ntime = 0.1\nmaterial = \"sand\"\nfriction = 0.2\n"), "changes[0].material"),
+        (
+            wall,
+            &format!(
+                "{wall}\n[[output.plot]]\nfile = \"a.png\"\nx = \"time\"\ny = [\"nonsense\"]\n"
+            ),
+            "output.plot[0].y",
+        ),
+        (
+            wall,
+            &format!("{wall}\n[[changes]]\ntime = 0.1\nmaterial = \"sand\"\nfriction = 0.2\n"),
+            "changes[0].material",
+        ),
         // A strain rate on an axis that is not periodic.
         (
             wall,
-            &format!("{wall}\n[periodic]\naxes = [\"x\"]\nmin = [-1.0, 0.0, 0.0]\nmax = [1.0, 0.0, 0.0]\nstrain_rate = [0.0, -1.0, 0.0]\n"),
+            &format!(
+                "{wall}\n[periodic]\naxes = [\"x\"]\nmin = [-1.0, 0.0, 0.0]\nmax = [1.0, 0.0, 0.0]\nstrain_rate = [0.0, -1.0, 0.0]\n"
+            ),
             "periodic.strain_rate",
         ),
     ];
@@ -280,7 +306,11 @@ fn boundary_and_output_mistakes_name_their_field() {
     // A mesh file that is not STL.
     let dir = tempfile::tempdir().unwrap();
     write(&dir, "junk.stl", "solid nothing\nthis is not a facet\n");
-    let text = GOOD.replacen(wall, &format!("{wall}\n[[walls.mesh]]\nfile = \"junk.stl\"\nmaterial = \"grain\"\n"), 1);
+    let text = GOOD.replacen(
+        wall,
+        &format!("{wall}\n[[walls.mesh]]\nfile = \"junk.stl\"\nmaterial = \"grain\"\n"),
+        1,
+    );
     let err = scene::load(&write(&dir, "bad.toml", &text)).unwrap_err();
     assert_eq!(err.field(), "walls.mesh[0].file", "{err}");
     assert!(err.to_string().contains("junk.stl"), "{err}");

@@ -62,7 +62,9 @@ fn a_ball_slows_at_mu_g_once_its_friction_is_switched_on() {
         let after = at(&mut e, 4988);
         // Observed at step 9979, 4979 steps after the change (the shear spring takes ~20 steps to load).
         let expected = 1.0 - 0.5 * 9.81 * 0.04979;
-        eprintln!("{kind:?}: {before:.6} m/s before the change, {after:.6} after (mu g t: {expected:.6})");
+        eprintln!(
+            "{kind:?}: {before:.6} m/s before the change, {after:.6} after (mu g t: {expected:.6})"
+        );
         assert!((before - 1.0).abs() < 1e-6, "{kind:?}: {before}");
         assert!((after - expected).abs() < 2e-3, "{kind:?}: {after}");
         // Resumed from just before the change, the run does the same.

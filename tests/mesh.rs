@@ -18,8 +18,18 @@ fn box_triangles(a: f64) -> Vec<[Vec3; 3]> {
         )
     };
     [
-        [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-        [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
     ]
     .iter()
     .map(|t| t.map(v))
@@ -147,19 +157,27 @@ fn a_ball_in_a_mesh_box_follows_its_path_in_the_analytic_box() {
     assert_eq!(mesh.meshes[0].triangles, binary.meshes[0].triangles);
     assert_eq!(mesh.dt, analytic.dt);
     let worst = |a: &Path, b: &Path| {
-        a.iter().zip(b).fold(0.0f64, |m, ((p, v, w), (p0, v0, w0))| {
-            m.max((p - p0).norm() / 0.01)
-                .max((v - v0).norm() / 1.0)
-                .max((w - w0).norm() / 100.0)
-        })
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, ((p, v, w), (p0, v0, w0))| {
+                m.max((p - p0).norm() / 0.01)
+                    .max((v - v0).norm() / 1.0)
+                    .max((w - w0).norm() / 100.0)
+            })
     };
     let (reference, most) = path(&analytic, Kind::Cpu);
     // The path crosses the floor's seam and reaches the corner, touching two faces at once.
     assert!(most >= 2, "the ball never touched two walls at once");
     let (cpu_mesh, most_mesh) = path(&mesh, Kind::Cpu);
     let d = worst(&cpu_mesh, &reference);
-    eprintln!("cpu: worst departure of the mesh box from the analytic box (of r, 1 m/s, 100 rad/s) over {} samples {d:.2e}; at most {most_mesh} contacts at once", cpu_mesh.len());
-    assert!(d < 1e-9 && most_mesh == most, "cpu: {d}, {most_mesh} contacts against {most}");
+    eprintln!(
+        "cpu: worst departure of the mesh box from the analytic box (of r, 1 m/s, 100 rad/s) over {} samples {d:.2e}; at most {most_mesh} contacts at once",
+        cpu_mesh.len()
+    );
+    assert!(
+        d < 1e-9 && most_mesh == most,
+        "cpu: {d}, {most_mesh} contacts against {most}"
+    );
     for kind in common::gpu_kinds() {
         let Kind::Gpu(b) = kind else { continue };
         // f32 kernels: rounding grows through the impacts (the f32 analytic box parts from the reference by 0.2
@@ -168,16 +186,23 @@ fn a_ball_in_a_mesh_box_follows_its_path_in_the_analytic_box() {
         let (own, _) = path(&analytic, kind);
         let d = worst(&f32_path, &own);
         let end = (f32_path.last().unwrap().0 - own.last().unwrap().0).norm();
-        eprintln!("{b:?} f32: worst departure from its own analytic box {d:.2e} (that box from the reference's {:.2e}), end point {end:.2e} m off, {most_gpu} contacts at most", worst(&own, &reference));
-        assert!(d < 5e-3 && end < 1e-4 && most_gpu == most, "{b:?} f32: {d}, {end} m, {most_gpu}");
+        eprintln!(
+            "{b:?} f32: worst departure from its own analytic box {d:.2e} (that box from the reference's {:.2e}), end point {end:.2e} m off, {most_gpu} contacts at most",
+            worst(&own, &reference)
+        );
+        assert!(
+            d < 5e-3 && end < 1e-4 && most_gpu == most,
+            "{b:?} f32: {d}, {end} m, {most_gpu}"
+        );
         // The f64 kernels (where the adapter has them) follow the reference's mesh run closely.
         let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
         if !ctx.has_f64() {
             eprintln!("{b:?}: no SHADER_F64, the f64 comparison is skipped");
             continue;
         }
-        let e = wgdem::gpu::GpuEngine::with_precision(&mesh, ctx, wgdem::gpu::shader::Precision::F64)
-            .unwrap();
+        let e =
+            wgdem::gpu::GpuEngine::with_precision(&mesh, ctx, wgdem::gpu::shader::Precision::F64)
+                .unwrap();
         let (f64_path, _) = path_of(Box::new(e), mesh.steps);
         let d = worst(&f64_path, &cpu_mesh);
         eprintln!("{b:?} f64: worst departure from the reference's mesh run {d:.2e}");

@@ -356,10 +356,20 @@ fn a_shrinking_cell_squeezes_a_ring_of_spheres_as_its_flow_says() {
         let t = scene.steps as f64 * scene.dt;
         let l = 0.08 * (-t).exp();
         let expected = kn * (0.02 - l / 4.0) + c * l / 4.0;
-        let forces: Vec<f64> = e.contacts().unwrap().iter().map(|k| k.force.dot(&k.normal)).collect();
-        let worst = forces.iter().map(|f| (f / expected - 1.0).abs()).fold(0.0, f64::max);
+        let forces: Vec<f64> = e
+            .contacts()
+            .unwrap()
+            .iter()
+            .map(|k| k.force.dot(&k.normal))
+            .collect();
+        let worst = forces
+            .iter()
+            .map(|f| (f / expected - 1.0).abs())
+            .fold(0.0, f64::max);
         let xs: Vec<f64> = obs.spheres.iter().map(|s| s.position.x).collect();
-        let spacing = (1..4).map(|k| (xs[k] - xs[k - 1] - l / 4.0).abs()).fold(0.0, f64::max);
+        let spacing = (1..4)
+            .map(|k| (xs[k] - xs[k - 1] - l / 4.0).abs())
+            .fold(0.0, f64::max);
         eprintln!(
             "{kind:?}: {} contacts, normal force {:.6} N against kn (2r - L/4) + c L/4 = {expected:.6} N (worst {worst:.2e}); spacing off L/4 by {spacing:.2e} m; energy balance {:.2e} J of {:.2e} J boundary work",
             forces.len(),
@@ -372,10 +382,16 @@ fn a_shrinking_cell_squeezes_a_ring_of_spheres_as_its_flow_says() {
             common::Kind::Cpu => 1e-6,
             common::Kind::Gpu(_) => 1e-4,
         };
-        assert!(worst < tol && spacing < 1e-9, "{kind:?}: forces {forces:?}, spacing {spacing}");
+        assert!(
+            worst < tol && spacing < 1e-9,
+            "{kind:?}: forces {forces:?}, spacing {spacing}"
+        );
         if let common::Kind::Cpu = kind {
             let balance = (obs.energies.total() - first).abs();
-            assert!(balance < 1e-3 * obs.energies.boundary_work.abs(), "energy balance {balance}");
+            assert!(
+                balance < 1e-3 * obs.energies.boundary_work.abs(),
+                "energy balance {balance}"
+            );
         }
     }
 }

@@ -72,8 +72,14 @@ fn a_servo_plate_settles_where_the_springs_carry_its_target_force() {
             Kind::Gpu(_) => (2e-9, 2e-5, 1e-4),
         };
         assert!((z - expected).abs() < tol_z, "{kind:?}: z = {z}");
-        assert!((force / 2500.0 - 1.0).abs() < tol_f, "{kind:?}: force {force}");
-        assert!(obs.walls[0].velocity.norm() < tol_v, "{kind:?}: still moving");
+        assert!(
+            (force / 2500.0 - 1.0).abs() < tol_f,
+            "{kind:?}: force {force}"
+        );
+        assert!(
+            obs.walls[0].velocity.norm() < tol_v,
+            "{kind:?}: still moving"
+        );
     }
 }
 
@@ -86,7 +92,11 @@ fn mesh_bed(dir: &std::path::Path, cyclic: bool) -> wgdem::scene::Scene {
          facet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {hi} {z}\nvertex {lo} {hi} {z}\nendloop\nendfacet\nendsolid plate\n"
     );
     std::fs::write(dir.join("plate.stl"), stl).unwrap();
-    let cycle = if cyclic { ", amplitude = 1000.0, frequency = 25.0, from = 0.01" } else { "" };
+    let cycle = if cyclic {
+        ", amplitude = 1000.0, frequency = 25.0, from = 0.01"
+    } else {
+        ""
+    };
     let text = BED
         .replace("duration = 1.0e-2", if cyclic { "duration = 5.0e-2" } else { "duration = 1.0e-2" })
         .replace(
@@ -115,7 +125,12 @@ fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
                 }
                 e.step_one().unwrap();
                 if observed {
-                    let force: f64 = e.contacts().unwrap().iter().map(|c| c.force.dot(&c.normal)).sum();
+                    let force: f64 = e
+                        .contacts()
+                        .unwrap()
+                        .iter()
+                        .map(|c| c.force.dot(&c.normal))
+                        .sum();
                     let target = if cyclic {
                         2500.0 + 1000.0 * (2.0 * std::f64::consts::PI * 25.0 * (t - 0.01)).sin()
                     } else {
@@ -125,7 +140,10 @@ fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
                 }
                 e.step_two();
             }
-            eprintln!("{kind:?} {}: force off its target by at most {worst:.2e} of 2,500 N", if cyclic { "cyclic" } else { "constant" });
+            eprintln!(
+                "{kind:?} {}: force off its target by at most {worst:.2e} of 2,500 N",
+                if cyclic { "cyclic" } else { "constant" }
+            );
             let tol = match (cyclic, kind) {
                 (false, Kind::Cpu) => 1e-9,
                 (false, Kind::Gpu(_)) => 2e-5,
@@ -199,22 +217,43 @@ fn a_sheared_box_keeps_its_confinement_and_strains_as_its_platens_move() {
     let mut peaks = Vec::new();
     for kind in kinds() {
         let r = run_on(&scene, kind);
-        let (t, ez, q) = (r.series.col("time"), r.series.col("box0_strain_z"), r.series.col("box0_deviatoric_stress"));
+        let (t, ez, q) = (
+            r.series.col("time"),
+            r.series.col("box0_strain_z"),
+            r.series.col("box0_deviatoric_stress"),
+        );
         let length = r.series.col("box0_length_z");
         // Strain from the first row at or after 0.1 s; the platens close at 2 x 10 mm/s from 0.1 s exactly.
         let k0 = t.iter().position(|&x| x >= 0.1).unwrap();
-        assert!(ez[..k0].iter().all(|e| e.is_nan()), "{}: no strain before strain_from", r.label);
+        assert!(
+            ez[..k0].iter().all(|e| e.is_nan()),
+            "{}: no strain before strain_from",
+            r.label
+        );
         let last = t.len() - 1;
         let expected = 2.0 * 0.01 * (t[last] - t[k0]) / length[k0];
-        assert!((ez[last] - expected).abs() < 1e-9, "{}: ez {} against {expected}", r.label, ez[last]);
-        assert!((length[k0] - length[last] - 0.02 * (t[last] - t[k0])).abs() < 1e-9, "{}", r.label);
+        assert!(
+            (ez[last] - expected).abs() < 1e-9,
+            "{}: ez {} against {expected}",
+            r.label,
+            ez[last]
+        );
+        assert!(
+            (length[k0] - length[last] - 0.02 * (t[last] - t[k0])).abs() < 1e-9,
+            "{}",
+            r.label
+        );
         // The sides hold their 20 kPa within 5 % on average while the deviator builds up (the servo's lag grows
         // with the speed the walls must follow at: its gain counts the contact dashpots).
         for k in 0..4 {
             let s = r.series.col(&format!("wall{k}_stress"));
             let mean = s[k0 + 5..].iter().sum::<f64>() / (s.len() - k0 - 5) as f64;
             eprintln!("{}: side {k} holds {mean:.0} Pa on average", r.label);
-            assert!((mean / 2.0e4 - 1.0).abs() < 0.05, "{}: side {k} at {mean} Pa", r.label);
+            assert!(
+                (mean / 2.0e4 - 1.0).abs() < 0.05,
+                "{}: side {k} at {mean} Pa",
+                r.label
+            );
         }
         // Consolidation: over the 20 ms before shearing every face held its 20 kPa within 2 %, and the loose
         // packing compacted (the box's volume against its first row's).
@@ -222,24 +261,42 @@ fn a_sheared_box_keeps_its_confinement_and_strains_as_its_platens_move() {
             let s = r.series.col(&format!("wall{k}_stress"));
             let before = &s[k0 - 10..k0];
             let mean = before.iter().sum::<f64>() / 10.0;
-            assert!((mean / 2.0e4 - 1.0).abs() < 0.02, "{}: face {k} at {mean} Pa consolidated", r.label);
+            assert!(
+                (mean / 2.0e4 - 1.0).abs() < 0.02,
+                "{}: face {k} at {mean} Pa consolidated",
+                r.label
+            );
         }
         let volume = |k: usize| {
-            ["x", "y", "z"].iter().map(|a| r.series.col(&format!("box0_length_{a}"))[k]).product::<f64>()
+            ["x", "y", "z"]
+                .iter()
+                .map(|a| r.series.col(&format!("box0_length_{a}"))[k])
+                .product::<f64>()
         };
         let compaction = 1.0 - volume(k0) / volume(0);
         let porosity = r.series.col("box0_porosity")[k0];
-        assert!(compaction > 0.3, "{}: the loose packing must compact: {compaction}", r.label);
+        assert!(
+            compaction > 0.3,
+            "{}: the loose packing must compact: {compaction}",
+            r.label
+        );
         let peak = q[k0..].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         eprintln!(
             "{}: consolidated by {compaction:.4} of the volume to porosity {porosity:.4}; axial strain {:.4} (closed form {expected:.4}), peak deviator {peak:.0} Pa",
             r.label, ez[last]
         );
-        assert!(peak > 0.5 * 2.0e4, "{}: a frictional packing carries a deviator, peak {peak}", r.label);
+        assert!(
+            peak > 0.5 * 2.0e4,
+            "{}: a frictional packing carries a deviator, peak {peak}",
+            r.label
+        );
         peaks.push((r.label.clone(), peak));
     }
     let cpu = peaks[0].1;
     for (label, p) in &peaks[1..] {
-        assert!((p / cpu - 1.0).abs() < 0.15, "{label}: peak deviator {p} against the CPU's {cpu}");
+        assert!(
+            (p / cpu - 1.0).abs() < 0.15,
+            "{label}: peak deviator {p} against the CPU's {cpu}"
+        );
     }
 }

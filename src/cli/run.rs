@@ -354,7 +354,8 @@ fn observe(
     let rows =
         snapshot || o.vtk || o.lammps || !o.regions.is_empty() || o.contacts || o.heap.is_some();
     let obs = engine.observe(rows).map_err(Fault::Engine)?;
-    let contacts = if !scene.walls.is_empty() || !scene.meshes.is_empty() || o.needs_pair_contacts() {
+    let contacts = if !scene.walls.is_empty() || !scene.meshes.is_empty() || o.needs_pair_contacts()
+    {
         engine.contacts().map_err(Fault::Engine)?
     } else {
         Vec::new()

@@ -2,8 +2,8 @@
 //! mesh's own frame), one contact per touching region (`physics::mesh::claims`), its shear history carried by
 //! triangle, or from a neighbouring triangle the sphere slid over from. Each contact then acts as a plane wall
 //! through its closest point. GPU twin: `mesh_contacts` in `shaders/shared/mesh.wgsl` (in `forces`).
-use super::contacts::{WallContact, WallState};
 use super::CpuEngine;
+use super::contacts::{WallContact, WallState};
 use crate::Vec3;
 use crate::physics::contact::ContactState;
 use crate::physics::mesh::{Touch, claims, closest_point_on_triangle};
@@ -64,7 +64,11 @@ impl CpuEngine {
     /// The mesh contacts of this step, appended to the wall contacts (each with its plane appended to the walls),
     /// with the history of `old` (last step's mesh contacts, in sphere order) carried over; returns the
     /// shear-spring energy of the old contacts that ended.
-    pub(crate) fn detect_mesh_contacts(&mut self, old: &[WallContact], old_rolling: &[Vec3]) -> f64 {
+    pub(crate) fn detect_mesh_contacts(
+        &mut self,
+        old: &[WallContact],
+        old_rolling: &[Vec3],
+    ) -> f64 {
         let s = &self.spheres;
         let mut released = 0.0;
         let mut cursor = 0;

@@ -374,7 +374,8 @@ impl CpuEngine {
         let step = self.step;
         self.changes.retain(|c| c.step > step);
         if let Some(scene) = &self.scene {
-            (self.laws, self.wall_laws, self.mesh_laws) = scene.law_tables(&scene.materials_at(step));
+            (self.laws, self.wall_laws, self.mesh_laws) =
+                scene.law_tables(&scene.materials_at(step));
         }
     }
 
@@ -616,7 +617,11 @@ impl CpuEngine {
                 .iter()
                 .take(self.n_walls)
                 .map(|w| [w.servo_offset, w.servo_velocity])
-                .chain(self.meshes.iter().map(|m| [m.servo_offset, m.servo_velocity]))
+                .chain(
+                    self.meshes
+                        .iter()
+                        .map(|m| [m.servo_offset, m.servo_velocity]),
+                )
                 .collect(),
             cumulative: self.cumulative,
             initial_total: self.initial_total,
@@ -644,10 +649,7 @@ impl CpuEngine {
         }
         let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
         if st.contacts.iter().any(|c| bad(c.0, c.1, n))
-            || st
-                .wall_contacts
-                .iter()
-                .any(|c| bad(c.0, c.1, self.n_walls))
+            || st.wall_contacts.iter().any(|c| bad(c.0, c.1, self.n_walls))
             || st
                 .mesh_contacts
                 .iter()
@@ -787,7 +789,10 @@ impl CpuEngine {
             .as_ref()
             .map_or(Vec::new(), |s| s.bond_rules.clone());
         self.bond_rules.retain(|r| r.step >= st.step);
-        self.changes = self.scene.as_ref().map_or(Vec::new(), |s| s.changes.clone());
+        self.changes = self
+            .scene
+            .as_ref()
+            .map_or(Vec::new(), |s| s.changes.clone());
         self.step = st.step;
         self.apply_changes();
         // The rolling moments sit beside the contacts (zero when the checkpoint has none).
@@ -882,7 +887,12 @@ impl Engine for CpuEngine {
             energies: self.report,
             stats: self.stats,
             spheres: rows,
-            walls: self.walls.iter().take(self.n_walls).map(|w| w.pose).collect(),
+            walls: self
+                .walls
+                .iter()
+                .take(self.n_walls)
+                .map(|w| w.pose)
+                .collect(),
             meshes: self
                 .meshes
                 .iter()

@@ -32,7 +32,8 @@ impl CpuEngine {
             let l = &mut loads[slot];
             l[0] += c.record.force.dot(&direction);
             l[1] += k * along * along;
-            l[2] += dashpot_coefficient(&law.model, law.damping_ratio_normal, k, mass) * along * along;
+            l[2] +=
+                dashpot_coefficient(&law.model, law.damping_ratio_normal, k, mass) * along * along;
         }
         loads
     }
@@ -44,7 +45,12 @@ impl CpuEngine {
             return;
         }
         let loads = self.wall_loads();
-        let points: Vec<Vec3> = self.walls.iter().take(self.n_walls).map(|w| w.point).collect();
+        let points: Vec<Vec3> = self
+            .walls
+            .iter()
+            .take(self.n_walls)
+            .map(|w| w.point)
+            .collect();
         for &(k, servo) in &self.servos {
             let law = servo.law;
             let v = if law.active(self.time) {
@@ -80,7 +86,15 @@ impl CpuEngine {
             let law = servo.law;
             let [force, stiffness, damping] = loads[nw + k];
             let v = if law.active(time) {
-                servo_velocity(law.target(time), force, stiffness, damping, law.gain, dt, law.max_velocity)
+                servo_velocity(
+                    law.target(time),
+                    force,
+                    stiffness,
+                    damping,
+                    law.gain,
+                    dt,
+                    law.max_velocity,
+                )
             } else {
                 0.0
             };

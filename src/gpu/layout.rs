@@ -214,7 +214,12 @@ pub fn mesh_rows(meshes: &[crate::scene::Mesh], base: usize) -> Vec<[f64; 4]> {
             r(motion.amplitude, 0.0),
             r(motion.spin, 0.0),
             r(motion.pivot, motion.start),
-            [first as f64, m.triangles.len() as f64, offsets_at as f64, ids_at as f64],
+            [
+                first as f64,
+                m.triangles.len() as f64,
+                offsets_at as f64,
+                ids_at as f64,
+            ],
             r(g.origin, g.cell),
             [g.dims[0] as f64, g.dims[1] as f64, g.dims[2] as f64, 0.0],
         ]);

@@ -97,14 +97,21 @@ pub fn series_header(scene: &Scene) -> String {
         let _ = write!(h, ",wall{k}_fx,wall{k}_fy,wall{k}_fz");
     }
     for m in 0..scene.meshes.len() {
-        let _ = write!(h, ",mesh{m}_fx,mesh{m}_fy,mesh{m}_fz,mesh{m}_dx,mesh{m}_dy,mesh{m}_dz");
+        let _ = write!(
+            h,
+            ",mesh{m}_fx,mesh{m}_fy,mesh{m}_fz,mesh{m}_dx,mesh{m}_dy,mesh{m}_dz"
+        );
     }
     for (k, w) in scene.walls.iter().enumerate() {
         if w.servo.is_some() || w.face.is_some() {
             let _ = write!(h, ",wall{k}_stress");
         }
     }
-    let axes: &[&str] = if scene.thickness.is_some() { &["x", "y"] } else { &["x", "y", "z"] };
+    let axes: &[&str] = if scene.thickness.is_some() {
+        &["x", "y"]
+    } else {
+        &["x", "y", "z"]
+    };
     for b in 0..scene.boxes.len() {
         for a in axes {
             let _ = write!(h, ",box{b}_length_{a}");
@@ -161,7 +168,12 @@ pub fn series_extras(
         let d = obs.meshes.get(m).copied().unwrap_or_default();
         v.extend([f.x, f.y, f.z, d.x, d.y, d.z]);
     }
-    v.extend(wall_stresses(scene, obs, &wall_force, &mut series.box_reference));
+    v.extend(wall_stresses(
+        scene,
+        obs,
+        &wall_force,
+        &mut series.box_reference,
+    ));
     if !scene.output.regions.is_empty() {
         let positions: Vec<crate::Vec3> = obs.spheres.iter().map(|r| r.position).collect();
         let radii: Vec<f64> = scene.spheres.iter().map(|s| s.radius).collect();
@@ -180,9 +192,8 @@ pub fn series_extras(
                 .filter(|(p, _)| inside(p))
                 .map(|(_, s)| s.mass)
                 .sum();
-            let outflow = previous.map_or(f64::NAN, |(t, row)| {
-                (row[v.len()] - mass) / (obs.time - t)
-            });
+            let outflow =
+                previous.map_or(f64::NAN, |(t, row)| (row[v.len()] - mass) / (obs.time - t));
             v.extend([mass, outflow]);
         }
     }
@@ -262,7 +273,11 @@ fn wall_stresses(
                 .flatten()
                 .map(|&k| stress[k])
                 .collect();
-            if s.is_empty() { f64::NAN } else { s.iter().sum::<f64>() / s.len() as f64 }
+            if s.is_empty() {
+                f64::NAN
+            } else {
+                s.iter().sum::<f64>() / s.len() as f64
+            }
         };
         let sigma: Vec<f64> = (0..dims).map(axis).collect();
         v.push(sigma.iter().sum::<f64>() / dims as f64);
@@ -291,7 +306,10 @@ impl Series {
     pub fn columns(&self, names: &[&str]) -> Vec<Vec<f64>> {
         let mut lines = self.text.lines();
         let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-        let at: Vec<Option<usize>> = names.iter().map(|n| header.iter().position(|h| h == n)).collect();
+        let at: Vec<Option<usize>> = names
+            .iter()
+            .map(|n| header.iter().position(|h| h == n))
+            .collect();
         let mut out = vec![Vec::new(); names.len()];
         for line in lines {
             let cells: Vec<&str> = line.split(',').collect();

@@ -14,7 +14,13 @@ pub fn write_plots(dir: &Path, scene: &Scene, series: &Series) -> Result<(), Out
         let keep: Vec<bool> = all[0].iter().map(|&t| t >= plot.from).collect();
         let columns: Vec<Vec<f64>> = all[1..]
             .iter()
-            .map(|c| c.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| *v).collect())
+            .map(|c| {
+                c.iter()
+                    .zip(&keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(v, _)| *v)
+                    .collect()
+            })
             .collect();
         let path = dir.join(&plot.file);
         draw(&path, &plot.x, &plot.y, &columns).map_err(|message| OutputError::Write {
@@ -41,7 +47,12 @@ fn draw(path: &Path, x: &str, ys: &[String], columns: &[Vec<f64>]) -> Result<(),
         })
         .collect();
     let all = lines.iter().flatten();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for &(a, b) in all {
         (x0, x1, y0, y1) = (x0.min(a), x1.max(a), y0.min(b), y1.max(b));
     }
@@ -49,7 +60,13 @@ fn draw(path: &Path, x: &str, ys: &[String], columns: &[Vec<f64>]) -> Result<(),
         // Nothing finite to draw yet (say, a run that stopped at once): an empty frame.
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
-    let pad = |a: f64, b: f64| if b > a { 0.05 * (b - a) } else { a.abs().max(1.0) * 0.05 };
+    let pad = |a: f64, b: f64| {
+        if b > a {
+            0.05 * (b - a)
+        } else {
+            a.abs().max(1.0) * 0.05
+        }
+    };
     let (px, py) = (pad(x0, x1), pad(y0, y1));
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     let e = |e: &dyn std::fmt::Display| e.to_string();

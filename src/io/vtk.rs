@@ -159,8 +159,7 @@ pub fn write_walls(
             point: Vec::new(),
             cell: vec![
                 Attribute::vectors("force").with_data(flat3(wall_force.iter().copied())),
-                Attribute::vectors("velocity")
-                    .with_data(flat3(poses.iter().map(|p| p.velocity))),
+                Attribute::vectors("velocity").with_data(flat3(poses.iter().map(|p| p.velocity))),
                 Attribute::scalars("wall", 1).with_data((0..nw as i32).collect::<Vec<i32>>()),
             ],
         },

@@ -191,7 +191,9 @@ pub struct ContactOutcome {
 pub fn normal_response(law: &PairLaw, r_star: f64, overlap: f64) -> NormalResponse {
     match law.model {
         ContactModel::Linear { kn, ks } => linear_normal(kn, ks, overlap),
-        ContactModel::HertzMindlin { e_star, g_star } => hertz_normal(e_star, g_star, r_star, overlap),
+        ContactModel::HertzMindlin { e_star, g_star } => {
+            hertz_normal(e_star, g_star, r_star, overlap)
+        }
     }
 }
 

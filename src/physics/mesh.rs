@@ -73,7 +73,10 @@ pub fn closest_point_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> (Vec3, F
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), Feature::Edge(1));
+        return (
+            b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))),
+            Feature::Edge(1),
+        );
     }
     let denom = 1.0 / (va + vb + vc);
     (a + ab * (vb * denom) + ac * (vc * denom), Feature::Face)
@@ -103,7 +106,6 @@ pub fn claims(touches: &[Touch], k: usize) -> bool {
             && (o.feature.rank(), o.triangle) < (t.feature.rank(), t.triangle)
     })
 }
-
 
 /// A uniform grid over a mesh's box (in the mesh's own frame) listing, per cell, the triangles that come within
 /// `reach` of any point of it: a sphere of radius up to `reach` whose centre lies in a cell can touch only those.
@@ -136,24 +138,34 @@ impl MeshGrid {
         hi += Vec3::repeat(reach);
         let size = hi - lo;
         let mut cell = (2.0 * reach).max(size.max() / 256.0);
-        let count = |cell: f64| -> [u32; 3] { [0, 1, 2].map(|a| ((size[a] / cell).ceil() as u32).max(1)) };
+        let count =
+            |cell: f64| -> [u32; 3] { [0, 1, 2].map(|a| ((size[a] / cell).ceil() as u32).max(1)) };
         while count(cell).iter().map(|&d| d as u64).product::<u64>() > MAX_GRID_CELLS {
             cell *= 1.25;
         }
         let dims = count(cell);
-        let index = |x: f64, a: usize| (((x - lo[a]) / cell).floor().max(0.0) as u32).min(dims[a] - 1);
+        let index =
+            |x: f64, a: usize| (((x - lo[a]) / cell).floor().max(0.0) as u32).min(dims[a] - 1);
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); dims.iter().map(|&d| d as usize).product()];
         for (t, c) in tri.iter().enumerate() {
-            let (a, b, cc) = (vertices[c[0] as usize], vertices[c[1] as usize], vertices[c[2] as usize]);
+            let (a, b, cc) = (
+                vertices[c[0] as usize],
+                vertices[c[1] as usize],
+                vertices[c[2] as usize],
+            );
             let tlo = a.inf(&b).inf(&cc) - Vec3::repeat(reach);
             let thi = a.sup(&b).sup(&cc) + Vec3::repeat(reach);
-            let (i0, i1) = ([0, 1, 2].map(|k| index(tlo[k], k)), [0, 1, 2].map(|k| index(thi[k], k)));
+            let (i0, i1) = (
+                [0, 1, 2].map(|k| index(tlo[k], k)),
+                [0, 1, 2].map(|k| index(thi[k], k)),
+            );
             for z in i0[2]..=i1[2] {
                 for y in i0[1]..=i1[1] {
                     for x in i0[0]..=i1[0] {
                         // Only cells the triangle comes within reach of (a cell's centre within reach plus
                         // half its diagonal).
-                        let centre = lo + Vec3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5) * cell;
+                        let centre =
+                            lo + Vec3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5) * cell;
                         let (q, _) = closest_point_on_triangle(centre, a, b, cc);
                         if (q - centre).norm() <= reach + 0.5 * 3f64.sqrt() * cell {
                             let k = (x + dims[0] * (y + dims[1] * z)) as usize;
@@ -232,7 +244,9 @@ mod tests {
         // Against a brute-force search over a fine grid of the triangle.
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
         };
         for _ in 0..200 {
@@ -241,7 +255,10 @@ mod tests {
             let m = 200;
             let best = (0..=m)
                 .flat_map(|i| (0..=m - i).map(move |j| (i, j)))
-                .map(|(i, j)| (p - (a + (b - a) * (i as f64 / m as f64) + (c - a) * (j as f64 / m as f64))).norm())
+                .map(|(i, j)| {
+                    (p - (a + (b - a) * (i as f64 / m as f64) + (c - a) * (j as f64 / m as f64)))
+                        .norm()
+                })
                 .fold(f64::INFINITY, f64::min);
             assert!((p - q).norm() <= best + 1e-12 && best - (p - q).norm() < 1e-2);
         }
@@ -255,10 +272,16 @@ mod tests {
             feature,
         };
         // Two triangles of a square sharing the edge (1, 2): a point on it is claimed by the lower index only.
-        let seam = [t(0, [0, 1, 2], Feature::Edge(1)), t(1, [2, 1, 3], Feature::Edge(0))];
+        let seam = [
+            t(0, [0, 1, 2], Feature::Edge(1)),
+            t(1, [2, 1, 3], Feature::Edge(0)),
+        ];
         assert!(claims(&seam, 0) && !claims(&seam, 1));
         // The face contact of one shadows an edge point of the other.
-        let near = [t(0, [0, 1, 2], Feature::Face), t(1, [2, 1, 3], Feature::Edge(0))];
+        let near = [
+            t(0, [0, 1, 2], Feature::Face),
+            t(1, [2, 1, 3], Feature::Edge(0)),
+        ];
         assert!(claims(&near, 0) && !claims(&near, 1));
         // A vertex shared by several triangles: one claim; an edge holding it beats the vertices.
         let fan = [
@@ -268,9 +291,15 @@ mod tests {
         ];
         assert!(!claims(&fan, 0) && !claims(&fan, 1) && claims(&fan, 2));
         // Faces of a concave corner never shadow each other; unrelated edges neither.
-        let corner = [t(0, [0, 1, 2], Feature::Face), t(4, [0, 2, 5], Feature::Face)];
+        let corner = [
+            t(0, [0, 1, 2], Feature::Face),
+            t(4, [0, 2, 5], Feature::Face),
+        ];
         assert!(claims(&corner, 0) && claims(&corner, 1));
-        let apart = [t(0, [0, 1, 2], Feature::Edge(0)), t(1, [5, 6, 7], Feature::Edge(0))];
+        let apart = [
+            t(0, [0, 1, 2], Feature::Edge(0)),
+            t(1, [5, 6, 7], Feature::Edge(0)),
+        ];
         assert!(claims(&apart, 0) && claims(&apart, 1));
     }
 
@@ -281,20 +310,30 @@ mod tests {
         let g = MeshGrid::new(&v, &t, 0.05);
         let mut seed = 99u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 1.2 - 0.1
         };
         for _ in 0..5000 {
             let p = v3(rnd(), rnd(), rnd());
             let near = g.candidates(p);
             for (k, c) in t.iter().enumerate() {
-                let (q, _) = closest_point_on_triangle(p, v[c[0] as usize], v[c[1] as usize], v[c[2] as usize]);
+                let (q, _) = closest_point_on_triangle(
+                    p,
+                    v[c[0] as usize],
+                    v[c[1] as usize],
+                    v[c[2] as usize],
+                );
                 if (q - p).norm() < 0.05 {
                     assert!(near.contains(&(k as u32)), "{p:?} misses triangle {k}");
                 }
             }
         }
-        assert!(g.ids.len() < 12 * g.offsets.len(), "cells list only nearby triangles");
+        assert!(
+            g.ids.len() < 12 * g.offsets.len(),
+            "cells list only nearby triangles"
+        );
     }
 }
 
@@ -307,11 +346,27 @@ fn v3(x: f64, y: f64, z: f64) -> Vec3 {
 #[cfg(test)]
 pub fn cube(a: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let v = (0..8)
-        .map(|k| v3((k & 1) as f64 * a, ((k >> 1) & 1) as f64 * a, ((k >> 2) & 1) as f64 * a))
+        .map(|k| {
+            v3(
+                (k & 1) as f64 * a,
+                ((k >> 1) & 1) as f64 * a,
+                ((k >> 2) & 1) as f64 * a,
+            )
+        })
         .collect();
     let t = vec![
-        [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-        [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
     ];
     (v, t)
 }

@@ -153,7 +153,10 @@ mod tests {
         };
         let (o, n) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -1.0));
         let before = wall_pose(&m, o, n, 0.4);
-        assert_eq!((before.point, before.velocity, before.spin), (o, Vec3::zeros(), Vec3::zeros()));
+        assert_eq!(
+            (before.point, before.velocity, before.spin),
+            (o, Vec3::zeros(), Vec3::zeros())
+        );
         let after = wall_pose(&m, o, n, 0.75);
         assert!((after.point - Vec3::new(0.0, 0.0, 0.95)).norm() < 1e-15);
         assert_eq!((after.velocity, after.spin), (m.velocity, m.spin));

@@ -113,6 +113,9 @@ mod tests {
             assert!((k * x - target).abs() < 1e-9 * target, "C = {c}: {}", k * x);
         }
         let pfc = |v: f64, x: f64| 0.8 * (200.0 - k * x - 50.0 * k * dt * v) / (k * dt);
-        assert!(pfc(1e-3, 0.0).abs() > 1e-3 * 30.0, "PFC's gain amplifies the dashpot's answer");
+        assert!(
+            pfc(1e-3, 0.0).abs() > 1e-3 * 30.0,
+            "PFC's gain amplifies the dashpot's answer"
+        );
     }
 }

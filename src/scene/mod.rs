@@ -94,12 +94,7 @@ impl Mesh {
     /// Where the mesh is at time t: its pose as a wall through the pivot (centre, velocity, spin) and the angle
     /// turned so far, as the time its spin has acted (`physics::motion::rotate` of the body-frame vectors).
     pub fn pose(&self, t: f64) -> (crate::physics::motion::WallPose, f64) {
-        let p = crate::physics::motion::wall_pose(
-            &self.motion,
-            self.motion.pivot,
-            Vec3::z(),
-            t,
-        );
+        let p = crate::physics::motion::wall_pose(&self.motion, self.motion.pivot, Vec3::z(), t);
         (p, (t - self.motion.start).max(0.0))
     }
 }
@@ -151,7 +146,6 @@ impl BoxWalls {
         }
         e[(axis + 1) % 3] * e[(axis + 2) % 3]
     }
-
 }
 
 impl Wall {
@@ -464,7 +458,9 @@ impl Periodic {
     /// The cell at time t, this one being the cell at t = 0.
     pub fn at(&self, t: f64) -> Periodic {
         let c = 0.5 * (self.min + self.max);
-        let half = Vec3::from_fn(|a, _| 0.5 * (self.max[a] - self.min[a]) * (self.strain_rate[a] * t).exp());
+        let half = Vec3::from_fn(|a, _| {
+            0.5 * (self.max[a] - self.min[a]) * (self.strain_rate[a] * t).exp()
+        });
         Periodic {
             min: c - half,
             max: c + half,
@@ -536,7 +532,11 @@ pub struct Fluid {
 /// The box of some points (None for none).
 fn point_bounds_of(points: &[Vec3]) -> Option<(Vec3, Vec3)> {
     let first = *points.first()?;
-    Some(points.iter().fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
+    Some(
+        points
+            .iter()
+            .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
+    )
 }
 
 /// The box of the sphere centres and wall points (None when there are neither).
@@ -603,7 +603,8 @@ impl Scene {
 
     /// Whether any contact has friction (else no tangential force, moment or shear history exists).
     pub fn has_friction(&self) -> bool {
-        self.laws().iter().any(|l| l.friction > 0.0) || self.changes.iter().any(|c| c.friction > 0.0)
+        self.laws().iter().any(|l| l.friction > 0.0)
+            || self.changes.iter().any(|c| c.friction > 0.0)
     }
 
     /// The materials at a step: the scene's with every `[[changes]]` entry up to that step applied.
@@ -620,9 +621,15 @@ impl Scene {
     pub fn law_tables(
         &self,
         materials: &[Material],
-    ) -> (Vec<crate::physics::PairLaw>, Vec<crate::physics::PairLaw>, Vec<crate::physics::PairLaw>) {
+    ) -> (
+        Vec<crate::physics::PairLaw>,
+        Vec<crate::physics::PairLaw>,
+        Vec<crate::physics::PairLaw>,
+    ) {
         let n = materials.len();
-        let pairs = (0..n * n).map(|k| mix(&materials[k / n], &materials[k % n], false)).collect();
+        let pairs = (0..n * n)
+            .map(|k| mix(&materials[k / n], &materials[k % n], false))
+            .collect();
         let walls = (0..n)
             .flat_map(|a| self.walls.iter().map(move |w| (a, w)))
             .map(|(a, w)| mix(&materials[a], &materials[w.material], !w.deformable))
@@ -1198,7 +1205,10 @@ impl Resolver<'_> {
                     return Err(self.invalid(
                         &format!("{t}.{field}"),
                         format!("\"{name}\""),
-                        format!("is not a column of this scene's series.csv ({})", columns.join(", ")),
+                        format!(
+                            "is not a column of this scene's series.csv ({})",
+                            columns.join(", ")
+                        ),
                     ));
                 }
             }
@@ -1591,14 +1601,22 @@ impl Resolver<'_> {
             }
             let at_time = match b.time {
                 Some(_) if b.step != 0 => {
-                    return Err(self.invalid(&t("time"), b.time.unwrap_or(0.0), "give step or time, not both"));
+                    return Err(self.invalid(
+                        &t("time"),
+                        b.time.unwrap_or(0.0),
+                        "give step or time, not both",
+                    ));
                 }
                 Some(time) => Some(self.non_negative(&t("time"), time)?).filter(|&t| t > 0.0),
                 None => None,
             };
             let rule = BondRule {
                 // A time becomes a step once dt is known (`resolve`).
-                step: if at_time.is_some() { u64::MAX } else { b.step as u64 },
+                step: if at_time.is_some() {
+                    u64::MAX
+                } else {
+                    b.step as u64
+                },
                 time: at_time,
                 gap: self.non_negative(&t("gap"), b.gap)?,
                 allowed,
@@ -1670,7 +1688,10 @@ impl Resolver<'_> {
             return Err(self.invalid(
                 "periodic.strain_rate",
                 format!("{:?}", p.strain_rate),
-                format!("axis {} is not periodic: its rate must be 0", ["x", "y", "z"][a]),
+                format!(
+                    "axis {} is not periodic: its rate must be 0",
+                    ["x", "y", "z"][a]
+                ),
             ));
         }
         let cell = Periodic {
@@ -2162,11 +2183,16 @@ impl Resolver<'_> {
             let scale = self.positive(&format!("{t}.scale"), m.scale.unwrap_or(1.0))?;
             let offset = self.finite3(&format!("{t}.offset"), m.offset)?;
             let path = self.path.parent().unwrap_or(Path::new(".")).join(&m.file);
-            let bad = |why: String| self.invalid(&format!("{t}.file"), format!("\"{}\"", m.file), why);
+            let bad =
+                |why: String| self.invalid(&format!("{t}.file"), format!("\"{}\"", m.file), why);
             let mut file = std::fs::File::open(&path)
                 .map_err(|e| bad(format!("cannot open {}: {e}", path.display())))?;
-            let stl = stl_io::read_stl(&mut file)
-                .map_err(|e| bad(format!("{} is not a readable STL file: {e}", path.display())))?;
+            let stl = stl_io::read_stl(&mut file).map_err(|e| {
+                bad(format!(
+                    "{} is not a readable STL file: {e}",
+                    path.display()
+                ))
+            })?;
             let vertices: Vec<Vec3> = stl
                 .vertices
                 .iter()
@@ -2207,19 +2233,27 @@ impl Resolver<'_> {
                 None => None,
                 Some(v) => {
                     let ts = format!("{t}.servo");
-                    let mut law = self.servo_law(&ts, v.force, v.gain, v.max_velocity, v.from, v.until)?;
+                    let mut law =
+                        self.servo_law(&ts, v.force, v.gain, v.max_velocity, v.from, v.until)?;
                     law.amplitude = self.non_negative(&format!("{ts}.amplitude"), v.amplitude)?;
                     law.frequency = self.non_negative(&format!("{ts}.frequency"), v.frequency)?;
                     if law.amplitude > law.stress {
                         return Err(self.invalid(
                             &format!("{ts}.amplitude"),
                             law.amplitude,
-                            format!("must not exceed force ({}): the target would pull", law.stress),
+                            format!(
+                                "must not exceed force ({}): the target would pull",
+                                law.stress
+                            ),
                         ));
                     }
                     let axis = self.finite3(&format!("{ts}.axis"), v.axis)?;
                     if axis.norm() == 0.0 {
-                        return Err(self.invalid(&format!("{ts}.axis"), format!("{:?}", v.axis), "must not be zero"));
+                        return Err(self.invalid(
+                            &format!("{ts}.axis"),
+                            format!("{:?}", v.axis),
+                            "must not be zero",
+                        ));
                     }
                     if motion.spin != Vec3::zeros() {
                         return Err(self.invalid(
@@ -2284,7 +2318,12 @@ impl Resolver<'_> {
     }
 
     /// The faces a box table names, as indices 0..6 (-x, +x, -y, +y, -z, +z).
-    fn face_indices(&self, field: &str, names: &[String], planar: bool) -> Result<Vec<usize>, SceneError> {
+    fn face_indices(
+        &self,
+        field: &str,
+        names: &[String],
+        planar: bool,
+    ) -> Result<Vec<usize>, SceneError> {
         const FACES: [&str; 6] = ["-x", "+x", "-y", "+y", "-z", "+z"];
         let mut out = Vec::new();
         for o in names {
@@ -2344,7 +2383,8 @@ impl Resolver<'_> {
                 None => None,
                 Some(v) => {
                     let ts = format!("{t}.servo");
-                    let law = self.servo_law(&ts, v.stress, v.gain, v.max_velocity, v.from, v.until)?;
+                    let law =
+                        self.servo_law(&ts, v.stress, v.gain, v.max_velocity, v.from, v.until)?;
                     let Some(area) = v.area else {
                         return Err(self.invalid(
                             &format!("{ts}.area"),
