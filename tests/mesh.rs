@@ -209,3 +209,34 @@ fn a_ball_in_a_mesh_box_follows_its_path_in_the_analytic_box() {
         assert!(d < 1e-8, "{b:?} f64: {d}");
     }
 }
+
+#[test]
+fn a_mesh_run_writes_its_triangles_and_its_force() {
+    let dir = tempfile::tempdir().unwrap();
+    write_binary(&dir.path().join("box.stl"), &box_triangles(0.1));
+    let text =
+        scene("[[walls.mesh]]\nfile = \"box.stl\"\nmaterial = \"steel\"\noffset = [0.0, 0.0, 0.0]")
+            .replace("duration = 0.4", "duration = 0.05")
+            .replace(
+                "every = 1000000\nformats = []",
+                "every = 10\nformats = [\"vtk\"]",
+            );
+    let path = dir.path().join("s.toml");
+    std::fs::write(&path, text).unwrap();
+    let scene = wgdem::scene::load(&path).unwrap();
+    let r = common::run(&scene);
+    let vtu: Vec<_> = std::fs::read_dir(r.dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("meshes_") && n.ends_with(".vtu"))
+        .collect();
+    assert!(!vtu.is_empty() && r.dir.path().join("meshes.pvd").exists());
+    let text = std::fs::read_to_string(r.dir.path().join(&vtu[0])).unwrap();
+    assert!(text.contains("NumberOfCells=\"12\""), "12 triangles");
+    // The ball lands at about 0.03 s: the floor then carries it (mesh0_fz negative, its weight and more).
+    let fz = r.series.col("mesh0_fz");
+    let weight = scene.spheres[0].mass * 9.81;
+    assert!(fz.iter().any(|f| *f < -weight), "{fz:?}");
+    assert!(r.series.col("mesh0_dz").iter().all(|d| *d == 0.0));
+}

@@ -383,6 +383,17 @@ fn observe(
                 dir, scene, obs.step, &obs.walls, &forces,
             ))?;
         }
+        if !scene.meshes.is_empty() {
+            // The mesh forces follow the walls' in series.csv: 6 values a mesh (force, displacement).
+            let base = 3 * scene.walls.len();
+            let forces: Vec<crate::Vec3> = (0..scene.meshes.len())
+                .map(|m| {
+                    let f = &extras[base + 6 * m..base + 6 * m + 3];
+                    crate::Vec3::new(f[0], f[1], f[2])
+                })
+                .collect();
+            out(crate::io::vtk::write_meshes(dir, scene, &obs, &forces))?;
+        }
         if o.contacts {
             out(crate::io::vtk::write_contacts(dir, &obs, &contacts))?;
         }

@@ -54,7 +54,7 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
         // --force: remove what an earlier run wrote, so that no stale snapshot is taken for this run's.
         for p in paths {
             let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            let snapshot = ["particles_", "contacts_", "walls_"]
+            let snapshot = ["particles_", "contacts_", "walls_", "meshes_"]
                 .iter()
                 .any(|p| name.starts_with(p))
                 && [".csv", ".vtu", ".lammpstrj", ".png"]
@@ -66,6 +66,7 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), OutputError> {
                     "summary.json",
                     "particles.pvd",
                     "walls.pvd",
+                    "meshes.pvd",
                     "contacts.pvd",
                     "checkpoint.json",
                 ]

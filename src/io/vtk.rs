@@ -1,6 +1,7 @@
 //! VTK output for ParaView: `particles_NNNNNN.vtu` snapshots (spheres as vertices with radius, velocity, spin,
 //! force, material and coordination), `walls_NNNNNN.vtu` (walls as quads with their force and velocity),
-//! `contacts_NNNNNN.vtu` (the contact network as lines), each with a `.pvd` series that opens the whole run.
+//! `meshes_NNNNNN.vtu` (mesh walls' triangles where they are), `contacts_NNNNNN.vtu` (the contact network as
+//! lines), each with a `.pvd` series that opens the whole run.
 use super::output::{OutputError, atomic_write};
 use crate::Vec3;
 use crate::engine::{ContactRow, Observation, Partner};
@@ -165,6 +166,45 @@ pub fn write_walls(
         },
     };
     export(dir, "walls", step, piece)
+}
+
+/// `meshes_NNNNNN.vtu`: every mesh wall's triangles where the mesh is (its prescribed motion, turned by its spin,
+/// and `moved` — `Observation::meshes` — for its translation), with cell data `mesh` (its index) and `force` (the
+/// mesh's total, as in `series.csv`).
+pub fn write_meshes(
+    dir: &Path,
+    scene: &Scene,
+    obs: &Observation,
+    mesh_force: &[Vec3],
+) -> Result<PathBuf, OutputError> {
+    let mut points = Vec::new();
+    let (mut index, mut force) = (Vec::new(), Vec::new());
+    for (m, mesh) in scene.meshes.iter().enumerate() {
+        let (pose, turned) = mesh.pose(obs.time);
+        let centre = mesh.motion.pivot + obs.meshes.get(m).copied().unwrap_or_default();
+        for t in &mesh.triangles {
+            for &k in t {
+                let v = mesh.vertices[k as usize] - mesh.motion.pivot;
+                let p = centre + crate::physics::motion::rotate(v, pose.spin, turned);
+                points.extend([p.x, p.y, p.z]);
+            }
+            index.push(m as i32);
+            force.push(mesh_force.get(m).copied().unwrap_or_default());
+        }
+    }
+    let count = index.len();
+    let piece = UnstructuredGridPiece {
+        points: points.into(),
+        cells: cells(count, 3, CellType::Triangle),
+        data: Attributes {
+            point: Vec::new(),
+            cell: vec![
+                Attribute::scalars("mesh", 1).with_data(index),
+                Attribute::vectors("force").with_data(flat3(force.into_iter())),
+            ],
+        },
+    };
+    export(dir, "meshes", obs.step, piece)
 }
 
 /// `contacts_NNNNNN.vtu`: each contact a line from centre to centre (to the contact point for a wall), with cell

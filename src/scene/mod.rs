@@ -2233,20 +2233,16 @@ impl Resolver<'_> {
                 None => None,
                 Some(v) => {
                     let ts = format!("{t}.servo");
-                    let mut law =
-                        self.servo_law(&ts, v.force, v.gain, v.max_velocity, v.from, v.until)?;
-                    law.amplitude = self.non_negative(&format!("{ts}.amplitude"), v.amplitude)?;
-                    law.frequency = self.non_negative(&format!("{ts}.frequency"), v.frequency)?;
-                    if law.amplitude > law.stress {
-                        return Err(self.invalid(
-                            &format!("{ts}.amplitude"),
-                            law.amplitude,
-                            format!(
-                                "must not exceed force ({}): the target would pull",
-                                law.stress
-                            ),
-                        ));
-                    }
+                    // Named as the table names it (servo_law would call it the stress).
+                    self.non_negative(&format!("{ts}.force"), v.force)?;
+                    let law = self.servo_law(
+                        &ts,
+                        v.force,
+                        v.gain,
+                        v.max_velocity,
+                        (v.from, v.until),
+                        (v.amplitude, v.frequency),
+                    )?;
                     let axis = self.finite3(&format!("{ts}.axis"), v.axis)?;
                     if axis.norm() == 0.0 {
                         return Err(self.invalid(
@@ -2290,8 +2286,8 @@ impl Resolver<'_> {
         stress: f64,
         gain: Option<f64>,
         max_velocity: f64,
-        from: f64,
-        until: Option<f64>,
+        (from, until): (f64, Option<f64>),
+        (amplitude, frequency): (f64, f64),
     ) -> Result<crate::physics::servo::Servo, SceneError> {
         let gain = gain.unwrap_or(0.8);
         if !(gain > 0.0 && gain <= 1.0) {
@@ -2306,14 +2302,23 @@ impl Resolver<'_> {
         if until.is_nan() || until <= from {
             return Err(self.invalid(&format!("{t}.until"), until, "must be later than from"));
         }
+        let stress = self.non_negative(&format!("{t}.stress"), stress)?;
+        let amplitude = self.non_negative(&format!("{t}.amplitude"), amplitude)?;
+        if amplitude > stress {
+            return Err(self.invalid(
+                &format!("{t}.amplitude"),
+                amplitude,
+                format!("must not exceed the mean target ({stress}): the target would pull"),
+            ));
+        }
         Ok(crate::physics::servo::Servo {
-            stress: self.non_negative(&format!("{t}.stress"), stress)?,
+            stress,
             gain,
             max_velocity: self.positive(&format!("{t}.max_velocity"), max_velocity)?,
             from,
             until,
-            amplitude: 0.0,
-            frequency: 0.0,
+            amplitude,
+            frequency: self.non_negative(&format!("{t}.frequency"), frequency)?,
         })
     }
 
@@ -2383,8 +2388,14 @@ impl Resolver<'_> {
                 None => None,
                 Some(v) => {
                     let ts = format!("{t}.servo");
-                    let law =
-                        self.servo_law(&ts, v.stress, v.gain, v.max_velocity, v.from, v.until)?;
+                    let law = self.servo_law(
+                        &ts,
+                        v.stress,
+                        v.gain,
+                        v.max_velocity,
+                        (v.from, v.until),
+                        (v.amplitude, v.frequency),
+                    )?;
                     let Some(area) = v.area else {
                         return Err(self.invalid(
                             &format!("{ts}.area"),
@@ -2445,7 +2456,14 @@ impl Resolver<'_> {
             let mut servo: [Option<WallServo>; 6] = [None; 6];
             for (j, v) in b.servo.iter().enumerate() {
                 let ts = format!("{t}.servo[{j}]");
-                let law = self.servo_law(&ts, v.stress, v.gain, v.max_velocity, v.from, v.until)?;
+                let law = self.servo_law(
+                    &ts,
+                    v.stress,
+                    v.gain,
+                    v.max_velocity,
+                    (v.from, v.until),
+                    (v.amplitude, v.frequency),
+                )?;
                 for k in self.face_indices(&format!("{ts}.faces"), &v.faces, planar)? {
                     if servo[k].is_some() || open.contains(&k) {
                         return Err(self.invalid(

@@ -455,6 +455,11 @@ pub struct ServoSection {
     #[serde(default)]
     pub from: f64,
     pub until: Option<f64>,
+    /// A cyclic target: stress + amplitude sin(2 pi frequency (t - from)).
+    #[serde(default)]
+    pub amplitude: f64,
+    #[serde(default)]
+    pub frequency: f64,
 }
 
 /// `[[walls.box.servo]]`: servo control of some faces of a box (their stress over their current area).
@@ -468,6 +473,11 @@ pub struct BoxServoSection {
     #[serde(default)]
     pub from: f64,
     pub until: Option<f64>,
+    /// A cyclic target: stress + amplitude sin(2 pi frequency (t - from)).
+    #[serde(default)]
+    pub amplitude: f64,
+    #[serde(default)]
+    pub frequency: f64,
 }
 
 /// `[[walls.box.move]]`: some faces of a box move along their normals into the box at `speed` (negative: out),
