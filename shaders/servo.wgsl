@@ -159,15 +159,31 @@ fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocatio
     let hi = (s + e) * unit;
     let lo = e - (hi - s) * unit;
     servo[base + 5u] = vec4<real>(hi, lo, v, state.z);
-    if (is_mesh) {
+}
+
+// After `servo_walls` (a dispatch of its own, so that every servo read the walls where they were this step — a
+// box face's area depends on its neighbours): each servo wall or mesh moved in the tables for the next `forces`.
+@compute @workgroup_size(64)
+fn servo_apply(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let k = gid.x;
+    if (k >= arrayLength(&servo) / SERVO_ROWS) {
+        return;
+    }
+    let base = SERVO_ROWS * k;
+    let w = u32(servo[base].x);
+    let state = servo[base + 5u];
+    let v = state.z;
+    if (w >= params.n_walls) {
         // The mesh's header (`shared/mesh.wgsl`): velocity along its axis in row 3's w, displacement in row 4's w.
         let row = params.mesh_rows + 9u * (w - params.n_walls);
         tables[row + 3u] = vec4<real>(tables[row + 3u].xyz, v);
-        tables[row + 4u] = vec4<real>(tables[row + 4u].xyz, hi + lo);
+        tables[row + 4u] = vec4<real>(tables[row + 4u].xyz, state.x + state.y);
         return;
     }
+    // A servo wall keeps its orientation: its normal at t = 0 is its normal.
     let row = wall_base(w);
     let origin = servo[base + 4u];
-    tables[row] = vec4<real>(origin.xyz + n * (hi + lo), tables[row].w);
+    let n = tables[row + 1u].xyz;
+    tables[row] = vec4<real>(origin.xyz + n * (state.x + state.y), tables[row].w);
     tables[row + 3u] = vec4<real>(tables[row + 3u].xyz, v);
 }

@@ -1335,9 +1335,11 @@ impl GpuEngine {
             st.forces
                 .dispatch_variant(&mut pass, "forces", variant, &g.forces[p], n, 64);
             if let Some(v) = &self.servo {
-                // One workgroup per servo wall.
+                // One workgroup per servo wall, then (all having read the walls where they were) the moves.
                 v.stage
                     .dispatch(&mut pass, "servo_walls", &v.group, 64 * v.count, 64);
+                v.stage
+                    .dispatch(&mut pass, "servo_apply", &v.group, v.count, 64);
             }
             if let Some(b) = &self.bonds {
                 b.stage.dispatch(&mut pass, "bonds", &b.group, n, 64);

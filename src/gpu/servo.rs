@@ -16,7 +16,7 @@ pub const SLOTS: [Slot; 9] = [
     Slot::Read,
     Slot::Read,
 ];
-pub const ENTRIES: [&str; 1] = ["servo_walls"];
+pub const ENTRIES: [&str; 2] = ["servo_walls", "servo_apply"];
 
 /// The override constants: the model's, and whether the record buffer has pair rows before the wall rows.
 pub fn constants(features: super::shader::Features, pair_rows: bool) -> Vec<(&'static str, f64)> {
