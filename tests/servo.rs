@@ -291,22 +291,16 @@ fn a_sheared_box_keeps_its_confinement_and_strains_as_its_platens_move() {
             "{}: a frictional packing carries a deviator, peak {peak}",
             r.label
         );
-        // The deviator over the second half of the shearing: less of one realisation's than the peak.
-        let half = (k0 + last) / 2;
-        let mean = q[half..].iter().sum::<f64>() / (last + 1 - half) as f64;
-        eprintln!(
-            "{}: mean deviator over the second half {mean:.0} Pa",
-            r.label
-        );
-        peaks.push((r.label.clone(), mean));
+        peaks.push((r.label.clone(), peak));
     }
-    // f32 trajectories part from the reference, so this is one realisation against another of a 280-sphere
-    // packing (the peaks of such realisations have spread by about 20 %).
+    // Trajectories part from the reference (even the f64 kernels', after a few thousand steps of this dense
+    // collision sequence), so this is one realisation of a 280-sphere packing against another: measured, peaks of
+    // 21.8 kPa (CPU), 21.6 (GPU f64), 22.6-23.9 (f32); the deviators later in the shearing spread by about 20 %.
     let cpu = peaks[0].1;
     for (label, p) in &peaks[1..] {
         assert!(
-            (p / cpu - 1.0).abs() < 0.25,
-            "{label}: deviator {p} against the CPU's {cpu}"
+            (p / cpu - 1.0).abs() < 0.2,
+            "{label}: peak deviator {p} against the CPU's {cpu}"
         );
     }
 }
