@@ -1539,9 +1539,10 @@ impl GpuEngine {
             + self.groups.list_scan[0].dispatches()
             + u32::from(self.bonds.is_some())
             + 2 * u32::from(self.clumps.is_some())
+            + 2 * u32::from(self.servo.is_some())
     }
 
-    /// The stages built only for scenes that need them ("bonds", "clumps"), and the bytes of the per-sphere
+    /// The stages built only for scenes that need them ("bonds", "clumps", "servo"), and the bytes of the per-sphere
     /// buffers they add to the core stages (the clump ids `contacts` reads; a one-row stand-in without clumps).
     pub fn optional_stages(&self) -> (Vec<&'static str>, u64) {
         let mut v = Vec::new();
@@ -1550,6 +1551,9 @@ impl GpuEngine {
         }
         if self.clumps.is_some() {
             v.push("clumps");
+        }
+        if self.servo.is_some() {
+            v.push("servo");
         }
         (v, self.spheres.clump_of.size())
     }
@@ -1575,6 +1579,9 @@ impl GpuEngine {
         }
         if let Some(c) = &self.clumps {
             total += c.state.size() + c.buffers.iter().map(|x| x.size()).sum::<u64>();
+        }
+        if let Some(v) = &self.servo {
+            total += v.state.size();
         }
         total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
     }
