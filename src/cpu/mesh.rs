@@ -105,15 +105,19 @@ impl CpuEngine {
             let mine = &old[start..cursor];
             let mut used = vec![false; mine.len()];
             let touches: Vec<Touch> = found.iter().map(|f| f.touch).collect();
+            // Each mesh's touches are contiguous (found mesh by mesh): a touch is weighed against its own mesh's.
             let kept: Vec<usize> = (0..found.len())
                 .filter(|&k| {
-                    let same: Vec<Touch> = found
+                    let m = found[k].mesh;
+                    let start = found[..k]
                         .iter()
-                        .filter(|g| g.mesh == found[k].mesh)
-                        .map(|g| g.touch)
-                        .collect();
-                    let at = same.iter().position(|t| *t == touches[k]).unwrap_or(0);
-                    claims(&same, at)
+                        .rposition(|g| g.mesh != m)
+                        .map_or(0, |j| j + 1);
+                    let end = found[k..]
+                        .iter()
+                        .position(|g| g.mesh != m)
+                        .map_or(found.len(), |j| k + j);
+                    claims(&touches[start..end], k - start)
                 })
                 .collect();
             // History: the same triangle first, then a neighbour (a shared corner) no kept contact continues.
