@@ -219,6 +219,11 @@ pub trait Engine {
     fn traffic(&mut self) -> Option<(Vec<crate::gpu::traffic::KernelTraffic>, u64)> {
         None
     }
+    /// GPU time per kernel [ns per step] over the next `steps` steps, from timestamp queries (GPU adapters that
+    /// have them; None otherwise).
+    fn stage_times(&mut self, _steps: u32) -> Result<Option<Vec<(String, f64)>>, EngineError> {
+        Ok(None)
+    }
     /// Memory held by the engine's state [bytes] (device memory for the GPU).
     fn memory_bytes(&self) -> u64 {
         0

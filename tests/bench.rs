@@ -54,3 +54,76 @@ fn bench_scene_follows_the_definition() {
     );
     assert_eq!(file.dt, built.dt);
 }
+
+/// `wgdem bench`'s GPU time per kernel: on an adapter with timestamp queries every kernel of a step is timed (the
+/// ten the standard scene dispatches, in order, each above zero, their sum below the wall-clock time the profiled
+/// steps took), and a profiled step — each kernel in a compute pass of its own — computes exactly what an
+/// unprofiled one does (positions equal to the bit after 30 steps). Without timestamps there are no times.
+#[test]
+fn gpu_time_per_kernel_from_timestamps() {
+    use wgdem::engine::Engine;
+    let scene = bench::scene(2000).unwrap();
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let make = || {
+            let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
+            wgdem::gpu::GpuEngine::new(&scene, ctx).unwrap()
+        };
+        let (mut plain, mut profiled) = (make(), make());
+        let stamps = profiled
+            .device_features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY);
+        for _ in 0..20 {
+            for e in [&mut plain, &mut profiled] {
+                Engine::step_one(e).unwrap();
+                Engine::step_two(e);
+            }
+        }
+        for _ in 0..10 {
+            Engine::step_one(&mut plain).unwrap();
+            Engine::step_two(&mut plain);
+        }
+        let t = std::time::Instant::now();
+        let times = profiled.stage_times(10).unwrap();
+        let wall = t.elapsed().as_secs_f64() * 1e9 / 10.0;
+        let at = |e: &mut wgdem::gpu::GpuEngine| -> Vec<wgdem::Vec3> {
+            Engine::step_one(e).unwrap();
+            let o = e.observe(true).unwrap();
+            Engine::step_two(e);
+            o.spheres.iter().map(|s| s.position).collect()
+        };
+        assert_eq!(
+            at(&mut plain),
+            at(&mut profiled),
+            "{b:?}: profiled steps differ"
+        );
+        let Some(times) = times else {
+            assert!(!stamps, "{b:?}: timestamps but no times");
+            eprintln!("{b:?}: no timestamp queries, no times");
+            continue;
+        };
+        let names: Vec<&str> = times.iter().map(|t| t.0.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "hash_count",
+                "scan (cells)",
+                "hash_scatter",
+                "hash_sort_cells",
+                "contacts_count",
+                "scan (lists)",
+                "contacts_fill",
+                "forces",
+                "integrate_velocities",
+                "advance_positions"
+            ]
+        );
+        let total: f64 = times.iter().map(|t| t.1).sum();
+        eprintln!("{b:?}: {times:?}, kernels {total:.0} ns of {wall:.0} ns per step");
+        assert!(times.iter().all(|t| t.1 > 0.0), "{times:?}");
+        assert!(
+            total < wall,
+            "kernels {total} ns against {wall} ns per step"
+        );
+    }
+}

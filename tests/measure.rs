@@ -180,7 +180,8 @@ formats = []
 
 /// The angle of repose of synthetic heaps: discs of radius r packed in rows under the surface h = H - d tan(theta)
 /// (2D, both sides of the axis), and spheres filling a cone (3D); `heap_angle` recovers theta within 1 degree for
-/// 25, 30 and 35 degrees. A flat bed gives no angle (NaN).
+/// 25, 30 and 35 degrees, and the cone's is unchanged by beads lying alone on the floor three reaches out. A flat
+/// bed gives no angle (NaN).
 #[test]
 fn the_heap_angle_of_synthetic_heaps() {
     let r = 1.0e-3f64;
@@ -218,10 +219,22 @@ fn the_heap_angle_of_synthetic_heaps() {
             wgdem::Vec3::zeros(),
             wgdem::Vec3::z(),
         );
-        eprintln!("theta {theta}: 2D {a2:.2}, 3D {a3:.2} degrees");
+        // Beads that bounced away and rest alone on the floor far out (a poured heap's apron) end no reach.
+        let far = 3.0 * height / t;
+        for k in 0..6 {
+            let a = k as f64;
+            cone.push(wgdem::Vec3::new(far * a.cos(), far * a.sin(), r));
+        }
+        let a3_apron = wgdem::io::measure::heap_angle(
+            &cone,
+            &vec![r; cone.len()],
+            wgdem::Vec3::zeros(),
+            wgdem::Vec3::z(),
+        );
+        eprintln!("theta {theta}: 2D {a2:.2}, 3D {a3:.2}, 3D with an apron {a3_apron:.2} degrees");
         assert!(
-            (a2 - theta).abs() < 1.0 && (a3 - theta).abs() < 1.0,
-            "{theta}: {a2} {a3}"
+            (a2 - theta).abs() < 1.0 && (a3 - theta).abs() < 1.0 && (a3_apron - a3).abs() < 1e-9,
+            "{theta}: {a2} {a3} {a3_apron}"
         );
     }
     let flat: Vec<wgdem::Vec3> = (0..50)

@@ -35,6 +35,10 @@ pub struct BenchResult {
     pub traffic_floor_per_particle_step: Option<f64>,
     /// GPU only: the counted bytes of each kernel per particle-step.
     pub traffic_by_kernel: Vec<(String, f64)>,
+    /// GPU adapters with timestamp queries: each kernel's time [ns per step], stamped over `profiled_steps` steps
+    /// after the timed ones, each kernel in a compute pass of its own.
+    pub kernel_ns_per_step: Vec<(String, f64)>,
+    pub profiled_steps: u32,
 }
 
 /// The lattice of the standard scene for N spheres: 25 layers, nx x ny columns (10k = 20 x 20, 100k = 50 x 80,
@@ -265,6 +269,15 @@ pub fn run(
         / n as f64;
     // After the run, so that grown contact lists count.
     let memory = engine.memory_bytes() as f64 / n as f64;
+    let profiled_steps = steps.clamp(1, 100) as u32;
+    let kernel_ns_per_step = if gpu {
+        engine
+            .stage_times(profiled_steps)
+            .map_err(|e| e.to_string())?
+            .unwrap_or_default()
+    } else {
+        Vec::new()
+    };
     let mut traffic = (None, None, Vec::new());
     if gpu {
         engine.step_one().map_err(|e| e.to_string())?;
@@ -298,6 +311,12 @@ pub fn run(
         bytes_per_particle_step: traffic.0,
         traffic_floor_per_particle_step: traffic.1,
         traffic_by_kernel: traffic.2,
+        profiled_steps: if kernel_ns_per_step.is_empty() {
+            0
+        } else {
+            profiled_steps
+        },
+        kernel_ns_per_step,
     })
 }
 
@@ -336,17 +355,36 @@ pub fn table(results: &[BenchResult]) -> String {
             opt(r.traffic_floor_per_particle_step)
         );
     }
+    for r in results.iter().filter(|r| !r.kernel_ns_per_step.is_empty()) {
+        let total: f64 = r.kernel_ns_per_step.iter().map(|k| k.1).sum();
+        out += &format!(
+            "\nGPU time per kernel, {} {} N = {} (timestamps over {} steps; {:.1} us per step in kernels):\n",
+            r.backend,
+            r.model,
+            r.n,
+            r.profiled_steps,
+            total / 1e3
+        );
+        for (name, ns) in &r.kernel_ns_per_step {
+            out += &format!(
+                "  {name:<22} {:>10.1} us  {:>5.1} %  {:>8.2} ns per sphere\n",
+                ns / 1e3,
+                100.0 * ns / total.max(f64::MIN_POSITIVE),
+                ns / r.n as f64
+            );
+        }
+    }
     out
 }
 
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
     let mut out = String::from(
-        "backend,model,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step\n",
+        "backend,model,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step\n",
     );
     for r in results {
         out += &format!(
-            "\"{}\",{},{},{},{},{},{},{:e},{},{},{},{},{},{}\n",
+            "\"{}\",{},{},{},{},{},{},{:e},{},{},{},{},{},{},\"{}\"\n",
             r.backend,
             r.model,
             r.n,
@@ -366,8 +404,101 @@ pub fn csv(results: &[BenchResult]) -> String {
                 .unwrap_or_default(),
             r.traffic_floor_per_particle_step
                 .map(|d| format!("{d:.1}"))
-                .unwrap_or_default()
+                .unwrap_or_default(),
+            r.kernel_ns_per_step
+                .iter()
+                .map(|(k, ns)| format!("{k}={ns:.0}"))
+                .collect::<Vec<_>>()
+                .join(";")
         );
     }
     out
+}
+
+/// The scaling plot (`wgdem bench --plot FILE`): wall-clock time per particle-step against N, log-log, one line
+/// per backend and model, with a ±30 % band about each line's median (the flatness target).
+pub fn plot_scaling(results: &[BenchResult], path: &std::path::Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let text = crate::cli::tradeoff::register_font();
+    let cost = |r: &BenchResult| 1e9 / r.particle_steps_per_s;
+    let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for r in results.iter().filter(|r| r.particle_steps_per_s > 0.0) {
+        let label = format!("{} {}", r.backend, r.model);
+        let point = (r.n as f64, cost(r));
+        match lines.iter_mut().find(|l| l.0 == label) {
+            Some(l) => l.1.push(point),
+            None => lines.push((label, vec![point])),
+        }
+    }
+    if lines.is_empty() {
+        return Err(format!("{}: no results to plot", path.display()));
+    }
+    let all = lines.iter().flat_map(|l| l.1.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
+    for &(x, y) in all {
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(20);
+    if text {
+        builder
+            .caption(
+                "time per particle-step against N (band: median ±30 %)",
+                ("sans-serif", 22),
+            )
+            .x_label_area_size(45)
+            .y_label_area_size(70);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(
+            (x0 / 2.0..x1 * 2.0).log_scale(),
+            (y0 / 2.0..y1 * 2.0).log_scale(),
+        )
+        .map_err(|x| e(&x))?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc("spheres N")
+            .y_desc("ns per particle-step")
+            .x_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    let colours = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN];
+    for (k, (label, points)) in lines.iter_mut().enumerate() {
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let colour = colours[k % colours.len()];
+        let mid = median(&points.iter().map(|p| p.1).collect::<Vec<_>>());
+        let (a, b) = (points[0].0, points[points.len() - 1].0);
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(a, 0.7 * mid), (b.max(a * 1.01), 1.3 * mid)],
+                colour.mix(0.12).filled(),
+            )))
+            .map_err(|x| e(&x))?;
+        let drawn = chart
+            .draw_series(LineSeries::new(points.iter().copied(), colour))
+            .map_err(|x| e(&x))?;
+        if text {
+            drawn
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+        }
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+            .map_err(|x| e(&x))?;
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+    root.present().map_err(|x| e(&x))
 }

@@ -130,6 +130,9 @@ enum Command {
         /// scene on engines built with every feature on), discs (the scene's 2D analogue), or all.
         #[arg(long, default_value = "full")]
         model: String,
+        /// Also draw the scaling plot (time per particle-step against N, each backend and model) to this PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
 }
 
@@ -261,6 +264,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             json,
             csv,
             model,
+            plot,
         } => {
             if let Some(t) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -312,6 +316,10 @@ fn dispatch(command: Command) -> Result<(), String> {
             }
             crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())
                 .map_err(|e| e.to_string())?;
+            if let Some(p) = &plot {
+                bench::plot_scaling(&results, p)?;
+                eprintln!("scaling plot: {}", p.display());
+            }
             if json {
                 println!(
                     "{}",

@@ -45,8 +45,10 @@ impl GpuContext {
         let limits = adapter.limits();
         let desc = wgpu::DeviceDescriptor {
             label: Some("wgdem"),
-            // f64 kernels where the adapter can run them (`gpu::shader::Precision::F64`).
-            required_features: adapter.features() & wgpu::Features::SHADER_F64,
+            // f64 kernels where the adapter can run them (`gpu::shader::Precision::F64`); timestamps for
+            // `wgdem bench`'s time per kernel (`gpu::profile`).
+            required_features: adapter.features()
+                & (wgpu::Features::SHADER_F64 | wgpu::Features::TIMESTAMP_QUERY),
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,

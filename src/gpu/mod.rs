@@ -10,6 +10,7 @@ pub mod hash;
 pub mod integrate;
 pub mod kernel;
 pub mod layout;
+pub mod profile;
 pub mod render;
 pub mod scan;
 pub mod servo;
@@ -256,6 +257,8 @@ pub struct GpuEngine {
     backup: Backup,
     /// Times the contact lists overflowed and steps were replayed.
     pub replays: u64,
+    /// Set while steps are profiled (`stage_times`).
+    profiler: Option<profile::Profiler>,
 }
 
 /// A copy of the state at the start of step `step`, to replay from when a contact list overflowed.
@@ -702,6 +705,7 @@ impl GpuEngine {
                 due: true,
             },
             replays: 0,
+            profiler: None,
             bonds: None,
             later_bonds: None,
             bond_standin,
@@ -1308,49 +1312,87 @@ impl GpuEngine {
         });
         let (st, g) = (&self.stages, &self.groups);
         enc.clear_buffer(&self.cell_count, 0, None);
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("hash"),
-                timestamp_writes: None,
-            });
-            st.hash.dispatch(&mut pass, "hash_count", &g.hash, n, 64);
-        }
+        let hash_count = |pass: &mut wgpu::ComputePass<'_>| {
+            st.hash.dispatch(pass, "hash_count", &g.hash, n, 64);
+        };
+        profile::encode(
+            enc,
+            "hash",
+            &[("hash_count", &hash_count)],
+            self.profiler.as_mut(),
+        );
         enc.copy_buffer_to_buffer(&self.cell_count, 0, &self.cell_start, 0, None);
         enc.clear_buffer(&self.cell_count, 0, None);
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("scan"),
-                timestamp_writes: None,
-            });
-            g.cell_scan.encode(&st.scan, &mut pass);
-            st.hash.dispatch(&mut pass, "hash_scatter", &g.hash, n, 64);
+        let variant = usize::from(self.recording && self.record.any());
+        let cell_scan = |pass: &mut wgpu::ComputePass<'_>| g.cell_scan.encode(&st.scan, pass);
+        let scatter = |pass: &mut wgpu::ComputePass<'_>| {
+            st.hash.dispatch(pass, "hash_scatter", &g.hash, n, 64);
+        };
+        let sort = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash
-                .dispatch(&mut pass, "hash_sort_cells", &g.hash, cells, 64);
+                .dispatch(pass, "hash_sort_cells", &g.hash, cells, 64);
+        };
+        let count = |pass: &mut wgpu::ComputePass<'_>| {
             st.contacts
-                .dispatch(&mut pass, "contacts_count", &g.contacts[p], n.max(1), 64);
-            g.list_scan[p].encode(&st.scan, &mut pass);
+                .dispatch(pass, "contacts_count", &g.contacts[p], n.max(1), 64);
+        };
+        let list_scan = |pass: &mut wgpu::ComputePass<'_>| g.list_scan[p].encode(&st.scan, pass);
+        let fill = |pass: &mut wgpu::ComputePass<'_>| {
             st.contacts
-                .dispatch(&mut pass, "contacts_fill", &g.contacts[p], n.max(1), 64);
-            let variant = usize::from(self.recording && self.record.any());
+                .dispatch(pass, "contacts_fill", &g.contacts[p], n.max(1), 64);
+        };
+        let forces = |pass: &mut wgpu::ComputePass<'_>| {
             st.forces
-                .dispatch_variant(&mut pass, "forces", variant, &g.forces[p], n, 64);
+                .dispatch_variant(pass, "forces", variant, &g.forces[p], n, 64);
+        };
+        let mut kernels: Vec<profile::Kernel<'_>> = vec![
+            ("scan (cells)", &cell_scan),
+            ("hash_scatter", &scatter),
+            ("hash_sort_cells", &sort),
+            ("contacts_count", &count),
+            ("scan (lists)", &list_scan),
+            ("contacts_fill", &fill),
+            ("forces", &forces),
+        ];
+        // One workgroup per servo wall, then (all having read the walls where they were) the moves.
+        let servo_walls = |pass: &mut wgpu::ComputePass<'_>| {
             if let Some(v) = &self.servo {
-                // One workgroup per servo wall, then (all having read the walls where they were) the moves.
                 v.stage
-                    .dispatch(&mut pass, "servo_walls", &v.group, 64 * v.count, 64);
-                v.stage
-                    .dispatch(&mut pass, "servo_apply", &v.group, v.count, 64);
+                    .dispatch(pass, "servo_walls", &v.group, 64 * v.count, 64);
             }
+        };
+        let servo_apply = |pass: &mut wgpu::ComputePass<'_>| {
+            if let Some(v) = &self.servo {
+                v.stage.dispatch(pass, "servo_apply", &v.group, v.count, 64);
+            }
+        };
+        if self.servo.is_some() {
+            kernels.push(("servo_walls", &servo_walls));
+            kernels.push(("servo_apply", &servo_apply));
+        }
+        let bonds = |pass: &mut wgpu::ComputePass<'_>| {
             if let Some(b) = &self.bonds {
-                b.stage.dispatch(&mut pass, "bonds", &b.group, n, 64);
+                b.stage.dispatch(pass, "bonds", &b.group, n, 64);
             }
+        };
+        if self.bonds.is_some() {
+            kernels.push(("bonds", &bonds));
+        }
+        let velocities = |pass: &mut wgpu::ComputePass<'_>| {
             st.integrate
-                .dispatch(&mut pass, "integrate_velocities", &g.integrate, n, 64);
+                .dispatch(pass, "integrate_velocities", &g.integrate, n, 64);
+        };
+        kernels.push(("integrate_velocities", &velocities));
+        let clump_velocities = |pass: &mut wgpu::ComputePass<'_>| {
             if let Some(c) = &self.clumps {
                 c.stage
-                    .dispatch(&mut pass, "clump_velocities", &c.group, c.count, 64);
+                    .dispatch(pass, "clump_velocities", &c.group, c.count, 64);
             }
+        };
+        if self.clumps.is_some() {
+            kernels.push(("clump_velocities", &clump_velocities));
         }
+        profile::encode(enc, "scan", &kernels, self.profiler.as_mut());
     }
 
     /// Encode step two: positions and orientations, the device step counter.
@@ -1363,22 +1405,22 @@ impl GpuEngine {
                     label: Some("steps"),
                 })
         });
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("integrate"),
-            timestamp_writes: None,
-        });
-        self.stages.integrate.dispatch(
-            &mut pass,
-            "advance_positions",
-            &self.groups.integrate,
-            n.max(1),
-            64,
-        );
-        if let Some(c) = &self.clumps {
-            c.stage
-                .dispatch(&mut pass, "clump_positions", &c.group, c.count, 64);
+        let (st, g) = (&self.stages, &self.groups);
+        let positions = |pass: &mut wgpu::ComputePass<'_>| {
+            st.integrate
+                .dispatch(pass, "advance_positions", &g.integrate, n.max(1), 64);
+        };
+        let clump_positions = |pass: &mut wgpu::ComputePass<'_>| {
+            if let Some(c) = &self.clumps {
+                c.stage
+                    .dispatch(pass, "clump_positions", &c.group, c.count, 64);
+            }
+        };
+        let mut kernels: Vec<profile::Kernel<'_>> = vec![("advance_positions", &positions)];
+        if self.clumps.is_some() {
+            kernels.push(("clump_positions", &clump_positions));
         }
-        drop(pass);
+        profile::encode(enc, "integrate", &kernels, self.profiler.as_mut());
         self.parity = 1 - self.parity;
         self.step += 1;
         self.pending += 1;
@@ -1779,6 +1821,40 @@ impl GpuEngine {
         Ok(rows)
     }
 
+    /// The features the device was created with.
+    pub fn device_features(&self) -> wgpu::Features {
+        self.ctx.device.features()
+    }
+
+    /// GPU time per kernel [ns per step], stamped over the next `steps` steps (each kernel in a compute pass of its
+    /// own); None where the adapter has no timestamp queries. Copies, clears and the gaps between passes are not in
+    /// the stamps, so the kernels' sum is below a step's wall-clock time.
+    pub fn stage_times(&mut self, steps: u32) -> Result<Option<Vec<(String, f64)>>, GpuError> {
+        let timestamps = wgpu::Features::TIMESTAMP_QUERY;
+        if steps == 0 || !self.ctx.device.features().contains(timestamps) {
+            return Ok(None);
+        }
+        self.submit();
+        self.profiler = Some(profile::Profiler::new(&self.ctx.device));
+        for _ in 0..steps {
+            Engine::step_one(self).map_err(|e| GpuError::Readback(e.to_string()))?;
+            Engine::step_two(self);
+        }
+        let Some(profiler) = self.profiler.take() else {
+            return Ok(None);
+        };
+        profiler.resolve(self.encoder());
+        let stamps = self.read(&[&profiler.resolve])?;
+        let period = self.ctx.queue.get_timestamp_period() as f64;
+        Ok(Some(
+            profiler
+                .times(&stamps[0], period)
+                .into_iter()
+                .map(|(k, ns)| (k, ns / steps as f64))
+                .collect(),
+        ))
+    }
+
     /// The traffic of the current step (after step one), counted per kernel, and its floor
     /// (`gpu::traffic`): the list sizes and the cell populations the contact search visits are read back.
     pub fn traffic(&mut self) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
@@ -2024,6 +2100,10 @@ impl Engine for GpuEngine {
 
     fn traffic(&mut self) -> Option<(Vec<traffic::KernelTraffic>, u64)> {
         GpuEngine::traffic(self).ok()
+    }
+
+    fn stage_times(&mut self, steps: u32) -> Result<Option<Vec<(String, f64)>>, EngineError> {
+        GpuEngine::stage_times(self, steps).map_err(|e| EngineError::Gpu(e.to_string()))
     }
 
     fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError> {

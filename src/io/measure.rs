@@ -203,8 +203,10 @@ pub fn circle_intersection_area(a: f64, b: f64, d: f64) -> f64 {
 /// The angle of repose of a heap [degrees]: along `up` (against gravity) from `foot`, each sphere's top h and its
 /// distance d from the axis; the surface is the highest top in each ring (band in 2D) of width one largest
 /// diameter, and the angle is atan of the least-squares slope of those tops over the middle of the heap's reach
-/// (from 20 % to 80 % of the farthest sphere's distance, where the heap is neither its rounded top nor its toe).
-/// NaN with fewer than three such rings or no slope down.
+/// (from 20 % to 80 % of it, where the heap is neither its rounded top nor its toe). The reach ends at the toe: the
+/// first ring, from the axis out, whose top is below one and a half diameters (one layer or none), so that spheres
+/// that bounced or rolled away over the floor do not stretch it. NaN with fewer than three such rings or no slope
+/// down.
 pub fn heap_angle(positions: &[Vec3], radii: &[f64], foot: Vec3, up: Vec3) -> f64 {
     let Some(up) = up.try_normalize(0.0) else {
         return f64::NAN;
@@ -219,16 +221,18 @@ pub fn heap_angle(positions: &[Vec3], radii: &[f64], foot: Vec3, up: Vec3) -> f6
             ((x - up * h).norm(), h + r)
         })
         .collect();
-    let reach = points.iter().map(|p| p.0).fold(0.0, f64::max);
-    if width <= 0.0 || reach <= 0.0 {
+    let farthest = points.iter().map(|p| p.0).fold(0.0, f64::max);
+    if width <= 0.0 || farthest <= 0.0 {
         return f64::NAN;
     }
-    let bins = (reach / width).ceil() as usize + 1;
+    let bins = (farthest / width).ceil() as usize + 1;
     let mut top = vec![f64::NEG_INFINITY; bins];
     for &(d, h) in &points {
         let b = ((d / width) as usize).min(bins - 1);
         top[b] = top[b].max(h);
     }
+    let toe = top.iter().position(|&h| h < 1.5 * width).unwrap_or(bins);
+    let reach = toe as f64 * width;
     let (mut n, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for (b, &h) in top.iter().enumerate() {
         let d = (b as f64 + 0.5) * width;
