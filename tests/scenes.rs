@@ -9,8 +9,8 @@ fn every_example_scene_loads() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
-            let scene = wgdem::scene::load(&path)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let scene =
+                wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             assert!(!scene.spheres.is_empty(), "{}: no spheres", path.display());
             names.push(path.file_name().unwrap().to_string_lossy().into_owned());
         }

@@ -419,86 +419,33 @@ pub fn csv(results: &[BenchResult]) -> String {
 /// per backend and model, with a ±30 % band about each line's median (the flatness target).
 pub fn plot_scaling(results: &[BenchResult], path: &std::path::Path) -> Result<(), String> {
     use plotters::prelude::*;
-    let text = crate::cli::tradeoff::register_font();
-    let cost = |r: &BenchResult| 1e9 / r.particle_steps_per_s;
-    let mut lines: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    let colours = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN];
+    let mut lines: Vec<crate::io::plot::LogLine> = Vec::new();
     for r in results.iter().filter(|r| r.particle_steps_per_s > 0.0) {
         let label = format!("{} {}", r.backend, r.model);
-        let point = (r.n as f64, cost(r));
-        match lines.iter_mut().find(|l| l.0 == label) {
-            Some(l) => l.1.push(point),
-            None => lines.push((label, vec![point])),
+        let point = (r.n as f64, 1e9 / r.particle_steps_per_s);
+        match lines.iter_mut().find(|l| l.label == label) {
+            Some(l) => l.points.push(point),
+            None => lines.push(crate::io::plot::LogLine {
+                label,
+                colour: colours[lines.len() % colours.len()],
+                points: vec![point],
+                tags: Vec::new(),
+                band: None,
+            }),
         }
     }
-    if lines.is_empty() {
-        return Err(format!("{}: no results to plot", path.display()));
+    for l in &mut lines {
+        l.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mid = median(&l.points.iter().map(|p| p.1).collect::<Vec<_>>());
+        l.band = Some((0.7 * mid, 1.3 * mid));
     }
-    let all = lines.iter().flat_map(|l| l.1.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
-    for &(x, y) in all {
-        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
-    }
-    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
-    let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let mut builder = ChartBuilder::on(&root);
-    builder.margin(20);
-    if text {
-        builder
-            .caption(
-                "time per particle-step against N (band: median ±30 %)",
-                ("sans-serif", 22),
-            )
-            .x_label_area_size(45)
-            .y_label_area_size(70);
-    }
-    let mut chart = builder
-        .build_cartesian_2d(
-            (x0 / 2.0..x1 * 2.0).log_scale(),
-            (y0 / 2.0..y1 * 2.0).log_scale(),
-        )
-        .map_err(|x| e(&x))?;
-    if text {
-        chart
-            .configure_mesh()
-            .x_desc("spheres N")
-            .y_desc("ns per particle-step")
-            .x_label_formatter(&|v| format!("{v:.0e}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(|x| e(&x))?;
-    }
-    let colours = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN];
-    for (k, (label, points)) in lines.iter_mut().enumerate() {
-        points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let colour = colours[k % colours.len()];
-        let mid = median(&points.iter().map(|p| p.1).collect::<Vec<_>>());
-        let (a, b) = (points[0].0, points[points.len() - 1].0);
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(a, 0.7 * mid), (b.max(a * 1.01), 1.3 * mid)],
-                colour.mix(0.12).filled(),
-            )))
-            .map_err(|x| e(&x))?;
-        let drawn = chart
-            .draw_series(LineSeries::new(points.iter().copied(), colour))
-            .map_err(|x| e(&x))?;
-        if text {
-            drawn
-                .label(label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-        }
-        chart
-            .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
-            .map_err(|x| e(&x))?;
-    }
-    if text {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
-    }
-    root.present().map_err(|x| e(&x))
+    crate::io::plot::log_log(
+        path,
+        "time per particle-step against N (band: median ±30 %)",
+        ("spheres N", "ns per particle-step"),
+        (|v| format!("{v:.0e}"), |v| format!("{v:.0}")),
+        ((2.0, 2.0, 2.0), SeriesLabelPosition::UpperRight),
+        &lines,
+    )
 }

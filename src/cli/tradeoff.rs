@@ -451,52 +451,11 @@ pub(crate) fn register_font() -> bool {
 /// with its dt/dt_crit (or skin/d).
 pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
-    let text = register_font();
     // The reference itself (error 0) has no place on a log scale.
     let rows: Vec<&TradeoffRow> = rows
         .iter()
         .filter(|r| r.kinetic_energy_error > 0.0)
         .collect();
-    let pts: Vec<(f64, f64)> = rows
-        .iter()
-        .map(|r| (r.speed.max(1e-300), r.kinetic_energy_error))
-        .collect();
-    if pts.is_empty() {
-        return Err(format!("{}: nothing to plot", path.display()));
-    }
-    let (x0, x1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
-        (a.min(p.0), b.max(p.0))
-    });
-    let (y0, y1) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
-        (a.min(p.1), b.max(p.1))
-    });
-    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
-    let e = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    root.fill(&WHITE).map_err(|x| e(&x))?;
-    let mut builder = ChartBuilder::on(&root);
-    builder.margin(20);
-    if text {
-        builder
-            .caption("kinetic-energy error against speed", ("sans-serif", 22))
-            .x_label_area_size(45)
-            .y_label_area_size(70);
-    }
-    let mut chart = builder
-        .build_cartesian_2d(
-            (x0 / 2.0..x1 * 2.0).log_scale(),
-            (y0 / 3.0..(y1 * 3.0).max(y0 * 10.0)).log_scale(),
-        )
-        .map_err(|x| e(&x))?;
-    if text {
-        chart
-            .configure_mesh()
-            .x_desc("simulated seconds per wall-clock second")
-            .y_desc("max |KE - KE_ref| / max KE_ref")
-            .x_label_formatter(&|v| format!("{v:.0e}"))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
-            .draw()
-            .map_err(|x| e(&x))?;
-    }
     // (label, colour, which rows): each a line through its points.
     type Pick = fn(&TradeoffRow) -> bool;
     let series: [(&str, RGBColor, Pick); 5] = [
@@ -514,58 +473,40 @@ pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {
             r.axis == "model"
         }),
     ];
-    for (label, colour, pick) in series {
-        let p: Vec<(f64, f64, String)> = rows
-            .iter()
-            .zip(&pts)
-            .filter(|(r, _)| pick(r))
-            .map(|(r, p)| {
-                let tag = match r.axis.as_str() {
-                    "skin" => format!("{}", r.skin),
-                    "model" => r.engine.trim_start_matches("cpu f64 ").to_string(),
-                    _ => format!("{}", r.dt_fraction),
-                };
-                (p.0, p.1, tag)
-            })
-            .collect();
-        if p.is_empty() {
-            continue;
-        }
-        let drawn = chart
-            .draw_series(LineSeries::new(p.iter().map(|q| (q.0, q.1)), colour))
-            .map_err(|x| e(&x))?;
-        if text {
-            drawn
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-        }
-        chart
-            .draw_series(
-                p.iter()
-                    .map(|q| Circle::new((q.0, q.1), 4, colour.filled())),
-            )
-            .map_err(|x| e(&x))?;
-        if text {
-            chart
-                .draw_series(
-                    p.iter().map(|q| {
-                        Text::new(q.2.clone(), (q.0, q.1), ("sans-serif", 13).into_font())
-                    }),
-                )
-                .map_err(|x| e(&x))?;
-        }
-    }
-    if text {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
-    }
-    root.present().map_err(|x| e(&x))?;
-    Ok(())
+    let lines: Vec<crate::io::plot::LogLine> = series
+        .iter()
+        .map(|&(label, colour, pick)| {
+            let picked: Vec<&&TradeoffRow> = rows.iter().filter(|r| pick(r)).collect();
+            crate::io::plot::LogLine {
+                label: label.into(),
+                colour,
+                points: picked
+                    .iter()
+                    .map(|r| (r.speed.max(1e-300), r.kinetic_energy_error))
+                    .collect(),
+                tags: picked
+                    .iter()
+                    .map(|r| match r.axis.as_str() {
+                        "skin" => format!("{}", r.skin),
+                        "model" => r.engine.trim_start_matches("cpu f64 ").to_string(),
+                        _ => format!("{}", r.dt_fraction),
+                    })
+                    .collect(),
+                band: None,
+            }
+        })
+        .collect();
+    crate::io::plot::log_log(
+        path,
+        "kinetic-energy error against speed",
+        (
+            "simulated seconds per wall-clock second",
+            "max |KE - KE_ref| / max KE_ref",
+        ),
+        (|v| format!("{v:.0e}"), |v| format!("{v:.0e}")),
+        ((2.0, 3.0, 3.0), SeriesLabelPosition::LowerRight),
+        &lines,
+    )
 }
 
 #[cfg(test)]
