@@ -545,6 +545,66 @@ fn gpu_runs_are_deterministic_and_survive_overflow() {
     }
 }
 
+/// A replay from a backup taken at an odd step, when the list half the next step writes is the other one: a
+/// settling bed checkpointed at step 501 (its lists sized for the contacts so far) is resumed, overflows as more
+/// contacts form, is caught by an observation 401 steps later, replays from step 501 with larger lists, and ends
+/// bitwise identical to an uninterrupted run with ample lists.
+#[test]
+fn gpu_overflow_replays_from_an_odd_step() {
+    let scene = wgdem::cli::bench::scene(2000).unwrap();
+    const STEPS: usize = 1000;
+    const RESUME: usize = 501;
+    const SEEN: usize = RESUME + 401;
+    for kind in gpu_kinds() {
+        let steps = |e: &mut GpuEngine, k: usize| {
+            for _ in 0..k {
+                Engine::step_one(e).unwrap();
+                Engine::step_two(e);
+            }
+        };
+        let observe = |e: &mut GpuEngine| {
+            Engine::step_one(e).unwrap();
+            let o = e.observe(true).unwrap();
+            (o.spheres, o.stats.contacts)
+        };
+        let mut first = GpuEngine::with_capacity(&scene, context(kind), Some(64)).unwrap();
+        steps(&mut first, RESUME);
+        let state = first.save_state().unwrap();
+        let mut resumed = GpuEngine::with_capacity(&scene, context(kind), Some(64)).unwrap();
+        resumed.restore_state(&state).unwrap();
+        let replays_before = resumed.replays;
+        steps(&mut resumed, SEEN - RESUME);
+        let (_, seen) = observe(&mut resumed);
+        let replays = resumed.replays - replays_before;
+        Engine::step_two(&mut resumed);
+        steps(&mut resumed, STEPS - SEEN - 1);
+        let mut straight = GpuEngine::new(&scene, context(kind)).unwrap();
+        steps(&mut straight, SEEN);
+        observe(&mut straight);
+        Engine::step_two(&mut straight);
+        steps(&mut straight, STEPS - SEEN - 1);
+        let (a, contacts) = observe(&mut straight);
+        let (b, _) = observe(&mut resumed);
+        eprintln!(
+            "{kind:?}: capacity {} at the checkpoint, {seen} contacts and {replays} replays at step {SEEN}, \
+             {contacts} at the end",
+            state_capacity(&state)
+        );
+        assert!(
+            replays > 0,
+            "no overflow between the checkpoint and step {SEEN}"
+        );
+        assert!(a == b, "the run replayed from an odd step differs");
+    }
+}
+
+fn state_capacity(state: &wgdem::io::checkpoint::EngineState) -> String {
+    match state {
+        wgdem::io::checkpoint::EngineState::Gpu(g) => g.capacity.to_string(),
+        _ => "-".into(),
+    }
+}
+
 /// A scene larger than the adapter's storage bindings is refused with the number that fits — never a wgpu
 /// validation panic. (Here: per-sphere wall history of 1,000 spheres x 9,000 walls exceeds a 128 MiB binding.)
 #[test]

@@ -1219,12 +1219,17 @@ impl GpuEngine {
         state
     }
 
-    /// The buffers a replay needs: the state at the start of a step, with both list halves.
+    /// The buffers a replay needs: the state at the start of the next step.
     fn backup_sources(&self) -> Vec<wgpu::Buffer> {
+        self.backup_sources_at(self.parity)
+    }
+
+    /// The state at a step boundary where the next detection writes list half `parity`: only the other half (the
+    /// history it carries from) is state; the half it writes is rebuilt from scratch.
+    fn backup_sources_at(&self, parity: usize) -> Vec<wgpu::Buffer> {
         let mut v: Vec<wgpu::Buffer> = self.core_state().into_iter().map(|(_, b)| b).collect();
-        for l in &self.lists {
-            v.extend([l.offsets.clone(), l.partners.clone(), l.history.clone()]);
-        }
+        let l = &self.lists[1 - parity];
+        v.extend([l.offsets.clone(), l.partners.clone(), l.history.clone()]);
         v
     }
 
@@ -1544,7 +1549,7 @@ impl GpuEngine {
     }
 
     fn restore(&mut self) {
-        let targets = self.backup_sources();
+        let targets = self.backup_sources_at(self.backup.parity);
         let sources = std::mem::take(&mut self.backup.buffers);
         let enc = self.encoder();
         for (src, dst) in sources.iter().zip(&targets) {
@@ -2159,6 +2164,12 @@ impl Engine for GpuEngine {
         self.submit();
         if st.capacity > self.params.capacity {
             self.grow(st.capacity);
+            // Backups the size of the grown lists (the old ones would truncate the lists a replay restores).
+            self.backup.buffers = self
+                .backup_sources()
+                .iter()
+                .map(|b| self.mirror(b))
+                .collect();
         }
         // The bonds as they were then (tables applied later may have added some), and the tables still to come.
         let saved = |name: &str| {
