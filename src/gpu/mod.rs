@@ -1397,7 +1397,7 @@ impl GpuEngine {
         if self.clumps.is_some() {
             kernels.push(("clump_velocities", &clump_velocities));
         }
-        profile::encode(enc, "scan", &kernels, self.profiler.as_mut());
+        profile::encode(enc, "step one", &kernels, self.profiler.as_mut());
     }
 
     /// Encode step two: positions and orientations, the device step counter.
