@@ -74,3 +74,39 @@ fn a_ball_slows_at_mu_g_once_its_friction_is_switched_on() {
         assert!((again - after).abs() < 1e-9, "{kind:?}: resumed {again}");
     }
 }
+
+/// A list overflow before a change is replayed before the change is made: a settling bed with room for 64 list
+/// entries (it needs thousands) whose friction changes at step 300, before any capacity check, ends bitwise where
+/// the same run with ample lists does (a change made over an overflowed state would have baked the missing
+/// contacts into the state replays start from).
+#[test]
+fn an_overflow_before_a_change_is_replayed_first() {
+    use wgdem::engine::Engine;
+    let text = wgdem::cli::bench::scene_text(wgdem::cli::bench::lattice_for(2000), 600)
+        + "\n[[changes]]\ntime = 0.01373\nmaterial = \"glass\"\nfriction = 0.1\n";
+    let (_dir, scene) = scene_text(&text);
+    assert_eq!(scene.changes.len(), 1);
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let run = |capacity: Option<u32>| {
+            let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
+            let mut e = wgdem::gpu::GpuEngine::with_capacity(&scene, ctx, capacity).unwrap();
+            for _ in 0..600 {
+                Engine::step_one(&mut e).unwrap();
+                Engine::step_two(&mut e);
+            }
+            Engine::step_one(&mut e).unwrap();
+            let o = e.observe(true).unwrap();
+            let p: Vec<wgdem::Vec3> = o.spheres.iter().map(|s| s.position).collect();
+            (p, o.stats.contacts, e.replays)
+        };
+        let (ample, contacts, _) = run(None);
+        let (small, _, replays) = run(Some(64));
+        eprintln!("{b:?}: {contacts} contacts at step 600, {replays} replays");
+        assert!(
+            contacts > 64 && replays > 0,
+            "{contacts} contacts, {replays} replays"
+        );
+        assert!(ample == small, "{b:?}: the overflowed run differs");
+    }
+}

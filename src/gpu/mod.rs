@@ -1067,9 +1067,12 @@ impl GpuEngine {
     /// Rewrite the law rows of the tables for the materials `[[changes]]` give at the current step (the work
     /// queued so far runs first: it used the old laws); a backup is then due, so that a replay never goes back
     /// past the change.
-    fn apply_changes(&mut self) {
+    fn apply_changes(&mut self) -> Result<(), GpuError> {
+        // Steps since the last check may have overflowed their lists: replay them before the backup the change
+        // asks for is taken (a backup of an overflowed state would be replayed from for ever).
+        self.check(false)?;
         let Some((scene, pending)) = &mut self.changes else {
-            return;
+            return Ok(());
         };
         let step = self.step;
         pending.retain(|c| c.step > step);
@@ -1084,6 +1087,7 @@ impl GpuEngine {
         let bytes = self.features.precision.pack(&rows);
         self.ctx.queue.write_buffer(&self.tables, 0, &bytes);
         self.backup.due = true;
+        Ok(())
     }
 
     fn apply_bond_rules(&mut self) -> Result<(), GpuError> {
@@ -1926,7 +1930,8 @@ impl Engine for GpuEngine {
             .as_ref()
             .is_some_and(|(_, c)| c.first().is_some_and(|c| c.step <= step))
         {
-            self.apply_changes();
+            self.apply_changes()
+                .map_err(|e| EngineError::Gpu(e.to_string()))?;
         }
         if self.later_bonds.is_some() {
             self.apply_bond_rules()
@@ -2213,7 +2218,7 @@ impl Engine for GpuEngine {
         self.parity = st.parity;
         if let Some((scene, pending)) = &mut self.changes {
             *pending = scene.changes.clone();
-            self.apply_changes();
+            self.apply_changes().map_err(|e| e.to_string())?;
         }
         self.backup.due = true;
         Ok(())
