@@ -46,7 +46,7 @@ fn a_ball_slows_at_mu_g_once_its_friction_is_switched_on() {
     assert_eq!(scene.changes[0].step, 5000);
     for kind in kinds() {
         let mut e = engine(&scene, kind);
-        let mut at = |e: &mut Box<dyn wgdem::engine::Engine>, steps: u64| {
+        let at = |e: &mut Box<dyn wgdem::engine::Engine>, steps: u64| {
             for _ in 0..steps {
                 e.step_one().unwrap();
                 e.step_two();

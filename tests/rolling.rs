@@ -53,8 +53,8 @@ fn roll(kind: common::Kind, slope: f64, mu_r: f64) -> ([f64; 2], [f64; 2], f64) 
 fn a_sphere_on_an_incline_rolls_only_above_its_rolling_resistance() {
     let g = 9.81f64;
     for kind in kinds() {
-        for (slope, mu_r) in [(0.3, 0.2), (0.1, 0.0)] {
-            let theta = (slope as f64).atan();
+        for (slope, mu_r) in [(0.3f64, 0.2), (0.1, 0.0)] {
+            let theta = slope.atan();
             let a = g * (theta.sin() - mu_r * theta.cos()) / 1.4;
             let (x, v, t) = roll(kind, slope, mu_r);
             // From the second half (the start's transient, while the rolling spring winds up to its limit, is

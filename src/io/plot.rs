@@ -123,13 +123,16 @@ pub struct LogLine {
     pub band: Option<(f64, f64)>,
 }
 
+/// How an axis writes its tick labels.
+pub type TickFormat = fn(&f64) -> String;
+
 /// A log-log PNG of lines with points (the tradeoff plot, the benchmark's scaling plot): axes padded by `pad` (a
 /// factor) about the points, labels formatted by `x_fmt` / `y_fmt`, the legend at `legend`.
 pub fn log_log(
     path: &Path,
     caption: &str,
     (x_desc, y_desc): (&str, &str),
-    (x_fmt, y_fmt): (fn(&f64) -> String, fn(&f64) -> String),
+    (x_fmt, y_fmt): (TickFormat, TickFormat),
     ((x_pad, y_lo, y_hi), legend): ((f64, f64, f64), plotters::chart::SeriesLabelPosition),
     lines: &[LogLine],
 ) -> Result<(), String> {
