@@ -61,7 +61,7 @@ const MESH_SLOTS: u32 = 6u;
 
 // Twin of Rust `physics::servo::Servo::target`.
 fn servo_target(mean: real, amplitude: real, frequency: real, time: real, since: real) -> real {
-    return mean + amplitude * sin(6.283185307179586 * frequency * (time - since));
+    return mean + amplitude * sin_cos(6.283185307179586 * frequency * (time - since)).x;
 }
 
 // One sphere's contribution to servo `w` (a wall, or n_walls + a mesh): force along the servo's direction, and

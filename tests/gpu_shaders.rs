@@ -44,6 +44,73 @@ fn every_shader_variant_validates() {
     assert!(f64_variants >= 4, "every real stage has f64 variants");
 }
 
+/// SPIR-V's GLSL.std.450 has its trigonometric, hyperbolic, exponential and power functions for 16- and 32-bit
+/// floats only: naga validates `sin` of an f64 and writes it, and lavapipe then returns what it likes (the f64
+/// servo's cyclic target stayed at its mean). No f64 stage may call one on an f64; `shared/real64.wgsl`'s
+/// `sin_cos` is the f64 sine and cosine.
+#[test]
+fn no_f64_stage_calls_a_transcendental_on_an_f64() {
+    use naga::MathFunction as M;
+    let unsupported = [
+        M::Sin,
+        M::Cos,
+        M::Tan,
+        M::Asin,
+        M::Acos,
+        M::Atan,
+        M::Atan2,
+        M::Sinh,
+        M::Cosh,
+        M::Tanh,
+        M::Asinh,
+        M::Acosh,
+        M::Atanh,
+        M::Exp,
+        M::Exp2,
+        M::Log,
+        M::Log2,
+        M::Pow,
+    ];
+    let mut checked = 0;
+    let mut offenders = Vec::new();
+    for stage in shader::REAL_STAGES {
+        let module = parse_in(stage, shader::Precision::F64);
+        let info = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{stage}: {e:?}"));
+        let functions = module.functions.iter().map(|(h, f)| (f, &info[h])).chain(
+            module
+                .entry_points
+                .iter()
+                .enumerate()
+                .map(|(k, e)| (&e.function, info.get_entry_point(k))),
+        );
+        for (function, fi) in functions {
+            for (_, expr) in function.expressions.iter() {
+                if let naga::Expression::Math { fun, arg, .. } = *expr {
+                    checked += 1;
+                    let width = fi[arg]
+                        .ty
+                        .inner_with(&module.types)
+                        .scalar()
+                        .map(|s| s.width);
+                    if unsupported.contains(&fun) && width == Some(8) {
+                        offenders.push(format!("{stage}: {fun:?} in {:?}", function.name));
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 100, "only {checked} math calls seen");
+    assert!(
+        offenders.is_empty(),
+        "64-bit transcendentals: {offenders:?}"
+    );
+}
+
 #[test]
 fn rust_structs_match_their_wgsl_twins() {
     // Where each twin is declared.
@@ -84,7 +151,7 @@ fn rust_structs_match_their_wgsl_twins() {
 /// fails to build there. Counted from the WGSL itself.
 #[test]
 fn every_stage_fits_sixteen_storage_buffers() {
-    for stage in shader::STAGES {
+    for stage in shader::REAL_STAGES {
         let module = parse_in(stage, shader::Precision::F64);
         let storage = module
             .global_variables

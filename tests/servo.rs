@@ -5,6 +5,7 @@
 //! motion says, and the GPU's peak deviator near the CPU's.
 mod common;
 use common::{Kind, engine, kinds, run_on, scene_text};
+use wgdem::gpu::shader::Precision;
 
 /// 25 fixed spheres (r = 10 mm, kn = 1e6 N/m) under a plate of 0.1 m x 0.1 m held at 250 kPa: 2500 N, 100 N a
 /// sphere, an overlap of 0.1 mm.
@@ -108,14 +109,16 @@ fn mesh_bed(dir: &std::path::Path, cyclic: bool) -> wgdem::scene::Scene {
     wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The plate's load against its target, every engine and the f64 kernels too (whose servo once took an f64 sine
+/// SPIR-V does not have and held the mean: off by 40 %).
 #[test]
 fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
     let dir = tempfile::tempdir().unwrap();
     for cyclic in [false, true] {
         let scene = mesh_bed(dir.path(), cyclic);
         assert!(scene.walls.is_empty() && scene.meshes[0].servo.is_some());
-        for kind in kinds() {
-            let mut e = engine(&scene, kind);
+        for (kind, precision) in common::kinds_and_precisions() {
+            let mut e = common::engine_in(&scene, kind, precision);
             let mut worst: f64 = 0.0;
             for k in 0..=scene.steps {
                 let t = k as f64 * scene.dt;
@@ -141,16 +144,19 @@ fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
                 e.step_two();
             }
             eprintln!(
-                "{kind:?} {}: force off its target by at most {worst:.2e} of 2,500 N",
+                "{kind:?} {precision:?} {}: force off its target by at most {worst:.2e} of 2,500 N",
                 if cyclic { "cyclic" } else { "constant" }
             );
-            let tol = match (cyclic, kind) {
-                (false, Kind::Cpu) => 1e-9,
-                (false, Kind::Gpu(_)) => 2e-5,
+            let tol = match (cyclic, kind, precision) {
+                (false, Kind::Cpu, _) | (false, _, Precision::F64) => 1e-9,
+                (false, Kind::Gpu(_), Precision::F32) => 2e-5,
                 // Following a 25 Hz cycle the servo lags by about a step's response.
-                (true, _) => 0.02,
+                (true, ..) => 0.02,
             };
-            assert!(worst < tol, "{kind:?} cyclic {cyclic}: {worst}");
+            assert!(
+                worst < tol,
+                "{kind:?} {precision:?} cyclic {cyclic}: {worst}"
+            );
         }
     }
 }

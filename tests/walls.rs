@@ -1,8 +1,9 @@
 //! Prescribed wall motion (`physics::motion`) on the CPU reference and every GPU backend, against closed forms: a
 //! sphere at rest on a conveyor (a floor moving in its own plane, ramped up) ends rolling at 2/7 of the belt's
 //! speed whatever the ramp (angular momentum about the contact point is conserved); a sphere on a floor shaken
-//! sinusoidally feels m (g + A w^2) at the top of the stroke; a spinning plane sweeps a sphere the same way on the
-//! GPU as on the CPU.
+//! sinusoidally feels m (g + A w^2) at the top of the stroke (also on the f64 kernels, whose sine is their own:
+//! the old one lost the cosine's sign past a half turn and shook the floor by 3.7 N); a spinning plane sweeps a
+//! sphere the same way on the GPU as on the CPU.
 mod common;
 use common::{engine, kinds, scene_text};
 
@@ -104,8 +105,8 @@ fn a_shaken_floor_pushes_with_the_stroke() {
     let m = scene.spheres[0].mass;
     let w = 2.0 * std::f64::consts::PI * 20.0;
     let (fmax, fmin) = (m * (9.81 + 1e-4 * w * w), m * (9.81 - 1e-4 * w * w));
-    for kind in kinds() {
-        let mut e = engine(&scene, kind);
+    for (kind, precision) in common::kinds_and_precisions() {
+        let mut e = common::engine_in(&scene, kind, precision);
         let (mut hi, mut lo) = (0.0f64, f64::INFINITY);
         for k in 0..=scene.steps {
             e.step_one().unwrap();
@@ -118,15 +119,15 @@ fn a_shaken_floor_pushes_with_the_stroke() {
             e.step_two();
         }
         eprintln!(
-            "{kind:?}: floor force {lo:.5} .. {hi:.5} N, closed form {fmin:.5} .. {fmax:.5} N"
+            "{kind:?} {precision:?}: floor force {lo:.5} .. {hi:.5} N, closed form {fmin:.5} .. {fmax:.5} N"
         );
         assert!(
             (hi / fmax - 1.0).abs() < 0.01,
-            "{kind:?}: peak {hi} against {fmax}"
+            "{kind:?} {precision:?}: peak {hi} against {fmax}"
         );
         assert!(
             (lo / fmin - 1.0).abs() < 0.01,
-            "{kind:?}: least {lo} against {fmin}"
+            "{kind:?} {precision:?}: least {lo} against {fmin}"
         );
     }
 }

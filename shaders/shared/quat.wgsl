@@ -15,8 +15,8 @@ fn quat_rotate(q: vec4<real>, v: vec3<real>) -> vec3<real> {
 }
 
 // exp(rot / 2): the turn by the rotation vector `rot` (angle |rot|). A step's turn is small: below a half angle of
-// 0.05 rad the sine and cosine are their Taylor series to h^9 and h^8 (error below 1e-19, so the f64 kernels keep
-// f64 accuracy although their `sin_cos` is f32's); larger turns use `sin_cos`.
+// 0.05 rad the sine and cosine are their Taylor series to h^9 and h^8 (error below 1e-19, in either precision);
+// larger turns use `sin_cos`.
 fn quat_turn(rot: vec3<real>) -> vec4<real> {
     let angle = length(rot);
     if (angle <= 0.0) {

@@ -4,6 +4,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use wgdem::cli::run::RunOptions;
+use wgdem::gpu::shader::Precision;
 use wgdem::scene::{self, Scene};
 
 pub fn repo(path: &str) -> PathBuf {
@@ -216,6 +217,37 @@ pub fn engine(scene: &Scene, kind: Kind) -> Box<dyn wgdem::engine::Engine> {
         Kind::Gpu(b) => {
             let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap_or_else(|e| panic!("{e}"));
             Box::new(wgdem::gpu::GpuEngine::new(scene, ctx).unwrap_or_else(|e| panic!("{e}")))
+        }
+    }
+}
+
+/// The engines whose arithmetic a scene's periodic motion exercises: every kind of `kinds` (the GPU's in f32), and
+/// each GPU backend's f64 kernels where its adapter has SHADER_F64 (their sine and cosine are their own).
+pub fn kinds_and_precisions() -> Vec<(Kind, Precision)> {
+    let mut k: Vec<(Kind, Precision)> = kinds().into_iter().map(|k| (k, Precision::F32)).collect();
+    for kind in gpu_kinds() {
+        let Kind::Gpu(b) = kind else { continue };
+        if wgdem::gpu::GpuContext::with_backends(b).is_ok_and(|c| c.has_f64()) {
+            k.push((kind, Precision::F64));
+        }
+    }
+    k
+}
+
+/// `engine`, with the GPU's kernels in the given precision (the CPU is always f64).
+pub fn engine_in(
+    scene: &Scene,
+    kind: Kind,
+    precision: Precision,
+) -> Box<dyn wgdem::engine::Engine> {
+    match kind {
+        Kind::Cpu => engine(scene, kind),
+        Kind::Gpu(b) => {
+            let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap_or_else(|e| panic!("{e}"));
+            Box::new(
+                wgdem::gpu::GpuEngine::with_precision(scene, ctx, precision)
+                    .unwrap_or_else(|e| panic!("{e}")),
+            )
         }
     }
 }
