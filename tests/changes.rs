@@ -47,12 +47,9 @@ fn a_ball_slows_at_mu_g_once_its_friction_is_switched_on() {
     for kind in kinds() {
         let mut e = engine(&scene, kind);
         let at = |e: &mut Box<dyn wgdem::engine::Engine>, steps: u64| {
-            for _ in 0..steps {
-                e.step_one().unwrap();
-                e.step_two();
-            }
-            e.step_one().unwrap();
-            let v = e.observe(true).unwrap().spheres[0].velocity.x;
+            let v = common::observe_after(e.as_mut(), steps).spheres[0]
+                .velocity
+                .x;
             e.step_two();
             v
         };
@@ -81,7 +78,6 @@ fn a_ball_slows_at_mu_g_once_its_friction_is_switched_on() {
 /// contacts into the state replays start from).
 #[test]
 fn an_overflow_before_a_change_is_replayed_first() {
-    use wgdem::engine::Engine;
     let text = wgdem::cli::bench::scene_text(wgdem::cli::bench::lattice_for(2000), 600)
         + "\n[[changes]]\ntime = 0.01373\nmaterial = \"glass\"\nfriction = 0.1\n";
     let (_dir, scene) = scene_text(&text);
@@ -91,12 +87,7 @@ fn an_overflow_before_a_change_is_replayed_first() {
         let run = |capacity: Option<u32>| {
             let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
             let mut e = wgdem::gpu::GpuEngine::with_capacity(&scene, ctx, capacity).unwrap();
-            for _ in 0..600 {
-                Engine::step_one(&mut e).unwrap();
-                Engine::step_two(&mut e);
-            }
-            Engine::step_one(&mut e).unwrap();
-            let o = e.observe(true).unwrap();
+            let o = common::observe_after(&mut e, 600);
             let p: Vec<wgdem::Vec3> = o.spheres.iter().map(|s| s.position).collect();
             (p, o.stats.contacts, e.replays)
         };

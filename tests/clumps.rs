@@ -381,12 +381,7 @@ formats = []
     }
     for kind in kinds() {
         let mut e = engine(&scene, kind);
-        for _ in 0..3000 {
-            e.step_one().unwrap();
-            e.step_two();
-        }
-        e.step_one().unwrap();
-        let o = e.observe(true).unwrap();
+        let o = common::observe_after(e.as_mut(), 3000);
         let now = distances(&o.spheres.iter().map(|s| s.position).collect::<Vec<_>>());
         let worst = now
             .iter()

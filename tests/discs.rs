@@ -149,12 +149,7 @@ fn a_pour_of_discs_matches_the_reference_and_stays_in_the_plane() {
     }
     for kind in kinds() {
         let mut e = engine(&scene, kind);
-        for _ in 0..3000 {
-            e.step_one().unwrap();
-            e.step_two();
-        }
-        e.step_one().unwrap();
-        let o = e.observe(true).unwrap();
+        let o = common::observe_after(e.as_mut(), 3000);
         assert!(
             o.stats.contacts > 400,
             "{kind:?}: {} contacts",
@@ -355,12 +350,7 @@ velocity = [0.0, -0.5, 0.0]
     }
     for kind in kinds() {
         let mut e = engine(&scene, kind);
-        for _ in 0..2000 {
-            e.step_one().unwrap();
-            e.step_two();
-        }
-        e.step_one().unwrap();
-        let o = e.observe(true).unwrap();
+        let o = common::observe_after(e.as_mut(), 2000);
         assert!(
             o.stats.contacts > 50,
             "{kind:?}: {} contacts",

@@ -320,12 +320,7 @@ fn a_servo_box_runs_the_same_twice_on_the_gpu() {
     for kind in common::gpu_kinds() {
         let lengths = |_: ()| {
             let mut e = engine(&scene, kind);
-            for _ in 0..scene.steps {
-                e.step_one().unwrap();
-                e.step_two();
-            }
-            e.step_one().unwrap();
-            let obs = e.observe(true).unwrap();
+            let obs = common::observe_after(e.as_mut(), scene.steps);
             (
                 obs.walls.iter().map(|w| w.point).collect::<Vec<_>>(),
                 obs.spheres.iter().map(|s| s.position).collect::<Vec<_>>(),

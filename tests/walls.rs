@@ -45,12 +45,7 @@ fn a_sphere_on_a_conveyor_ends_rolling_at_two_sevenths_of_its_speed() {
     let (_dir, scene) = scene_text(BELT);
     for kind in kinds() {
         let mut e = engine(&scene, kind);
-        for _ in 0..scene.steps {
-            e.step_one().unwrap();
-            e.step_two();
-        }
-        e.step_one().unwrap();
-        let s = e.observe(true).unwrap().spheres[0];
+        let s = common::observe_after(e.as_mut(), scene.steps).spheres[0];
         let (v, w) = (s.velocity.x, s.spin.y);
         let expected = 2.0 / 7.0 * 0.5;
         eprintln!(
@@ -178,12 +173,7 @@ fn a_spinning_plane_sweeps_spheres_alike_on_every_engine() {
     let mut reference: Option<Vec<wgdem::Vec3>> = None;
     for kind in kinds() {
         let mut e = engine(&scene, kind);
-        for _ in 0..scene.steps {
-            e.step_one().unwrap();
-            e.step_two();
-        }
-        e.step_one().unwrap();
-        let obs = e.observe(true).unwrap();
+        let obs = common::observe_after(e.as_mut(), scene.steps);
         let v: Vec<wgdem::Vec3> = obs.spheres.iter().map(|s| s.velocity).collect();
         let vmax = v.iter().map(|x| x.norm()).fold(0.0, f64::max);
         match &reference {

@@ -252,6 +252,16 @@ pub fn engine_in(
     }
 }
 
+/// `steps` full steps, then step one: the state at that step (with the per-sphere rows).
+pub fn observe_after(e: &mut dyn wgdem::engine::Engine, steps: u64) -> wgdem::engine::Observation {
+    for _ in 0..steps {
+        e.step_one().expect("step one");
+        e.step_two();
+    }
+    e.step_one().expect("step one");
+    e.observe(true).expect("observe")
+}
+
 /// Run a loaded scene on one engine into a fresh temporary directory.
 pub fn run_on(scene: &Scene, kind: Kind) -> Run {
     let dir = tempfile::tempdir().expect("tempdir");
