@@ -221,10 +221,16 @@ pub fn engine(scene: &Scene, kind: Kind) -> Box<dyn wgdem::engine::Engine> {
     }
 }
 
-/// The engines whose arithmetic a scene's periodic motion exercises: every kind of `kinds` (the GPU's in f32), and
-/// each GPU backend's f64 kernels where its adapter has SHADER_F64 (their sine and cosine are their own).
+/// The engines whose arithmetic a scene's periodic motion exercises: the CPU (f64), each GPU backend in f32, and
+/// its f64 kernels where the adapter has SHADER_F64 (their sine and cosine are their own).
 pub fn kinds_and_precisions() -> Vec<(Kind, Precision)> {
-    let mut k: Vec<(Kind, Precision)> = kinds().into_iter().map(|k| (k, Precision::F32)).collect();
+    let mut k: Vec<(Kind, Precision)> = kinds()
+        .into_iter()
+        .map(|k| match k {
+            Kind::Cpu => (k, Precision::F64),
+            Kind::Gpu(_) => (k, Precision::F32),
+        })
+        .collect();
     for kind in gpu_kinds() {
         let Kind::Gpu(b) = kind else { continue };
         if wgdem::gpu::GpuContext::with_backends(b).is_ok_and(|c| c.has_f64()) {
