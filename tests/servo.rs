@@ -161,6 +161,112 @@ fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
     }
 }
 
+/// Four of `scenes/ballast.toml`'s stones (tetrahedral clumps, friction, rolling resistance, dashpots) on the floor
+/// of a small box, pressed by a two-triangle mesh plate under a cyclic force servo (2 +- 1.5 N at 10 Hz): the
+/// ballast scene's mechanics at a size whose trajectories do not part. The f64 kernels follow the reference's plate
+/// (measured: within 7.6e-14 m of its travel through two cycles; their old f64 sine held the load at its mean and
+/// parted by 0.33 mm); the f32 kernels' plate stays within 10 um (measured 3 um: its stones settled apart by that).
+#[test]
+fn stones_under_a_cyclic_mesh_plate_follow_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let (lo, hi, z) = (-0.005, 0.035, 0.02);
+    let stl = format!(
+        "solid plate\nfacet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {lo} {z}\nvertex {hi} {hi} {z}\nendloop\nendfacet\n\
+         facet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {hi} {z}\nvertex {lo} {hi} {z}\nendloop\nendfacet\nendsolid plate\n"
+    );
+    std::fs::write(dir.path().join("plate.stl"), stl).unwrap();
+    let text = r#"
+[simulation]
+duration = 0.3
+dt = "auto"
+dt_safety = 0.2
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "rock"
+density = 2650.0
+model = "linear"
+kn = 1.0e4
+ks = 4.0e3
+friction = 0.6
+rolling_friction = 0.05
+restitution = 0.3
+
+[[clumps]]
+name = "stone"
+material = "rock"
+spheres = [[0.0, 0.0, 0.0, 0.003], [0.0035, 0.0, 0.0, 0.0025], [0.0015, 0.003, 0.0, 0.0022], [0.0015, 0.001, 0.003, 0.002]]
+
+[[particles.clump_lattice]]
+template = "stone"
+origin = [0.009, 0.009, 0.008]
+counts = [2, 2, 1]
+spacing = 0.0098
+random_orientation = true
+seed = 3
+
+[[walls.box]]
+min = [0.0, 0.0, 0.0]
+max = [0.03, 0.03, 0.3]
+open = ["+z"]
+material = "rock"
+
+[[walls.mesh]]
+file = "plate.stl"
+material = "rock"
+servo = { force = 2.0, amplitude = 1.5, frequency = 10.0, axis = [0.0, 0.0, -1.0], max_velocity = 0.1, from = 0.02 }
+
+[output]
+every = 100000
+formats = []
+"#;
+    let path = dir.path().join("stones.toml");
+    std::fs::write(&path, text).unwrap();
+    let scene = wgdem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let travel = |kind: Kind, precision: Precision| -> Vec<f64> {
+        let mut e = common::engine_in(&scene, kind, precision);
+        let mut dz = Vec::new();
+        for k in 0..=scene.steps {
+            e.step_one().unwrap();
+            if k % 50 == 0 {
+                dz.push(e.observe(false).unwrap().meshes[0].z);
+            }
+            e.step_two();
+        }
+        dz
+    };
+    let reference = travel(Kind::Cpu, Precision::F64);
+    // The plate comes down 7 mm onto the stones and rides the cycle on them.
+    let deepest = reference.iter().copied().fold(0.0, f64::min);
+    assert!(deepest < -0.011, "the plate reached the stones: {deepest}");
+    let swing = reference[reference.len() / 2..]
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    assert!(
+        swing.1 - swing.0 > 1e-4,
+        "the load cycles the plate: {swing:?}"
+    );
+    for (kind, precision) in common::kinds_and_precisions() {
+        if matches!(kind, Kind::Cpu) {
+            continue;
+        }
+        let dz = travel(kind, precision);
+        let worst = dz
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{kind:?} {precision:?}: the plate within {worst:.1e} m of the reference's");
+        let tol = match precision {
+            Precision::F64 => 1e-12,
+            Precision::F32 => 1e-5,
+        };
+        assert!(worst < tol, "{kind:?} {precision:?}: {worst} m");
+    }
+}
+
 /// 280 loose spheres in a 50 mm box whose faces all close in under a servo until each carries 20 kPa.
 const CONSOLIDATE: &str = r#"
 [simulation]
