@@ -84,15 +84,19 @@ fn a_servo_plate_settles_where_the_springs_carry_its_target_force() {
     }
 }
 
-/// The bed of `BED` pressed by a square mesh plate (two STL triangles) under force control: 2,500 N, then a
-/// cycle of 1,000 N at 25 Hz about it.
-fn mesh_bed(dir: &std::path::Path, cyclic: bool) -> wgdem::scene::Scene {
-    let (lo, hi, z) = (0.0, 0.1, 0.0105);
+/// `dir/plate.stl`: the square [lo, hi]^2 at height z as two triangles facing +z.
+fn write_plate(dir: &std::path::Path, (lo, hi): (f64, f64), z: f64) {
     let stl = format!(
         "solid plate\nfacet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {lo} {z}\nvertex {hi} {hi} {z}\nendloop\nendfacet\n\
          facet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {hi} {z}\nvertex {lo} {hi} {z}\nendloop\nendfacet\nendsolid plate\n"
     );
     std::fs::write(dir.join("plate.stl"), stl).unwrap();
+}
+
+/// The bed of `BED` pressed by a square mesh plate (two STL triangles) under force control: 2,500 N, then a
+/// cycle of 1,000 N at 25 Hz about it.
+fn mesh_bed(dir: &std::path::Path, cyclic: bool) -> wgdem::scene::Scene {
+    write_plate(dir, (0.0, 0.1), 0.0105);
     let cycle = if cyclic {
         ", amplitude = 1000.0, frequency = 25.0, from = 0.01"
     } else {
@@ -169,12 +173,7 @@ fn a_force_controlled_mesh_plate_settles_and_follows_a_cyclic_load() {
 #[test]
 fn stones_under_a_cyclic_mesh_plate_follow_the_reference() {
     let dir = tempfile::tempdir().unwrap();
-    let (lo, hi, z) = (-0.005, 0.035, 0.02);
-    let stl = format!(
-        "solid plate\nfacet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {lo} {z}\nvertex {hi} {hi} {z}\nendloop\nendfacet\n\
-         facet normal 0 0 1\nouter loop\nvertex {lo} {lo} {z}\nvertex {hi} {hi} {z}\nvertex {lo} {hi} {z}\nendloop\nendfacet\nendsolid plate\n"
-    );
-    std::fs::write(dir.path().join("plate.stl"), stl).unwrap();
+    write_plate(dir.path(), (-0.005, 0.035), 0.02);
     let text = r#"
 [simulation]
 duration = 0.3
