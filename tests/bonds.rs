@@ -116,9 +116,59 @@ fn a_contact_bonded_lattice_matches_the_reference() {
     bonded_lattice("kind = \"contact\"\ntensile_strength = 3.0e-3\nshear_strength = 3.0e-3");
 }
 
-fn bonded_lattice(law: &str) {
-    use wgdem::engine::Engine;
-    let text = r#"
+/// The shaken lattice of parallel bonds (strong enough that none breaks) for 5,000 steps, checked every 1,000: the
+/// f64 kernels (adapters with SHADER_F64) follow the reference within 1e-9 of the largest force and torque
+/// (measured 3.9e-11, growing linearly); the f32 kernels part from it linearly too, by 1.6e-3 after 5,000 steps.
+#[test]
+fn the_f64_kernels_follow_a_bonded_lattice() {
+    let text = LATTICE
+        .replace("steps = 50", "steps = 5000")
+        .replace(
+            "LAW",
+            "normal_stiffness = 1.0e12\nshear_stiffness = 4.0e11\ntensile_strength = 3.0e5\nshear_strength = 6.0e5",
+        );
+    let (_dir, scene) = shaken(&text);
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        if !ctx.has_f64() {
+            eprintln!("{b:?}: no SHADER_F64, skipped");
+            continue;
+        }
+        let mut gpu =
+            wgdem::gpu::GpuEngine::with_precision(&scene, ctx, wgdem::gpu::shader::Precision::F64)
+                .unwrap();
+        let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
+        for k in 1..=5 {
+            let (f, t) = common::forces_after(&mut cpu, &mut gpu, 999);
+            eprintln!(
+                "{b:?} f64, step {}: forces {f:.2e}, torques {t:.2e}",
+                1000 * k
+            );
+            assert!(
+                f < 1e-9 && t < 1e-9,
+                "step {}: forces {f}, torques {t}",
+                1000 * k
+            );
+            assert_eq!(cpu.stats().bonds, 540, "no bond breaks");
+            cpu.step_two();
+            wgdem::engine::Engine::step_two(&mut gpu);
+        }
+    }
+}
+
+/// `text` with every sphere given a random velocity of up to 0.05 m/s per axis.
+fn shaken(text: &str) -> (tempfile::TempDir, wgdem::scene::Scene) {
+    let (dir, mut scene) = scene_text(text);
+    let mut rng = wgdem::scene::generate::Stream::new(5);
+    for s in &mut scene.spheres {
+        s.velocity = wgdem::Vec3::from_fn(|_, _| 0.05 * (2.0 * rng.next_f64() - 1.0));
+    }
+    (dir, scene)
+}
+
+/// 216 spheres of 1 mm on a 2 mm lattice, each bonded (`LAW`) to its six neighbours.
+const LATTICE: &str = r#"
 [simulation]
 steps = 50
 dt = 2.0e-7
@@ -146,14 +196,12 @@ LAW
 [output]
 every = 10
 formats = []
-"#
-    .replace("LAW", law);
-    let (_dir, mut scene) = scene_text(&text);
+"#;
+
+fn bonded_lattice(law: &str) {
+    use wgdem::engine::Engine;
+    let (_dir, scene) = shaken(&LATTICE.replace("LAW", law));
     assert_eq!(scene.bonds.len(), 3 * 6 * 6 * 5);
-    let mut rng = wgdem::scene::generate::Stream::new(5);
-    for s in &mut scene.spheres {
-        s.velocity = wgdem::Vec3::from_fn(|_, _| 0.05 * (2.0 * rng.next_f64() - 1.0));
-    }
     let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
     for _ in 0..50 {
         cpu.advance().unwrap();
