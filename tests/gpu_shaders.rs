@@ -151,7 +151,7 @@ fn rust_structs_match_their_wgsl_twins() {
 /// fails to build there. Counted from the WGSL itself.
 #[test]
 fn every_stage_fits_sixteen_storage_buffers() {
-    for stage in shader::REAL_STAGES {
+    for stage in shader::STAGES {
         let module = parse_in(stage, shader::Precision::F64);
         let storage = module
             .global_variables
