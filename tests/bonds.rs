@@ -118,9 +118,10 @@ fn a_contact_bonded_lattice_matches_the_reference() {
 
 /// The shaken lattice of parallel bonds (strong enough that none breaks) for 5,000 steps, checked every 1,000: the
 /// f64 kernels (adapters with SHADER_F64) follow the reference within 1e-9 of the largest force and torque
-/// (measured 3.9e-11, growing linearly); the f32 kernels part from it linearly too, by 1.6e-3 after 5,000 steps.
+/// (measured 3.9e-11, growing linearly); the f32 kernels part from it linearly too, within 1e-2 (measured 1.6e-3
+/// after 5,000 steps).
 #[test]
-fn the_f64_kernels_follow_a_bonded_lattice() {
+fn both_gpu_precisions_follow_a_bonded_lattice() {
     let text = LATTICE
         .replace("steps = 50", "steps = 5000")
         .replace(
@@ -128,26 +129,25 @@ fn the_f64_kernels_follow_a_bonded_lattice() {
             "normal_stiffness = 1.0e12\nshear_stiffness = 4.0e11\ntensile_strength = 3.0e5\nshear_strength = 6.0e5",
         );
     let (_dir, scene) = shaken(&text);
-    for kind in common::gpu_kinds() {
+    use wgdem::gpu::shader::Precision;
+    for (kind, precision) in common::kinds_and_precisions() {
         let common::Kind::Gpu(b) = kind else { continue };
         let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
-        if !ctx.has_f64() {
-            eprintln!("{b:?}: no SHADER_F64, skipped");
-            continue;
-        }
-        let mut gpu =
-            wgdem::gpu::GpuEngine::with_precision(&scene, ctx, wgdem::gpu::shader::Precision::F64)
-                .unwrap();
+        let mut gpu = wgdem::gpu::GpuEngine::with_precision(&scene, ctx, precision).unwrap();
         let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
+        let tol = match precision {
+            Precision::F64 => 1e-9,
+            Precision::F32 => 1e-2,
+        };
         for k in 1..=5 {
             let (f, t) = common::forces_after(&mut cpu, &mut gpu, 999);
             eprintln!(
-                "{b:?} f64, step {}: forces {f:.2e}, torques {t:.2e}",
+                "{b:?} {precision:?}, step {}: forces {f:.2e}, torques {t:.2e}",
                 1000 * k
             );
             assert!(
-                f < 1e-9 && t < 1e-9,
-                "step {}: forces {f}, torques {t}",
+                f < tol && t < tol,
+                "{precision:?} step {}: forces {f}, torques {t}",
                 1000 * k
             );
             assert_eq!(cpu.stats().bonds, 540, "no bond breaks");
