@@ -3,6 +3,7 @@
 // canonical orientation (lower id = body i) from the state both of its entries hold, so both partners agree on it
 // and on when it breaks. Rust: `gpu::bonds` (CPU twin: `cpu::contacts::bond_forces`, laws `physics::bond`).
 //! include shared/params.wgsl
+//! include shared/status.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
@@ -21,6 +22,7 @@
 @group(0) @binding(10) var<storage, read_write> torque: array<vec4<real>>;
 // Per sphere: x = intact entries, y = broken entries, z = half the energy of its intact bonds.
 @group(0) @binding(11) var<storage, read_write> bond_diag: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read> status: StatusView;
 
 // Twin of the Rust `carry` in `physics::bond`: into the plane normal to n, magnitude kept.
 fn bond_carry(v: vec3<real>, n: vec3<real>) -> vec3<real> {
@@ -90,7 +92,7 @@ fn contact_bond(a: vec4<real>, shear_before: vec3<real>, normal_before: real, n:
 @compute @workgroup_size(64)
 fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
     let me = thread_index(gid);
-    if (me >= params.n) {
+    if (me >= params.n || status.overflow != 0u) {
         return;
     }
     let dt = time_step();

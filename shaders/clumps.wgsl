@@ -4,6 +4,7 @@
 // `advance_positions`) moves the centre (double-float, as spheres) and the orientation and places every member.
 // Rust: `gpu::clumps` (CPU twin: `cpu::clumps`, law `physics::clump`).
 //! include shared/params.wgsl
+//! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/quat.wgsl
 
@@ -25,6 +26,7 @@
 // Per member its centre in the clump's principal frame; members follow the free spheres, so member k's row is
 // k - clump_first[0].
 @group(0) @binding(11) var<storage, read> clump_offsets: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read> status: StatusView;
 
 fn offset_of(k: u32) -> vec3<real> {
     return clump_offsets[k - clump_first[0]].xyz;
@@ -58,7 +60,7 @@ fn rigid_velocities(q: vec4<real>, principal: vec3<real>, inv_mass: real, veloci
 @compute @workgroup_size(64)
 fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
-    if (c >= params.n_clumps) {
+    if (c >= params.n_clumps || status.overflow != 0u) {
         return;
     }
     let b = CLUMP_ROWS * c;
@@ -109,7 +111,7 @@ fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn clump_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
-    if (c >= params.n_clumps) {
+    if (c >= params.n_clumps || status.overflow != 0u) {
         return;
     }
     let b = CLUMP_ROWS * c;

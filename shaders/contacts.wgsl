@@ -1,6 +1,7 @@
 // Stage `contacts`: per-sphere contact lists of variable length (count, prefix sum, fill), each sorted by partner
 // id, with the tangential history carried over from the previous step's list by partner id. A list that would
-// exceed the capacity raises the overflow flag and writes nothing (the host grows it and redoes the steps).
+// exceed the capacity raises the overflow flag and writes nothing; the device then stays frozen until the host has
+// grown the lists and redone the steps from the one that overflowed (`shared/status.wgsl`).
 // Rust: `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
@@ -98,6 +99,9 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
 @compute @workgroup_size(64)
 fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
+    if (atomicLoad(&status.overflow) != 0u) {
+        return;
+    }
     if (i == 0u) {
         offsets[params.n] = 0u;
     }
@@ -110,6 +114,9 @@ fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
+    if (atomicLoad(&status.overflow) != 0u) {
+        return;
+    }
     let total = offsets[params.n];
     if (i == 0u) {
         atomicStore(&status.contacts, total);

@@ -2,6 +2,7 @@
 // float atomics. Every pair is computed in the canonical orientation (lower id = body i), so both partners get
 // exactly opposite forces and identical histories. Rust: `gpu::forces` (CPU twin: `cpu::contacts`).
 //! include shared/params.wgsl
+//! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/wall.wgsl
 
@@ -118,7 +119,7 @@ fn plane_contact(me: u32, n: vec3<real>, overlap: real, pose: WallPose, law: Law
 @compute @workgroup_size(64)
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     let me = thread_index(gid);
-    if (me >= params.n) {
+    if (me >= params.n || status.overflow != 0u) {
         return;
     }
     let dt = time_step();

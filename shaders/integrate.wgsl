@@ -59,7 +59,7 @@ fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> rea
 @compute @workgroup_size(64)
 fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (i >= params.n) {
+    if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
     }
     let dt = time_step();
@@ -109,6 +109,9 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
+    if (atomicLoad(&status.overflow) != 0u) {
+        return;
+    }
     if (i == 0u) {
         atomicAdd(&status.step, 1u);
     }

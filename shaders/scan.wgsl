@@ -1,10 +1,12 @@
 // Stage `scan`: exclusive prefix sum of u32 counts in blocks of 256, with block sums scanned level by level.
 // Rust: `gpu::scan` (dispatch and CPU twin `gpu::scan::twin`).
+//! include shared/status.wgsl
 
 // Twin of Rust `gpu::layout::GpuScanParams`.
 struct ScanParams {
     count: u32,
-    _pad0: u32,
+    // 1: the lists' scan, which a frozen device skips (`shared/status.wgsl`).
+    gated: u32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -12,6 +14,7 @@ struct ScanParams {
 @group(0) @binding(0) var<uniform> sp: ScanParams;
 @group(0) @binding(1) var<storage, read_write> data: array<u32>;
 @group(0) @binding(2) var<storage, read_write> block_sums: array<u32>;
+@group(0) @binding(3) var<storage, read> status: StatusView;
 
 var<workgroup> tile: array<u32, 256>;
 
@@ -23,8 +26,11 @@ fn scan_blocks(
 ) {
     let block = wid.x + wid.y * groups.x;
     let i = block * 256u + lid.x;
+    // Loads and stores skipped, not returned from: the barriers below stay in uniform control flow.
+    let open = sp.gated == 0u || status.overflow == 0u;
+    let live = i < sp.count && open;
     var v = 0u;
-    if (i < sp.count) {
+    if (live) {
         v = data[i];
     }
     tile[lid.x] = v;
@@ -38,10 +44,10 @@ fn scan_blocks(
         tile[lid.x] = tile[lid.x] + t;
         workgroupBarrier();
     }
-    if (i < sp.count) {
+    if (live) {
         data[i] = tile[lid.x] - v;
     }
-    if (lid.x == 255u && block * 256u < sp.count) {
+    if (open && lid.x == 255u && block * 256u < sp.count) {
         block_sums[block] = tile[255u];
     }
 }
@@ -54,7 +60,7 @@ fn scan_add(
 ) {
     let block = wid.x + wid.y * groups.x;
     let i = block * 256u + lid.x;
-    if (i < sp.count) {
+    if (i < sp.count && (sp.gated == 0u || status.overflow == 0u)) {
         data[i] = data[i] + block_sums[block];
     }
 }

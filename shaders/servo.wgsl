@@ -3,6 +3,7 @@
 // One workgroup per servo wall sums its contacts' normal forces and stiffnesses. Rust: `gpu::servo` (CPU twin:
 // `cpu::servo`; the law `physics::servo`).
 //! include shared/params.wgsl
+//! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/wall.wgsl
 
@@ -134,7 +135,7 @@ fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocatio
         }
         workgroupBarrier();
     }
-    if (lid != 0u) {
+    if (lid != 0u || status.overflow != 0u) {
         return;
     }
     let total = partial[0];
@@ -166,7 +167,7 @@ fn servo_walls(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocatio
 @compute @workgroup_size(64)
 fn servo_apply(@builtin(global_invocation_id) gid: vec3<u32>) {
     let k = gid.x;
-    if (k >= arrayLength(&servo) / SERVO_ROWS) {
+    if (k >= arrayLength(&servo) / SERVO_ROWS || status.overflow != 0u) {
         return;
     }
     let base = SERVO_ROWS * k;

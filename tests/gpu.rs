@@ -545,10 +545,11 @@ fn gpu_runs_are_deterministic_and_survive_overflow() {
     }
 }
 
-/// A replay from a backup taken at an odd step, when the list half the next step writes is the other one: a
-/// settling bed checkpointed at step 501 (its lists sized for the contacts so far) is resumed, overflows as more
-/// contacts form, is caught by an observation 401 steps later, replays from step 501 with larger lists, and ends
-/// bitwise identical to an uninterrupted run with ample lists.
+/// An overflow after a resume at an odd step, when the list half a step writes is the other one: a settling bed
+/// checkpointed at step 501 (its lists sized for the contacts so far) is resumed, overflows as more contacts form
+/// (the device freezes there), is caught by an observation 401 steps later, is redone from the frozen step with
+/// larger lists, and ends bitwise identical to an uninterrupted run with ample lists. (Fails if the lists' scan is
+/// not frozen too: it would scan the list half the frozen step carries its history from.)
 #[test]
 fn gpu_overflow_replays_from_an_odd_step() {
     let scene = wgdem::cli::bench::scene(2000).unwrap();
@@ -598,6 +599,103 @@ fn gpu_overflow_replays_from_an_odd_step() {
     }
 }
 
+/// An overflow freezes every stage until the host has grown the lists: a bonded lattice (parallel bonds, its
+/// spheres spun so that the bonds shear from the start) and two clumps on it, pressed together by a gravity of 1e4 m/s^2, under a servo lid, with lists of 8 entries that
+/// overflow in the first steps; the device then runs frozen until the check 512 steps later (no kernel may move a sphere,
+/// a bond, a clump or the servo wall meanwhile), is redone from the frozen step with larger lists and ends bitwise
+/// identical to a run with ample lists — spheres, walls and bond count.
+#[test]
+fn an_overflow_freezes_bonds_clumps_and_servo_too() {
+    let (_dir, scene) = common::scene_text(
+        r#"
+[simulation]
+steps = 700
+dt = 2.0e-7
+gravity = [0.0, 0.0, -1.0e4]
+
+[[materials]]
+name = "rock"
+density = 2600.0
+model = "linear"
+kn = 1.0e4
+ks = 4.0e3
+friction = 0.5
+restitution = 0.5
+
+[[particles.lattice]]
+origin = [0.003, 0.003, 0.001]
+counts = [3, 3, 3]
+spacing = 2.0e-3
+radius = 1.0e-3
+material = "rock"
+spin = [30.0, 0.0, 0.0]
+
+[[bonds]]
+kind = "parallel"
+gap = 1.0e-6
+normal_stiffness = 1.0e12
+shear_stiffness = 4.0e11
+tensile_strength = 3.0e5
+shear_strength = 6.0e5
+
+[[clumps]]
+name = "stone"
+material = "rock"
+spheres = [[0.0, 0.0, 0.0, 0.0012], [0.0015, 0.0, 0.0, 0.001]]
+
+[[particles.clump_lattice]]
+template = "stone"
+origin = [0.004, 0.005, 0.0072]
+counts = [2, 1, 1]
+spacing = 0.004
+random_orientation = true
+seed = 5
+
+[[walls.box]]
+min = [0.0, 0.0, 0.0]
+max = [0.012, 0.012, 0.011]
+material = "rock"
+
+[[walls.box.servo]]
+faces = ["+z"]
+stress = 50.0
+max_velocity = 0.5
+
+[output]
+every = 100000
+formats = []
+"#,
+    );
+    assert!(!scene.bonds.is_empty() && !scene.clumps.is_empty());
+    for kind in gpu_kinds() {
+        let run = |capacity: Option<u32>| {
+            let mut e = GpuEngine::with_capacity(&scene, context(kind), capacity).unwrap();
+            for _ in 0..scene.steps {
+                Engine::step_one(&mut e).unwrap();
+                Engine::step_two(&mut e);
+            }
+            Engine::step_one(&mut e).unwrap();
+            let o = e.observe(true).unwrap();
+            let walls: Vec<[f64; 3]> = o.walls.iter().map(|w| w.point.into()).collect();
+            (o.spheres, walls, o.stats.bonds, o.stats.contacts, e.replays)
+        };
+        let (a, walls_a, bonds_a, contacts, _) = run(None);
+        let (b, walls_b, bonds_b, _, replays) = run(Some(8));
+        eprintln!(
+            "{kind:?}: {bonds_a} bonds, {contacts} contacts at step {}, {replays} replays; walls at {walls_a:?}",
+            scene.steps
+        );
+        assert!(replays > 0, "8 entries must have overflowed");
+        assert!(contacts > 8);
+        assert!(
+            bonds_a > 0 && bonds_a == bonds_b,
+            "bonds {bonds_a} against {bonds_b}"
+        );
+        assert!(walls_a == walls_b, "the servo wall moved while frozen");
+        assert!(a == b, "the redone run differs");
+    }
+}
+
 fn state_capacity(state: &wgdem::io::checkpoint::EngineState) -> String {
     match state {
         wgdem::io::checkpoint::EngineState::Gpu(g) => g.capacity.to_string(),
@@ -634,7 +732,8 @@ fn too_large_a_scene_is_refused_with_what_fits() {
     }
 }
 
-/// Device memory per sphere of the GPU engine on the 5k settle scene (reported, and bounded: 2 kB per sphere).
+/// Device memory per sphere of the GPU engine on the 5k settle scene (reported, and bounded: 1 kB per sphere;
+/// measured 735 B, 1,079 B while the engine kept a device-side copy of the state to replay overflows from).
 #[test]
 fn memory_per_sphere_is_bounded() {
     let tmp = tempfile::tempdir().unwrap();
@@ -647,6 +746,6 @@ fn memory_per_sphere_is_bounded() {
             per,
             scene.spheres.len()
         );
-        assert!(per < 2048.0, "{per} B per sphere");
+        assert!(per < 1024.0, "{per} B per sphere");
     }
 }

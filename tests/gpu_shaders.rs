@@ -116,7 +116,7 @@ fn rust_structs_match_their_wgsl_twins() {
     // Where each twin is declared.
     let home = [
         ("Params", "hash"),
-        ("StatusView", "hash"),
+        ("StatusView", "contacts"),
         ("Law", "forces"),
         ("ScanParams", "scan"),
         ("Camera", "render"),

@@ -61,14 +61,6 @@ fn two_sum(a: vec3<real>, b: vec3<real>) -> array<vec3<real>, 2> {
     return array<vec3<real>, 2>(s, e);
 }
 
-// The status counters as plain numbers (read-only views).
-struct StatusView {
-    step: u32,
-    overflow: u32,
-    contacts: u32,
-    max_contacts: u32,
-}
-
 fn time_step() -> real {
     return real(params.gravity.w) + real(params.gravity_lo.w);
 }

@@ -5,3 +5,14 @@ struct Status {
     contacts: atomic<u32>,
     max_contacts: atomic<u32>,
 }
+
+// The same counters as plain numbers (read-only views).
+struct StatusView {
+    step: u32,
+    overflow: u32,
+    contacts: u32,
+    max_contacts: u32,
+}
+
+// A contact list overflowed at step `status.step`: the device is frozen (every kernel that writes state or the
+// lists returns at once) until the host grows the lists and redoes the steps from there (Rust `GpuEngine::check`).

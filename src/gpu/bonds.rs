@@ -4,7 +4,7 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 12] = [
+pub const SLOTS: [Slot; 13] = [
     Slot::Uniform,
     Slot::Read,
     Slot::Read,
@@ -17,6 +17,7 @@ pub const SLOTS: [Slot; 12] = [
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
+    Slot::Read,
 ];
 pub const ENTRIES: [&str; 1] = ["bonds"];
 

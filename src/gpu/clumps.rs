@@ -4,7 +4,7 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 12] = [
+pub const SLOTS: [Slot; 13] = [
     Slot::Uniform,
     Slot::ReadWrite,
     Slot::ReadWrite,
@@ -15,6 +15,7 @@ pub const SLOTS: [Slot; 12] = [
     Slot::Read,
     Slot::Read,
     Slot::ReadWrite,
+    Slot::Read,
     Slot::Read,
     Slot::Read,
 ];

@@ -49,7 +49,7 @@ pub struct GpuParams {
 }
 const _: () = assert!(std::mem::size_of::<GpuParams>() == 272);
 
-/// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in `shaders/shared/params.wgsl`.
+/// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in the same file.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct GpuStatus {
@@ -312,7 +312,8 @@ fn servo_law_rows(
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct GpuScanParams {
     pub count: u32,
-    pub _pad0: u32,
+    /// 1 for the lists' scan, which a frozen device skips (an overflow, `GpuEngine::check`).
+    pub gated: u32,
     pub _pad1: u32,
     pub _pad2: u32,
 }
@@ -427,7 +428,7 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
             "ScanParams",
             vec![
                 ("count", offset_of!(GpuScanParams, count)),
-                ("_pad0", offset_of!(GpuScanParams, _pad0)),
+                ("gated", offset_of!(GpuScanParams, gated)),
                 ("_pad1", offset_of!(GpuScanParams, _pad1)),
                 ("_pad2", offset_of!(GpuScanParams, _pad2)),
             ],

@@ -56,7 +56,8 @@ pub enum GpuError {
     Validation(String),
 }
 
-/// Steps between checks of the contact-list capacity (a small read-back and, on overflow, a replay).
+/// Steps between checks of the contact-list capacity (a small read-back; on overflow the steps since the frozen one
+/// are redone).
 pub const CHECK_EVERY: u64 = 512;
 /// Steps encoded per queue submission.
 const SUBMIT_EVERY: u64 = 32;
@@ -254,20 +255,12 @@ pub struct GpuEngine {
     inertial_mass: Vec<f64>,
     inertia: Vec<f64>,
     fixed: Vec<bool>,
-    backup: Backup,
+    /// The step of the last capacity check.
+    checked: u64,
     /// Times the contact lists overflowed and steps were replayed.
     pub replays: u64,
     /// Set while steps are profiled (`stage_times`).
     profiler: Option<profile::Profiler>,
-}
-
-/// A copy of the state at the start of step `step`, to replay from when a contact list overflowed.
-struct Backup {
-    step: u64,
-    parity: usize,
-    buffers: Vec<wgpu::Buffer>,
-    /// Requested at the next step one.
-    due: bool,
 }
 
 /// Bytes of the smallest buffer: one `vec4<f64>` row, so that an empty or stand-in buffer fills any binding.
@@ -698,12 +691,7 @@ impl GpuEngine {
                 .collect(),
             inertia: s.iter().map(|b| b.inertia).collect(),
             fixed: s.iter().map(|b| b.fixed).collect(),
-            backup: Backup {
-                step: 0,
-                parity: 0,
-                buffers: Vec::new(),
-                due: true,
-            },
+            checked: 0,
             replays: 0,
             profiler: None,
             bonds: None,
@@ -772,6 +760,7 @@ impl GpuEngine {
                     &state,
                     &first,
                     &offsets,
+                    &engine.status,
                 ],
             );
             engine.clumps = Some(Clumps {
@@ -795,11 +784,6 @@ impl GpuEngine {
             engine.later_bonds =
                 Some((std::sync::Arc::new(scene.clone()), scene.bond_rules.clone()));
         }
-        engine.backup.buffers = engine
-            .backup_sources()
-            .iter()
-            .map(|b| engine.mirror(b))
-            .collect();
         // Pipelines and bind groups are validated as they are made: a refusal (a limit of this adapter, say) is
         // reported now instead of as silently wrong results later.
         if let Some(e) = engine.ctx.take_error() {
@@ -911,11 +895,25 @@ impl GpuEngine {
                     params, &s.pos, &s.cell_of, cell_count, cell_start, &s.sorted,
                 ],
             ),
-            cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1),
+            cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1, status, false),
             contacts: [contacts(0), contacts(1)],
             list_scan: [
-                ScanPlan::new(device, &st.scan, &lists[0].offsets, n as u32 + 1),
-                ScanPlan::new(device, &st.scan, &lists[1].offsets, n as u32 + 1),
+                ScanPlan::new(
+                    device,
+                    &st.scan,
+                    &lists[0].offsets,
+                    n as u32 + 1,
+                    status,
+                    true,
+                ),
+                ScanPlan::new(
+                    device,
+                    &st.scan,
+                    &lists[1].offsets,
+                    n as u32 + 1,
+                    status,
+                    true,
+                ),
             ],
             forces: [forces(0), forces(1)],
             integrate: st.integrate.bind(
@@ -994,13 +992,13 @@ impl GpuEngine {
                 &b.stage,
                 &self.params_buf,
                 &self.spheres,
-                [offsets, partners, laws, &b.state, &b.diag],
+                [offsets, partners, laws, &b.state, &b.diag, &self.status],
             );
         }
     }
 
     /// Make the bond lists, their stage and buffers from `made` (i < j, law, state, intact), and rebind what
-    /// reads them (the backup mirrors too: the bond state is part of a step's state).
+    /// reads them.
     #[allow(clippy::type_complexity)]
     fn install_bonds(
         &mut self,
@@ -1043,7 +1041,7 @@ impl GpuEngine {
             &stage,
             &self.params_buf,
             &self.spheres,
-            [&offsets, &partners, &law_buf, &state, &diag],
+            [&offsets, &partners, &law_buf, &state, &diag, &self.status],
         );
         self.bonds = Some(Bonds {
             stage,
@@ -1053,23 +1051,16 @@ impl GpuEngine {
             diag,
         });
         self.rebuild_groups();
-        self.backup.buffers = self
-            .backup_sources()
-            .iter()
-            .map(|b| self.mirror(b))
-            .collect();
-        self.backup.due = true;
         Ok(())
     }
 
     /// At a `[[bonds]]` table's step: read the positions and the bonds so far back, add the table's bonds
     /// (pairs already bonded keep theirs) and install the lists. One round trip per table.
     /// Rewrite the law rows of the tables for the materials `[[changes]]` give at the current step (the work
-    /// queued so far runs first: it used the old laws); a backup is then due, so that a replay never goes back
-    /// past the change.
+    /// queued so far runs first: it used the old laws).
     fn apply_changes(&mut self) -> Result<(), GpuError> {
-        // Steps since the last check may have overflowed their lists: replay them before the backup the change
-        // asks for is taken (a backup of an overflowed state would be replayed from for ever).
+        // Steps since the last check may have overflowed their lists: redo them first, so that no redone step
+        // would run with the new laws.
         self.check(false)?;
         let Some((scene, pending)) = &mut self.changes else {
             return Ok(());
@@ -1086,7 +1077,6 @@ impl GpuEngine {
         self.submit();
         let bytes = self.features.precision.pack(&rows);
         self.ctx.queue.write_buffer(&self.tables, 0, &bytes);
-        self.backup.due = true;
         Ok(())
     }
 
@@ -1180,13 +1170,13 @@ impl GpuEngine {
         stage: &Stage,
         params: &wgpu::Buffer,
         s: &SphereBuffers,
-        [offsets, partners, laws, state, diag]: [&wgpu::Buffer; 5],
+        [offsets, partners, laws, state, diag, status]: [&wgpu::Buffer; 6],
     ) -> wgpu::BindGroup {
         stage.bind(
             device,
             &[
                 params, &s.pos, &s.pos_lo, &s.vel, &s.spin, offsets, partners, laws, state,
-                &s.force, &s.torque, diag,
+                &s.force, &s.torque, diag, status,
             ],
         )
     }
@@ -1221,24 +1211,6 @@ impl GpuEngine {
             state.extend([("tables", self.tables.clone()), ("servo", v.state.clone())]);
         }
         state
-    }
-
-    /// The buffers a replay needs: the state at the start of the next step.
-    fn backup_sources(&self) -> Vec<wgpu::Buffer> {
-        self.backup_sources_at(self.parity)
-    }
-
-    /// The state at a step boundary where the next detection writes list half `parity`: only the other half (the
-    /// history it carries from) is state; the half it writes is rebuilt from scratch.
-    fn backup_sources_at(&self, parity: usize) -> Vec<wgpu::Buffer> {
-        let mut v: Vec<wgpu::Buffer> = self.core_state().into_iter().map(|(_, b)| b).collect();
-        let l = &self.lists[1 - parity];
-        v.extend([l.offsets.clone(), l.partners.clone(), l.history.clone()]);
-        v
-    }
-
-    fn mirror(&self, b: &wgpu::Buffer) -> wgpu::Buffer {
-        buffer(&self.ctx.device, "backup", b.size())
     }
 
     fn encoder(&mut self) -> &mut wgpu::CommandEncoder {
@@ -1295,18 +1267,6 @@ impl GpuEngine {
     fn encode_step_one(&mut self) {
         if self.cell0.is_some() {
             self.deform_params();
-        }
-        if self.backup.due {
-            let sources = self.backup_sources();
-            let targets = std::mem::take(&mut self.backup.buffers);
-            let enc = self.encoder();
-            for (src, dst) in sources.iter().zip(&targets) {
-                enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size().min(dst.size()));
-            }
-            self.backup.buffers = targets;
-            self.backup.step = self.step;
-            self.backup.parity = self.parity;
-            self.backup.due = false;
         }
         let (n, cells, p) = (self.n, self.cells, self.parity);
         if self.recording {
@@ -1485,16 +1445,24 @@ impl GpuEngine {
         Ok(out)
     }
 
-    /// Check the contact lists: on overflow grow them, restore the backup and replay up to where we were
-    /// (`mid_step`: the current step's step one had been run too). Then a new backup is due.
+    /// Check the contact lists. A list that overflowed froze the device at that step (`status.step`; every
+    /// kernel since returned at once, `shaders/shared/status.wgsl`), so the state there is intact: grow the lists
+    /// (keeping the half that step carries its history from), thaw the device and redo the steps up to where we
+    /// were (`mid_step`: the current step's step one had been encoded too). No copy of the state is kept.
     fn check(&mut self, mid_step: bool) -> Result<(), GpuError> {
         loop {
             let status_buf = self.status.clone();
             let bytes = self.read(&[&status_buf])?;
             let status: GpuStatus = bytemuck::pod_read_unaligned(&bytes[0][..16]);
+            self.checked = self.step;
             if status.overflow == 0 {
-                self.backup.due = !mid_step;
                 return Ok(());
+            }
+            let (frozen, target) = (status.step as u64, self.step);
+            if frozen > target {
+                return Err(GpuError::Readback(format!(
+                    "the device froze at step {frozen}, after the host's step {target}"
+                )));
             }
             let needed =
                 (status.max_contacts as u64 * 3 / 2 + 1024).max(2 * self.params.capacity as u64);
@@ -1509,9 +1477,18 @@ impl GpuEngine {
                 });
             }
             self.grow(needed.min(fits) as u32);
-            let target = self.step;
+            let thawed = GpuStatus {
+                overflow: 0,
+                ..status
+            };
+            self.submit();
+            self.ctx
+                .queue
+                .write_buffer(&self.status, 0, bytemuck::bytes_of(&thawed));
+            // The list half flips every step.
+            self.parity ^= ((target - frozen) % 2) as usize;
+            self.step = frozen;
             let recording = std::mem::take(&mut self.recording);
-            self.restore();
             while self.step < target {
                 self.encode_step_one();
                 self.encode_step_two();
@@ -1527,7 +1504,10 @@ impl GpuEngine {
         }
     }
 
+    /// New lists of `capacity` entries, holding what the old ones held (the history a step carries over).
     fn grow(&mut self, capacity: u32) {
+        // The old lists as the work queued so far leaves them.
+        self.submit();
         let device = &self.ctx.device;
         self.params.capacity = capacity;
         self.params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -1535,10 +1515,26 @@ impl GpuEngine {
             contents: bytemuck::bytes_of(&self.params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        self.lists = [
-            Self::lists(device, self.n as usize, capacity, self.features),
-            Self::lists(device, self.n as usize, capacity, self.features),
-        ];
+        let old = std::mem::replace(
+            &mut self.lists,
+            [
+                Self::lists(device, self.n as usize, capacity, self.features),
+                Self::lists(device, self.n as usize, capacity, self.features),
+            ],
+        );
+        let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("grow"),
+        });
+        for (from, to) in old.iter().zip(&self.lists) {
+            for (a, b) in [
+                (&from.offsets, &to.offsets),
+                (&from.partners, &to.partners),
+                (&from.history, &to.history),
+            ] {
+                enc.copy_buffer_to_buffer(a, 0, b, 0, a.size().min(b.size()));
+            }
+        }
+        self.ctx.queue.submit([enc.finish()]);
         if self.record.pairs {
             let slots = if self.features.meshes { MESH_SLOTS } else { 0 };
             let size = Self::record_size(
@@ -1550,21 +1546,6 @@ impl GpuEngine {
             self.record_out = buffer(device, "record", size);
         }
         self.rebuild_groups();
-    }
-
-    fn restore(&mut self) {
-        let targets = self.backup_sources_at(self.backup.parity);
-        let sources = std::mem::take(&mut self.backup.buffers);
-        let enc = self.encoder();
-        for (src, dst) in sources.iter().zip(&targets) {
-            enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size().min(dst.size()));
-        }
-        // Backups for the new, larger buffers.
-        self.backup.buffers = targets.iter().map(|b| self.mirror(b)).collect();
-        self.submit();
-        self.step = self.backup.step;
-        self.parity = self.backup.parity;
-        self.backup.due = true;
     }
 
     /// The buffers that make up the state at a step boundary, by name: the sphere state, wall history, status and
@@ -1634,7 +1615,7 @@ impl GpuEngine {
         if let Some(v) = &self.servo {
             total += v.state.size();
         }
-        total + self.backup.buffers.iter().map(|b| b.size()).sum::<u64>()
+        total
     }
 
     /// Raw read-back of the stage outputs after the last step one, for the stage-twin tests.
@@ -1947,7 +1928,7 @@ impl Engine for GpuEngine {
         if self.pending >= SUBMIT_EVERY {
             self.submit();
         }
-        if self.step - self.backup.step >= CHECK_EVERY {
+        if self.step - self.checked >= CHECK_EVERY {
             // A failed check surfaces at the next observation, which checks again.
             let _ = self.check(false);
         }
@@ -2169,12 +2150,6 @@ impl Engine for GpuEngine {
         self.submit();
         if st.capacity > self.params.capacity {
             self.grow(st.capacity);
-            // Backups the size of the grown lists (the old ones would truncate the lists a replay restores).
-            self.backup.buffers = self
-                .backup_sources()
-                .iter()
-                .map(|b| self.mirror(b))
-                .collect();
         }
         // The bonds as they were then (tables applied later may have added some), and the tables still to come.
         let saved = |name: &str| {
@@ -2220,7 +2195,7 @@ impl Engine for GpuEngine {
             *pending = scene.changes.clone();
             self.apply_changes().map_err(|e| e.to_string())?;
         }
-        self.backup.due = true;
+        self.checked = self.step;
         Ok(())
     }
 }

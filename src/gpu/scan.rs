@@ -5,7 +5,7 @@ use super::kernel::{Slot, Stage};
 use super::layout::GpuScanParams;
 use wgpu::util::DeviceExt;
 
-pub const SLOTS: [Slot; 3] = [Slot::Uniform, Slot::ReadWrite, Slot::ReadWrite];
+pub const SLOTS: [Slot; 4] = [Slot::Uniform, Slot::ReadWrite, Slot::ReadWrite, Slot::Read];
 pub const ENTRIES: [&str; 2] = ["scan_blocks", "scan_add"];
 
 pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
@@ -25,7 +25,15 @@ pub struct ScanPlan {
 }
 
 impl ScanPlan {
-    pub fn new(device: &wgpu::Device, stage: &Stage, data: &wgpu::Buffer, count: u32) -> ScanPlan {
+    /// `gated`: skipped while the device is frozen by an overflow (`status`), as the lists' scan must be.
+    pub fn new(
+        device: &wgpu::Device,
+        stage: &Stage,
+        data: &wgpu::Buffer,
+        count: u32,
+        status: &wgpu::Buffer,
+        gated: bool,
+    ) -> ScanPlan {
         let mut levels = Vec::new();
         let mut count = count.max(1);
         let mut sums_of: Option<wgpu::Buffer> = None;
@@ -35,6 +43,7 @@ impl ScanPlan {
                 label: Some("scan params"),
                 contents: bytemuck::bytes_of(&GpuScanParams {
                     count,
+                    gated: u32::from(gated),
                     ..Default::default()
                 }),
                 usage: wgpu::BufferUsages::UNIFORM,
@@ -46,7 +55,7 @@ impl ScanPlan {
                 mapped_at_creation: false,
             });
             let target = sums_of.as_ref().unwrap_or(data);
-            let group = stage.bind(device, &[&params, target, &sums]);
+            let group = stage.bind(device, &[&params, target, &sums, status]);
             let next = sums.clone();
             levels.push(Level {
                 group,
