@@ -59,11 +59,10 @@ fn relative_velocity(vi: vec3<real>, wi: vec3<real>, vj: vec3<real>, wj: vec3<re
     return (vj + cross(wj, -n * arm_j)) - (vi + cross(wi, n * arm_i));
 }
 
-fn effective_mass(i: u32, j: u32) -> real {
-    let mi = props[i].z;
-    let mj = props[j].z;
-    let fi = (material[i] & FIXED) != 0u;
-    let fj = (material[j] & FIXED) != 0u;
+// Of two bodies of masses mi, mj and material words (with their FIXED flags) ci, cj.
+fn effective_mass(mi: real, mj: real, ci: u32, cj: u32) -> real {
+    let fi = (ci & FIXED) != 0u;
+    let fj = (cj & FIXED) != 0u;
     if (fi && fj) {
         return 0.5 * (mi + mj);
     }
@@ -127,25 +126,45 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
     var f = vec3<real>(0.0);
     var t = vec3<real>(0.0);
     var d = vec4<real>(0.0);
+    // The sphere's own state, read once; the partner's per entry.
+    let own_p = pos[me];
+    let own_lo = pos_lo[me].xyz;
+    let own_v = vel[me].xyz;
+    let own_w = spin[me].xyz;
+    let own_m = props[me].z;
+    let own_c = material[me];
     for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
         let other = partners[k];
-        let i = min(me, other);
-        let j = max(me, other);
-        let pi = pos[i];
-        let pj = pos[j];
-        let dv = separation(pi.xyz, pos_lo[i].xyz, pj.xyz, pos_lo[j].xyz);
+        let other_p = pos[other];
+        let other_lo = pos_lo[other].xyz;
+        let other_v = vel[other].xyz;
+        let other_w = spin[other].xyz;
+        let other_m = props[other].z;
+        let other_c = material[other];
+        // Body i is the lower id (`low`: this sphere), j the higher.
+        let low = me < other;
+        let pi = select(other_p, own_p, low);
+        let pj = select(own_p, other_p, low);
+        let vi = select(other_v, own_v, low);
+        let vj = select(own_v, other_v, low);
+        let wi = select(other_w, own_w, low);
+        let wj = select(own_w, other_w, low);
+        let ci = select(other_c, own_c, low);
+        let cj = select(own_c, other_c, low);
+        let dv = separation(pi.xyz, select(other_lo, own_lo, low), pj.xyz, select(own_lo, other_lo, low));
         let dist = length(dv);
         let n = dv / dist;
         let overlap = pi.w + pj.w - dist;
         let arm_i = pi.w - 0.5 * overlap;
         let arm_j = pj.w - 0.5 * overlap;
-        var u = relative_velocity(vel[i].xyz, spin[i].xyz, vel[j].xyz, spin[j].xyz, n, arm_i, arm_j);
+        var u = relative_velocity(vi, wi, vj, wj, n, arm_i, arm_j);
         if (DEFORM) {
             // A deforming cell's flow moves j relative to i (Rust `Periodic::flow`).
             u = u + vec3<real>(params.strain_rate.xyz) * dv;
         }
-        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[i].xyz + spin[j].xyz, n) * dt, pi.w * pj.w / (pi.w + pj.w), effective_mass(i, j));
-        let law = law_at((material[i] & MATERIAL_BITS) * nm + (material[j] & MATERIAL_BITS));
+        let mass = effective_mass(select(other_m, own_m, low), select(own_m, other_m, low), ci, cj);
+        let geo = ContactGeometry(n, overlap, u, 0.5 * dot(wi + wj, n) * dt, pi.w * pj.w / (pi.w + pj.w), mass);
+        let law = law_at((ci & MATERIAL_BITS) * nm + (cj & MATERIAL_BITS));
         let row = history_row(k);
         var before = vec3<real>(0.0);
         if (FRICTION) {
@@ -158,7 +177,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         var moment = vec3<real>(0.0);
         var rolling_energy: real = 0.0;
         if (ROLLING && law.rolling_friction > 0.0) {
-            let r = rolling_resistance(history[row + 1u].xyz, n, geo.twist, (spin[j].xyz - spin[i].xyz) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+            let r = rolling_resistance(history[row + 1u].xyz, n, geo.twist, (wj - wi) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
             history[row + 1u] = vec4<real>(r.moment, 0.0);
             moment = r.moment;
             rolling_energy = r.strain_energy;
@@ -166,7 +185,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (RECORD_PAIRS) {
             record[k] = vec4<real>(out.force_on_j, select(real(0.0), real(1.0), out.sliding));
         }
-        if (me == j) {
+        if (!low) {
             f = f + out.force_on_j;
             if (FRICTION) {
                 t = t + cross(-n * arm_j, out.force_on_j) + moment;
@@ -179,8 +198,8 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + 0.5 * (out.strain_energy + rolling_energy));
     }
-    let p = pos[me];
-    let mat = material[me] & MATERIAL_BITS;
+    let p = own_p;
+    let mat = own_c & MATERIAL_BITS;
     let time = real(status.step) * dt;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
         let pose = wall_pose(wall_at(w), time);

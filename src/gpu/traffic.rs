@@ -58,8 +58,9 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // The contact search of one sphere: its own position (hi, lo), 27 cell ranges, then for every candidate its
     // index in `sorted` and its position (hi, lo).
     let visit = n * (2 * v + 27 * 8) + cand * (4 + 2 * v);
-    // forces, per entry: partners, then pos, pos_lo, vel, spin, props and material of both bodies, and the law.
-    let per_entry = 4 + 2 * (5 * v + 4) + 2 * v;
+    // forces, per entry: the partner's id, its pos, pos_lo, vel, spin, props and material, and the law (the
+    // sphere's own state is read once, below).
+    let per_entry = 4 + (5 * v + 4) + 2 * v;
     // A history row read and written.
     let history = if f.friction {
         2 * v * f.history_rows()
@@ -96,11 +97,11 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
                     0
                 },
         ),
-        // Per sphere: its offsets and own position (hi, lo); per wall: the wall and its motion
-        // (`layout::WALL_ROWS` rows), its law (2 rows), the sphere's props; written: force, torque, diag.
+        // Per sphere: its offsets and own pos, pos_lo, vel, spin, props and material; per wall: the wall and its
+        // motion (`layout::WALL_ROWS` rows), its law (2 rows), the sphere's props; written: force, torque, diag.
         k(
             "forces",
-            n * (8 + 2 * v)
+            n * (8 + 5 * v + 4)
                 + e * (per_entry + history / 2)
                 + n * w * ((super::layout::WALL_ROWS as u64 + 3) * v + history / 2),
             e * history / 2 + n * w * history / 2 + 3 * v * n,
