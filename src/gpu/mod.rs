@@ -1458,12 +1458,16 @@ impl GpuEngine {
             if status.overflow == 0 {
                 return Ok(());
             }
-            let (frozen, target) = (status.step as u64, self.step);
-            if frozen > target {
+            // The device counts steps in a u32: how far it stopped behind the host, modulo 2^32.
+            let target = self.step;
+            let behind = (target as u32).wrapping_sub(status.step) as u64;
+            if behind > target {
                 return Err(GpuError::Readback(format!(
-                    "the device froze at step {frozen}, after the host's step {target}"
+                    "the device froze at step {}, after the host's step {target}",
+                    status.step
                 )));
             }
+            let frozen = target - behind;
             let needed =
                 (status.max_contacts as u64 * 3 / 2 + 1024).max(2 * self.params.capacity as u64);
             let row = self.features.precision.row();
