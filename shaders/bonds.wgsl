@@ -22,7 +22,8 @@
 @group(0) @binding(10) var<storage, read_write> torque: array<vec4<real>>;
 // Per sphere: x = intact entries, y = broken entries, z = half the energy of its intact bonds.
 @group(0) @binding(11) var<storage, read_write> bond_diag: array<vec4<real>>;
-@group(0) @binding(12) var<storage, read> status: StatusView;
+// A contact bond that breaks asks for the lists to be rebuilt next step (its pair may be a contact from then on).
+@group(0) @binding(12) var<storage, read_write> status: Status;
 
 // Twin of the Rust `carry` in `physics::bond`: into the plane normal to n, magnitude kept.
 fn bond_carry(v: vec3<real>, n: vec3<real>) -> vec3<real> {
@@ -92,7 +93,7 @@ fn contact_bond(a: vec4<real>, shear_before: vec3<real>, normal_before: real, n:
 @compute @workgroup_size(64)
 fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
     let me = thread_index(gid);
-    if (me >= params.n || status.overflow != 0u) {
+    if (me >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
     }
     let dt = time_step();
@@ -126,6 +127,9 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
             o = parallel_bond(bond_laws[2u * k], bond_laws[2u * k + 1u], s0.xyz, s0.w, s1.xyz, pi_.w, pj.w, n, u, spin[j].xyz - spin[i].xyz, dt);
         }
         if (o.broken) {
+            if ((entry & CONTACT_BOND) != 0u) {
+                atomicStore(&status.rebuild_at, atomicLoad(&status.step) + 1u);
+            }
             bond_state[2u * k] = vec4<real>(0.0);
             bond_state[2u * k + 1u] = vec4<real>(0.0);
             d.y = d.y + 1.0;

@@ -1,8 +1,12 @@
-// Stage `contacts`: per-sphere contact lists of variable length (count, prefix sum, fill), each sorted by partner
-// id, with the tangential history carried over from the previous step's list by partner id. A list that would
-// exceed the capacity raises the overflow flag and writes nothing; the device then stays frozen until the host has
-// grown the lists and redone the steps from the one that overflowed (`shared/status.wgsl`).
-// Rust: `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
+// Stage `contacts`: per-sphere Verlet lists of variable length (count, prefix sum, fill): every pair closer than
+// r_i + r_j + skin, each list sorted by partner id, the tangential history carried over from the previous list by
+// partner id. `contacts_check` opens each step: when some sphere has moved more than half the skin (less a
+// rounding margin) since the last build, this step builds (`status.rebuild_at`) new lists beside the lists in use
+// (`old_*`: the ones `forces` reads), carrying their history, and `contacts_commit` copies them over; otherwise
+// every kernel of the build returns at once. `forces` skips the entries not touching, so results do not depend on
+// when the lists were built. A list that would exceed the capacity raises the overflow flag and writes nothing; the device
+// then stays frozen until the host has grown the lists and redone the steps from the one that overflowed
+// (`shared/status.wgsl`). Rust: `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/grid.wgsl
@@ -11,13 +15,14 @@
 @group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
 @group(0) @binding(2) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read> sorted: array<u32>;
-// n + 1 entries: counts, scanned in place into offsets (entry n = total).
+// The lists being built. n + 1 entries: counts, scanned in place into offsets (entry n = total).
 @group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
 @group(0) @binding(5) var<storage, read_write> partners: array<u32>;
 @group(0) @binding(6) var<storage, read_write> history: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read> old_offsets: array<u32>;
-@group(0) @binding(8) var<storage, read> old_partners: array<u32>;
-@group(0) @binding(9) var<storage, read> old_history: array<vec4<real>>;
+// The lists in use, which a build replaces (`contacts_commit`).
+@group(0) @binding(7) var<storage, read_write> old_offsets: array<u32>;
+@group(0) @binding(8) var<storage, read_write> old_partners: array<u32>;
+@group(0) @binding(9) var<storage, read_write> old_history: array<vec4<real>>;
 @group(0) @binding(10) var<storage, read_write> status: Status;
 @group(0) @binding(11) var<storage, read> pos_lo: array<vec4<real>>;
 // With CLUMPS: each sphere's clump (0xffffffff: none); members of one clump never touch. Else a stand-in.
@@ -27,6 +32,8 @@
 @group(0) @binding(13) var<storage, read> bond_offsets: array<u32>;
 @group(0) @binding(14) var<storage, read> bond_partners: array<u32>;
 @group(0) @binding(15) var<storage, read> bond_state: array<vec4<real>>;
+// Each sphere's position (hi part) at the last build.
+@group(0) @binding(16) var<storage, read_write> built: array<vec4<real>>;
 
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
 // stand-ins (Rust `gpu::Features`).
@@ -47,20 +54,26 @@ fn glued(i: u32, j: u32) -> bool {
     return false;
 }
 
-fn touching(i: u32, j: u32) -> bool {
+// Whether j belongs in the list of i (own position `a`, low part `a_lo`): closer than r_i + r_j + skin, the
+// separation taken from the lower id to the higher, as `forces` takes it, so that with no skin a pair is listed
+// exactly when `forces` finds it touching.
+fn listed(i: u32, a: vec4<real>, a_lo: vec3<real>, j: u32) -> bool {
     if (CLUMPS && clump_of[i] != 0xffffffffu && clump_of[i] == clump_of[j]) {
         return false;
     }
-    let a = pos[i];
     let b = pos[j];
-    let d = separation(a.xyz, pos_lo[i].xyz, b.xyz, pos_lo[j].xyz);
-    let reach = a.w + b.w;
+    let b_lo = pos_lo[j].xyz;
+    let low = i < j;
+    let d = separation(select(b.xyz, a.xyz, low), select(b_lo, a_lo, low), select(a.xyz, b.xyz, low), select(a_lo, b_lo, low));
+    let reach = select(b.w, a.w, low) + select(a.w, b.w, low) + real(params.skin);
     return dot(d, d) < reach * reach && !(CONTACT_BONDS && glued(i, j));
 }
 
 // Visits the partners of sphere i cell by cell; writes them from `write_at` when `write` is set.
 fn visit(i: u32, write: bool, write_at: u32) -> u32 {
-    let c = vec3<i32>(cell_coords(pos[i].xyz));
+    let own = pos[i];
+    let own_lo = pos_lo[i].xyz;
+    let c = vec3<i32>(cell_coords(own.xyz));
     let dims = vec3<i32>(params.grid_dims.xyz);
     var count = 0u;
     // Periodic axes wrap (a period of one or two cells is visited once per distinct cell).
@@ -83,7 +96,7 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
                 let cell = cell_linear(vec3<u32>(q));
                 for (var k = cell_start[cell]; k < cell_start[cell + 1u]; k = k + 1u) {
                     let j = sorted[k];
-                    if (j != i && touching(i, j)) {
+                    if (j != i && listed(i, own, own_lo, j)) {
                         if (write) {
                             partners[write_at + count] = j;
                         }
@@ -96,10 +109,38 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
     return count;
 }
 
+fn largest(v: vec3<real>) -> real {
+    let a = abs(v);
+    return max(a.x, max(a.y, a.z));
+}
+
+// Whether this step rebuilds the lists: some sphere has moved more than half the skin since the last build, less
+// what rounding could hide (the low parts of the positions, which are not compared, and the pairs' distances, which
+// carry the error of the cell's size). A periodic wrap moves a sphere by a period: a rebuild. No skin: every step.
+@compute @workgroup_size(64)
+fn contacts_check(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = thread_index(gid);
+    if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
+        return;
+    }
+    let p = pos[i].xyz;
+    let b = built[i].xyz;
+    let d = p - b;
+    let slack = 2.4e-7 * (largest(p) + largest(b) + real(1.0 / params.grid_origin.w));
+    let half = 0.5 * real(params.skin) - slack;
+    if (half <= 0.0 || !(dot(d, d) < half * half)) {
+        atomicStore(&status.rebuild_at, atomicLoad(&status.step));
+    }
+}
+
+fn building() -> bool {
+    return atomicLoad(&status.rebuild_at) == atomicLoad(&status.step);
+}
+
 @compute @workgroup_size(64)
 fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (atomicLoad(&status.overflow) != 0u) {
+    if (atomicLoad(&status.overflow) != 0u || !building()) {
         return;
     }
     if (i == 0u) {
@@ -114,7 +155,7 @@ fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (atomicLoad(&status.overflow) != 0u) {
+    if (atomicLoad(&status.overflow) != 0u || !building()) {
         return;
     }
     let total = offsets[params.n];
@@ -127,6 +168,9 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
             atomicStore(&status.overflow, 1u);
         }
         return;
+    }
+    if (i == 0u) {
+        atomicAdd(&status.rebuilds, 1u);
     }
     if (i >= params.n) {
         return;
@@ -146,6 +190,7 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         partners[b] = v;
     }
+    built[i] = pos[i];
     if (!HISTORY) {
         return;
     }
@@ -180,6 +225,33 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
                 h = old_history[lo];
             }
             history[k] = h;
+        }
+    }
+}
+
+// The lists built replace the lists in use (after every fill has read the old ones' history).
+@compute @workgroup_size(64)
+fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = thread_index(gid);
+    if (atomicLoad(&status.overflow) != 0u || !building()) {
+        return;
+    }
+    if (i == 0u) {
+        old_offsets[params.n] = offsets[params.n];
+    }
+    if (i >= params.n) {
+        return;
+    }
+    old_offsets[i] = offsets[i];
+    for (var k = offsets[i]; k < offsets[i + 1u]; k = k + 1u) {
+        old_partners[k] = partners[k];
+        if (HISTORY) {
+            if (ROLLING) {
+                old_history[2u * k] = history[2u * k];
+                old_history[2u * k + 1u] = history[2u * k + 1u];
+            } else {
+                old_history[k] = history[k];
+            }
         }
     }
 }

@@ -15,6 +15,18 @@
 // The scene's tables as vec4 rows (one buffer, so that the stage fits 16 storage bindings): n_materials^2 sphere
 // laws then n_materials * n_walls wall laws (2 rows each, Rust `GpuLaw`), then the walls (`shared/wall.wgsl`).
 @group(0) @binding(6) var<storage, read> tables: array<vec4<real>>;
+// The first rows of the tables (the laws and the walls of most scenes), which every thread reads, loaded once per
+// workgroup.
+const TILE_ROWS: u32 = 128u;
+var<workgroup> table_tile: array<vec4<real>, TILE_ROWS>;
+
+// Row k of the tables (`shared/wall.wgsl`): from the workgroup's copy where it holds it.
+fn table_row(k: u32) -> vec4<real> {
+    if (k < TILE_ROWS) {
+        return table_tile[k];
+    }
+    return tables[k];
+}
 // Per-contact forces, kept by the recording variant (Rust `GpuEngine::contacts`): with RECORD_PAIRS, one row per
 // list entry (xyz = force on the partner with the higher id, w = 1 when sliding); with RECORD_WALLS, after them,
 // one row per sphere and wall (xyz = force on the sphere, w = 0 no contact, 1 sticking, 2 sliding).
@@ -26,7 +38,8 @@
 @group(0) @binding(11) var<storage, read_write> wall_history: array<vec4<real>>;
 @group(0) @binding(12) var<storage, read_write> force: array<vec4<real>>;
 @group(0) @binding(13) var<storage, read_write> torque: array<vec4<real>>;
-// x = contacts, y = largest overlap, z = largest normal force, w = strain energy share.
+// x = contacts (each wall or mesh contact counted 1 + 1/256, so that the fraction counts them: Rust
+// `GpuEngine::observe`), y = largest overlap, z = largest normal force, w = strain energy share.
 @group(0) @binding(14) var<storage, read_write> diag: array<vec4<real>>;
 @group(0) @binding(15) var<storage, read> status: StatusView;
 // Low parts of the positions (see `separation`).
@@ -52,6 +65,8 @@ fn wall_record_base() -> u32 {
 }
 
 const FIXED: u32 = 0x80000000u;
+// What a wall or mesh contact adds to `diag.x` (exact in f32 up to 65,535 contacts of a sphere).
+const BOUNDARY_CONTACT = 1.00390625;
 // The material index bits (the top two flag fixed spheres and clump members).
 const MATERIAL_BITS: u32 = 0x3fffffffu;
 
@@ -116,7 +131,12 @@ fn plane_contact(me: u32, n: vec3<real>, overlap: real, pose: WallPose, law: Law
 //! include shared/mesh.wgsl
 
 @compute @workgroup_size(64)
-fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let tile = min(arrayLength(&tables), TILE_ROWS);
+    for (var r = lid; r < tile; r = r + 64u) {
+        table_tile[r] = tables[r];
+    }
+    workgroupBarrier();
     let me = thread_index(gid);
     if (me >= params.n || status.overflow != 0u) {
         return;
@@ -137,24 +157,40 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let other = partners[k];
         let other_p = pos[other];
         let other_lo = pos_lo[other].xyz;
-        let other_v = vel[other].xyz;
-        let other_w = spin[other].xyz;
-        let other_m = props[other].z;
-        let other_c = material[other];
         // Body i is the lower id (`low`: this sphere), j the higher.
         let low = me < other;
         let pi = select(other_p, own_p, low);
         let pj = select(own_p, other_p, low);
+        let dv = separation(pi.xyz, select(other_lo, own_lo, low), pj.xyz, select(own_lo, other_lo, low));
+        let reach = pi.w + pj.w;
+        let row = history_row(k);
+        // A list entry within the skin but not touching (`contacts.wgsl` lists the same test with the skin added):
+        // no force, and a history that starts again from zero should they touch.
+        if (!(dot(dv, dv) < reach * reach)) {
+            if (FRICTION) {
+                history[row] = vec4<real>(0.0);
+            }
+            if (ROLLING) {
+                history[row + 1u] = vec4<real>(0.0);
+            }
+            if (RECORD_PAIRS) {
+                record[k] = vec4<real>(0.0, 0.0, 0.0, -1.0);
+            }
+            continue;
+        }
+        let other_v = vel[other].xyz;
+        let other_w = spin[other].xyz;
+        let other_m = props[other].z;
+        let other_c = material[other];
         let vi = select(other_v, own_v, low);
         let vj = select(own_v, other_v, low);
         let wi = select(other_w, own_w, low);
         let wj = select(own_w, other_w, low);
         let ci = select(other_c, own_c, low);
         let cj = select(own_c, other_c, low);
-        let dv = separation(pi.xyz, select(other_lo, own_lo, low), pj.xyz, select(own_lo, other_lo, low));
         let dist = length(dv);
         let n = dv / dist;
-        let overlap = pi.w + pj.w - dist;
+        let overlap = reach - dist;
         let arm_i = pi.w - 0.5 * overlap;
         let arm_j = pj.w - 0.5 * overlap;
         var u = relative_velocity(vi, wi, vj, wj, n, arm_i, arm_j);
@@ -165,7 +201,6 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let mass = effective_mass(select(other_m, own_m, low), select(own_m, other_m, low), ci, cj);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(wi + wj, n) * dt, pi.w * pj.w / (pi.w + pj.w), mass);
         let law = law_at((ci & MATERIAL_BITS) * nm + (cj & MATERIAL_BITS));
-        let row = history_row(k);
         var before = vec3<real>(0.0);
         if (FRICTION) {
             before = history[row].xyz;
@@ -205,7 +240,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         let pose = wall_pose(wall_at(w), time);
         let n = pose.normal;
         // r - (x - point).n with x = hi + lo: the large parts cancel exactly near contact, then lo corrects.
-        let overlap = (p.w - dot(p.xyz - pose.point, n)) - dot(pos_lo[me].xyz, n);
+        let overlap = (p.w - dot(p.xyz - pose.point, n)) - dot(own_lo, n);
         let slot = me * params.n_walls + w;
         let row = history_row(slot);
         if (overlap <= 0.0) {
@@ -242,13 +277,13 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         f = f + out.force;
         t = t + out.torque;
-        d = vec4<real>(d.x + 1.0, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.energy);
+        d = vec4<real>(d.x + BOUNDARY_CONTACT, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.energy);
     }
     if (MESHES) {
         let m = mesh_contacts(me, time, dt);
         f = f + m.force;
         t = t + m.torque;
-        d = vec4<real>(d.x + m.diag.x, max(d.y, m.diag.y), max(d.z, m.diag.z), d.w + m.diag.w);
+        d = vec4<real>(d.x + m.diag.x * BOUNDARY_CONTACT, max(d.y, m.diag.y), max(d.z, m.diag.z), d.w + m.diag.w);
     }
     force[me] = vec4<real>(f, 0.0);
     torque[me] = vec4<real>(t, 0.0);

@@ -5,7 +5,8 @@
 // Twin of Rust `gpu::layout::GpuScanParams`.
 struct ScanParams {
     count: u32,
-    // 1: the lists' scan, which a frozen device skips (`shared/status.wgsl`).
+    // 1: a scan of the list build (the cells' or the lists'), which runs only at the steps that rebuild the lists
+    // and not on a frozen device (`shared/status.wgsl`).
     gated: u32,
     _pad1: u32,
     _pad2: u32,
@@ -27,7 +28,7 @@ fn scan_blocks(
     let block = wid.x + wid.y * groups.x;
     let i = block * 256u + lid.x;
     // Loads and stores skipped, not returned from: the barriers below stay in uniform control flow.
-    let open = sp.gated == 0u || status.overflow == 0u;
+    let open = sp.gated == 0u || (status.overflow == 0u && status.rebuild_at == status.step);
     let live = i < sp.count && open;
     var v = 0u;
     if (live) {
@@ -60,7 +61,7 @@ fn scan_add(
 ) {
     let block = wid.x + wid.y * groups.x;
     let i = block * 256u + lid.x;
-    if (i < sp.count && (sp.gated == 0u || status.overflow == 0u)) {
+    if (i < sp.count && (sp.gated == 0u || (status.overflow == 0u && status.rebuild_at == status.step))) {
         data[i] = data[i] + block_sums[block];
     }
 }

@@ -12,6 +12,11 @@
 @group(0) @binding(2) var<storage, read> pos_lo: array<vec4<real>>;
 @group(0) @binding(3) var<storage, read> material: array<u32>;
 @group(0) @binding(4) var<storage, read_write> tables: array<vec4<real>>;
+
+// Row k of the tables (`shared/wall.wgsl`).
+fn table_row(k: u32) -> vec4<real> {
+    return tables[k];
+}
 // The forces stage's wall rows (after the pair rows when PAIR_ROWS): xyz = force on the sphere, w > 0 in contact.
 @group(0) @binding(5) var<storage, read> record: array<vec4<real>>;
 // Per servo wall, Rust `gpu::layout::servo_rows` (SERVO_ROWS rows): 0: wall, target stress, gain, max velocity;

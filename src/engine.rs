@@ -216,7 +216,11 @@ pub trait Engine {
         0
     }
     /// Device traffic of the current step (after `step_one`), per kernel, and its floor (GPU only).
-    fn traffic(&mut self) -> Option<(Vec<crate::gpu::traffic::KernelTraffic>, u64)> {
+    /// `builds_per_step`: the share of steps that build the neighbour lists, over the steps measured.
+    fn traffic(
+        &mut self,
+        _builds_per_step: f64,
+    ) -> Option<(Vec<crate::gpu::traffic::KernelTraffic>, u64)> {
         None
     }
     /// GPU time per kernel [ns per step] over the next `steps` steps, from timestamp queries (GPU adapters that

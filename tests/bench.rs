@@ -53,10 +53,14 @@ fn bench_scene_follows_the_definition() {
             .all(|(a, b)| a.position == b.position && a.radius == b.radius)
     );
     assert_eq!(file.dt, built.dt);
+    // The standard scene's Verlet skin is 0.1 d; `--skin` replaces it, and a negative one is refused by name.
+    assert!((built.skin - 1.0e-4).abs() < 1e-15);
+    let err = bench::run(1000, false, 0, 1, 1, bench::Model::Full, Some(-1.0)).unwrap_err();
+    assert!(err.contains("--skin -1"), "{err}");
 }
 
 /// `wgdem bench`'s GPU time per kernel: on an adapter with timestamp queries every kernel of a step is timed (the
-/// ten the standard scene dispatches, in order, each above zero, their sum below the wall-clock time the profiled
+/// thirteen the standard scene dispatches, in order, each above zero, their sum below the wall-clock time the profiled
 /// steps took), and a profiled step — each kernel in a compute pass of its own — computes exactly what an
 /// unprofiled one does (positions equal to the bit after 30 steps). Without timestamps there are no times.
 #[test]
@@ -106,13 +110,16 @@ fn gpu_time_per_kernel_from_timestamps() {
         assert_eq!(
             names,
             [
+                "contacts_check",
                 "hash_count",
+                "hash_copy",
                 "scan (cells)",
                 "hash_scatter",
                 "hash_sort_cells",
                 "contacts_count",
                 "scan (lists)",
                 "contacts_fill",
+                "contacts_commit",
                 "forces",
                 "integrate_velocities",
                 "advance_positions"

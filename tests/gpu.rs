@@ -77,7 +77,7 @@ fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> 
 }
 
 /// Hash (cell of each sphere, cell starts, sorted order) equals its CPU twin exactly; each sphere's contact list
-/// equals the reference broad phase as a set, on packings with size ratios 1:1, 1:10 and 1:50. Pairs within f32 rounding
+/// equals the reference broad phase (pairs within r_i + r_j + skin) as a set, on packings with size ratios 1:1, 1:10 and 1:50. Pairs within f32 rounding
 /// of touching (|gap| < 1e-6 of the reach) may differ and are counted.
 #[test]
 fn stage_twins_match_exactly() {
@@ -114,7 +114,10 @@ fn stage_twins_match_exactly() {
                 .iter()
                 .map(|s| (s.radius as f32) as f64)
                 .collect();
-            let twin = wgdem::gpu::contacts::twin(&positions, &radii);
+            // The lists hold the pairs within the Verlet skin too.
+            let skin = gpu.params().skin as f64;
+            assert!(skin > 0.0, "the scene's default skin");
+            let twin = wgdem::gpu::contacts::twin(&positions, &radii, skin);
             let mut borderline = 0;
             let mut total = 0;
             for i in 0..positions.len() {
@@ -130,7 +133,7 @@ fn stage_twins_match_exactly() {
                         .filter(|j| !twin[i].contains(j))
                         .chain(twin[i].iter().filter(|j| !gpu_list.contains(j)))
                     {
-                        let reach = radii[i] + radii[*j as usize];
+                        let reach = radii[i] + radii[*j as usize] + skin;
                         let gap = (positions[i] - positions[*j as usize]).norm() - reach;
                         assert!(
                             gap.abs() < 1e-6 * reach,
@@ -693,6 +696,98 @@ formats = []
         );
         assert!(walls_a == walls_b, "the servo wall moved while frozen");
         assert!(a == b, "the redone run differs");
+    }
+}
+
+/// The Verlet skin changes when the lists are built, never the result: with the scene's skin (0.1 d) the lists are
+/// built at a few steps and reused at the others, and every sphere ends bitwise where it ends with no skin (lists
+/// built every step) — because a list holds every pair that may touch before the next build, `forces` skips the
+/// entries not touching (their history zeroed) and a list is sorted by partner whatever the step it was built at.
+/// Two scenes: 1,000 spheres of the benchmark bed settling for 1,200 steps with friction and rolling resistance
+/// (contacts made and lost within a list's life), and the shaken lattice held by contact bonds that break (each
+/// break asks for a build, since a glued pair is not listed).
+#[test]
+fn the_skin_changes_when_lists_are_built_never_the_results() {
+    let bed = wgdem::cli::bench::scene_text(wgdem::cli::bench::lattice_for(1000), 1200).replace(
+        "friction = 0.5\n",
+        "friction = 0.5\nrolling_friction = 0.1\n",
+    );
+    let lattice = r#"
+[simulation]
+steps = 400
+dt = 2.0e-7
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "rock"
+density = 2600.0
+model = "linear"
+kn = 1.0e4
+ks = 4.0e3
+friction = 0.5
+
+[[particles.lattice]]
+origin = [0.0, 0.0, 0.0]
+counts = [5, 5, 5]
+spacing = 2.0e-3
+radius = 1.0e-3
+material = "rock"
+velocity = [0.0, 0.0, 0.0]
+
+[[bonds]]
+gap = 1.0e-6
+kind = "contact"
+tensile_strength = 3.0e-3
+shear_strength = 3.0e-3
+
+[output]
+every = 100000
+formats = []
+"#;
+    let (_a, bed) = common::scene_text(&bed);
+    let (_b, mut lattice) = common::scene_text(lattice);
+    let mut rng = wgdem::scene::generate::Stream::new(5);
+    for s in &mut lattice.spheres {
+        s.velocity = Vec3::from_fn(|_, _| 0.5 * (2.0 * rng.next_f64() - 1.0));
+    }
+    assert!(bed.has_rolling_resistance() && bed.skin > 0.0 && lattice.skin > 0.0);
+    for kind in gpu_kinds() {
+        for (name, scene) in [("bed", &bed), ("lattice", &lattice)] {
+            let run = |skin: f64| {
+                let mut s = scene.clone();
+                s.skin = skin;
+                let mut e = GpuEngine::new(&s, context(kind)).unwrap();
+                for _ in 0..s.steps {
+                    Engine::step_one(&mut e).unwrap();
+                    Engine::step_two(&mut e);
+                }
+                Engine::step_one(&mut e).unwrap();
+                let o = e.observe(true).unwrap();
+                let builds = Engine::neighbour_builds(&e);
+                (o.spheres, o.stats.contacts, o.stats.broken_bonds, builds)
+            };
+            let (a, contacts, broken, builds) = run(scene.skin);
+            let (b, contacts_b, broken_b, builds_b) = run(0.0);
+            eprintln!(
+                "{kind:?} {name}: {contacts} contacts, {broken} bonds broken; lists built {builds} times with the \
+                 skin, {builds_b} without, in {} steps",
+                scene.steps + 1
+            );
+            assert_eq!(builds_b, scene.steps + 1, "no skin: a build every step");
+            assert!(
+                builds * 4 < scene.steps,
+                "the skin spares most builds: {builds}"
+            );
+            assert!(contacts > 100 && contacts == contacts_b);
+            assert_eq!(broken, broken_b);
+            if name == "lattice" {
+                assert!(broken > 10, "contact bonds broke: {broken}");
+            }
+            assert!(
+                a == b,
+                "{name}: the run with the skin differs from the run without"
+            );
+        }
     }
 }
 

@@ -103,7 +103,10 @@ fn contact_lists_across_faces_equal_brute_force() {
         );
         assert!(across > 20, "pairs across faces: {across}");
         assert_eq!(pairs, brute, "periodic {axes}");
-        // The GPU's lists (hash, sort, search with wrapped cells) as sets.
+        // The GPU's lists (hash, sort, search with wrapped cells) as sets: the pairs within the skin too.
+        let inflated: Vec<f64> = r.iter().map(|x| x + 0.5 * scene.skin).collect();
+        let brute_skin = brute_force_pairs_in(&p, &inflated, Some(&cell));
+        assert!(scene.skin > 0.0 && brute_skin.len() > brute.len());
         for kind in common::gpu_kinds() {
             let common::Kind::Gpu(b) = kind else { continue };
             let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
@@ -119,7 +122,7 @@ fn contact_lists_across_faces_equal_brute_force() {
                 }
             }
             got.sort_unstable();
-            assert_eq!(got, brute, "{kind:?} periodic {axes}");
+            assert_eq!(got, brute_skin, "{kind:?} periodic {axes}");
         }
     }
 }

@@ -36,7 +36,8 @@ struct Params {
     n_meshes: u32,
     wall_rows: u32,
     mesh_rows: u32,
-    _pad0: u32,
+    // The Verlet skin [m] (`contacts.wgsl`); 0 rebuilds the lists every step.
+    skin: f32,
     // A deforming periodic cell (Rust `GpuParams`, rewritten each step): strain rate, centre (hi + lo), and the
     // factor minus 1 this step stretches positions by about the centre.
     strain_rate: vec4<f32>,

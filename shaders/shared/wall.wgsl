@@ -1,6 +1,6 @@
 // Walls as the stages read them from the tables buffer: the plane at t = 0, its prescribed motion and a servo's
 // velocity, and where that puts the wall at a time. Twin of Rust `physics::motion`; rows written by
-// `gpu::layout::wall_rows`. The including stage declares `tables` and `params`.
+// `gpu::layout::wall_rows`. The including stage declares `params` and `table_row(k)`, row k of the tables.
 // A wall as Rust `gpu::layout::wall_rows` writes it: the plane at t = 0 and its motion (`physics::motion`).
 struct Wall {
     // xyz = a point of the plane at t = 0, w = ramp time.
@@ -68,7 +68,7 @@ fn wall_pose(w: Wall, time: real) -> WallPose {
 
 fn wall_at(w: u32) -> Wall {
     let base = wall_base(w);
-    return Wall(tables[base], tables[base + 1u], tables[base + 2u], tables[base + 3u], tables[base + 4u], tables[base + 5u]);
+    return Wall(table_row(base), table_row(base + 1u), table_row(base + 2u), table_row(base + 3u), table_row(base + 4u), table_row(base + 5u));
 }
 
 // The first row of wall w in `tables` (after the sphere, wall and mesh laws, 2 rows each).
@@ -77,7 +77,7 @@ fn wall_base(w: u32) -> u32 {
 }
 
 fn law_at(k: u32) -> Law {
-    let a = tables[2u * k];
-    let b = tables[2u * k + 1u];
+    let a = table_row(2u * k);
+    let b = table_row(2u * k + 1u);
     return Law(a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w);
 }

@@ -19,12 +19,14 @@ pub struct BenchResult {
     pub settle_steps: u64,
     pub timed_steps: u64,
     pub repeats: usize,
+    /// The Verlet skin of the neighbour lists [m] (the scene's 0.1 d unless `--skin` says otherwise).
+    pub skin: f64,
     /// Median over the repeats, and every repeat.
     pub particle_steps_per_s: f64,
     pub repeat_rates: Vec<f64>,
     /// Sphere–sphere plus sphere–wall contacts per sphere, counted twice per sphere pair (coordination).
     pub contacts_per_sphere: f64,
-    /// Neighbour-list rebuilds during the timed steps (CPU; the GPU rebuilds its lists every step).
+    /// Neighbour-list rebuilds during the timed steps (all repeats).
     pub neighbour_rebuilds: u64,
     pub memory_bytes_per_sphere: f64,
     /// GPU only: compute dispatches per step.
@@ -195,7 +197,7 @@ fn median(v: &[f64]) -> f64 {
     if s.is_empty() { 0.0 } else { s[s.len() / 2] }
 }
 
-/// Settle, warm up, then time `repeats` runs of `steps` steps.
+/// Settle, warm up, then time `repeats` runs of `steps` steps; `skin` replaces the scene's Verlet skin.
 pub fn run(
     n: usize,
     gpu: bool,
@@ -203,8 +205,9 @@ pub fn run(
     steps: u64,
     repeats: usize,
     model: Model,
+    skin: Option<f64>,
 ) -> Result<BenchResult, String> {
-    let scene = match model {
+    let mut scene = match model {
         Model::Full => scene(n)?,
         Model::Discs => scene::parse(
             &disc_scene_text(n, 1),
@@ -213,6 +216,12 @@ pub fn run(
         .map_err(|e| e.to_string())?,
         _ => frictionless_scene(n)?,
     };
+    if let Some(k) = skin {
+        if !(k.is_finite() && k >= 0.0) {
+            return Err(format!("--skin {k}: must be a length of at least 0 m"));
+        }
+        scene.skin = k;
+    }
     let general = model == Model::FrictionlessUnspecialised;
     let n = scene.spheres.len();
     let threads = rayon::current_num_threads();
@@ -261,6 +270,8 @@ pub fn run(
         engine.step_two();
         rates.push(n as f64 * (steps + 1) as f64 / t.elapsed().as_secs_f64());
     }
+    let rebuilds = engine.neighbour_builds() - rebuilds_before;
+    let builds_per_step = rebuilds as f64 / (repeats.max(1) as u64 * (steps + 1)) as f64;
     let coordination = before
         .spheres
         .iter()
@@ -281,7 +292,7 @@ pub fn run(
     let mut traffic = (None, None, Vec::new());
     if gpu {
         engine.step_one().map_err(|e| e.to_string())?;
-        if let Some((kernels, floor)) = engine.traffic() {
+        if let Some((kernels, floor)) = engine.traffic(builds_per_step) {
             let per = |b: u64| b as f64 / n as f64;
             let total: u64 = kernels.iter().map(|k| k.read + k.write).sum();
             traffic = (
@@ -302,10 +313,11 @@ pub fn run(
         settle_steps: settle,
         timed_steps: steps,
         repeats: repeats.max(1),
+        skin: scene.skin,
         particle_steps_per_s: median(&rates),
         repeat_rates: rates,
         contacts_per_sphere: coordination,
-        neighbour_rebuilds: engine.neighbour_builds() - rebuilds_before,
+        neighbour_rebuilds: rebuilds,
         memory_bytes_per_sphere: memory,
         dispatches_per_step: dispatches,
         bytes_per_particle_step: traffic.0,
@@ -380,11 +392,11 @@ pub fn table(results: &[BenchResult]) -> String {
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
     let mut out = String::from(
-        "backend,model,n,threads,settle_steps,timed_steps,repeats,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step\n",
+        "backend,model,n,threads,settle_steps,timed_steps,repeats,skin,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step\n",
     );
     for r in results {
         out += &format!(
-            "\"{}\",{},{},{},{},{},{},{:e},{},{},{},{},{},{},\"{}\"\n",
+            "\"{}\",{},{},{},{},{},{},{:e},{:e},{},{},{},{},{},{},\"{}\"\n",
             r.backend,
             r.model,
             r.n,
@@ -392,6 +404,7 @@ pub fn csv(results: &[BenchResult]) -> String {
             r.settle_steps,
             r.timed_steps,
             r.repeats,
+            r.skin,
             r.particle_steps_per_s,
             r.contacts_per_sphere,
             r.neighbour_rebuilds,

@@ -133,6 +133,9 @@ enum Command {
         /// Also draw the scaling plot (time per particle-step against N, each backend and model) to this PNG.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// The neighbour lists' Verlet skin [m] instead of the scene's (0.1 d = 1e-4 m); 0 builds them every step.
+        #[arg(long)]
+        skin: Option<f64>,
     },
 }
 
@@ -265,6 +268,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             csv,
             model,
             plot,
+            skin,
         } => {
             if let Some(t) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -310,7 +314,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                 for &gpu in &gpus {
                     for &m in &models {
                         let s = steps.unwrap_or_else(|| bench::default_steps(size));
-                        results.push(bench::run(size, gpu, settle, s, repeats, m)?);
+                        results.push(bench::run(size, gpu, settle, s, repeats, m, skin)?);
                     }
                 }
             }

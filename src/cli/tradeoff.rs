@@ -25,7 +25,7 @@ pub struct TradeoffRow {
     pub axis: String,
     pub engine: String,
     pub dt_fraction: f64,
-    /// Verlet skin over the largest diameter (CPU; the GPU rebuilds its lists every step).
+    /// Verlet skin over the largest diameter (both engines keep Verlet lists; the sweep runs on the CPU).
     pub skin: f64,
     pub steps: u64,
     pub particle_steps_per_s: f64,

@@ -17,7 +17,7 @@ pub const SLOTS: [Slot; 13] = [
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
-    Slot::Read,
+    Slot::ReadWrite,
 ];
 pub const ENTRIES: [&str; 1] = ["bonds"];
 

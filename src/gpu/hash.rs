@@ -4,15 +4,17 @@ use super::GpuError;
 use super::kernel::{Slot, Stage};
 use super::layout::GpuParams;
 
-pub const SLOTS: [Slot; 6] = [
+/// params, pos, cell_of, cell_count, cell_start, sorted, status (see `shaders/hash.wgsl`).
+pub const SLOTS: [Slot; 7] = [
     Slot::Uniform,
     Slot::Read,
     Slot::ReadWrite,
     Slot::ReadWrite,
-    Slot::Read,
     Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::Read,
 ];
-pub const ENTRIES: [&str; 3] = ["hash_count", "hash_scatter", "hash_sort_cells"];
+pub const ENTRIES: [&str; 4] = ["hash_count", "hash_copy", "hash_scatter", "hash_sort_cells"];
 
 pub fn stage(
     device: &wgpu::Device,

@@ -39,7 +39,9 @@ pub struct GpuParams {
     pub n_meshes: u32,
     pub wall_rows: u32,
     pub mesh_rows: u32,
-    pub _pad0: u32,
+    /// The Verlet skin [m]: lists hold the pairs within r_i + r_j + skin and are rebuilt when a sphere has moved
+    /// more than about half of it (`shaders/contacts.wgsl`); 0 rebuilds them every step.
+    pub skin: f32,
     /// A deforming periodic cell: xyz = true strain rate [1/s]; its centre as hi + lo; xyz = the factor minus 1 by
     /// which this step's `advance_positions` stretches positions about the centre.
     pub strain_rate: [f32; 4],
@@ -61,8 +63,15 @@ pub struct GpuStatus {
     pub contacts: u32,
     /// The most entries any detection needed since the status was reset.
     pub max_contacts: u32,
+    /// The lists are rebuilt at the step whose `step` equals this (set by `contacts_check`, by `bonds` when a
+    /// contact bond breaks, and by the host); at other steps they are reused.
+    pub rebuild_at: u32,
+    /// List builds so far.
+    pub rebuilds: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuStatus>() == 16);
+const _: () = assert!(std::mem::size_of::<GpuStatus>() == 32);
 
 /// WGSL twin: `Law` in `shaders/shared/contact.wgsl` (a resolved `physics::PairLaw`).
 #[repr(C)]
@@ -361,7 +370,7 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("n_meshes", offset_of!(GpuParams, n_meshes)),
                 ("wall_rows", offset_of!(GpuParams, wall_rows)),
                 ("mesh_rows", offset_of!(GpuParams, mesh_rows)),
-                ("_pad0", offset_of!(GpuParams, _pad0)),
+                ("skin", offset_of!(GpuParams, skin)),
                 ("strain_rate", offset_of!(GpuParams, strain_rate)),
                 ("cell_centre", offset_of!(GpuParams, cell_centre)),
                 ("cell_centre_lo", offset_of!(GpuParams, cell_centre_lo)),
@@ -375,6 +384,10 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("overflow", offset_of!(GpuStatus, overflow)),
                 ("contacts", offset_of!(GpuStatus, contacts)),
                 ("max_contacts", offset_of!(GpuStatus, max_contacts)),
+                ("rebuild_at", offset_of!(GpuStatus, rebuild_at)),
+                ("rebuilds", offset_of!(GpuStatus, rebuilds)),
+                ("_pad0", offset_of!(GpuStatus, _pad0)),
+                ("_pad1", offset_of!(GpuStatus, _pad1)),
             ],
         ),
         (

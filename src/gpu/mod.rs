@@ -77,7 +77,8 @@ pub struct StageOutputs {
     pub partners: Vec<u32>,
 }
 
-/// One half of the double-buffered contact lists.
+/// Contact lists: the ones in use (`lists[IN_USE]`, which `forces` reads and a checkpoint holds) or the ones a build
+/// writes before `contacts_commit` copies them over (`lists[BUILDING]`).
 struct Lists {
     offsets: wgpu::Buffer,
     partners: wgpu::Buffer,
@@ -150,11 +151,15 @@ struct Stages {
 struct Groups {
     hash: wgpu::BindGroup,
     cell_scan: ScanPlan,
-    contacts: [wgpu::BindGroup; 2],
-    list_scan: [ScanPlan; 2],
-    forces: [wgpu::BindGroup; 2],
+    contacts: wgpu::BindGroup,
+    list_scan: ScanPlan,
+    forces: wgpu::BindGroup,
     integrate: wgpu::BindGroup,
 }
+
+/// The contact lists in use and the ones being built (`GpuEngine::lists`).
+const IN_USE: usize = 0;
+const BUILDING: usize = 1;
 
 /// The parallel bonds on the device (scenes with `[[bonds]]` only).
 struct Bonds {
@@ -220,7 +225,12 @@ pub struct GpuEngine {
     spheres: SphereBuffers,
     cell_count: wgpu::Buffer,
     cell_start: wgpu::Buffer,
+    /// `[IN_USE, BUILDING]`.
     lists: [Lists; 2],
+    /// Each sphere's position at the last list build (`shaders/contacts.wgsl`).
+    built: wgpu::Buffer,
+    /// List builds up to the last check (`status.rebuilds`).
+    builds: u64,
     wall_history: wgpu::Buffer,
     /// Laws and walls as `shaders/forces.wgsl` reads them.
     tables: wgpu::Buffer,
@@ -242,8 +252,6 @@ pub struct GpuEngine {
     periodic: Option<crate::scene::Periodic>,
     stages: Stages,
     groups: Groups,
-    /// The list half the next detection writes.
-    parity: usize,
     encoder: Option<wgpu::CommandEncoder>,
     pending: u64,
     step: u64,
@@ -261,6 +269,14 @@ pub struct GpuEngine {
     pub replays: u64,
     /// Set while steps are profiled (`stage_times`).
     profiler: Option<profile::Profiler>,
+}
+
+/// A sphere's contacts from its `diag.x` (`shaders/forces.wgsl`): (with spheres, with walls and meshes), each wall
+/// or mesh contact having added 1 + 1/256.
+fn contact_counts(x: f64) -> (f64, f64) {
+    let all = x.floor();
+    let boundary = ((x - all) * 256.0).round();
+    (all - boundary, boundary)
 }
 
 /// Bytes of the smallest buffer: one `vec4<f64>` row, so that an empty or stand-in buffer fills any binding.
@@ -402,7 +418,14 @@ impl GpuEngine {
                 }
             }
         }
-        let mut cell = (2.0 * r_max).max(extent.max() * 1e-6).max(1e-30) * (1.0 + 1e-6);
+        // The Verlet skin (none in a deforming cell, whose images shift every step: its lists are built every
+        // step); a cell holds a diameter and the skin, so the 27 cells around a sphere hold its list.
+        let skin = if scene.periodic.is_some_and(|p| p.deforms()) {
+            0.0
+        } else {
+            scene.skin
+        };
+        let mut cell = (2.0 * r_max + skin).max(extent.max() * 1e-6).max(1e-30) * (1.0 + 1e-6);
         let max_cells = (8 * n + 64).min(fits as usize - 1);
         let dims = loop {
             let d = [0, 1, 2].map(|c| {
@@ -474,7 +497,7 @@ impl GpuEngine {
             // The tables: the laws (2 rows each: sphere pairs, sphere-wall, sphere-mesh), the walls, the meshes.
             wall_rows: (2 * nm * (nm + nw + scene.meshes.len())) as u32,
             mesh_rows: (2 * nm * (nm + nw + scene.meshes.len()) + layout::WALL_ROWS * nw) as u32,
-            _pad0: 0,
+            skin: skin as f32,
             // Set each step for a deforming cell (`deform_params`).
             strain_rate: [0.0; 4],
             cell_centre: [0.0; 4],
@@ -566,6 +589,7 @@ impl GpuEngine {
             Self::lists(device, n, capacity, features),
             Self::lists(device, n, capacity, features),
         ];
+        let built = buffer(device, "built", rows.max(MIN_BUFFER));
         // Each sphere's mesh contacts (`shaders/shared/mesh.wgsl`), after its wall contacts.
         let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
         // Shear history exists only with friction; otherwise a one-row stand-in fills the binding.
@@ -641,6 +665,7 @@ impl GpuEngine {
                 &cell_count,
                 &cell_start,
                 &lists,
+                &built,
                 &status,
                 &wall_history,
                 &tables,
@@ -659,6 +684,8 @@ impl GpuEngine {
             cell_count,
             cell_start,
             lists,
+            built,
+            builds: 0,
             wall_history,
             tables,
             record,
@@ -674,7 +701,6 @@ impl GpuEngine {
             cell0: scene.periodic.filter(|c| c.deforms()),
             periodic: scene.periodic,
             stages,
-            parity: 0,
             encoder: None,
             pending: 0,
             step: 0,
@@ -831,6 +857,7 @@ impl GpuEngine {
         cell_count: &wgpu::Buffer,
         cell_start: &wgpu::Buffer,
         lists: &[Lists; 2],
+        built: &wgpu::Buffer,
         status: &wgpu::Buffer,
         wall_history: &wgpu::Buffer,
         tables: &wgpu::Buffer,
@@ -839,8 +866,8 @@ impl GpuEngine {
         n: usize,
         cells: u32,
     ) -> Groups {
-        let contacts = |p: usize| {
-            let (new, old) = (&lists[p], &lists[1 - p]);
+        let contacts = {
+            let (new, old) = (&lists[BUILDING], &lists[IN_USE]);
             st.contacts.bind(
                 device,
                 &[
@@ -860,11 +887,12 @@ impl GpuEngine {
                     bond_offsets,
                     bond_partners,
                     bond_state,
+                    built,
                 ],
             )
         };
-        let forces = |p: usize| {
-            let l = &lists[p];
+        let forces = {
+            let l = &lists[IN_USE];
             st.forces.bind(
                 device,
                 &[
@@ -892,30 +920,20 @@ impl GpuEngine {
             hash: st.hash.bind(
                 device,
                 &[
-                    params, &s.pos, &s.cell_of, cell_count, cell_start, &s.sorted,
+                    params, &s.pos, &s.cell_of, cell_count, cell_start, &s.sorted, status,
                 ],
             ),
-            cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1, status, false),
-            contacts: [contacts(0), contacts(1)],
-            list_scan: [
-                ScanPlan::new(
-                    device,
-                    &st.scan,
-                    &lists[0].offsets,
-                    n as u32 + 1,
-                    status,
-                    true,
-                ),
-                ScanPlan::new(
-                    device,
-                    &st.scan,
-                    &lists[1].offsets,
-                    n as u32 + 1,
-                    status,
-                    true,
-                ),
-            ],
-            forces: [forces(0), forces(1)],
+            cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1, status, true),
+            contacts,
+            list_scan: ScanPlan::new(
+                device,
+                &st.scan,
+                &lists[BUILDING].offsets,
+                n as u32 + 1,
+                status,
+                true,
+            ),
+            forces,
             integrate: st.integrate.bind(
                 device,
                 &[
@@ -971,6 +989,7 @@ impl GpuEngine {
             &self.cell_count,
             &self.cell_start,
             &self.lists,
+            &self.built,
             &self.status,
             &self.wall_history,
             &self.tables,
@@ -1051,7 +1070,20 @@ impl GpuEngine {
             diag,
         });
         self.rebuild_groups();
+        // Pairs glued by a contact bond are not listed: the lists are built again with the new bonds.
+        self.build_lists_now();
         Ok(())
+    }
+
+    /// Mark the current step for a list build, after the host changed what the lists depend on (the bonds, a
+    /// restored state). Builds never change results (`shaders/contacts.wgsl`), only what a step costs.
+    fn build_lists_now(&mut self) {
+        self.submit();
+        self.ctx.queue.write_buffer(
+            &self.status,
+            std::mem::offset_of!(GpuStatus, rebuild_at) as u64,
+            bytemuck::bytes_of(&(self.step as u32)),
+        );
     }
 
     /// At a `[[bonds]]` table's step: read the positions and the bonds so far back, add the table's bonds
@@ -1268,7 +1300,7 @@ impl GpuEngine {
         if self.cell0.is_some() {
             self.deform_params();
         }
-        let (n, cells, p) = (self.n, self.cells, self.parity);
+        let (n, cells) = (self.n, self.cells);
         if self.recording {
             self.recorded_step = Some(self.step);
         }
@@ -1280,18 +1312,18 @@ impl GpuEngine {
                 })
         });
         let (st, g) = (&self.stages, &self.groups);
-        enc.clear_buffer(&self.cell_count, 0, None);
+        // Every kernel of the list build (hash, scans, count, fill) is dispatched every step and does its work
+        // only at the steps `contacts_check` (or the host, or a breaking contact bond) marks for a rebuild.
+        let check = |pass: &mut wgpu::ComputePass<'_>| {
+            st.contacts
+                .dispatch(pass, "contacts_check", &g.contacts, n.max(1), 64);
+        };
         let hash_count = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_count", &g.hash, n, 64);
         };
-        profile::encode(
-            enc,
-            "hash",
-            &[("hash_count", &hash_count)],
-            self.profiler.as_mut(),
-        );
-        enc.copy_buffer_to_buffer(&self.cell_count, 0, &self.cell_start, 0, None);
-        enc.clear_buffer(&self.cell_count, 0, None);
+        let hash_copy = |pass: &mut wgpu::ComputePass<'_>| {
+            st.hash.dispatch(pass, "hash_copy", &g.hash, cells + 1, 64);
+        };
         let variant = usize::from(self.recording && self.record.any());
         let cell_scan = |pass: &mut wgpu::ComputePass<'_>| g.cell_scan.encode(&st.scan, pass);
         let scatter = |pass: &mut wgpu::ComputePass<'_>| {
@@ -1303,24 +1335,32 @@ impl GpuEngine {
         };
         let count = |pass: &mut wgpu::ComputePass<'_>| {
             st.contacts
-                .dispatch(pass, "contacts_count", &g.contacts[p], n.max(1), 64);
+                .dispatch(pass, "contacts_count", &g.contacts, n.max(1), 64);
         };
-        let list_scan = |pass: &mut wgpu::ComputePass<'_>| g.list_scan[p].encode(&st.scan, pass);
+        let list_scan = |pass: &mut wgpu::ComputePass<'_>| g.list_scan.encode(&st.scan, pass);
         let fill = |pass: &mut wgpu::ComputePass<'_>| {
             st.contacts
-                .dispatch(pass, "contacts_fill", &g.contacts[p], n.max(1), 64);
+                .dispatch(pass, "contacts_fill", &g.contacts, n.max(1), 64);
         };
         let forces = |pass: &mut wgpu::ComputePass<'_>| {
             st.forces
-                .dispatch_variant(pass, "forces", variant, &g.forces[p], n, 64);
+                .dispatch_variant(pass, "forces", variant, &g.forces, n, 64);
+        };
+        let commit = |pass: &mut wgpu::ComputePass<'_>| {
+            st.contacts
+                .dispatch(pass, "contacts_commit", &g.contacts, n.max(1), 64);
         };
         let mut kernels: Vec<profile::Kernel<'_>> = vec![
+            ("contacts_check", &check),
+            ("hash_count", &hash_count),
+            ("hash_copy", &hash_copy),
             ("scan (cells)", &cell_scan),
             ("hash_scatter", &scatter),
             ("hash_sort_cells", &sort),
             ("contacts_count", &count),
             ("scan (lists)", &list_scan),
             ("contacts_fill", &fill),
+            ("contacts_commit", &commit),
             ("forces", &forces),
         ];
         // One workgroup per servo wall, then (all having read the walls where they were) the moves.
@@ -1390,7 +1430,6 @@ impl GpuEngine {
             kernels.push(("clump_positions", &clump_positions));
         }
         profile::encode(enc, "integrate", &kernels, self.profiler.as_mut());
-        self.parity = 1 - self.parity;
         self.step += 1;
         self.pending += 1;
     }
@@ -1453,8 +1492,10 @@ impl GpuEngine {
         loop {
             let status_buf = self.status.clone();
             let bytes = self.read(&[&status_buf])?;
-            let status: GpuStatus = bytemuck::pod_read_unaligned(&bytes[0][..16]);
+            let status: GpuStatus =
+                bytemuck::pod_read_unaligned(&bytes[0][..std::mem::size_of::<GpuStatus>()]);
             self.checked = self.step;
+            self.builds = status.rebuilds as u64;
             if status.overflow == 0 {
                 return Ok(());
             }
@@ -1481,16 +1522,16 @@ impl GpuEngine {
                 });
             }
             self.grow(needed.min(fits) as u32);
+            // The step that overflowed was a build: it is built again.
             let thawed = GpuStatus {
                 overflow: 0,
+                rebuild_at: status.step,
                 ..status
             };
             self.submit();
             self.ctx
                 .queue
                 .write_buffer(&self.status, 0, bytemuck::bytes_of(&thawed));
-            // The list half flips every step.
-            self.parity ^= ((target - frozen) % 2) as usize;
             self.step = frozen;
             let recording = std::mem::take(&mut self.recording);
             while self.step < target {
@@ -1508,7 +1549,8 @@ impl GpuEngine {
         }
     }
 
-    /// New lists of `capacity` entries, holding what the old ones held (the history a step carries over).
+    /// New lists of `capacity` entries, the ones in use holding what they held (the ones being built are all
+    /// written by the next build).
     fn grow(&mut self, capacity: u32) {
         // The old lists as the work queued so far leaves them.
         self.submit();
@@ -1529,14 +1571,13 @@ impl GpuEngine {
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("grow"),
         });
-        for (from, to) in old.iter().zip(&self.lists) {
-            for (a, b) in [
-                (&from.offsets, &to.offsets),
-                (&from.partners, &to.partners),
-                (&from.history, &to.history),
-            ] {
-                enc.copy_buffer_to_buffer(a, 0, b, 0, a.size().min(b.size()));
-            }
+        let (from, to) = (&old[IN_USE], &self.lists[IN_USE]);
+        for (a, b) in [
+            (&from.offsets, &to.offsets),
+            (&from.partners, &to.partners),
+            (&from.history, &to.history),
+        ] {
+            enc.copy_buffer_to_buffer(a, 0, b, 0, a.size().min(b.size()));
         }
         self.ctx.queue.submit([enc.finish()]);
         if self.record.pairs {
@@ -1553,13 +1594,9 @@ impl GpuEngine {
     }
 
     /// The buffers that make up the state at a step boundary, by name: the sphere state, wall history, status and
-    /// the contact list the next step carries history from.
+    /// the contact lists in use (their history).
     fn state_buffers(&self) -> (Vec<&'static str>, Vec<wgpu::Buffer>) {
-        self.state_buffers_at(self.parity)
-    }
-
-    fn state_buffers_at(&self, parity: usize) -> (Vec<&'static str>, Vec<wgpu::Buffer>) {
-        let old = &self.lists[1 - parity];
+        let old = &self.lists[IN_USE];
         let mut named = self.core_state();
         named.extend([
             ("offsets", old.offsets.clone()),
@@ -1569,10 +1606,10 @@ impl GpuEngine {
         named.into_iter().unzip()
     }
 
-    /// Compute dispatches per step: eight kernels plus the two prefix sums.
+    /// Compute dispatches per step: eleven kernels plus the two prefix sums (the list build's dispatched every step).
     pub fn dispatches_per_step(&self) -> u32 {
-        8 + self.groups.cell_scan.dispatches()
-            + self.groups.list_scan[0].dispatches()
+        11 + self.groups.cell_scan.dispatches()
+            + self.groups.list_scan.dispatches()
             + u32::from(self.bonds.is_some())
             + 2 * u32::from(self.clumps.is_some())
             + 2 * u32::from(self.servo.is_some())
@@ -1603,6 +1640,7 @@ impl GpuEngine {
         }
         total += self.cell_count.size()
             + self.cell_start.size()
+            + self.built.size()
             + self.wall_history.size()
             + self.tables.size()
             + self.record_out.size();
@@ -1624,8 +1662,7 @@ impl GpuEngine {
 
     /// Raw read-back of the stage outputs after the last step one, for the stage-twin tests.
     pub fn read_lists(&mut self) -> Result<StageOutputs, GpuError> {
-        // Between step one and step two, the parity still names the half step one wrote.
-        let l = &self.lists[self.parity];
+        let l = &self.lists[IN_USE];
         let bufs = [
             self.spheres.cell_of.clone(),
             self.cell_start.clone(),
@@ -1716,7 +1753,7 @@ impl GpuEngine {
                 self.step
             )));
         }
-        let l = &self.lists[self.parity];
+        let l = &self.lists[IN_USE];
         let bufs = [
             self.spheres.pos.clone(),
             self.spheres.pos_lo.clone(),
@@ -1746,7 +1783,8 @@ impl GpuEngine {
             for i in 0..n {
                 for k in offsets[i] as usize..offsets[i + 1] as usize {
                     let j = partners[k] as usize;
-                    if j <= i {
+                    // Each pair once; entries within the skin but not touching are marked w = -1.
+                    if j <= i || record[k][3] < 0.0 {
                         continue;
                     }
                     let d = position(j) - position(i);
@@ -1851,8 +1889,18 @@ impl GpuEngine {
 
     /// The traffic of the current step (after step one), counted per kernel, and its floor
     /// (`gpu::traffic`): the list sizes and the cell populations the contact search visits are read back.
-    pub fn traffic(&mut self) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
+    pub fn traffic(
+        &mut self,
+        builds_per_step: f64,
+    ) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
         let out = self.read_lists()?;
+        let diag = self.spheres.diag.clone();
+        let diag = self.features.precision.unpack(&self.read(&[&diag])?[0]);
+        let (touching, wall_contacts) = diag
+            .iter()
+            .take(self.n as usize)
+            .map(|d| contact_counts(d[0]))
+            .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
         let [dx, dy, dz, _] = self.params.grid_dims;
         let pop = |x: i64, y: i64, z: i64| -> u64 {
             if x < 0 || y < 0 || z < 0 || x >= dx as i64 || y >= dy as i64 || z >= dz as i64 {
@@ -1876,9 +1924,13 @@ impl GpuEngine {
         let shape = traffic::StepShape {
             spheres: self.n as u64,
             entries: out.partners.len() as u64,
+            touching: touching as u64,
             cells: self.cells as u64,
             walls: self.n_walls as u64,
+            wall_contacts: wall_contacts as u64,
+            table_rows: self.tables.size() / self.features.precision.row(),
             candidates,
+            builds_per_step,
         };
         Ok((
             traffic::per_step(shape, self.features),
@@ -1990,7 +2042,7 @@ impl Engine for GpuEngine {
             ..Energies::default()
         };
         let mut stats = ContactStats::default();
-        let mut directed = 0.0;
+        let (mut directed, mut boundary) = (0.0, 0.0);
         let mut rows = Vec::with_capacity(if spheres { self.n as usize } else { 0 });
         for i in 0..self.n as usize {
             let p = v3(&pos[i]) + v3(&pos_lo[i]);
@@ -2017,7 +2069,9 @@ impl Engine for GpuEngine {
             }
             let d = diag[i];
             e.strain += d[3];
-            directed += d[0];
+            let (with_spheres, with_walls) = contact_counts(d[0]);
+            directed += with_spheres;
+            boundary += with_walls;
             stats.max_overlap = stats.max_overlap.max(d[1]);
             stats.max_normal_force = stats.max_normal_force.max(d[2]);
             if spheres {
@@ -2074,10 +2128,8 @@ impl Engine for GpuEngine {
             stats.broken_bonds = (broken / 2.0).round() as usize;
             e.strain += stats.bond_energy;
         }
-        // Sphere–sphere contacts are seen from both partners, wall contacts once.
-        let status: GpuStatus = bytemuck::pod_read_unaligned(&raw[8][..16]);
-        let entries = status.contacts as f64;
-        stats.contacts = (entries / 2.0 + (directed - entries)).round() as usize;
+        // Sphere–sphere contacts are seen from both partners, wall and mesh contacts once.
+        stats.contacts = (0.5 * directed + boundary).round() as usize;
         Ok(Observation {
             step: self.step,
             time,
@@ -2093,8 +2145,13 @@ impl Engine for GpuEngine {
         self.recording = self.record.any();
     }
 
-    fn traffic(&mut self) -> Option<(Vec<traffic::KernelTraffic>, u64)> {
-        GpuEngine::traffic(self).ok()
+    /// List builds up to the last check (every 512 steps, and before each observation).
+    fn neighbour_builds(&self) -> u64 {
+        self.builds
+    }
+
+    fn traffic(&mut self, builds_per_step: f64) -> Option<(Vec<traffic::KernelTraffic>, u64)> {
+        GpuEngine::traffic(self, builds_per_step).ok()
     }
 
     fn stage_times(&mut self, steps: u32) -> Result<Option<Vec<(String, f64)>>, EngineError> {
@@ -2127,7 +2184,8 @@ impl Engine for GpuEngine {
         Ok(crate::io::checkpoint::EngineState::Gpu(
             crate::io::checkpoint::GpuState {
                 step: self.step,
-                parity: self.parity,
+                // The lists are no longer double-buffered (kept for checkpoints written before).
+                parity: 0,
                 capacity: self.params.capacity,
                 precision: Some(self.features.precision.name().into()),
                 buffers: names
@@ -2174,7 +2232,8 @@ impl Engine for GpuEngine {
         if let Some((_, rules)) = &mut self.later_bonds {
             rules.retain(|r| r.step >= st.step);
         }
-        let (names, buffers) = self.state_buffers_at(st.parity);
+        // Whatever its parity, a checkpoint holds the lists in use.
+        let (names, buffers) = self.state_buffers();
         if names.len() != st.buffers.len() {
             return Err(format!(
                 "the checkpoint holds {} device buffers, this engine {}",
@@ -2194,7 +2253,8 @@ impl Engine for GpuEngine {
             self.ctx.queue.write_buffer(buf, 0, bytes);
         }
         self.step = st.step;
-        self.parity = st.parity;
+        // The positions of the last build are not in a checkpoint.
+        self.build_lists_now();
         if let Some((scene, pending)) = &mut self.changes {
             *pending = scene.changes.clone();
             self.apply_changes().map_err(|e| e.to_string())?;

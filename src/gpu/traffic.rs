@@ -8,12 +8,21 @@ use super::shader::Features;
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepShape {
     pub spheres: u64,
-    /// Directed contact-list entries (each sphere–sphere contact twice).
+    /// Directed list entries (each listed pair twice): the pairs within the skin.
     pub entries: u64,
+    /// Directed entries touching (each sphere–sphere contact twice).
+    pub touching: u64,
     pub cells: u64,
     pub walls: u64,
+    /// Sphere–wall and sphere–mesh contacts.
+    pub wall_contacts: u64,
+    /// Rows of the tables (laws, walls, meshes; `shaders/forces.wgsl` loads the first 128 once per workgroup).
+    pub table_rows: u64,
     /// Spheres visited by the contact search: the sum over spheres of the population of their 27 cells.
     pub candidates: u64,
+    /// List builds per step (1 without a skin): the build's kernels do their work at that share of the steps and
+    /// return at once at the others.
+    pub builds_per_step: f64,
 }
 
 /// Bytes one kernel (or copy/clear) reads and writes in a step.
@@ -43,9 +52,30 @@ fn scan(count: u64) -> (u64, u64) {
     (read, write)
 }
 
-/// The traffic of every kernel of a step, in dispatch order.
+/// The status words a gated kernel's workgroup reads (step, overflow, rebuild_at: one read per workgroup of 64,
+/// all its threads reading the same address) for `threads` threads.
+fn gate(threads: u64) -> u64 {
+    12 * threads.div_ceil(64)
+}
+
+/// The traffic of every kernel of a step, in dispatch order: the list build's kernels as the average over steps
+/// that build (at `builds_per_step`) and steps that reuse the lists.
 pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
-    let (n, e, c, w, cand) = (s.spheres, s.entries, s.cells + 1, s.walls, s.candidates);
+    let (n, e, t, c, w, cand) = (
+        s.spheres,
+        s.entries,
+        s.touching,
+        s.cells + 1,
+        s.walls,
+        s.candidates,
+    );
+    let b = s.builds_per_step.clamp(0.0, 1.0);
+    // Built at a share b of the steps, `reuse` at the others; the gate always.
+    let mix = |kernel, threads: u64, (br, bw): (u64, u64), (rr, rw): (u64, u64)| KernelTraffic {
+        kernel,
+        read: gate(threads) + (b * br as f64 + (1.0 - b) * rr as f64).round() as u64,
+        write: (b * bw as f64 + (1.0 - b) * rw as f64).round() as u64,
+    };
     let k = |kernel, read, write| KernelTraffic {
         kernel,
         read,
@@ -55,57 +85,64 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let (list_scan_r, list_scan_w) = scan(n + 1);
     // One vec4<real> row: 16 B in the f32 kernels, 32 B in the f64 ones.
     let v = f.precision.row();
+    let rows = f.history_rows();
     // The contact search of one sphere: its own position (hi, lo), 27 cell ranges, then for every candidate its
     // index in `sorted` and its position (hi, lo).
     let visit = n * (2 * v + 27 * 8) + cand * (4 + 2 * v);
-    // forces, per entry: the partner's id, its pos, pos_lo, vel, spin, props and material, and the law (the
-    // sphere's own state is read once, below).
-    let per_entry = 4 + (5 * v + 4) + 2 * v;
-    // A history row read and written.
-    let history = if f.friction {
-        2 * v * f.history_rows()
-    } else {
-        0
-    };
+    // A history row: read, written.
+    let h = if f.friction { v * rows } else { 0 };
+    // forces: per sphere its offsets and own pos, pos_lo, vel, spin, props and material; per workgroup of 64 the
+    // tables' first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos
+    // and pos_lo; per touching entry also its vel, spin, props, material and the history; per wall contact the
+    // sphere's five rows again (`plane_contact`) and the history. Every entry's and wall's history written (zero
+    // when not touching); force, torque, diag written.
+    let forces_read = n * (8 + 5 * v + 4)
+        + n.div_ceil(64) * s.table_rows.min(128) * v
+        + e * (4 + 2 * v)
+        + t * (3 * v + 4 + h)
+        + s.wall_contacts * (5 * v + h)
+        + s.table_rows.saturating_sub(128) * v * s.wall_contacts;
+    let forces_write = e * h + n * w * h + 3 * v * n;
     vec![
-        k("clear cell_count", 0, 4 * c),
-        k("hash_count", v * n, 4 * n + 8 * n),
-        k("copy counts", 4 * c, 4 * c),
-        k("clear cell_count", 0, 4 * c),
-        k("scan (cells)", cell_scan_r, cell_scan_w),
-        k("hash_scatter", 4 * n + 4 * n + 8 * n, 4 * n + 4 * n),
-        // Each cell's range of `sorted` read and written about twice by the insertion sort of a few entries.
-        k("hash_sort_cells", 8 * c + 8 * n, 8 * n),
-        k("contacts_count", visit, 4 * n),
-        k("scan (lists)", list_scan_r, list_scan_w),
-        k(
+        k("contacts_check", n * 2 * v + gate(n), 0),
+        mix("hash_count", n, (v * n, 4 * n + 8 * n), (0, 0)),
+        // Each count copied into cell_start and cleared.
+        mix("hash_copy", c, (4 * c, 8 * c), (0, 0)),
+        mix("scan (cells)", c, (cell_scan_r, cell_scan_w), (0, 0)),
+        mix(
+            "hash_scatter",
+            n,
+            (4 * n + 4 * n + 8 * n, 4 * n + 4 * n),
+            (0, 0),
+        ),
+        // Each cell's range of `sorted` read and written about twice by the insertion sort of a few entries, its
+        // fill counter cleared.
+        mix("hash_sort_cells", c, (8 * c + 8 * n, 8 * n + 4 * c), (0, 0)),
+        mix("contacts_count", n, (visit, 4 * n), (0, 0)),
+        mix("scan (lists)", n + 1, (list_scan_r, list_scan_w), (0, 0)),
+        // The search again, the sort, the history found in the lists in use, the positions kept.
+        mix(
             "contacts_fill",
-            visit
-                + 4
-                + 8 * n
-                + 8 * e
-                + if f.friction {
-                    8 * n + e * (12 + v * f.history_rows())
-                } else {
-                    0
-                },
-            4 * e
-                + 8 * e
-                + if f.friction {
-                    v * f.history_rows() * e
-                } else {
-                    0
-                },
+            n,
+            (
+                visit
+                    + 4
+                    + 8 * n
+                    + 8 * e
+                    + if f.friction { 8 * n + e * (12 + h) } else { 0 }
+                    + v * n,
+                4 * e + 8 * e + h * e + v * n,
+            ),
+            (0, 0),
         ),
-        // Per sphere: its offsets and own pos, pos_lo, vel, spin, props and material; per wall: the wall and its
-        // motion (`layout::WALL_ROWS` rows), its law (2 rows), the sphere's props; written: force, torque, diag.
-        k(
-            "forces",
-            n * (8 + 5 * v + 4)
-                + e * (per_entry + history / 2)
-                + n * w * ((super::layout::WALL_ROWS as u64 + 3) * v + history / 2),
-            e * history / 2 + n * w * history / 2 + 3 * v * n,
+        // The new lists copied over the ones in use.
+        mix(
+            "contacts_commit",
+            n,
+            (4 * n + 8 * n + 4 * e + h * e, 4 * n + 4 * e + h * e),
+            (0, 0),
         ),
+        k("forces", forces_read, forces_write),
         // vel, spin, force, torque, props, material; writes vel_before, spin_before, vel (and spin with rotation).
         k(
             "integrate_velocities",
@@ -117,12 +154,12 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
 }
 
 /// The least a step must move: every sphere's state (position hi and lo, velocity, spin) read and written once,
-/// its properties read once, and every list entry (partner) and contact history read and written once.
+/// its properties read once, and every contact's partner and history read and written once.
 pub fn floor(s: StepShape, f: Features) -> u64 {
     let v = f.precision.row();
     let state = 4 * v;
     let n = s.spheres * (2 * state + v + 4);
-    let entries = s.entries
+    let entries = s.touching
         * (4 + if f.friction {
             2 * v * f.history_rows()
         } else {
@@ -144,10 +181,14 @@ mod tests {
     fn frictionless_moves_less_and_the_count_exceeds_the_floor() {
         let s = StepShape {
             spheres: 10_000,
-            entries: 47_000,
+            entries: 70_000,
+            touching: 47_000,
             cells: 80_064,
             walls: 5,
+            wall_contacts: 2_000,
+            table_rows: 40,
             candidates: 10_000 * 31,
+            builds_per_step: 1.0,
         };
         let total = |f| per_step(s, f).iter().map(|k| k.read + k.write).sum::<u64>();
         let frictionless = Features {
@@ -163,5 +204,18 @@ mod tests {
         };
         assert!(total(f64) > total(Features::ALL) && total(f64) < 2 * total(Features::ALL));
         assert!(floor(s, f64) > floor(s, Features::ALL));
+        // Reusing the lists moves less than building them every step, and the floor does not move.
+        let reused = StepShape {
+            builds_per_step: 1.0 / 40.0,
+            ..s
+        };
+        assert!(
+            2 * total(Features::ALL)
+                > 3 * per_step(reused, Features::ALL)
+                    .iter()
+                    .map(|k| k.read + k.write)
+                    .sum::<u64>()
+        );
+        assert_eq!(floor(reused, Features::ALL), floor(s, Features::ALL));
     }
 }
