@@ -18,6 +18,8 @@ struct ScanParams {
 @group(0) @binding(3) var<storage, read> status: StatusView;
 
 var<workgroup> tile: array<u32, 256>;
+// Whether the workgroup scans at all, made uniform across it (`workgroupUniformLoad`).
+var<workgroup> open_here: u32;
 
 @compute @workgroup_size(256)
 fn scan_blocks(
@@ -27,9 +29,14 @@ fn scan_blocks(
 ) {
     let block = wid.x + wid.y * groups.x;
     let i = block * 256u + lid.x;
-    // Loads and stores skipped, not returned from: the barriers below stay in uniform control flow.
-    let open = sp.gated == 0u || (status.overflow == 0u && status.rebuild_at == status.step);
-    let live = i < sp.count && open;
+    // A gated scan at a step that does not build returns before its barriers, the whole workgroup at once.
+    if (lid.x == 0u) {
+        open_here = select(0u, 1u, sp.gated == 0u || (status.overflow == 0u && status.rebuild_at == status.step));
+    }
+    if (workgroupUniformLoad(&open_here) == 0u) {
+        return;
+    }
+    let live = i < sp.count;
     var v = 0u;
     if (live) {
         v = data[i];
@@ -48,7 +55,7 @@ fn scan_blocks(
     if (live) {
         data[i] = tile[lid.x] - v;
     }
-    if (open && lid.x == 255u && block * 256u < sp.count) {
+    if (lid.x == 255u && block * 256u < sp.count) {
         block_sums[block] = tile[255u];
     }
 }

@@ -2,9 +2,10 @@
 //! `WGPU_BACKEND` (vulkan, gl, metal, dx12) picks the backend. Also what `wgdem info` prints.
 use super::GpuError;
 
-/// Bytes of device memory per sphere for the per-sphere buffers of the f32 kernels (see `GpuEngine::new`).
-pub const BYTES_PER_SPHERE: u64 = 11 * 16 + 3 * 4;
-/// Bytes per directed contact entry: partner id and history, in both halves of the double buffer.
+/// Bytes of device memory per sphere for the per-sphere buffers of the f32 kernels (see `GpuEngine::new`; one of
+/// the twelve rows is the position at the last list build).
+pub const BYTES_PER_SPHERE: u64 = 12 * 16 + 3 * 4;
+/// Bytes per directed list entry: partner id and history, in the lists in use and in the lists being built.
 pub const BYTES_PER_CONTACT_ENTRY: u64 = 2 * (4 + 16);
 
 pub struct GpuContext {
