@@ -74,20 +74,21 @@ fn relative_velocity(vi: vec3<real>, wi: vec3<real>, vj: vec3<real>, wj: vec3<re
     return (vj + cross(wj, -n * arm_j)) - (vi + cross(wi, n * arm_i));
 }
 
-// Of two bodies of masses mi, mj and material words (with their FIXED flags) ci, cj.
-fn effective_mass(mi: real, mj: real, ci: u32, cj: u32) -> real {
+// Of two bodies of inverse inertial masses ai, aj (`vel.w`, so that a partner's props are not read) and material
+// words (with their FIXED flags) ci, cj: m* = 1 / (1/m_i + 1/m_j); a fixed body counts as infinitely heavy.
+fn effective_mass(ai: real, aj: real, ci: u32, cj: u32) -> real {
     let fi = (ci & FIXED) != 0u;
     let fj = (cj & FIXED) != 0u;
     if (fi && fj) {
-        return 0.5 * (mi + mj);
+        return 0.5 * (1.0 / ai + 1.0 / aj);
     }
     if (fi) {
-        return mj;
+        return 1.0 / aj;
     }
     if (fj) {
-        return mi;
+        return 1.0 / ai;
     }
-    return mi * mj / (mi + mj);
+    return 1.0 / (ai + aj);
 }
 
 // A sphere's contact with a plane through the wall's (or mesh triangle's) point along `n` (towards the sphere),
@@ -149,9 +150,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     // The sphere's own state, read once; the partner's per entry.
     let own_p = pos[me];
     let own_lo = pos_lo[me].xyz;
-    let own_v = vel[me].xyz;
+    let own_vel = vel[me];
+    let own_v = own_vel.xyz;
     let own_w = spin[me].xyz;
-    let own_m = props[me].z;
     let own_c = material[me];
     for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
         let other = partners[k];
@@ -178,9 +179,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
             }
             continue;
         }
-        let other_v = vel[other].xyz;
+        let other_vel = vel[other];
+        let other_v = other_vel.xyz;
         let other_w = spin[other].xyz;
-        let other_m = props[other].z;
         let other_c = material[other];
         let vi = select(other_v, own_v, low);
         let vj = select(own_v, other_v, low);
@@ -198,7 +199,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
             // A deforming cell's flow moves j relative to i (Rust `Periodic::flow`).
             u = u + vec3<real>(params.strain_rate.xyz) * dv;
         }
-        let mass = effective_mass(select(other_m, own_m, low), select(own_m, other_m, low), ci, cj);
+        let mass = effective_mass(select(other_vel.w, own_vel.w, low), select(own_vel.w, other_vel.w, low), ci, cj);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(wi + wj, n) * dt, pi.w * pj.w / (pi.w + pj.w), mass);
         let law = law_at((ci & MATERIAL_BITS) * nm + (cj & MATERIAL_BITS));
         var before = vec3<real>(0.0);
