@@ -122,7 +122,7 @@ fn a_contact_bonded_lattice_matches_the_reference() {
 /// after 5,000 steps).
 #[test]
 fn both_gpu_precisions_follow_a_bonded_lattice() {
-    let text = LATTICE
+    let text = common::BONDED_LATTICE
         .replace("steps = 50", "steps = 5000")
         .replace(
             "LAW",
@@ -167,40 +167,9 @@ fn shaken(text: &str) -> (tempfile::TempDir, wgdem::scene::Scene) {
     (dir, scene)
 }
 
-/// 216 spheres of 1 mm on a 2 mm lattice, each bonded (`LAW`) to its six neighbours.
-const LATTICE: &str = r#"
-[simulation]
-steps = 50
-dt = 2.0e-7
-gravity = [0.0, 0.0, -9.81]
-
-[[materials]]
-name = "rock"
-density = 2600.0
-model = "linear"
-kn = 1.0e4
-ks = 4.0e3
-friction = 0.5
-
-[[particles.lattice]]
-origin = [0.0, 0.0, 0.0]
-counts = [6, 6, 6]
-spacing = 2.0e-3
-radius = 1.0e-3
-material = "rock"
-
-[[bonds]]
-gap = 1.0e-6
-LAW
-
-[output]
-every = 10
-formats = []
-"#;
-
 fn bonded_lattice(law: &str) {
     use wgdem::engine::Engine;
-    let (_dir, scene) = shaken(&LATTICE.replace("LAW", law));
+    let (_dir, scene) = shaken(&common::BONDED_LATTICE.replace("LAW", law));
     assert_eq!(scene.bonds.len(), 3 * 6 * 6 * 5);
     let mut cpu = wgdem::cpu::CpuEngine::new(&scene);
     for _ in 0..50 {

@@ -712,40 +712,14 @@ fn the_skin_changes_when_lists_are_built_never_the_results() {
         "friction = 0.5\n",
         "friction = 0.5\nrolling_friction = 0.1\n",
     );
-    let lattice = r#"
-[simulation]
-steps = 400
-dt = 2.0e-7
-gravity = [0.0, 0.0, -9.81]
-
-[[materials]]
-name = "rock"
-density = 2600.0
-model = "linear"
-kn = 1.0e4
-ks = 4.0e3
-friction = 0.5
-
-[[particles.lattice]]
-origin = [0.0, 0.0, 0.0]
-counts = [5, 5, 5]
-spacing = 2.0e-3
-radius = 1.0e-3
-material = "rock"
-velocity = [0.0, 0.0, 0.0]
-
-[[bonds]]
-gap = 1.0e-6
-kind = "contact"
-tensile_strength = 3.0e-3
-shear_strength = 3.0e-3
-
-[output]
-every = 100000
-formats = []
-"#;
+    let lattice = common::BONDED_LATTICE
+        .replace("steps = 50", "steps = 400")
+        .replace(
+            "LAW",
+            "kind = \"contact\"\ntensile_strength = 3.0e-3\nshear_strength = 3.0e-3",
+        );
     let (_a, bed) = common::scene_text(&bed);
-    let (_b, mut lattice) = common::scene_text(lattice);
+    let (_b, mut lattice) = common::scene_text(&lattice);
     let mut rng = wgdem::scene::generate::Stream::new(5);
     for s in &mut lattice.spheres {
         s.velocity = Vec3::from_fn(|_, _| 0.5 * (2.0 * rng.next_f64() - 1.0));

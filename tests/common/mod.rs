@@ -366,3 +366,34 @@ pub fn forces_after(
         worst_relative(&t, &cpu.spheres.torque),
     )
 }
+
+/// 216 spheres of 1 mm on a 2 mm lattice, each bonded (`LAW`) to its six neighbours.
+pub const BONDED_LATTICE: &str = r#"
+[simulation]
+steps = 50
+dt = 2.0e-7
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "rock"
+density = 2600.0
+model = "linear"
+kn = 1.0e4
+ks = 4.0e3
+friction = 0.5
+
+[[particles.lattice]]
+origin = [0.0, 0.0, 0.0]
+counts = [6, 6, 6]
+spacing = 2.0e-3
+radius = 1.0e-3
+material = "rock"
+
+[[bonds]]
+gap = 1.0e-6
+LAW
+
+[output]
+every = 10
+formats = []
+"#;
