@@ -405,12 +405,14 @@ fn a_sheared_box_keeps_its_confinement_and_strains_as_its_platens_move() {
         peaks.push((r.label.clone(), peak));
     }
     // Trajectories part from the reference (even the f64 kernels', after a few thousand steps of this dense
-    // collision sequence), so this is one realisation of a 280-sphere packing against another: measured, peaks of
-    // 21.8 kPa (CPU), 21.6 (GPU f64), 22.6-23.9 (f32); the deviators later in the shearing spread by about 20 %.
+    // collision sequence), so this is one realisation of a 280-sphere packing against another. Measured over the
+    // packing's seeds 1-8: the CPU's peaks 13.8-24.7 kPa (mean 19.0, s.d. 3.2: 17 % of one realisation), the GPU
+    // f32 kernels' on llvmpipe 17.7-26.8 kPa (mean 20.9, s.d. 3.2; Welch t = 1.2); seed 7 here: 21.8 (CPU), 22.9
+    // (lavapipe), 26.8 (llvmpipe). Two realisations differ by 24 % (one s.d.), so the bound is two of those.
     let cpu = peaks[0].1;
     for (label, p) in &peaks[1..] {
         assert!(
-            (p / cpu - 1.0).abs() < 0.2,
+            (p / cpu - 1.0).abs() < 0.5,
             "{label}: peak deviator {p} against the CPU's {cpu}"
         );
     }
