@@ -91,12 +91,12 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let visit = n * (2 * v + 27 * 8) + cand * (4 + 2 * v);
     // A history row: read, written.
     let h = if f.friction { v * rows } else { 0 };
-    // forces: per sphere its offsets and own pos, pos_lo, vel, spin, props and material; per workgroup of 64 the
-    // tables' first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos
-    // and pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; per wall contact the
-    // sphere's five rows again (`plane_contact`) and the history. Every entry's and wall's history written (zero
-    // when not touching); force, torque, diag written.
-    let forces_read = n * (8 + 5 * v + 4)
+    // forces: per sphere its offsets and own pos, pos_lo, vel, spin and material; per workgroup of 64 the tables'
+    // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos and
+    // pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; per wall
+    // contact the sphere's pos, pos_lo, vel, spin and props (`plane_contact`) and the history. Every entry's and
+    // wall's history written (zero when not touching); force, torque, diag written.
+    let forces_read = n * (8 + 4 * v + 4)
         + n.div_ceil(64) * s.table_rows.min(128) * v
         + e * (4 + 2 * v)
         + t * (2 * v + 4 + h)
