@@ -133,14 +133,15 @@ fn contacts_check(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-fn building() -> bool {
-    return atomicLoad(&status.rebuild_at) == atomicLoad(&status.step);
+// `shared/status.wgsl`'s `builds`, read atomically.
+fn builds_now() -> bool {
+    return atomicLoad(&status.overflow) == 0u && atomicLoad(&status.rebuild_at) == atomicLoad(&status.step);
 }
 
 @compute @workgroup_size(64)
 fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (atomicLoad(&status.overflow) != 0u || !building()) {
+    if (!builds_now()) {
         return;
     }
     if (i == 0u) {
@@ -155,7 +156,7 @@ fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (atomicLoad(&status.overflow) != 0u || !building()) {
+    if (!builds_now()) {
         return;
     }
     let total = offsets[params.n];
@@ -233,7 +234,7 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (atomicLoad(&status.overflow) != 0u || !building()) {
+    if (!builds_now()) {
         return;
     }
     if (i == 0u) {

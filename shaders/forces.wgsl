@@ -28,7 +28,8 @@ fn table_row(k: u32) -> vec4<real> {
     return tables[k];
 }
 // Per-contact forces, kept by the recording variant (Rust `GpuEngine::contacts`): with RECORD_PAIRS, one row per
-// list entry (xyz = force on the partner with the higher id, w = 1 when sliding); with RECORD_WALLS, after them,
+// list entry (xyz = force on the partner with the higher id, w = 1 when sliding, -1 when the entry does not touch);
+// with RECORD_WALLS, after them,
 // one row per sphere and wall (xyz = force on the sphere, w = 0 no contact, 1 sticking, 2 sliding).
 @group(0) @binding(7) var<storage, read_write> record: array<vec4<real>>;
 @group(0) @binding(8) var<storage, read> offsets: array<u32>;

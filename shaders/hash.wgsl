@@ -15,15 +15,10 @@
 @group(0) @binding(5) var<storage, read_write> sorted: array<u32>;
 @group(0) @binding(6) var<storage, read> status: StatusView;
 
-// This step rebuilds the lists (and the device is not frozen).
-fn building() -> bool {
-    return status.overflow == 0u && status.rebuild_at == status.step;
-}
-
 @compute @workgroup_size(64)
 fn hash_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (i >= params.n || !building()) {
+    if (i >= params.n || !builds(status)) {
         return;
     }
     let c = cell_linear(cell_coords(pos[i].xyz));
@@ -34,7 +29,7 @@ fn hash_count(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn hash_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
-    if (i >= params.n || !building()) {
+    if (i >= params.n || !builds(status)) {
         return;
     }
     let c = cell_of[i];
@@ -46,7 +41,7 @@ fn hash_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn hash_copy(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
-    if (c > params.grid_dims.w || !building()) {
+    if (c > params.grid_dims.w || !builds(status)) {
         return;
     }
     cell_start[c] = atomicLoad(&cell_count[c]);
@@ -58,7 +53,7 @@ fn hash_copy(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(64)
 fn hash_sort_cells(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
-    if (c >= params.grid_dims.w || !building()) {
+    if (c >= params.grid_dims.w || !builds(status)) {
         return;
     }
     atomicStore(&cell_count[c], 0u);

@@ -31,7 +31,7 @@ fn scan_blocks(
     let i = block * 256u + lid.x;
     // A gated scan at a step that does not build returns before its barriers, the whole workgroup at once.
     if (lid.x == 0u) {
-        open_here = select(0u, 1u, sp.gated == 0u || (status.overflow == 0u && status.rebuild_at == status.step));
+        open_here = select(0u, 1u, sp.gated == 0u || builds(status));
     }
     if (workgroupUniformLoad(&open_here) == 0u) {
         return;
@@ -68,7 +68,7 @@ fn scan_add(
 ) {
     let block = wid.x + wid.y * groups.x;
     let i = block * 256u + lid.x;
-    if (i < sp.count && (sp.gated == 0u || (status.overflow == 0u && status.rebuild_at == status.step))) {
+    if (i < sp.count && (sp.gated == 0u || builds(status))) {
         data[i] = data[i] + block_sums[block];
     }
 }

@@ -26,3 +26,9 @@ struct StatusView {
 // lists returns at once) until the host grows the lists and redoes the steps from there (Rust `GpuEngine::check`).
 // The lists are rebuilt (the hash, the lists' count, scan and fill) at the step `status.rebuild_at` names and
 // reused at the others (`contacts.wgsl`).
+
+// Whether this step builds the lists, on a device that is not frozen (for stages holding a `StatusView`;
+// `contacts.wgsl`, which holds the atomic `Status`, has its `builds_now`).
+fn builds(s: StatusView) -> bool {
+    return s.overflow == 0u && s.rebuild_at == s.step;
+}

@@ -1929,6 +1929,7 @@ impl GpuEngine {
             walls: self.n_walls as u64,
             wall_contacts: wall_contacts as u64,
             table_rows: self.tables.size() / self.features.precision.row(),
+            first_wall_row: self.params.wall_rows as u64,
             candidates,
             builds_per_step,
         };

@@ -16,8 +16,10 @@ pub struct StepShape {
     pub walls: u64,
     /// Sphere–wall and sphere–mesh contacts.
     pub wall_contacts: u64,
-    /// Rows of the tables (laws, walls, meshes; `shaders/forces.wgsl` loads the first 128 once per workgroup).
+    /// Rows of the tables (laws, walls, meshes; `shaders/forces.wgsl` loads the first 128 once per workgroup), and
+    /// the first wall row (`GpuParams::wall_rows`).
     pub table_rows: u64,
+    pub first_wall_row: u64,
     /// Spheres visited by the contact search: the sum over spheres of the population of their 27 cells.
     pub candidates: u64,
     /// List builds per step (1 without a skin): the build's kernels do their work at that share of the steps and
@@ -51,6 +53,9 @@ fn scan(count: u64) -> (u64, u64) {
     }
     (read, write)
 }
+
+/// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`).
+const TILE_ROWS: u64 = 128;
 
 /// The status words a gated kernel's workgroup reads (step, overflow, rebuild_at: one read per workgroup of 64,
 /// all its threads reading the same address) for `threads` threads.
@@ -94,14 +99,17 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // forces: per sphere its offsets and own pos, pos_lo, vel, spin and material; per workgroup of 64 the tables'
     // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos and
     // pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; per wall
-    // contact the sphere's pos, pos_lo, vel, spin and props (`plane_contact`) and the history. Every entry's and
+    // contact the sphere's pos, pos_lo, vel, spin and props (`plane_contact`) and the history; every sphere reads
+    // the rows of the walls that lie past the tile (scenes with many walls) from the buffer. Every entry's and
     // wall's history written (zero when not touching); force, torque, diag written.
+    let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
+    let walls_past_tile = wall_end.saturating_sub(s.first_wall_row.max(TILE_ROWS));
     let forces_read = n * (8 + 4 * v + 4)
-        + n.div_ceil(64) * s.table_rows.min(128) * v
+        + n.div_ceil(64) * s.table_rows.min(TILE_ROWS) * v
         + e * (4 + 2 * v)
         + t * (2 * v + 4 + h)
         + s.wall_contacts * (5 * v + h)
-        + s.table_rows.saturating_sub(128) * v * s.wall_contacts;
+        + n * walls_past_tile * v;
     let forces_write = e * h + n * w * h + 3 * v * n;
     vec![
         k("contacts_check", n * 2 * v + gate(n), 0),
@@ -187,6 +195,7 @@ mod tests {
             walls: 5,
             wall_contacts: 2_000,
             table_rows: 40,
+            first_wall_row: 10,
             candidates: 10_000 * 31,
             builds_per_step: 1.0,
         };
@@ -217,5 +226,11 @@ mod tests {
                     .sum::<u64>()
         );
         assert_eq!(floor(reused, Features::ALL), floor(s, Features::ALL));
+    }
+
+    #[test]
+    fn the_tile_is_the_one_forces_keeps() {
+        let wgsl = include_str!("../../shaders/forces.wgsl");
+        assert!(wgsl.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
     }
 }
