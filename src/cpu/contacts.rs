@@ -1,8 +1,9 @@
 //! Contact detection with history carried over by partner id, and the contact-force stage (sphere–sphere and
 //! sphere–wall) of the reference engine. GPU twin: `shaders/contacts.wgsl`.
 //!
-//! Forces are computed per contact in parallel (each contact owns its history) and then summed per sphere in
-//! contact order on one thread, so results do not depend on the number of threads.
+//! Contacts are found and their forces computed in fixed chunks in parallel (each contact owns its history; a
+//! sphere pair's force comes with its detection) and then summed per sphere in contact order on one thread, so
+//! results do not depend on the number of threads.
 use super::{CHUNK, ContactStats, CpuEngine, Spheres};
 use crate::Vec3;
 use crate::physics::PairLaw;
@@ -247,19 +248,86 @@ impl CpuEngine {
     /// force vanished, so it is booked as friction loss.
     pub(crate) fn detect_contacts(&mut self) -> f64 {
         self.update_neighbours();
-        let s = &self.spheres;
-        let mut released = 0.0;
         std::mem::swap(&mut self.contacts, &mut self.previous_contacts);
-        self.contacts.clear();
         std::mem::swap(&mut self.rolling_moments, &mut self.previous_rolling);
-        self.rolling_moments.clear();
+        let mut released = self.pair_contacts();
+        let s = &self.spheres;
         let rolling = self.rolling;
-        let mut old = Carry::new(&self.previous_contacts);
-        let cell = self.periodic;
-        let separation = |i: usize, j: usize| {
-            let d = s.position[j] - s.position[i];
-            cell.map_or(d, |c| c.min_image(d))
-        };
+
+        let previous = std::mem::take(&mut self.wall_contacts);
+        let previous_rolling = std::mem::take(&mut self.wall_rolling);
+        // Plane-wall contacts come first, then the mesh contacts.
+        let planes = previous.iter().take_while(|c| c.mesh == NO_MESH).count();
+        self.walls.truncate(self.n_walls);
+        let (walls, friction) = (&self.walls, self.friction);
+        let old = &previous[..planes];
+        let first_old = |sphere: usize| old.partition_point(|c| (c.sphere as usize) < sphere);
+        // Fixed chunks of spheres in parallel, each merging the previous contacts of its spheres.
+        let pieces: Vec<(Vec<WallContact>, Vec<Vec3>, f64)> = (0..s.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(s.len()));
+                let lo = first_old(start);
+                let mut carry = Carry::new(&old[lo..first_old(end)]);
+                let (mut contacts, mut moments, mut released) = (Vec::new(), Vec::new(), 0.0);
+                for i in start..end {
+                    let (p, r) = (&s.position[i], s.radius[i]);
+                    for (w, wall) in walls.iter().enumerate() {
+                        if (p - wall.point).dot(&wall.normal) < r {
+                            let (state, was) = if friction {
+                                carry.take((i as u32, w as u32), &mut released)
+                            } else {
+                                (ContactState::default(), None)
+                            };
+                            if rolling {
+                                moments
+                                    .push(was.map_or(Vec3::zeros(), |k| previous_rolling[lo + k]));
+                            }
+                            contacts.push(WallContact {
+                                sphere: i as u32,
+                                wall: w as u32,
+                                mesh: NO_MESH,
+                                triangle: 0,
+                                state,
+                                record: ContactRecord::default(),
+                            });
+                        }
+                    }
+                }
+                carry.finish(&mut released);
+                (contacts, moments, released)
+            })
+            .collect();
+        for (contacts, moments, r) in &pieces {
+            self.wall_contacts.extend_from_slice(contacts);
+            self.wall_rolling.extend_from_slice(moments);
+            released += r;
+        }
+        if !self.meshes.is_empty() {
+            let rolling_old = previous_rolling.get(planes..).unwrap_or(&[]);
+            released += self.detect_mesh_contacts(&previous[planes..], rolling_old);
+        }
+        released
+    }
+
+    /// The sphere–sphere contacts of this step and their forces, from the neighbour list in fixed chunks (in
+    /// parallel): each touching pair carries its history from the previous step's contact of the same key (both
+    /// lists are sorted, so each chunk merges its key range) and gets its force at once. Returns the shear-spring
+    /// energy of the previous contacts that broke.
+    fn pair_contacts(&mut self) -> f64 {
+        let (s, laws, nm, dt, cell) = (
+            &self.spheres,
+            &self.laws,
+            self.n_materials,
+            self.dt,
+            self.periodic,
+        );
+        let (friction, rolling) = (self.friction, self.rolling);
+        let (old, old_rolling, neighbours) = (
+            &self.previous_contacts,
+            &self.previous_rolling,
+            &self.neighbours,
+        );
         // A pair glued by an intact contact bond is the bond's, not a contact (`bond_forces`).
         let glued: Vec<(u32, u32)> = self
             .bonds
@@ -267,64 +335,124 @@ impl CpuEngine {
             .filter(|b| b.intact && b.law.kind == BondKind::Contact)
             .map(|b| (b.i, b.j))
             .collect();
-        for &(i, j) in &self.neighbours {
-            let reach = s.radius[i as usize] + s.radius[j as usize];
-            if separation(i as usize, j as usize).norm_squared() < reach * reach
+        let first_old = |key: (u32, u32)| old.partition_point(|c| c.key() < key);
+        let touching = |&(i, j): &(u32, u32)| {
+            let (a, b) = (i as usize, j as usize);
+            let reach = s.radius[a] + s.radius[b];
+            let d = s.position[b] - s.position[a];
+            let d = cell.map_or(d, |c| c.min_image(d));
+            d.norm_squared() < reach * reach
                 && (glued.is_empty() || glued.binary_search(&(i, j)).is_err())
-            {
-                // Without friction no contact has a history to carry.
-                let (state, was) = if self.friction {
-                    old.take((i, j), &mut released)
-                } else {
-                    (ContactState::default(), None)
-                };
-                if rolling {
-                    self.rolling_moments
-                        .push(was.map_or(Vec3::zeros(), |k| self.previous_rolling[k]));
+        };
+        // Pass one marks the touching pairs and counts each chunk's, so that pass two writes them in place.
+        let mut marks = std::mem::take(&mut self.touching);
+        marks.clear();
+        marks.resize(neighbours.len(), false);
+        let counts: Vec<usize> = neighbours
+            .par_chunks(CHUNK)
+            .zip(marks.par_chunks_mut(CHUNK))
+            .map(|(pairs, marks)| {
+                let mut count = 0;
+                for (p, m) in pairs.iter().zip(marks.iter_mut()) {
+                    *m = touching(p);
+                    count += *m as usize;
                 }
-                self.contacts.push(Contact {
-                    i,
-                    j,
-                    state,
-                    record: ContactRecord::default(),
-                });
-            }
+                count
+            })
+            .collect();
+        let total: usize = counts.iter().sum();
+        let mut contacts = std::mem::take(&mut self.contacts);
+        let mut moments = std::mem::take(&mut self.rolling_moments);
+        contacts.clear();
+        contacts.reserve(total);
+        moments.clear();
+        moments.resize(if rolling { total } else { 0 }, Vec3::zeros());
+        let mut slots: Vec<&mut [std::mem::MaybeUninit<Contact>]> =
+            Vec::with_capacity(counts.len());
+        let mut rest = &mut contacts.spare_capacity_mut()[..total];
+        for &n in &counts {
+            let (head, tail) = rest.split_at_mut(n);
+            slots.push(head);
+            rest = tail;
         }
-        old.finish(&mut released);
-
-        let previous = std::mem::take(&mut self.wall_contacts);
-        let previous_rolling = std::mem::take(&mut self.wall_rolling);
-        // Plane-wall contacts come first, then the mesh contacts.
-        let planes = previous.iter().take_while(|c| c.mesh == NO_MESH).count();
-        let mut old = Carry::new(&previous[..planes]);
-        self.walls.truncate(self.n_walls);
-        for (i, (p, r)) in s.position.iter().zip(&s.radius).enumerate() {
-            for (w, wall) in self.walls.iter().enumerate() {
-                if (p - wall.point).dot(&wall.normal) < *r {
-                    let (state, was) = if self.friction {
-                        old.take((i as u32, w as u32), &mut released)
+        let mut moment_slots: Vec<&mut [Vec3]> = Vec::with_capacity(counts.len());
+        let mut rest = &mut moments[..];
+        for &n in &counts {
+            let (head, tail) = rest.split_at_mut(if rolling { n } else { 0 });
+            moment_slots.push(head);
+            rest = tail;
+        }
+        let released: f64 = neighbours
+            .par_chunks(CHUNK)
+            .zip(marks.par_chunks(CHUNK))
+            .zip(slots.into_par_iter())
+            .zip(moment_slots.into_par_iter())
+            .enumerate()
+            .map(|(c, (((pairs, marks), out), out_moments))| {
+                // The previous contacts whose keys fall in this chunk's range (the first chunk's starts at the
+                // beginning, the last one's runs to the end).
+                let lo = if c == 0 { 0 } else { first_old(pairs[0]) };
+                let hi = neighbours
+                    .get((c + 1) * CHUNK)
+                    .map_or(old.len(), |&k| first_old(k));
+                let mut carry = Carry::new(&old[lo..hi]);
+                let mut released = 0.0;
+                let mut k = 0;
+                let marked = pairs.iter().zip(marks).filter(|(_, m)| **m);
+                for (&(i, j), _) in marked {
+                    let (a, b) = (i as usize, j as usize);
+                    // Without friction no contact has a history to carry.
+                    let (mut state, was) = if friction {
+                        carry.take((i, j), &mut released)
                     } else {
                         (ContactState::default(), None)
                     };
-                    if rolling {
-                        self.wall_rolling
-                            .push(was.map_or(Vec3::zeros(), |k| previous_rolling[k]));
-                    }
-                    self.wall_contacts.push(WallContact {
-                        sphere: i as u32,
-                        wall: w as u32,
-                        mesh: NO_MESH,
-                        triangle: 0,
+                    let mut moment = match was {
+                        Some(w) if rolling => old_rolling[lo + w],
+                        _ => Vec3::zeros(),
+                    };
+                    let law = &laws[s.material[a] as usize * nm + s.material[b] as usize];
+                    let record = sphere_contact(
+                        s,
+                        law,
+                        (a, b),
+                        cell.as_ref(),
+                        (&mut state, rolling.then_some(&mut moment)),
+                        dt,
+                    );
+                    out[k].write(Contact {
+                        i,
+                        j,
                         state,
-                        record: ContactRecord::default(),
+                        record,
                     });
+                    if rolling {
+                        out_moments[k] = moment;
+                    }
+                    k += 1;
                 }
-            }
-        }
-        old.finish(&mut released);
-        if !self.meshes.is_empty() {
-            let rolling_old = previous_rolling.get(planes..).unwrap_or(&[]);
-            released += self.detect_mesh_contacts(&previous[planes..], rolling_old);
+                // The pairs pass one marked, so its count: `set_len` below relies on it.
+                assert_eq!(
+                    k,
+                    out.len(),
+                    "pass two wrote as many contacts as pass one counted"
+                );
+                carry.finish(&mut released);
+                released
+            })
+            .collect::<Vec<f64>>()
+            .iter()
+            .sum();
+        // SAFETY: pass two wrote every one of the `total` slots: each chunk as many as pass one counted in it.
+        unsafe { contacts.set_len(total) };
+        self.contacts = contacts;
+        self.rolling_moments = moments;
+        self.touching = marks;
+        // No neighbours: every previous contact broke.
+        if neighbours.is_empty() {
+            let mut all = 0.0;
+            Carry::new(&self.previous_contacts[..]).finish(&mut all);
+            return all;
         }
         released
     }
@@ -360,25 +488,12 @@ impl CpuEngine {
         }
     }
 
-    /// Contact forces and torques at x(t) with velocities at t - dt/2: each contact in parallel, then summed per
-    /// sphere in contact order.
+    /// Contact forces and torques at x(t) with velocities at t - dt/2: each wall contact in parallel (the sphere
+    /// pairs' came with their detection), then all summed per sphere in contact order.
     pub(crate) fn compute_forces(&mut self) -> ForceTotals {
         let dt = self.dt;
-        let nm = self.n_materials;
-        let (s, laws, walls, wall_laws) = (&self.spheres, &self.laws, &self.walls, &self.wall_laws);
+        let (s, walls, wall_laws) = (&self.spheres, &self.walls, &self.wall_laws);
         let cell = self.periodic;
-        let pair = |c: &mut Contact, rolling: Option<&mut Vec3>| {
-            let law =
-                &laws[s.material[c.i as usize] as usize * nm + s.material[c.j as usize] as usize];
-            sphere_contact(
-                s,
-                law,
-                (c.i as usize, c.j as usize),
-                cell.as_ref(),
-                (&mut c.state, rolling, &mut c.record),
-                dt,
-            );
-        };
         let (nw, mesh_laws, n_meshes) = (self.n_walls, &self.mesh_laws, self.meshes.len());
         let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
             let i = c.sphere as usize;
@@ -397,23 +512,15 @@ impl CpuEngine {
                 dt,
             );
         };
-        // The rolling moments (only with rolling resistance) sit beside the contacts, in the same order.
+        // The sphere pairs' forces came with their detection (`pair_contacts`); the rolling moments (only with
+        // rolling resistance) sit beside the contacts, in the same order.
         if self.rolling {
-            self.contacts
-                .par_iter_mut()
-                .zip(self.rolling_moments.par_iter_mut())
-                .with_min_len(CHUNK)
-                .for_each(|(c, m)| pair(c, Some(m)));
             self.wall_contacts
                 .par_iter_mut()
                 .zip(self.wall_rolling.par_iter_mut())
                 .with_min_len(CHUNK)
                 .for_each(|(c, m)| wall(c, Some(m)));
         } else {
-            self.contacts
-                .par_iter_mut()
-                .with_min_len(CHUNK)
-                .for_each(|c| pair(c, None));
             self.wall_contacts
                 .par_iter_mut()
                 .with_min_len(CHUNK)
@@ -591,9 +698,9 @@ fn sphere_contact(
     law: &PairLaw,
     (i, j): (usize, usize),
     cell: Option<&crate::scene::Periodic>,
-    (state, rolling, record): (&mut ContactState, Option<&mut Vec3>, &mut ContactRecord),
+    (state, rolling): (&mut ContactState, Option<&mut Vec3>),
     dt: f64,
-) {
+) -> ContactRecord {
     // The nearest image of j in a periodic cell.
     let d = s.position[j] - s.position[i];
     let d = cell.map_or(d, |c| c.min_image(d));
@@ -620,7 +727,7 @@ fn sphere_contact(
         m_star: effective_mass(s, i, j),
     };
     let out = contact_force(law, &geo, state, dt);
-    *record = ContactRecord::new(n, arm_i, arm_j, overlap, u, &out);
+    let mut record = ContactRecord::new(n, arm_i, arm_j, overlap, u, &out);
     record.roll(
         law,
         &out,
@@ -630,6 +737,7 @@ fn sphere_contact(
         geo.r_star,
         dt,
     );
+    record
 }
 
 /// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin).

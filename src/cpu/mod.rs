@@ -116,6 +116,8 @@ pub struct CpuEngine {
     pub(crate) contacts: Vec<Contact>,
     /// The previous step's contacts (their history is carried over), kept to reuse the allocation.
     previous_contacts: Vec<Contact>,
+    /// Which neighbour pairs touch this step (scratch of `pair_contacts`, kept to reuse the allocation).
+    touching: Vec<bool>,
     pub(crate) wall_contacts: Vec<WallContact>,
     grid: CellGrid,
     /// Verlet list: candidate pairs within the skin, sorted by (i, j); positions when it was built.
@@ -235,6 +237,7 @@ impl CpuEngine {
             walls,
             contacts: Vec::new(),
             previous_contacts: Vec::new(),
+            touching: Vec::new(),
             wall_contacts: Vec::new(),
             grid: CellGrid::periodic(scene.periodic),
             neighbours: Vec::new(),
@@ -959,7 +962,9 @@ impl Engine for CpuEngine {
                 + self.previous_rolling.capacity()
                 + self.wall_rolling.capacity())
                 * std::mem::size_of::<Vec3>();
-        let neighbours = self.neighbours.capacity() * 8 + self.reference_positions.capacity() * 24;
+        let neighbours = self.neighbours.capacity() * 8
+            + self.touching.capacity()
+            + self.reference_positions.capacity() * 24;
         (self.spheres.len() * BYTES_PER_SPHERE + contacts + neighbours + self.grid.cell_count() * 4)
             as u64
     }
