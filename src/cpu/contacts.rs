@@ -367,21 +367,14 @@ impl CpuEngine {
         contacts.reserve(total);
         moments.clear();
         moments.resize(if rolling { total } else { 0 }, Vec3::zeros());
-        let mut slots: Vec<&mut [std::mem::MaybeUninit<Contact>]> =
-            Vec::with_capacity(counts.len());
-        let mut rest = &mut contacts.spare_capacity_mut()[..total];
-        for &n in &counts {
-            let (head, tail) = rest.split_at_mut(n);
-            slots.push(head);
-            rest = tail;
-        }
-        let mut moment_slots: Vec<&mut [Vec3]> = Vec::with_capacity(counts.len());
-        let mut rest = &mut moments[..];
-        for &n in &counts {
-            let (head, tail) = rest.split_at_mut(if rolling { n } else { 0 });
-            moment_slots.push(head);
-            rest = tail;
-        }
+        let slots = split_by(
+            &mut contacts.spare_capacity_mut()[..total],
+            counts.iter().copied(),
+        );
+        let moment_slots = split_by(
+            &mut moments,
+            counts.iter().map(|&n| if rolling { n } else { 0 }),
+        );
         let released: f64 = neighbours
             .par_chunks(CHUNK)
             .zip(marks.par_chunks(CHUNK))
@@ -690,6 +683,17 @@ impl CpuEngine {
             .collect();
         parts.iter().sum::<f64>() + self.wall_contacts.iter().map(wall).sum::<f64>()
     }
+}
+
+/// `items` cut into consecutive pieces of the given lengths (which must not exceed it together).
+fn split_by<T>(mut items: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut pieces = Vec::new();
+    for n in lengths {
+        let (head, tail) = items.split_at_mut(n);
+        pieces.push(head);
+        items = tail;
+    }
+    pieces
 }
 
 /// One sphere–sphere contact at this step.
