@@ -7,26 +7,33 @@
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/quat.wgsl
+//! include shared/wall.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;
 @group(0) @binding(2) var<storage, read_write> pos_lo: array<vec4<real>>;
 @group(0) @binding(3) var<storage, read_write> vel: array<vec4<real>>;
 @group(0) @binding(4) var<storage, read_write> spin: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read_write> orient: array<vec4<real>>;
-@group(0) @binding(6) var<storage, read> force: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read> torque: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read> force: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read> torque: array<vec4<real>>;
 // With APPLIED: per sphere the applied force then moment; else a stand-in.
-@group(0) @binding(8) var<storage, read> applied: array<vec4<real>>;
+@group(0) @binding(7) var<storage, read> applied: array<vec4<real>>;
 // Per clump `CLUMP_ROWS` rows (Rust `gpu::layout::clump_rows`): centre hi (w = mass), centre lo (w = local
 // damping), velocity (w = 1 when fixed), angular momentum, spin, orientation, principal moments.
-@group(0) @binding(9) var<storage, read_write> clump_state: array<vec4<real>>;
+@group(0) @binding(8) var<storage, read_write> clump_state: array<vec4<real>>;
 // n_clumps + 1 offsets: the members of clump c are spheres clump_first[c] .. clump_first[c + 1].
-@group(0) @binding(10) var<storage, read> clump_first: array<u32>;
+@group(0) @binding(9) var<storage, read> clump_first: array<u32>;
 // Per member its centre in the clump's principal frame; members follow the free spheres, so member k's row is
 // k - clump_first[0].
-@group(0) @binding(11) var<storage, read> clump_offsets: array<vec4<real>>;
-@group(0) @binding(12) var<storage, read> status: StatusView;
+@group(0) @binding(10) var<storage, read> clump_offsets: array<vec4<real>>;
+// Read-write for step one's wall-slot guard (`shaders/integrate.wgsl`).
+@group(0) @binding(11) var<storage, read_write> status: Status;
+// The scene's tables (`shaders/forces.wgsl`), for the guard's walls.
+@group(0) @binding(12) var<storage, read> tables: array<vec4<real>>;
+
+fn table_row(k: u32) -> vec4<real> {
+    return tables[k];
+}
 
 fn offset_of(k: u32) -> vec3<real> {
     return clump_offsets[k - clump_first[0]].xyz;
@@ -60,7 +67,7 @@ fn rigid_velocities(q: vec4<real>, principal: vec3<real>, inv_mass: real, veloci
 @compute @workgroup_size(64)
 fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
-    if (c >= params.n_clumps || status.overflow != 0u) {
+    if (c >= params.n_clumps || atomicLoad(&status.overflow) != 0u) {
         return;
     }
     let b = CLUMP_ROWS * c;
@@ -101,17 +108,28 @@ fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         clump_state[b + 3u] = vec4<real>(l1, 0.0);
         clump_state[b + 4u] = vec4<real>(w1, 0.0);
     }
+    let dt = time_step();
+    let next = real(atomicLoad(&status.step) + 1u) * dt;
     for (var k = clump_first[c]; k < clump_first[c + 1u]; k = k + 1u) {
         let arm = quat_rotate(q, offset_of(k));
-        vel[k] = vec4<real>(v1 + cross(w1, arm), vel[k].w);
+        let vk = v1 + cross(w1, arm);
+        vel[k] = vec4<real>(vk, vel[k].w);
         spin[k] = vec4<real>(w1, spin[k].w);
+        // Step one's wall-slot guard (`shaders/integrate.wgsl`) for the member where step two will put it (to
+        // first order in the turn; the guard's margin covers the rest).
+        if (params.wall_slots < params.n_walls) {
+            let count = walls_in_reach(pos[k], pos_lo[k].xyz + vk * dt, next);
+            if (count > params.wall_slots) {
+                atomicMax(&status.wall_slots_needed, count);
+            }
+        }
     }
 }
 
 @compute @workgroup_size(64)
 fn clump_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
-    if (c >= params.n_clumps || status.overflow != 0u) {
+    if (c >= params.n_clumps || atomicLoad(&status.overflow) != 0u) {
         return;
     }
     let b = CLUMP_ROWS * c;
@@ -138,6 +156,5 @@ fn clump_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
         let h = (p[0] + l) * unit;
         pos[k] = vec4<real>(h, pos[k].w);
         pos_lo[k] = vec4<real>(l - (h - p[0]), 0.0);
-        orient[k] = q;
     }
 }

@@ -18,11 +18,12 @@
 // The lists being built. n + 1 entries: counts, scanned in place into offsets (entry n = total).
 @group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
 @group(0) @binding(5) var<storage, read_write> partners: array<u32>;
-@group(0) @binding(6) var<storage, read_write> history: array<vec4<real>>;
+// Three words of shear history per entry, six with ROLLING (Rust `Features::pair_history_bytes`).
+@group(0) @binding(6) var<storage, read_write> history: array<real>;
 // The lists in use, which a build replaces (`contacts_commit`).
 @group(0) @binding(7) var<storage, read_write> old_offsets: array<u32>;
 @group(0) @binding(8) var<storage, read_write> old_partners: array<u32>;
-@group(0) @binding(9) var<storage, read_write> old_history: array<vec4<real>>;
+@group(0) @binding(9) var<storage, read_write> old_history: array<real>;
 @group(0) @binding(10) var<storage, read_write> status: Status;
 @group(0) @binding(11) var<storage, read> pos_lo: array<vec4<real>>;
 // With CLUMPS: each sphere's clump (0xffffffff: none); members of one clump never touch. Else a stand-in.
@@ -38,8 +39,13 @@
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
 // stand-ins (Rust `gpu::Features`).
 override HISTORY: bool = true;
-// With rolling resistance each history entry is two rows (shear, rolling moment; Rust `gpu::Features::rolling`).
+// With rolling resistance each history entry is six words (shear, rolling moment; Rust `gpu::Features::rolling`).
 override ROLLING: bool = false;
+
+// Words of history per list entry.
+fn history_words() -> u32 {
+    return select(3u, 6u, ROLLING);
+}
 // Scenes with clumps (Rust `gpu::Features::clumps`).
 override CLUMPS: bool = false;
 // Scenes with contact bonds (Rust `gpu::Features::contact_bonds`).
@@ -122,6 +128,11 @@ fn contacts_check(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
     if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
+    }
+    // Last step's guard found a sphere about to reach more plane walls than it has slots for: freeze, so that
+    // the host grows them and redoes this step (`shared/status.wgsl`).
+    if (i == 0u && atomicLoad(&status.wall_slots_needed) > params.wall_slots) {
+        atomicStore(&status.overflow, 1u);
     }
     let p = pos[i].xyz;
     let b = built[i].xyz;
@@ -211,21 +222,13 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         }
         let found = lo < oe && old_partners[lo] == j;
-        if (ROLLING) {
-            var h = vec4<real>(0.0);
-            var m = vec4<real>(0.0);
+        let hw = history_words();
+        for (var w = 0u; w < hw; w = w + 1u) {
+            var h: real = 0.0;
             if (found) {
-                h = old_history[2u * lo];
-                m = old_history[2u * lo + 1u];
+                h = old_history[hw * lo + w];
             }
-            history[2u * k] = h;
-            history[2u * k + 1u] = m;
-        } else {
-            var h = vec4<real>(0.0);
-            if (found) {
-                h = old_history[lo];
-            }
-            history[k] = h;
+            history[hw * k + w] = h;
         }
     }
 }
@@ -247,11 +250,9 @@ fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var k = offsets[i]; k < offsets[i + 1u]; k = k + 1u) {
         old_partners[k] = partners[k];
         if (HISTORY) {
-            if (ROLLING) {
-                old_history[2u * k] = history[2u * k];
-                old_history[2u * k + 1u] = history[2u * k + 1u];
-            } else {
-                old_history[k] = history[k];
+            let hw = history_words();
+            for (var w = 0u; w < hw; w = w + 1u) {
+                old_history[hw * k + w] = history[hw * k + w];
             }
         }
     }

@@ -30,19 +30,23 @@ fn table_row(k: u32) -> vec4<real> {
 // Per-contact forces, kept by the recording variant (Rust `GpuEngine::contacts`): with RECORD_PAIRS, one row per
 // list entry (xyz = force on the partner with the higher id, w = 1 when sliding, -1 when the entry does not touch);
 // with RECORD_WALLS, after them,
-// one row per sphere and wall (xyz = force on the sphere, w = 0 no contact, 1 sticking, 2 sliding).
+// one row per sphere and wall slot (xyz = force on the sphere, w = 0 empty, else 1 + sliding + 2 wall).
 @group(0) @binding(7) var<storage, read_write> record: array<vec4<real>>;
 @group(0) @binding(8) var<storage, read> offsets: array<u32>;
 @group(0) @binding(9) var<storage, read> partners: array<u32>;
-@group(0) @binding(10) var<storage, read_write> history: array<vec4<real>>;
-// n * n_walls entries: xyz = shear history, w = 1 while in contact.
+// Per list entry its shear history (three words; six with ROLLING: shear, then rolling moment). Rust
+// `Features::pair_history_bytes`.
+@group(0) @binding(10) var<storage, read_write> history: array<real>;
+// Per sphere `params.wall_slots` plane-wall slots (xyz = shear history, w = wall + 1, 0: free), then the mesh
+// slots (`shared/mesh.wgsl`); a second row each with ROLLING.
 @group(0) @binding(11) var<storage, read_write> wall_history: array<vec4<real>>;
 @group(0) @binding(12) var<storage, read_write> force: array<vec4<real>>;
 @group(0) @binding(13) var<storage, read_write> torque: array<vec4<real>>;
 // x = contacts (each wall or mesh contact counted 1 + 1/256, so that the fraction counts them: Rust
 // `GpuEngine::observe`), y = largest overlap, z = largest normal force, w = strain energy share.
 @group(0) @binding(14) var<storage, read_write> diag: array<vec4<real>>;
-@group(0) @binding(15) var<storage, read> status: StatusView;
+// Read-write only for `wall_slots_lost`.
+@group(0) @binding(15) var<storage, read_write> status: Status;
 // Low parts of the positions (see `separation`).
 @group(0) @binding(16) var<storage, read> pos_lo: array<vec4<real>>;
 
@@ -55,8 +59,30 @@ override PAIR_ROWS: bool = false;
 // Rolling resistance (Rust `gpu::Features::rolling`): each history entry is two rows, shear then rolling moment.
 override ROLLING: bool = false;
 
+// A wall (or mesh) slot's first row of `wall_history`.
 fn history_row(k: u32) -> u32 {
     return select(k, 2u * k, ROLLING);
+}
+
+// Plane-wall slots a sphere may have (Rust `gpu::MAX_WALL_SLOTS`), and slot s of sphere `me`.
+const MAX_WALL_SLOTS: u32 = 8u;
+fn wall_slot(me: u32, s: u32) -> u32 {
+    return me * params.wall_slots + s;
+}
+
+// List entry k's first word of `history`; the rolling moment follows the shear at word + 3.
+fn pair_word(k: u32) -> u32 {
+    return select(3u * k, 6u * k, ROLLING);
+}
+
+fn load_pair(w: u32) -> vec3<real> {
+    return vec3<real>(history[w], history[w + 1u], history[w + 2u]);
+}
+
+fn store_pair(w: u32, v: vec3<real>) {
+    history[w] = v.x;
+    history[w + 1u] = v.y;
+    history[w + 2u] = v.z;
 }
 
 // Where the wall rows of `record` begin: after a row per list entry when the buffer has them (the scene's
@@ -140,7 +166,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     }
     workgroupBarrier();
     let me = thread_index(gid);
-    if (me >= params.n || status.overflow != 0u) {
+    if (me >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
     }
     let dt = time_step();
@@ -165,15 +191,15 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         let pj = select(own_p, other_p, low);
         let dv = separation(pi.xyz, select(other_lo, own_lo, low), pj.xyz, select(own_lo, other_lo, low));
         let reach = pi.w + pj.w;
-        let row = history_row(k);
+        let word = pair_word(k);
         // A list entry within the skin but not touching (`contacts.wgsl` lists the same test with the skin added):
         // no force, and a history that starts again from zero should they touch.
         if (!(dot(dv, dv) < reach * reach)) {
             if (FRICTION) {
-                history[row] = vec4<real>(0.0);
+                store_pair(word, vec3<real>(0.0));
             }
             if (ROLLING) {
-                history[row + 1u] = vec4<real>(0.0);
+                store_pair(word + 3u, vec3<real>(0.0));
             }
             if (RECORD_PAIRS) {
                 record[k] = vec4<real>(0.0, 0.0, 0.0, -1.0);
@@ -205,17 +231,17 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         let law = law_at((ci & MATERIAL_BITS) * nm + (cj & MATERIAL_BITS));
         var before = vec3<real>(0.0);
         if (FRICTION) {
-            before = history[row].xyz;
+            before = load_pair(word);
         }
         let out = contact_force(law, geo, before, dt);
         if (FRICTION) {
-            history[row] = vec4<real>(out.shear, 0.0);
+            store_pair(word, out.shear);
         }
         var moment = vec3<real>(0.0);
         var rolling_energy: real = 0.0;
         if (ROLLING && law.rolling_friction > 0.0) {
-            let r = rolling_resistance(history[row + 1u].xyz, n, geo.twist, (wj - wi) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
-            history[row + 1u] = vec4<real>(r.moment, 0.0);
+            let r = rolling_resistance(load_pair(word + 3u), n, geo.twist, (wj - wi) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+            store_pair(word + 3u, r.moment);
             moment = r.moment;
             rolling_energy = r.strain_energy;
         }
@@ -237,31 +263,58 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     }
     let p = own_p;
     let mat = own_c & MATERIAL_BITS;
-    let time = real(status.step) * dt;
+    let time = real(atomicLoad(&status.step)) * dt;
+    // The plane walls in slots: a wall keeps its slot while it touches, a new contact takes the first free one
+    // (step one's guard grows the slots before a sphere can run out). Forces are summed in wall order.
+    let slots = params.wall_slots;
+    var held: array<u32, MAX_WALL_SLOTS>;
+    for (var s = 0u; s < slots; s = s + 1u) {
+        held[s] = 0u;
+        if (FRICTION) {
+            let row = history_row(wall_slot(me, s));
+            let w = u32(wall_history[row].w);
+            if (w > 0u && plane_overlap(p, own_lo, wall_pose(wall_at(w - 1u), time)) > 0.0) {
+                held[s] = w;
+            } else if (w > 0u) {
+                wall_history[row] = vec4<real>(0.0);
+                if (ROLLING) {
+                    wall_history[row + 1u] = vec4<real>(0.0);
+                }
+            }
+        }
+    }
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
         let pose = wall_pose(wall_at(w), time);
         let n = pose.normal;
-        // r - (x - point).n with x = hi + lo: the large parts cancel exactly near contact, then lo corrects.
-        let overlap = (p.w - dot(p.xyz - pose.point, n)) - dot(own_lo, n);
-        let slot = me * params.n_walls + w;
-        let row = history_row(slot);
+        let overlap = plane_overlap(p, own_lo, pose);
         if (overlap <= 0.0) {
-            if (FRICTION) {
-                wall_history[row] = vec4<real>(0.0);
-            }
-            if (ROLLING) {
-                wall_history[row + 1u] = vec4<real>(0.0);
-            }
-            if (RECORD_WALLS) {
-                record[wall_record_base() + slot] = vec4<real>(0.0);
-            }
             continue;
         }
+        var slot = slots;
+        var free = slots;
+        for (var s = 0u; s < slots; s = s + 1u) {
+            if (held[s] == w + 1u) {
+                slot = s;
+            }
+            if (held[s] == 0u && free == slots) {
+                free = s;
+            }
+        }
+        let touching = slot < slots;
+        if (!touching) {
+            slot = free;
+        }
+        if (slot == slots) {
+            // No slot left (only if the guard failed): the contact is lost, and the host says so.
+            atomicMax(&status.wall_slots_lost, 1u);
+            continue;
+        }
+        held[slot] = w + 1u;
+        let row = history_row(wall_slot(me, slot));
         let law = law_at(nm * nm + mat * params.n_walls + w);
-        let touching = FRICTION && wall_history[row].w > 0.5;
         var before = vec3<real>(0.0);
         var rolled = vec3<real>(0.0);
-        if (touching) {
+        if (FRICTION && touching) {
             before = wall_history[row].xyz;
             if (ROLLING) {
                 rolled = wall_history[row + 1u].xyz;
@@ -269,17 +322,24 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         }
         let out = plane_contact(me, n, overlap, pose, law, before, rolled, dt);
         if (FRICTION) {
-            wall_history[row] = vec4<real>(out.shear, 1.0);
+            wall_history[row] = vec4<real>(out.shear, real(w + 1u));
         }
         if (ROLLING) {
             wall_history[row + 1u] = vec4<real>(out.moment, 0.0);
         }
         if (RECORD_WALLS) {
-            record[wall_record_base() + slot] = vec4<real>(out.force, select(real(1.0), real(2.0), out.sliding));
+            record[wall_record_base() + wall_slot(me, slot)] = vec4<real>(out.force, real(1u + select(0u, 1u, out.sliding) + 2u * w));
         }
         f = f + out.force;
         t = t + out.torque;
         d = vec4<real>(d.x + BOUNDARY_CONTACT, max(d.y, overlap), max(d.z, out.normal_force), d.w + out.energy);
+    }
+    if (RECORD_WALLS) {
+        for (var s = 0u; s < slots; s = s + 1u) {
+            if (held[s] == 0u) {
+                record[wall_record_base() + wall_slot(me, s)] = vec4<real>(0.0);
+            }
+        }
     }
     if (MESHES) {
         let m = mesh_contacts(me, time, dt);

@@ -1,9 +1,10 @@
 // Stage `integrate`: PFC's central difference, step one (velocities, with gravity and local damping; fixed spheres
-// keep theirs; 2D discs keep three degrees of freedom) and step two (positions and orientations). Rust: `gpu::integrate` (CPU twin: `cpu::integrate`).
+// keep theirs; 2D discs keep three degrees of freedom) and step two (positions: a sphere's orientation is not kept).
+// Rust: `gpu::integrate` (CPU twin: `cpu::integrate`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
-//! include shared/quat.wgsl
+//! include shared/wall.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;
@@ -11,22 +12,46 @@
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<real>>;
 // xyz = spin; w = 1 / moment of inertia.
 @group(0) @binding(3) var<storage, read_write> spin: array<vec4<real>>;
-// The velocities and spins at t - dt/2, kept by step one for the outputs at t.
-@group(0) @binding(4) var<storage, read_write> vel_before: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read_write> spin_before: array<vec4<real>>;
-@group(0) @binding(6) var<storage, read> force: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read> torque: array<vec4<real>>;
+// The velocity (row 2i) and spin (row 2i + 1) at t - dt/2, kept by step one for the outputs at t: in the partners
+// buffer of the lists being built, which holds nothing between a commit and the next build (Rust `gpu::Lists`).
+@group(0) @binding(4) var<storage, read_write> before: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read> force: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read> torque: array<vec4<real>>;
 // x = gravitational mass, y = local damping alpha, z = inertial mass, w = inertia.
-@group(0) @binding(8) var<storage, read> props: array<vec4<real>>;
-@group(0) @binding(9) var<storage, read> material: array<u32>;
-@group(0) @binding(10) var<storage, read_write> orient: array<vec4<real>>;
-@group(0) @binding(11) var<storage, read_write> status: Status;
+@group(0) @binding(7) var<storage, read> props: array<vec4<real>>;
+@group(0) @binding(8) var<storage, read> material: array<u32>;
+@group(0) @binding(9) var<storage, read_write> status: Status;
 // Low parts of the positions (see `separation` in shared/params.wgsl).
-@group(0) @binding(12) var<storage, read_write> pos_lo: array<vec4<real>>;
+@group(0) @binding(10) var<storage, read_write> pos_lo: array<vec4<real>>;
 // With APPLIED: per sphere the applied force then the applied moment (`[[loads]]`); else a one-row stand-in.
-@group(0) @binding(13) var<storage, read> applied: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read> applied: array<vec4<real>>;
 // With PERIODIC: the periods each sphere has crossed (xyz; Rust `cpu::Spheres::image`); else a stand-in.
-@group(0) @binding(14) var<storage, read_write> image: array<vec4<i32>>;
+@group(0) @binding(12) var<storage, read_write> image: array<vec4<i32>>;
+// The scene's tables (`shaders/forces.wgsl`): step one's guard reads the walls from them.
+@group(0) @binding(13) var<storage, read> tables: array<vec4<real>>;
+
+// The first walls' rows, which every thread of step one's guard reads, loaded once per workgroup.
+const WALL_TILE_ROWS: u32 = 96u;
+var<workgroup> wall_tile: array<vec4<real>, WALL_TILE_ROWS>;
+
+// Row k of the tables (`shared/wall.wgsl`), from the workgroup's copy of the walls where it holds it.
+fn table_row(k: u32) -> vec4<real> {
+    let t = k - params.wall_rows;
+    if (k >= params.wall_rows && t < WALL_TILE_ROWS) {
+        return wall_tile[t];
+    }
+    return tables[k];
+}
+
+// The guard: a sphere at x = hi + lo that will reach more plane walls at the next step than it has slots for
+// (`forces.wgsl`) says so (`status.wall_slots_needed`); the next step's `contacts_check` then freezes the device
+// and the host grows the slots. Scenes with no more walls than slots skip it.
+fn guard_wall_slots(p: vec4<real>, lo: vec3<real>, time: real) {
+    let count = walls_in_reach(p, lo, time);
+    if (count > params.wall_slots) {
+        atomicMax(&status.wall_slots_needed, count);
+    }
+}
 
 const FIXED: u32 = 0x80000000u;
 // A clump member: the `clumps` stage moves it with its clump (Rust `gpu::MEMBER`).
@@ -57,7 +82,15 @@ fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> rea
 }
 
 @compute @workgroup_size(64)
-fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let guard = params.wall_slots < params.n_walls;
+    if (guard) {
+        let rows = min(6u * params.n_walls, WALL_TILE_ROWS);
+        for (var r = lid; r < rows; r = r + 64u) {
+            wall_tile[r] = tables[params.wall_rows + r];
+        }
+    }
+    workgroupBarrier();
     let i = thread_index(gid);
     if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
@@ -65,9 +98,16 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let dt = time_step();
     let v = vel[i];
     let w = spin[i];
-    vel_before[i] = v;
-    spin_before[i] = w;
-    if ((material[i] & (FIXED | MEMBER)) != 0u) {
+    before[2u * i] = v;
+    before[2u * i + 1u] = w;
+    let next = real(atomicLoad(&status.step) + 1u) * dt;
+    if ((material[i] & MEMBER) != 0u) {
+        return;
+    }
+    if ((material[i] & FIXED) != 0u) {
+        if (guard) {
+            guard_wall_slots(pos[i], pos_lo[i].xyz + v.xyz * dt, next);
+        }
         return;
     }
     let alpha = props[i].y;
@@ -93,6 +133,9 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         v1.z = 0.0;
     }
     vel[i] = vec4<real>(v1, v.w);
+    if (guard) {
+        guard_wall_slots(pos[i], pos_lo[i].xyz + v1 * dt, next);
+    }
     if (ROTATION || APPLIED) {
         var md = vec3<real>(0.0);
         if (LOCAL_DAMPING) {
@@ -157,8 +200,4 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     pos[i] = vec4<real>(hi, p.w);
     pos_lo[i] = vec4<real>(rest, 0.0);
-    let rot = spin[i].xyz * dt;
-    if (any(rot != vec3<real>(0.0))) {
-        orient[i] = normalize(quat_mul(quat_turn(rot), orient[i]));
-    }
 }

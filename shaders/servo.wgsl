@@ -17,7 +17,8 @@
 fn table_row(k: u32) -> vec4<real> {
     return tables[k];
 }
-// The forces stage's wall rows (after the pair rows when PAIR_ROWS): xyz = force on the sphere, w > 0 in contact.
+// The forces stage's wall rows (after the pair rows when PAIR_ROWS), `params.wall_slots` per sphere: xyz = force on
+// the sphere, w = 0 empty, else 1 + sliding + 2 wall.
 @group(0) @binding(5) var<storage, read> record: array<vec4<real>>;
 // Per servo wall, Rust `gpu::layout::servo_rows` (SERVO_ROWS rows): 0: wall, target stress, gain, max velocity;
 // 1: from, until, given area (0: a box face's; 1 for a mesh, whose target is a force), -; 2: the walls bounding
@@ -78,8 +79,11 @@ fn wall_load(i: u32, w: u32, n: vec3<real>, point: vec3<real>, first: u32) -> ve
     let mat = material[i] & MATERIAL_BITS;
     var sum = vec3<real>(0.0);
     if (w < params.n_walls) {
-        let r = record[first + i * params.n_walls + w];
-        if (r.w > 0.5) {
+        for (var s = 0u; s < params.wall_slots; s = s + 1u) {
+            let r = record[first + i * params.wall_slots + s];
+            if (r.w < 0.5 || (u32(r.w) - 1u) / 2u != w) {
+                continue;
+            }
             let overlap = (p.w - dot(p.xyz - point, n)) - dot(pos_lo[i].xyz, n);
             let law = law_at(nm * nm + mat * params.n_walls + w);
             let k = normal_response(law, p.w, overlap).normal_stiffness;
@@ -93,7 +97,7 @@ fn wall_load(i: u32, w: u32, n: vec3<real>, point: vec3<real>, first: u32) -> ve
     }
     let m = w - params.n_walls;
     let law = law_at(nm * nm + nm * params.n_walls + mat * params.n_meshes + m);
-    let base = first + params.n * params.n_walls + 2u * MESH_SLOTS * i;
+    let base = first + params.n * params.wall_slots + 2u * MESH_SLOTS * i;
     for (var s = 0u; s < MESH_SLOTS; s = s + 1u) {
         let r = record[base + 2u * s];
         if (r.w < 0.5 || (u32(r.w) - 1u) / 2u != m) {

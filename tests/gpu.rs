@@ -773,17 +773,15 @@ fn state_capacity(state: &wgdem::io::checkpoint::EngineState) -> String {
 }
 
 /// A scene larger than the adapter's storage bindings is refused with the number that fits — never a wgpu
-/// validation panic. (Here: per-sphere wall history of 1,000 spheres x 9,000 walls exceeds a 128 MiB binding.)
+/// validation panic. (Here: the engine planning with a 32,000-byte binding, which holds 2,000 rows, against 1,000
+/// spheres with three wall-contact slots each.) So is a sphere within reach of more plane walls at once than the
+/// GPU keeps contact slots for (nine planes through one sphere; eight fit).
 #[test]
 fn too_large_a_scene_is_refused_with_what_fits() {
     for kind in gpu_kinds() {
-        let ctx = context(kind);
-        let fits = ctx.limits.max_storage_buffer_binding_size / 16;
-        let mut scene = dense_packing([10, 10, 10], 1.0, 0.3, 0.0);
-        let walls_needed = (fits / 1000 + 10) as usize;
-        let wall = wgdem::scene::Wall {
-            name: "far".into(),
-            point: Vec3::new(0.0, 0.0, -1.0),
+        let plane = |point: Vec3| wgdem::scene::Wall {
+            name: "plane".into(),
+            point,
             normal: Vec3::new(0.0, 0.0, 1.0),
             motion: Default::default(),
             material: 0,
@@ -792,12 +790,30 @@ fn too_large_a_scene_is_refused_with_what_fits() {
             face: None,
             servo: None,
         };
-        scene.walls = vec![wall; walls_needed];
+        let mut scene = dense_packing([10, 10, 10], 1.0, 0.3, 0.0);
+        let lowest = scene
+            .spheres
+            .iter()
+            .map(|b| b.position)
+            .min_by(|a, b| a.z.total_cmp(&b.z))
+            .unwrap();
+        scene.walls = vec![plane(Vec3::new(0.0, 0.0, lowest.z - 100.0)); 4];
+        let mut ctx = context(kind);
+        ctx.limits.max_storage_buffer_binding_size = 2000 * 16;
         let msg = match GpuEngine::new(&scene, ctx) {
             Ok(_) => panic!("must be refused"),
             Err(e) => e.to_string(),
         };
-        assert!(msg.contains(&fits.to_string()), "{msg}");
+        assert!(msg.contains("3000") && msg.contains("2000"), "{msg}");
+        scene.walls = vec![plane(lowest); 9];
+        let msg = match GpuEngine::new(&scene, context(kind)) {
+            Ok(_) => panic!("must be refused"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            msg.contains("needs 9") && msg.contains("at most 8"),
+            "{msg}"
+        );
     }
 }
 

@@ -197,3 +197,73 @@ fn a_spinning_plane_sweeps_spheres_alike_on_every_engine() {
         }
     }
 }
+
+/// A sphere wedged in a square tube slightly narrower than itself (touching its four sides from the start) slides
+/// down onto the floor. The GPU keeps a contact slot per touching plane wall: it starts with four and, when step
+/// one's guard sees the floor coming within reach, freezes, grows them and redoes the step. The sphere's path
+/// matches the CPU reference's (which keeps a list of wall contacts) within 1e-6 of its radius (1.6e-10 m
+/// measured on lavapipe and llvmpipe).
+const TUBE: &str = r#"
+[simulation]
+duration = 0.06
+dt = "auto"
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "steel"
+density = 7800.0
+model = "linear"
+kn = 1.0e5
+ks = 1.0e5
+friction = 0.3
+restitution = 0.5
+
+[[particles.sphere]]
+position = [0.0, 0.0, 0.0106]
+radius = 0.01
+material = "steel"
+
+[[walls.box]]
+min = [-0.009999, -0.009999, 0.0]
+max = [0.009999, 0.009999, 1.0]
+open = ["+z"]
+material = "steel"
+
+[output]
+every = 100000
+formats = []
+"#;
+
+#[test]
+fn wall_contact_slots_grow_when_a_sphere_reaches_more_walls() {
+    let (_dir, scene) = scene_text(TUBE);
+    let mut cpu = engine(&scene, common::Kind::Cpu);
+    let reference = common::observe_after(cpu.as_mut(), scene.steps).spheres[0];
+    assert!(
+        reference.position.z < 0.01,
+        "the sphere reaches the floor: z = {}",
+        reference.position.z
+    );
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(b) = kind else { continue };
+        let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let mut gpu = wgdem::gpu::GpuEngine::new(&scene, ctx).unwrap();
+        assert_eq!(
+            gpu.params().wall_slots,
+            4,
+            "the four sides touch at the start"
+        );
+        let s = common::observe_after(&mut gpu, scene.steps).spheres[0];
+        let err = (s.position - reference.position).norm();
+        eprintln!(
+            "{kind:?}: {} wall slots, {} replays; z = {:.9} m against {:.9} (CPU), |dx| = {err:.2e} m",
+            gpu.params().wall_slots,
+            gpu.replays,
+            s.position.z,
+            reference.position.z
+        );
+        assert_eq!(gpu.params().wall_slots, 5, "the floor's slot was added");
+        assert!(gpu.replays >= 1, "the growth redid the frozen step");
+        assert!(err < 1e-8, "{kind:?}: {err:e} m from the reference");
+    }
+}

@@ -104,7 +104,7 @@ fn mesh_pose(body: Wall, time: real) -> WallPose {
 
 // History entry of a sphere's mesh slot (after the sphere-wall entries).
 fn mesh_slot(me: u32, s: u32) -> u32 {
-    return params.n * params.n_walls + me * MESH_SLOTS + s;
+    return params.n * params.wall_slots + me * MESH_SLOTS + s;
 }
 
 struct MeshOut {
@@ -236,7 +236,7 @@ fn mesh_contacts(me: u32, time: real, dt: real) -> MeshOut {
     }
     var out = MeshOut(vec3<real>(0.0), vec3<real>(0.0), vec4<real>(0.0));
     let mat = material[me] & MATERIAL_BITS;
-    let records = wall_record_base() + params.n * params.n_walls;
+    let records = wall_record_base() + params.n * params.wall_slots;
     for (var s = 0u; s < MESH_SLOTS; s = s + 1u) {
         let row = history_row(mesh_slot(me, s));
         let rec = records + 2u * (me * MESH_SLOTS + s);

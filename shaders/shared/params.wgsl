@@ -44,6 +44,11 @@ struct Params {
     cell_centre: vec4<f32>,
     cell_centre_lo: vec4<f32>,
     remap: vec4<f32>,
+    // Contact slots per sphere for plane walls (`forces.wgsl`; at most MAX_WALL_SLOTS), grown by the host.
+    wall_slots: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // A periodic cell along some axes (Rust `gpu::Features::periodic`): nearest-image separations, wrapped cells

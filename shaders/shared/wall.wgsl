@@ -66,6 +66,25 @@ fn wall_pose(w: Wall, time: real) -> WallPose {
     return WallPose(centre + rotate(w.origin.xyz - w.pivot.xyz, w.spin.xyz, t), rotate(w.normal.xyz, w.spin.xyz, t), v, turning, centre);
 }
 
+// How far a sphere (centre hi = p.xyz, lo, radius p.w) reaches into a plane: r - (x - point).n with x = hi + lo,
+// the large parts cancelling exactly near contact before lo corrects.
+fn plane_overlap(p: vec4<real>, lo: vec3<real>, pose: WallPose) -> real {
+    return (p.w - dot(p.xyz - pose.point, pose.normal)) - dot(lo, pose.normal);
+}
+
+// Plane walls a sphere at x = hi + lo (radius p.w) reaches at `time`, or comes within 5 % of its radius of: what
+// step one's guard counts for the next step's `forces`, which keeps a contact slot per touching wall. The margin
+// covers the guard's predicted position (f32 rounding, a clump member's turn) by far.
+fn walls_in_reach(p: vec4<real>, lo: vec3<real>, time: real) -> u32 {
+    var count = 0u;
+    for (var w = 0u; w < params.n_walls; w = w + 1u) {
+        if (plane_overlap(p, lo, wall_pose(wall_at(w), time)) > -0.05 * p.w) {
+            count = count + 1u;
+        }
+    }
+    return count;
+}
+
 fn wall_at(w: u32) -> Wall {
     let base = wall_base(w);
     return Wall(table_row(base), table_row(base + 1u), table_row(base + 2u), table_row(base + 3u), table_row(base + 4u), table_row(base + 5u));

@@ -146,7 +146,6 @@ impl CpuEngine {
             for (k, o) in body.offsets.iter().enumerate() {
                 let i = body.first + k;
                 s.position[i] = body.position + body.orientation.transform_vector(o);
-                s.orientation[i] = body.orientation;
             }
         }
     }

@@ -5,7 +5,6 @@ use super::{CHUNK, CpuEngine, EngineError, Spheres};
 use crate::Vec3;
 use crate::physics::damping::local_damping_force;
 use crate::physics::fluid::drag_coefficient;
-use nalgebra::UnitQuaternion;
 use rayon::prelude::*;
 
 /// Energies of the velocity update.
@@ -173,17 +172,12 @@ impl CpuEngine {
     }
 }
 
-/// x(t + dt) = x(t) + v(t + dt/2) dt; orientation q(t + dt) = exp(w(t + dt/2) dt) q(t).
+/// x(t + dt) = x(t) + v(t + dt/2) dt. A sphere's orientation is not kept: nothing about a sphere depends on it
+/// (a clump's is, `cpu::clumps`).
 pub fn advance_positions(s: &mut Spheres, dt: f64) {
     s.position
         .par_iter_mut()
-        .zip(s.orientation.par_iter_mut())
-        .zip(s.velocity.par_iter().zip(s.spin.par_iter()))
+        .zip(s.velocity.par_iter())
         .with_min_len(CHUNK)
-        .for_each(|((x, q), (v, w))| {
-            *x += v * dt;
-            if *w != Vec3::zeros() {
-                *q = UnitQuaternion::from_scaled_axis(w * dt) * *q;
-            }
-        });
+        .for_each(|(x, v)| *x += v * dt);
 }

@@ -52,7 +52,6 @@ pub struct Spheres {
     /// Velocity at t - dt/2 before `step_one`, at t + dt/2 after it.
     pub velocity: Vec<Vec3>,
     pub spin: Vec<Vec3>,
-    pub orientation: Vec<UnitQuaternion<f64>>,
     pub radius: Vec<f64>,
     pub material: Vec<u32>,
     pub fixed: Vec<bool>,
@@ -89,9 +88,10 @@ impl Spheres {
     }
 }
 
-/// Bytes of per-sphere state of the CPU engine (for `wgdem check`).
-pub const BYTES_PER_SPHERE: usize = 9 * std::mem::size_of::<Vec3>()
-    + std::mem::size_of::<UnitQuaternion<f64>>()
+/// Bytes of per-sphere state of the CPU engine (for `wgdem check`): the seven vectors and seven scalars of
+/// `Spheres`, its material and fixed flag, and the cell list's order and cell (the reference positions of the
+/// neighbour list, the periodic images and applied loads are counted where they exist).
+pub const BYTES_PER_SPHERE: usize = 7 * std::mem::size_of::<Vec3>()
     + 7 * std::mem::size_of::<f64>()
     + std::mem::size_of::<u32>()
     + 1
@@ -199,7 +199,6 @@ impl CpuEngine {
             s.position.push(b.position);
             s.velocity.push(b.velocity);
             s.spin.push(b.spin);
-            s.orientation.push(UnitQuaternion::identity());
             s.radius.push(b.radius);
             s.material.push(b.material as u32);
             s.fixed.push(b.fixed);
@@ -403,7 +402,7 @@ impl CpuEngine {
         self.bonds = all.into_values().collect();
     }
 
-    /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt, and the orientation likewise; the clock advances.
+    /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt (and the clumps' orientations); the clock advances.
     pub fn step_two(&mut self) {
         integrate::advance_positions(&mut self.spheres, self.dt);
         if !self.clumps.is_empty() {
@@ -528,7 +527,6 @@ impl CpuEngine {
             position: s.position.iter().map(v3).collect(),
             velocity: s.velocity.iter().map(v3).collect(),
             spin: s.spin.iter().map(v3).collect(),
-            orientation: s.orientation.iter().map(|q| [q.i, q.j, q.k, q.w]).collect(),
             contacts: self
                 .contacts
                 .iter()
@@ -636,14 +634,9 @@ impl CpuEngine {
     /// Continue from a saved state of the same scene; the neighbour list is rebuilt (results do not depend on when).
     pub fn restore_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
         let n = self.spheres.len();
-        if [
-            st.position.len(),
-            st.velocity.len(),
-            st.spin.len(),
-            st.orientation.len(),
-        ]
-        .iter()
-        .any(|&l| l != n)
+        if [st.position.len(), st.velocity.len(), st.spin.len()]
+            .iter()
+            .any(|&l| l != n)
         {
             return Err(format!(
                 "the checkpoint holds {} spheres, the scene {n}",
@@ -682,9 +675,6 @@ impl CpuEngine {
             s.position[i] = Vec3::from(st.position[i]);
             s.velocity[i] = Vec3::from(st.velocity[i]);
             s.spin[i] = Vec3::from(st.spin[i]);
-            let q = st.orientation[i];
-            s.orientation[i] =
-                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
         }
         let state = |f: [f64; 3]| crate::physics::ContactState {
             shear: Vec3::from(f),
@@ -965,7 +955,12 @@ impl Engine for CpuEngine {
         let neighbours = self.neighbours.capacity() * 8
             + self.touching.capacity()
             + self.reference_positions.capacity() * 24;
-        (self.spheres.len() * BYTES_PER_SPHERE + contacts + neighbours + self.grid.cell_count() * 4)
-            as u64
+        let optional = self.spheres.image.capacity() * std::mem::size_of::<[i32; 3]>()
+            + self.applied.capacity() * std::mem::size_of::<(Vec3, Vec3)>();
+        (self.spheres.len() * BYTES_PER_SPHERE
+            + contacts
+            + neighbours
+            + optional
+            + self.grid.cell_count() * 4) as u64
     }
 }

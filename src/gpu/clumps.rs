@@ -10,13 +10,13 @@ pub const SLOTS: [Slot; 13] = [
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
-    Slot::ReadWrite,
     Slot::Read,
     Slot::Read,
     Slot::Read,
     Slot::ReadWrite,
     Slot::Read,
     Slot::Read,
+    Slot::ReadWrite,
     Slot::Read,
 ];
 pub const ENTRIES: [&str; 2] = ["clump_velocities", "clump_positions"];

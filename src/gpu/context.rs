@@ -3,10 +3,11 @@
 use super::GpuError;
 
 /// Bytes of device memory per sphere for the per-sphere buffers of the f32 kernels (see `GpuEngine::new`; one of
-/// the twelve rows is the position at the last list build).
-pub const BYTES_PER_SPHERE: u64 = 12 * 16 + 3 * 4;
+/// the nine rows is the position at the last list build; the velocities before step one live in the lists being
+/// built).
+pub const BYTES_PER_SPHERE: u64 = 9 * 16 + 3 * 4;
 /// Bytes per directed list entry: partner id and history, in the lists in use and in the lists being built.
-pub const BYTES_PER_CONTACT_ENTRY: u64 = 2 * (4 + 16);
+pub const BYTES_PER_CONTACT_ENTRY: u64 = 2 * (4 + 12);
 
 pub struct GpuContext {
     /// The first error wgpu reported (validation, out of memory), instead of its default panic.

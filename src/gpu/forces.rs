@@ -5,7 +5,8 @@ use super::kernel::{Slot, Stage};
 use super::shader::Features;
 
 /// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners, history, wall_history,
-/// force, torque, diag, status, pos_lo (see `shaders/forces.wgsl`).
+/// force, torque, diag, status (written only when a wall contact finds no slot), pos_lo (see
+/// `shaders/forces.wgsl`).
 pub const SLOTS: [Slot; 17] = [
     Slot::Uniform,
     Slot::Read,
@@ -22,7 +23,7 @@ pub const SLOTS: [Slot; 17] = [
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
-    Slot::Read,
+    Slot::ReadWrite,
     Slot::Read,
 ];
 pub const ENTRIES: [&str; 1] = ["forces"];

@@ -1,24 +1,23 @@
 //! Stage `integrate` (`shaders/integrate.wgsl`): step one (velocities, local damping, gravity, fixed spheres) and
-//! step two (positions, orientations). CPU twin: `cpu::integrate`.
+//! step two (positions). CPU twin: `cpu::integrate`.
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 15] = [
+pub const SLOTS: [Slot; 14] = [
     Slot::Uniform,
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
-    Slot::ReadWrite,
     Slot::Read,
     Slot::Read,
     Slot::Read,
     Slot::Read,
     Slot::ReadWrite,
     Slot::ReadWrite,
-    Slot::ReadWrite,
     Slot::Read,
     Slot::ReadWrite,
+    Slot::Read,
 ];
 pub const ENTRIES: [&str; 2] = ["integrate_velocities", "advance_positions"];
 

@@ -48,8 +48,14 @@ pub struct GpuParams {
     pub cell_centre: [f32; 4],
     pub cell_centre_lo: [f32; 4],
     pub remap: [f32; 4],
+    /// Plane-wall contact slots per sphere (`shaders/forces.wgsl`, at most `gpu::MAX_WALL_SLOTS`; grown by the
+    /// host when step one's guard finds a sphere about to reach more walls).
+    pub wall_slots: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuParams>() == 272);
+const _: () = assert!(std::mem::size_of::<GpuParams>() == 288);
 
 /// WGSL twins: `Status` (atomic) in `shaders/shared/status.wgsl` and `StatusView` in the same file.
 #[repr(C)]
@@ -68,8 +74,11 @@ pub struct GpuStatus {
     pub rebuild_at: u32,
     /// List builds so far.
     pub rebuilds: u32,
-    pub _pad0: u32,
-    pub _pad1: u32,
+    /// The most plane walls a sphere will reach at the next step, where that exceeds its slots (step one's guard);
+    /// the next step then freezes until the host grows them.
+    pub wall_slots_needed: u32,
+    /// Nonzero when a touching wall found no slot in `forces` (the guard failed; the run cannot be trusted).
+    pub wall_slots_lost: u32,
 }
 const _: () = assert!(std::mem::size_of::<GpuStatus>() == 32);
 
@@ -375,6 +384,10 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("cell_centre", offset_of!(GpuParams, cell_centre)),
                 ("cell_centre_lo", offset_of!(GpuParams, cell_centre_lo)),
                 ("remap", offset_of!(GpuParams, remap)),
+                ("wall_slots", offset_of!(GpuParams, wall_slots)),
+                ("_pad0", offset_of!(GpuParams, _pad0)),
+                ("_pad1", offset_of!(GpuParams, _pad1)),
+                ("_pad2", offset_of!(GpuParams, _pad2)),
             ],
         ),
         (
@@ -386,8 +399,11 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("max_contacts", offset_of!(GpuStatus, max_contacts)),
                 ("rebuild_at", offset_of!(GpuStatus, rebuild_at)),
                 ("rebuilds", offset_of!(GpuStatus, rebuilds)),
-                ("_pad0", offset_of!(GpuStatus, _pad0)),
-                ("_pad1", offset_of!(GpuStatus, _pad1)),
+                (
+                    "wall_slots_needed",
+                    offset_of!(GpuStatus, wall_slots_needed),
+                ),
+                ("wall_slots_lost", offset_of!(GpuStatus, wall_slots_lost)),
             ],
         ),
         (

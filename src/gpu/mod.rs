@@ -78,7 +78,10 @@ pub struct StageOutputs {
 }
 
 /// Contact lists: the ones in use (`lists[IN_USE]`, which `forces` reads and a checkpoint holds) or the ones a build
-/// writes before `contacts_commit` copies them over (`lists[BUILDING]`).
+/// writes before `contacts_commit` copies them over (`lists[BUILDING]`). Once committed, the lists being built hold
+/// nothing until the next build, so `forces` and step one, which run after the commit, keep what the host reads
+/// after the step in their buffers: the history buffer of `lists[BUILDING]` is also the recording variant's record
+/// (`shaders/forces.wgsl`), its partners buffer the velocities and spins before step one (`shaders/integrate.wgsl`).
 struct Lists {
     offsets: wgpu::Buffer,
     partners: wgpu::Buffer,
@@ -95,15 +98,12 @@ struct SphereBuffers {
     vel: wgpu::Buffer,
     /// xyz = spin, w = 1 / inertia.
     spin: wgpu::Buffer,
-    vel_before: wgpu::Buffer,
-    spin_before: wgpu::Buffer,
     force: wgpu::Buffer,
     torque: wgpu::Buffer,
     /// gravitational mass, alpha, inertial mass, inertia.
     props: wgpu::Buffer,
     /// material | fixed << 31.
     material: wgpu::Buffer,
-    orient: wgpu::Buffer,
     /// contacts, largest overlap, largest normal force, strain energy share.
     diag: wgpu::Buffer,
     cell_of: wgpu::Buffer,
@@ -117,19 +117,16 @@ struct SphereBuffers {
 }
 
 impl SphereBuffers {
-    fn all(&self) -> [&wgpu::Buffer; 17] {
+    fn all(&self) -> [&wgpu::Buffer; 14] {
         [
             &self.pos,
             &self.pos_lo,
             &self.vel,
             &self.spin,
-            &self.vel_before,
-            &self.spin_before,
             &self.force,
             &self.torque,
             &self.props,
             &self.material,
-            &self.orient,
             &self.diag,
             &self.cell_of,
             &self.sorted,
@@ -176,6 +173,28 @@ struct Bonds {
 /// Mesh contacts a sphere may have at once on the GPU (`MESH_SLOTS` in `shaders/shared/mesh.wgsl`); the CPU
 /// reference has no limit.
 pub const MESH_SLOTS: usize = 6;
+/// Plane-wall contacts a sphere may have at once on the GPU (`MAX_WALL_SLOTS` in `shaders/forces.wgsl`): each
+/// sphere keeps `GpuParams::wall_slots` of them, three or as many as it starts within reach of, grown as needed.
+pub const MAX_WALL_SLOTS: usize = 8;
+/// Slots a sphere starts with where the scene has more plane walls: a box's corner.
+const FIRST_WALL_SLOTS: usize = 3;
+
+/// Plane walls a sphere reaches, or comes within 5 % of its radius of (`walls_in_reach` in
+/// `shaders/shared/wall.wgsl`), at time 0.
+fn walls_in_reach(scene: &crate::scene::Scene) -> usize {
+    let poses: Vec<_> = scene.walls.iter().map(|w| w.pose(0.0)).collect();
+    scene
+        .spheres
+        .iter()
+        .map(|b| {
+            poses
+                .iter()
+                .filter(|p| b.radius - (b.position - p.point).dot(&p.normal) > -0.05 * b.radius)
+                .count()
+        })
+        .max()
+        .unwrap_or(0)
+}
 
 /// The servo stage of a scene with servo-controlled walls.
 struct Servo {
@@ -234,9 +253,8 @@ pub struct GpuEngine {
     wall_history: wgpu::Buffer,
     /// Laws and walls as `shaders/forces.wgsl` reads them.
     tables: wgpu::Buffer,
-    /// What the recording variant of `forces` keeps, and where (a one-row stand-in when nothing is recorded).
+    /// What the recording variant of `forces` keeps (in `lists[BUILDING].history`, `GpuEngine::record_buffer`).
     record: forces::Record,
-    record_out: wgpu::Buffer,
     /// The physics the kernels were specialised to.
     pub features: shader::Features,
     /// The next step one runs the recording variant.
@@ -281,6 +299,11 @@ fn contact_counts(x: f64) -> (f64, f64) {
 
 /// Bytes of the smallest buffer: one `vec4<f64>` row, so that an empty or stand-in buffer fills any binding.
 const MIN_BUFFER: u64 = 32;
+
+/// Bytes of the velocities and spins before step one (two rows per sphere, `shaders/integrate.wgsl`).
+fn before_bytes(n: usize, precision: shader::Precision) -> u64 {
+    2 * n as u64 * precision.row()
+}
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
@@ -373,13 +396,25 @@ impl GpuEngine {
         let nm = scene.materials.len();
         let binding = ctx.limits.max_storage_buffer_binding_size;
         let fits = binding / row;
-        if n as u64 > fits || (n * nw.max(1)) as u64 > fits {
+        let reach = walls_in_reach(scene);
+        if reach > MAX_WALL_SLOTS && nw > MAX_WALL_SLOTS {
+            return Err(GpuError::TooLarge {
+                what: "plane walls one sphere reaches at once".into(),
+                needed: reach as u64,
+                fits: MAX_WALL_SLOTS as u64,
+                limit: "wall-contact slots per sphere".into(),
+            });
+        }
+        let wall_slots = nw.min(reach.max(FIRST_WALL_SLOTS));
+        // A row per sphere and wall slot, two per mesh slot (the record's).
+        let slot_rows = n * (wall_slots + 2 * if features.meshes { MESH_SLOTS } else { 0 });
+        if n.max(slot_rows) as u64 > fits {
             return Err(GpuError::TooLarge {
                 what: "spheres".into(),
-                needed: (n * nw.max(1)) as u64,
+                needed: n.max(slot_rows) as u64,
                 fits,
                 limit: format!(
-                    "max_storage_buffer_binding_size {binding} B / {row} B per sphere and wall"
+                    "max_storage_buffer_binding_size {binding} B / {row} B per sphere and wall slot"
                 ),
             });
         }
@@ -503,6 +538,10 @@ impl GpuEngine {
             cell_centre: [0.0; 4],
             cell_centre_lo: [0.0; 4],
             remap: [0.0; 4],
+            wall_slots: wall_slots as u32,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
         };
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -543,7 +582,6 @@ impl GpuEngine {
                     | if member(i) { MEMBER } else { 0 }
             })
             .collect();
-        let orient = map(&|_| [0.0, 0.0, 0.0, 1.0]);
         // Applied force and moment rows per sphere, only for scenes with loads.
         let applied = if scene.loads.is_empty() {
             vec![0u8; MIN_BUFFER as usize]
@@ -561,13 +599,10 @@ impl GpuEngine {
             pos_lo: buffer_init(device, "pos_lo", &pos_lo),
             vel: buffer_init(device, "vel", &vel),
             spin: buffer_init(device, "spin", &spin),
-            vel_before: buffer_init(device, "vel_before", &vel),
-            spin_before: buffer_init(device, "spin_before", &spin),
             force: buffer(device, "force", rows),
             torque: buffer(device, "torque", rows),
             props: buffer_init(device, "props", &props),
             material: buffer_init(device, "material", bytemuck::cast_slice(&material)),
-            orient: buffer_init(device, "orient", &orient),
             diag: buffer(device, "diag", rows),
             cell_of: buffer(device, "cell_of", 4 * n as u64),
             sorted: buffer(device, "sorted", 4 * n as u64),
@@ -585,19 +620,32 @@ impl GpuEngine {
         };
         let cell_count = buffer(device, "cell_count", 4 * (cells as u64 + 1));
         let cell_start = buffer(device, "cell_start", 4 * (cells as u64 + 1));
+        let record = forces::Record {
+            pairs: scene.output.needs_pair_contacts(),
+            walls: nw > 0 || features.meshes,
+        };
+        // Per sphere a row per wall and two per mesh slot (force, then normal and overlap).
+        let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
+        let wall_rows = n * (wall_slots + 2 * mesh_slots);
+        let record_bytes = Self::record_size(record, capacity, wall_rows, precision);
         let lists = [
-            Self::lists(device, n, capacity, features),
-            Self::lists(device, n, capacity, features),
+            Self::lists(device, n, capacity, features, [0, 0]),
+            Self::lists(
+                device,
+                n,
+                capacity,
+                features,
+                [record_bytes, before_bytes(n, precision)],
+            ),
         ];
         let built = buffer(device, "built", rows.max(MIN_BUFFER));
         // Each sphere's mesh contacts (`shaders/shared/mesh.wgsl`), after its wall contacts.
-        let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
         // Shear history exists only with friction; otherwise a one-row stand-in fills the binding.
         let wall_history = buffer(
             device,
             "wall_history",
             if features.friction {
-                features.history_rows() * row * (n * (nw + mesh_slots)) as u64
+                features.history_rows() * row * (n * (wall_slots + mesh_slots)) as u64
             } else {
                 MIN_BUFFER
             },
@@ -637,17 +685,6 @@ impl GpuEngine {
         let tables = precision.pack(&table_rows);
         let tables = buffer_init(device, "tables", &tables);
 
-        let record = forces::Record {
-            pairs: scene.output.needs_pair_contacts(),
-            walls: nw > 0 || features.meshes,
-        };
-        // Per sphere a row per wall and two per mesh slot (force, then normal and overlap).
-        let wall_rows = n * (nw + 2 * mesh_slots);
-        let record_out = buffer(
-            device,
-            "record",
-            Self::record_size(record, capacity, wall_rows, precision),
-        );
         let stages = Stages {
             hash: hash::stage(device, precision)?,
             scan: scan::stage(device)?,
@@ -669,7 +706,6 @@ impl GpuEngine {
                 &status,
                 &wall_history,
                 &tables,
-                &record_out,
                 [&bond_standin; 3],
                 n,
                 cells,
@@ -689,7 +725,6 @@ impl GpuEngine {
             wall_history,
             tables,
             record,
-            record_out,
             features,
             recording: false,
             recorded_step: None,
@@ -779,7 +814,6 @@ impl GpuEngine {
                     &s.pos_lo,
                     &s.vel,
                     &s.spin,
-                    &s.orient,
                     &s.force,
                     &s.torque,
                     &s.applied,
@@ -787,6 +821,7 @@ impl GpuEngine {
                     &first,
                     &offsets,
                     &engine.status,
+                    &engine.tables,
                 ],
             );
             engine.clumps = Some(Clumps {
@@ -818,7 +853,13 @@ impl GpuEngine {
         Ok(engine)
     }
 
-    /// Bytes of the record buffer: a row per list entry (pairs), then per sphere and wall (walls).
+    /// The recording variant's record: the history buffer of the lists being built, which holds nothing between
+    /// a commit and the next build (`Lists`).
+    fn record_buffer(&self) -> &wgpu::Buffer {
+        &self.lists[BUILDING].history
+    }
+
+    /// Bytes of the record: a row per list entry (pairs), then per sphere and wall (walls).
     fn record_size(
         record: forces::Record,
         capacity: u32,
@@ -830,20 +871,35 @@ impl GpuEngine {
         precision.row() * rows.max(1)
     }
 
-    fn lists(device: &wgpu::Device, n: usize, capacity: u32, features: shader::Features) -> Lists {
+    /// Lists of `capacity` entries; the history and partners buffers hold at least `[record, before]` bytes (the
+    /// record and the velocities before step one, in the lists being built).
+    fn lists(
+        device: &wgpu::Device,
+        n: usize,
+        capacity: u32,
+        features: shader::Features,
+        [record_bytes, before_bytes]: [u64; 2],
+    ) -> Lists {
         Lists {
             offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
-            partners: buffer(device, "partners", 4 * capacity as u64),
-            // Shear history exists only with friction (a second row per entry with rolling resistance);
-            // otherwise a one-row stand-in fills the binding.
+            partners: buffer(
+                device,
+                "partners",
+                (4 * capacity as u64)
+                    .max(before_bytes)
+                    .max(MIN_BUFFER)
+                    .next_multiple_of(features.precision.row()),
+            ),
+            // Shear history exists only with friction (three words per entry, six with rolling resistance);
+            // otherwise a stand-in fills the binding.
             history: buffer(
                 device,
                 "history",
-                if features.friction {
-                    features.history_rows() * features.precision.row() * capacity as u64
-                } else {
-                    MIN_BUFFER
-                },
+                // Whole rows, so that the buffer also binds as an array of vec4 (the record).
+                (features.pair_history_bytes() * capacity as u64)
+                    .max(record_bytes)
+                    .max(MIN_BUFFER)
+                    .next_multiple_of(features.precision.row()),
             ),
         }
     }
@@ -861,7 +917,6 @@ impl GpuEngine {
         status: &wgpu::Buffer,
         wall_history: &wgpu::Buffer,
         tables: &wgpu::Buffer,
-        record: &wgpu::Buffer,
         [bond_offsets, bond_partners, bond_state]: [&wgpu::Buffer; 3],
         n: usize,
         cells: u32,
@@ -903,7 +958,7 @@ impl GpuEngine {
                     &s.props,
                     &s.material,
                     tables,
-                    record,
+                    &lists[BUILDING].history,
                     &l.offsets,
                     &l.partners,
                     &l.history,
@@ -941,17 +996,16 @@ impl GpuEngine {
                     &s.pos,
                     &s.vel,
                     &s.spin,
-                    &s.vel_before,
-                    &s.spin_before,
+                    &lists[BUILDING].partners,
                     &s.force,
                     &s.torque,
                     &s.props,
                     &s.material,
-                    &s.orient,
                     status,
                     &s.pos_lo,
                     &s.applied,
                     &s.image,
+                    tables,
                 ],
             ),
         }
@@ -967,7 +1021,7 @@ impl GpuEngine {
                 &s.pos_lo,
                 &s.material,
                 &self.tables,
-                &self.record_out,
+                self.record_buffer(),
                 state,
                 &self.status,
                 &s.props,
@@ -993,7 +1047,6 @@ impl GpuEngine {
             &self.status,
             &self.wall_history,
             &self.tables,
-            &self.record_out,
             bond_lists,
             self.n as usize,
             self.cells,
@@ -1221,7 +1274,6 @@ impl GpuEngine {
             ("pos_lo", s.pos_lo.clone()),
             ("vel", s.vel.clone()),
             ("spin", s.spin.clone()),
-            ("orient", s.orient.clone()),
             ("image", s.image.clone()),
             ("wall_history", self.wall_history.clone()),
             ("status", self.status.clone()),
@@ -1404,7 +1456,7 @@ impl GpuEngine {
         profile::encode(enc, "step one", &kernels, self.profiler.as_mut());
     }
 
-    /// Encode step two: positions and orientations, the device step counter.
+    /// Encode step two: positions, the device step counter.
     fn encode_step_two(&mut self) {
         let n = self.n;
         let enc = self.encoder.get_or_insert_with(|| {
@@ -1496,6 +1548,13 @@ impl GpuEngine {
                 bytemuck::pod_read_unaligned(&bytes[0][..std::mem::size_of::<GpuStatus>()]);
             self.checked = self.step;
             self.builds = status.rebuilds as u64;
+            if status.wall_slots_lost != 0 {
+                return Err(GpuError::Validation(format!(
+                    "by step {}: a sphere touched more plane walls than its {} wall-contact slots (step one's guard \
+                     should have grown them first); its wall contacts were lost",
+                    status.step, self.params.wall_slots
+                )));
+            }
             if status.overflow == 0 {
                 return Ok(());
             }
@@ -1509,23 +1568,31 @@ impl GpuEngine {
                 )));
             }
             let frozen = target - behind;
-            let needed =
-                (status.max_contacts as u64 * 3 / 2 + 1024).max(2 * self.params.capacity as u64);
-            let row = self.features.precision.row();
-            let fits = self.ctx.limits.max_storage_buffer_binding_size / row;
-            if status.max_contacts as u64 > fits {
-                return Err(GpuError::TooLarge {
-                    what: "contact entries".into(),
-                    needed: status.max_contacts as u64,
-                    fits,
-                    limit: format!("max_storage_buffer_binding_size / {row} B"),
-                });
+            // A list overflow (the step's fill needed more entries), a sphere about to reach more plane walls
+            // than it has slots for (`contacts_check` froze the step), or both.
+            if status.max_contacts > self.params.capacity {
+                let needed = (status.max_contacts as u64 * 3 / 2 + 1024)
+                    .max(2 * self.params.capacity as u64);
+                let row = self.features.precision.row();
+                let fits = self.ctx.limits.max_storage_buffer_binding_size / row;
+                if status.max_contacts as u64 > fits {
+                    return Err(GpuError::TooLarge {
+                        what: "contact entries".into(),
+                        needed: status.max_contacts as u64,
+                        fits,
+                        limit: format!("max_storage_buffer_binding_size / {row} B"),
+                    });
+                }
+                self.grow(needed.min(fits) as u32);
             }
-            self.grow(needed.min(fits) as u32);
-            // The step that overflowed was a build: it is built again.
+            if status.wall_slots_needed > self.params.wall_slots {
+                self.grow_wall_slots(status.wall_slots_needed as usize)?;
+            }
+            // The step that overflowed is built again (a wall-slot freeze came before its build, if any).
             let thawed = GpuStatus {
                 overflow: 0,
                 rebuild_at: status.step,
+                wall_slots_needed: 0,
                 ..status
             };
             self.submit();
@@ -1549,6 +1616,72 @@ impl GpuEngine {
         }
     }
 
+    /// Bytes of the record at `capacity` list entries and the current wall slots.
+    fn record_bytes(&self, capacity: u32) -> u64 {
+        let slots = if self.features.meshes { MESH_SLOTS } else { 0 };
+        Self::record_size(
+            self.record,
+            capacity,
+            self.n as usize * (self.params.wall_slots as usize + 2 * slots),
+            self.features.precision,
+        )
+    }
+
+    /// At least `needed` plane-wall slots per sphere (at a frozen step boundary): the wall history laid out again
+    /// with each sphere's slots where they were, the record (in the lists being built) sized to match.
+    fn grow_wall_slots(&mut self, needed: usize) -> Result<(), GpuError> {
+        let nw = self.n_walls;
+        if needed > MAX_WALL_SLOTS && nw > MAX_WALL_SLOTS {
+            return Err(GpuError::TooLarge {
+                what: "plane walls one sphere reaches at once".into(),
+                needed: needed as u64,
+                fits: MAX_WALL_SLOTS as u64,
+                limit: "wall-contact slots per sphere".into(),
+            });
+        }
+        let new = needed
+            .max(2 * self.params.wall_slots as usize)
+            .min(nw)
+            .min(MAX_WALL_SLOTS);
+        self.set_wall_slots(new)
+    }
+
+    /// `new` plane-wall slots per sphere, each sphere's first ones kept where they were.
+    fn set_wall_slots(&mut self, new: usize) -> Result<(), GpuError> {
+        let old = self.params.wall_slots as usize;
+        let kept = old.min(new);
+        let n = self.n as usize;
+        if self.features.friction {
+            let history = self.wall_history.clone();
+            let raw = self.read(&[&history])?;
+            let row = (self.features.precision.row() * self.features.history_rows()) as usize;
+            let mesh = if self.features.meshes { MESH_SLOTS } else { 0 };
+            let mut bytes = vec![0u8; n * (new + mesh) * row];
+            for i in 0..n {
+                bytes[i * new * row..(i * new + kept) * row]
+                    .copy_from_slice(&raw[0][i * old * row..(i * old + kept) * row]);
+            }
+            bytes[n * new * row..].copy_from_slice(&raw[0][n * old * row..n * (old + mesh) * row]);
+            self.wall_history = buffer_init(&self.ctx.device, "wall_history", &bytes);
+        }
+        self.params.wall_slots = new as u32;
+        self.submit();
+        self.ctx
+            .queue
+            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+        let record = self.record_bytes(self.params.capacity);
+        let precision = self.features.precision;
+        self.lists[BUILDING] = Self::lists(
+            &self.ctx.device,
+            n,
+            self.params.capacity,
+            self.features,
+            [record, before_bytes(n, precision)],
+        );
+        self.rebuild_groups();
+        Ok(())
+    }
+
     /// New lists of `capacity` entries, the ones in use holding what they held (the ones being built are all
     /// written by the next build).
     fn grow(&mut self, capacity: u32) {
@@ -1561,11 +1694,21 @@ impl GpuEngine {
             contents: bytemuck::bytes_of(&self.params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
+        let record_bytes = self.record_bytes(capacity);
         let old = std::mem::replace(
             &mut self.lists,
             [
-                Self::lists(device, self.n as usize, capacity, self.features),
-                Self::lists(device, self.n as usize, capacity, self.features),
+                Self::lists(device, self.n as usize, capacity, self.features, [0, 0]),
+                Self::lists(
+                    device,
+                    self.n as usize,
+                    capacity,
+                    self.features,
+                    [
+                        record_bytes,
+                        before_bytes(self.n as usize, self.features.precision),
+                    ],
+                ),
             ],
         );
         let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -1580,16 +1723,6 @@ impl GpuEngine {
             enc.copy_buffer_to_buffer(a, 0, b, 0, a.size().min(b.size()));
         }
         self.ctx.queue.submit([enc.finish()]);
-        if self.record.pairs {
-            let slots = if self.features.meshes { MESH_SLOTS } else { 0 };
-            let size = Self::record_size(
-                self.record,
-                capacity,
-                self.n as usize * (self.n_walls + 2 * slots),
-                self.features.precision,
-            );
-            self.record_out = buffer(device, "record", size);
-        }
         self.rebuild_groups();
     }
 
@@ -1642,8 +1775,7 @@ impl GpuEngine {
             + self.cell_start.size()
             + self.built.size()
             + self.wall_history.size()
-            + self.tables.size()
-            + self.record_out.size();
+            + self.tables.size();
         for l in &self.lists {
             total += l.offsets.size() + l.partners.size() + l.history.size();
         }
@@ -1759,7 +1891,7 @@ impl GpuEngine {
             self.spheres.pos_lo.clone(),
             l.offsets.clone(),
             l.partners.clone(),
-            self.record_out.clone(),
+            self.record_buffer().clone(),
             self.servo
                 .as_ref()
                 .map_or(self.status.clone(), |v| v.state.clone()),
@@ -1806,12 +1938,17 @@ impl GpuEngine {
         }
         if self.record.walls {
             let poses = self.wall_poses(&raw[5]);
+            let slots = self.params.wall_slots as usize;
             for i in 0..n {
-                for w in 0..self.n_walls {
-                    let out = record[wall_base + i * self.n_walls + w];
-                    if out[3] < 0.5 {
-                        continue;
-                    }
+                // Each slot's code: 0 empty, else 1 + sliding + 2 wall; listed in wall order.
+                let mut held: Vec<(usize, [f64; 4])> = record
+                    [wall_base + i * slots..wall_base + (i + 1) * slots]
+                    .iter()
+                    .filter(|out| out[3] > 0.5)
+                    .map(|out| ((out[3] as usize - 1) / 2, *out))
+                    .collect();
+                held.sort_by_key(|h| h.0);
+                for (w, out) in held {
                     let pose = poses[w];
                     let normal = pose.normal;
                     let overlap = radius(i) - (position(i) - pose.point).dot(&normal);
@@ -1822,13 +1959,13 @@ impl GpuEngine {
                         normal,
                         overlap,
                         force: v3(&out),
-                        sliding: out[3] > 1.5,
+                        sliding: (out[3] as usize - 1) % 2 == 1,
                     });
                 }
             }
         }
         if self.features.meshes {
-            let base = wall_base + n * self.n_walls;
+            let base = wall_base + n * self.params.wall_slots as usize;
             for i in 0..n {
                 for slot in 0..MESH_SLOTS {
                     let k = base + 2 * (i * MESH_SLOTS + slot);
@@ -1927,6 +2064,7 @@ impl GpuEngine {
             touching: touching as u64,
             cells: self.cells as u64,
             walls: self.n_walls as u64,
+            wall_slots: self.params.wall_slots as u64,
             wall_contacts: wall_contacts as u64,
             table_rows: self.tables.size() / self.features.precision.row(),
             first_wall_row: self.params.wall_rows as u64,
@@ -2000,8 +2138,7 @@ impl Engine for GpuEngine {
             s.pos_lo.clone(),
             s.vel.clone(),
             s.spin.clone(),
-            s.vel_before.clone(),
-            s.spin_before.clone(),
+            self.lists[BUILDING].partners.clone(),
             s.force.clone(),
             s.diag.clone(),
             self.status.clone(),
@@ -2018,7 +2155,7 @@ impl Engine for GpuEngine {
             .read(&refs)
             .map_err(|e| EngineError::Gpu(e.to_string()))?;
         // Unwrapped positions (for the potential energy) in a periodic cell.
-        let image: &[[i32; 4]] = bytemuck::cast_slice(&raw[9]);
+        let image: &[[i32; 4]] = bytemuck::cast_slice(&raw[8]);
         let period = self.periodic.map(|p| p.lengths());
         let unwrapped = |i: usize, p: Vec3| match period {
             Some(l) => {
@@ -2031,8 +2168,8 @@ impl Engine for GpuEngine {
             None => p,
         };
         let q = |k: usize| self.features.precision.unpack(&raw[k]);
-        let (pos, pos_lo, vel, spin, vel0, spin0, force, diag) =
-            (q(0), q(1), q(2), q(3), q(4), q(5), q(6), q(7));
+        let (pos, pos_lo, vel, spin, before, force, diag) =
+            (q(0), q(1), q(2), q(3), q(4), q(5), q(6));
         let v3 = |a: &[f64; 4]| Vec3::new(a[0], a[1], a[2]);
         let time = self.step as f64 * self.dt;
         let mut e = Energies {
@@ -2047,7 +2184,8 @@ impl Engine for GpuEngine {
         let mut rows = Vec::with_capacity(if spheres { self.n as usize } else { 0 });
         for i in 0..self.n as usize {
             let p = v3(&pos[i]) + v3(&pos_lo[i]);
-            let (v1, w1, v0, w0) = (v3(&vel[i]), v3(&spin[i]), v3(&vel0[i]), v3(&spin0[i]));
+            let (v1, w1) = (v3(&vel[i]), v3(&spin[i]));
+            let (v0, w0) = (v3(&before[2 * i]), v3(&before[2 * i + 1]));
             if !(p
                 .iter()
                 .chain(v1.iter())
@@ -2118,7 +2256,7 @@ impl Engine for GpuEngine {
         )?;
         if self.bonds.is_some() {
             // Each bond is seen from both partners.
-            let d = self.features.precision.unpack(&raw[10]);
+            let d = self.features.precision.unpack(&raw[9]);
             let (mut intact, mut broken) = (0.0, 0.0);
             for r in d.iter().take(n) {
                 intact += r[0];
@@ -2137,8 +2275,8 @@ impl Engine for GpuEngine {
             energies: e,
             stats,
             spheres: rows,
-            walls: self.wall_poses(&raw[11]),
-            meshes: self.mesh_shifts(&raw[11]),
+            walls: self.wall_poses(&raw[10]),
+            meshes: self.mesh_shifts(&raw[10]),
         })
     }
 
@@ -2188,6 +2326,7 @@ impl Engine for GpuEngine {
                 // The lists are no longer double-buffered (kept for checkpoints written before).
                 parity: 0,
                 capacity: self.params.capacity,
+                wall_slots: self.params.wall_slots,
                 precision: Some(self.features.precision.name().into()),
                 buffers: names
                     .iter()
@@ -2213,6 +2352,17 @@ impl Engine for GpuEngine {
         self.submit();
         if st.capacity > self.params.capacity {
             self.grow(st.capacity);
+        }
+        if st.wall_slots != self.params.wall_slots {
+            if st.wall_slots as usize > MAX_WALL_SLOTS.min(self.n_walls) {
+                return Err(format!(
+                    "the checkpoint holds {} wall-contact slots per sphere, this scene at most {}",
+                    st.wall_slots,
+                    MAX_WALL_SLOTS.min(self.n_walls)
+                ));
+            }
+            self.set_wall_slots(st.wall_slots as usize)
+                .map_err(|e| e.to_string())?;
         }
         // The bonds as they were then (tables applied later may have added some), and the tables still to come.
         let saved = |name: &str| {

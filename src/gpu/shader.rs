@@ -210,9 +210,20 @@ impl Features {
         }
     }
 
-    /// Rows of history per contact: the shear force, and the rolling moment with rolling resistance.
+    /// Rows of history per wall or mesh contact slot (`vec4` rows: xyz, w = in contact): the shear force, and
+    /// the rolling moment with rolling resistance.
     pub fn history_rows(&self) -> u64 {
         if self.rolling { 2 } else { 1 }
+    }
+
+    /// Bytes of history per sphere–sphere list entry (WGSL `pair_word` in `shaders/forces.wgsl`): three words of
+    /// shear, three more of rolling moment with rolling resistance; none without friction.
+    pub fn pair_history_bytes(&self) -> u64 {
+        if self.friction {
+            3 * self.history_rows() * self.precision.bytes()
+        } else {
+            0
+        }
     }
 
     /// Everything on (what a scene using every feature gets).

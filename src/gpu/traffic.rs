@@ -14,6 +14,8 @@ pub struct StepShape {
     pub touching: u64,
     pub cells: u64,
     pub walls: u64,
+    /// Plane-wall contact slots per sphere (`GpuParams::wall_slots`).
+    pub wall_slots: u64,
     /// Sphere–wall and sphere–mesh contacts.
     pub wall_contacts: u64,
     /// Rows of the tables (laws, walls, meshes; `shaders/forces.wgsl` loads the first 128 once per workgroup), and
@@ -54,8 +56,10 @@ fn scan(count: u64) -> (u64, u64) {
     (read, write)
 }
 
-/// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`).
+/// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`), and wall rows
+/// step one's guard keeps (`WALL_TILE_ROWS` in `shaders/integrate.wgsl`).
 const TILE_ROWS: u64 = 128;
+const WALL_TILE_ROWS: u64 = 96;
 
 /// The status words a gated kernel's workgroup reads (step, overflow, rebuild_at: one read per workgroup of 64,
 /// all its threads reading the same address) for `threads` threads.
@@ -94,23 +98,34 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // The contact search of one sphere: its own position (hi, lo), 27 cell ranges, then for every candidate its
     // index in `sorted` and its position (hi, lo).
     let visit = n * (2 * v + 27 * 8) + cand * (4 + 2 * v);
-    // A history row: read, written.
-    let h = if f.friction { v * rows } else { 0 };
+    // A list entry's history (three or six words), a wall contact's (one or two rows): read, written.
+    let h = f.pair_history_bytes();
+    let hw = if f.friction { v * rows } else { 0 };
     // forces: per sphere its offsets and own pos, pos_lo, vel, spin and material; per workgroup of 64 the tables'
     // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos and
-    // pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; per wall
-    // contact the sphere's pos, pos_lo, vel, spin and props (`plane_contact`) and the history; every sphere reads
-    // the rows of the walls that lie past the tile (scenes with many walls) from the buffer. Every entry's and
-    // wall's history written (zero when not touching); force, torque, diag written.
+    // pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; with
+    // friction every wall slot's first row (which wall holds it); per wall contact the sphere's pos, pos_lo, vel,
+    // spin and props (`plane_contact`) and the history; every sphere reads the rows of the walls that lie past the
+    // tile (scenes with many walls) from the buffer. Every entry's history written (zero when not touching), each
+    // wall contact's; force, torque, diag written.
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
     let walls_past_tile = wall_end.saturating_sub(s.first_wall_row.max(TILE_ROWS));
     let forces_read = n * (8 + 4 * v + 4)
         + n.div_ceil(64) * s.table_rows.min(TILE_ROWS) * v
         + e * (4 + 2 * v)
         + t * (2 * v + 4 + h)
-        + s.wall_contacts * (5 * v + h)
+        + if f.friction { n * s.wall_slots * v } else { 0 }
+        + s.wall_contacts * (5 * v + hw)
         + n * walls_past_tile * v;
-    let forces_write = e * h + n * w * h + 3 * v * n;
+    let forces_write = e * h + s.wall_contacts * hw + 3 * v * n;
+    // Step one's wall-slot guard (scenes with more plane walls than slots): the walls' rows, the first 96 once per
+    // workgroup of 64 (`WALL_TILE_ROWS` in `shaders/integrate.wgsl`), the rest by every sphere.
+    let guard = if s.wall_slots < w {
+        let rows = super::layout::WALL_ROWS as u64 * w;
+        n.div_ceil(64) * rows.min(WALL_TILE_ROWS) * v + n * rows.saturating_sub(WALL_TILE_ROWS) * v
+    } else {
+        0
+    };
     vec![
         k("contacts_check", n * 2 * v + gate(n), 0),
         mix("hash_count", n, (v * n, 4 * n + 8 * n), (0, 0)),
@@ -151,30 +166,28 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
             (0, 0),
         ),
         k("forces", forces_read, forces_write),
-        // vel, spin, force, torque, props, material; writes vel_before, spin_before, vel (and spin with rotation).
+        // vel, spin, force, torque, props, material; writes the two rows before step one, vel (and spin with
+        // rotation).
         k(
             "integrate_velocities",
-            n * (5 * v + 4),
+            n * (5 * v + 4) + guard,
             n * (2 * v + if f.friction { 2 * v } else { v }),
         ),
-        k("advance_positions", n * 5 * v, n * 3 * v),
+        // material, pos, pos_lo, vel; writes pos, pos_lo (a sphere has no orientation to turn).
+        k("advance_positions", n * (3 * v + 4), n * 2 * v),
     ]
 }
 
 /// The least a step must move: every sphere's state (position hi and lo, velocity, spin) read and written once,
-/// its properties read once, and every contact's partner and history read and written once.
+/// its properties read once, and every contact's partner and history read and written once (a wall contact's
+/// history only where the sphere touches the wall).
 pub fn floor(s: StepShape, f: Features) -> u64 {
     let v = f.precision.row();
     let state = 4 * v;
     let n = s.spheres * (2 * state + v + 4);
-    let entries = s.touching
-        * (4 + if f.friction {
-            2 * v * f.history_rows()
-        } else {
-            0
-        });
+    let entries = s.touching * (4 + 2 * f.pair_history_bytes());
     let walls = if f.friction {
-        s.spheres * s.walls * 2 * v * f.history_rows()
+        s.wall_contacts * 2 * v * f.history_rows()
     } else {
         0
     };
@@ -193,6 +206,7 @@ mod tests {
             touching: 47_000,
             cells: 80_064,
             walls: 5,
+            wall_slots: 3,
             wall_contacts: 2_000,
             table_rows: 40,
             first_wall_row: 10,
@@ -229,8 +243,10 @@ mod tests {
     }
 
     #[test]
-    fn the_tile_is_the_one_forces_keeps() {
+    fn the_tiles_are_the_ones_the_kernels_keep() {
         let wgsl = include_str!("../../shaders/forces.wgsl");
         assert!(wgsl.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
+        let wgsl = include_str!("../../shaders/integrate.wgsl");
+        assert!(wgsl.contains(&format!("const WALL_TILE_ROWS: u32 = {WALL_TILE_ROWS}u;")));
     }
 }

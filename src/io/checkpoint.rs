@@ -5,8 +5,9 @@ use crate::cpu::Energies;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Checkpoints of another format version are refused.
-pub const FORMAT_VERSION: u32 = 1;
+/// Checkpoints of another format version are refused. Version 2 (2026-12-17): spheres carry no orientation and the
+/// GPU contact histories are three words an entry.
+pub const FORMAT_VERSION: u32 = 2;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -44,6 +45,9 @@ pub struct GpuState {
     pub parity: usize,
     /// Contact-list capacity (directed entries).
     pub capacity: u32,
+    /// Plane-wall contact slots per sphere (the wall history's layout).
+    #[serde(default)]
+    pub wall_slots: u32,
     /// The kernels' float type, "f32" or "f64" (absent in older checkpoints: f32).
     #[serde(default)]
     pub precision: Option<String>,
@@ -59,8 +63,6 @@ pub struct CpuState {
     /// Velocities and spins at t - dt/2.
     pub velocity: Vec<[f64; 3]>,
     pub spin: Vec<[f64; 3]>,
-    /// Quaternions (i, j, k, w).
-    pub orientation: Vec<[f64; 4]>,
     /// Sphere–sphere contacts: i, j, shear force on j, energy in the shear spring.
     pub contacts: Vec<(u32, u32, [f64; 3], f64)>,
     /// Sphere–wall contacts: sphere, wall, shear force, energy in the shear spring.
