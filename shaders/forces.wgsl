@@ -56,7 +56,8 @@ override RECORD_PAIRS: bool = false;
 override RECORD_WALLS: bool = false;
 // The record buffer holds pair rows before the wall rows (Rust `forces::Record::pairs`).
 override PAIR_ROWS: bool = false;
-// Rolling resistance (Rust `gpu::Features::rolling`): each history entry is two rows, shear then rolling moment.
+// Rolling resistance (Rust `gpu::Features::rolling`): each history entry holds the shear, then the rolling moment
+// (six words of `history`, two rows of `wall_history`).
 override ROLLING: bool = false;
 
 // A wall (or mesh) slot's first row of `wall_history`.

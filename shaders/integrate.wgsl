@@ -30,24 +30,33 @@
 // The scene's tables (`shaders/forces.wgsl`): step one's guard reads the walls from them.
 @group(0) @binding(13) var<storage, read> tables: array<vec4<real>>;
 
-// The first walls' rows, which every thread of step one's guard reads, loaded once per workgroup.
-const WALL_TILE_ROWS: u32 = 96u;
-var<workgroup> wall_tile: array<vec4<real>, WALL_TILE_ROWS>;
-
-// Row k of the tables (`shared/wall.wgsl`), from the workgroup's copy of the walls where it holds it.
+// Row k of the tables (`shared/wall.wgsl`).
 fn table_row(k: u32) -> vec4<real> {
-    let t = k - params.wall_rows;
-    if (k >= params.wall_rows && t < WALL_TILE_ROWS) {
-        return wall_tile[t];
-    }
     return tables[k];
 }
 
-// The guard: a sphere at x = hi + lo that will reach more plane walls at the next step than it has slots for
-// (`forces.wgsl`) says so (`status.wall_slots_needed`); the next step's `contacts_check` then freezes the device
-// and the host grows the slots. Scenes with no more walls than slots skip it.
+// The first walls where they will be at the next step, which every thread of step one's guard needs: computed
+// once per workgroup (each from its 6 rows of the tables).
+const GUARD_WALLS: u32 = 16u;
+var<workgroup> guard_poses: array<WallPose, GUARD_WALLS>;
+
+// The guard: a sphere at x = hi + lo that will reach more plane walls at the next step (`time`) than it has
+// slots for (`forces.wgsl`) says so (`status.wall_slots_needed`, as `walls_in_reach` counts); the next step's
+// `contacts_check` then freezes the device and the host grows the slots. Scenes with no more walls than slots
+// skip it.
 fn guard_wall_slots(p: vec4<real>, lo: vec3<real>, time: real) {
-    let count = walls_in_reach(p, lo, time);
+    var count = 0u;
+    for (var w = 0u; w < params.n_walls; w = w + 1u) {
+        var pose: WallPose;
+        if (w < GUARD_WALLS) {
+            pose = guard_poses[w];
+        } else {
+            pose = wall_pose(wall_at(w), time);
+        }
+        if (within_reach(p, lo, pose)) {
+            count = count + 1u;
+        }
+    }
     if (count > params.wall_slots) {
         atomicMax(&status.wall_slots_needed, count);
     }
@@ -84,11 +93,9 @@ fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> rea
 @compute @workgroup_size(64)
 fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let guard = params.wall_slots < params.n_walls;
-    if (guard) {
-        let rows = min(6u * params.n_walls, WALL_TILE_ROWS);
-        for (var r = lid; r < rows; r = r + 64u) {
-            wall_tile[r] = tables[params.wall_rows + r];
-        }
+    let next = real(atomicLoad(&status.step) + 1u) * time_step();
+    if (guard && lid < min(params.n_walls, GUARD_WALLS)) {
+        guard_poses[lid] = wall_pose(wall_at(lid), next);
     }
     workgroupBarrier();
     let i = thread_index(gid);
@@ -100,7 +107,6 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(
     let w = spin[i];
     before[2u * i] = v;
     before[2u * i + 1u] = w;
-    let next = real(atomicLoad(&status.step) + 1u) * dt;
     if ((material[i] & MEMBER) != 0u) {
         return;
     }

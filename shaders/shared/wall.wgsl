@@ -78,11 +78,15 @@ fn plane_overlap(p: vec4<real>, lo: vec3<real>, pose: WallPose) -> real {
 fn walls_in_reach(p: vec4<real>, lo: vec3<real>, time: real) -> u32 {
     var count = 0u;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        if (plane_overlap(p, lo, wall_pose(wall_at(w), time)) > -0.05 * p.w) {
+        if (within_reach(p, lo, wall_pose(wall_at(w), time))) {
             count = count + 1u;
         }
     }
     return count;
+}
+
+fn within_reach(p: vec4<real>, lo: vec3<real>, pose: WallPose) -> bool {
+    return plane_overlap(p, lo, pose) > -0.05 * p.w;
 }
 
 fn wall_at(w: u32) -> Wall {

@@ -179,6 +179,16 @@ pub const MAX_WALL_SLOTS: usize = 8;
 /// Slots a sphere starts with where the scene has more plane walls: a box's corner.
 const FIRST_WALL_SLOTS: usize = 3;
 
+/// A sphere within reach of more plane walls at once than it can have slots for.
+fn too_many_walls(needed: usize) -> GpuError {
+    GpuError::TooLarge {
+        what: "plane walls one sphere reaches at once".into(),
+        needed: needed as u64,
+        fits: MAX_WALL_SLOTS as u64,
+        limit: "wall-contact slots per sphere".into(),
+    }
+}
+
 /// Plane walls a sphere reaches, or comes within 5 % of its radius of (`walls_in_reach` in
 /// `shaders/shared/wall.wgsl`), at time 0.
 fn walls_in_reach(scene: &crate::scene::Scene) -> usize {
@@ -398,12 +408,7 @@ impl GpuEngine {
         let fits = binding / row;
         let reach = walls_in_reach(scene);
         if reach > MAX_WALL_SLOTS && nw > MAX_WALL_SLOTS {
-            return Err(GpuError::TooLarge {
-                what: "plane walls one sphere reaches at once".into(),
-                needed: reach as u64,
-                fits: MAX_WALL_SLOTS as u64,
-                limit: "wall-contact slots per sphere".into(),
-            });
+            return Err(too_many_walls(reach));
         }
         let wall_slots = nw.min(reach.max(FIRST_WALL_SLOTS));
         // A row per sphere and wall slot, two per mesh slot (the record's).
@@ -624,7 +629,7 @@ impl GpuEngine {
             pairs: scene.output.needs_pair_contacts(),
             walls: nw > 0 || features.meshes,
         };
-        // Per sphere a row per wall and two per mesh slot (force, then normal and overlap).
+        // Per sphere a row per wall slot and two per mesh slot (force, then normal and overlap).
         let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
         let wall_rows = n * (wall_slots + 2 * mesh_slots);
         let record_bytes = Self::record_size(record, capacity, wall_rows, precision);
@@ -859,7 +864,7 @@ impl GpuEngine {
         &self.lists[BUILDING].history
     }
 
-    /// Bytes of the record: a row per list entry (pairs), then per sphere and wall (walls).
+    /// Bytes of the record: a row per list entry (pairs), then per sphere and wall slot (walls).
     fn record_size(
         record: forces::Record,
         capacity: u32,
@@ -1632,12 +1637,7 @@ impl GpuEngine {
     fn grow_wall_slots(&mut self, needed: usize) -> Result<(), GpuError> {
         let nw = self.n_walls;
         if needed > MAX_WALL_SLOTS && nw > MAX_WALL_SLOTS {
-            return Err(GpuError::TooLarge {
-                what: "plane walls one sphere reaches at once".into(),
-                needed: needed as u64,
-                fits: MAX_WALL_SLOTS as u64,
-                limit: "wall-contact slots per sphere".into(),
-            });
+            return Err(too_many_walls(needed));
         }
         let new = needed
             .max(2 * self.params.wall_slots as usize)

@@ -56,10 +56,10 @@ fn scan(count: u64) -> (u64, u64) {
     (read, write)
 }
 
-/// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`), and wall rows
-/// step one's guard keeps (`WALL_TILE_ROWS` in `shaders/integrate.wgsl`).
+/// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`), and the walls whose
+/// poses step one's guard computes once per workgroup (`GUARD_WALLS` in `shaders/integrate.wgsl`).
 const TILE_ROWS: u64 = 128;
-const WALL_TILE_ROWS: u64 = 96;
+const GUARD_WALLS: u64 = 16;
 
 /// The status words a gated kernel's workgroup reads (step, overflow, rebuild_at: one read per workgroup of 64,
 /// all its threads reading the same address) for `threads` threads.
@@ -118,11 +118,11 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         + s.wall_contacts * (5 * v + hw)
         + n * walls_past_tile * v;
     let forces_write = e * h + s.wall_contacts * hw + 3 * v * n;
-    // Step one's wall-slot guard (scenes with more plane walls than slots): the walls' rows, the first 96 once per
-    // workgroup of 64 (`WALL_TILE_ROWS` in `shaders/integrate.wgsl`), the rest by every sphere.
+    // Step one's wall-slot guard (scenes with more plane walls than slots): the walls' rows, those of the first 16
+    // once per workgroup of 64 (`GUARD_WALLS` in `shaders/integrate.wgsl`), the rest by every sphere.
     let guard = if s.wall_slots < w {
-        let rows = super::layout::WALL_ROWS as u64 * w;
-        n.div_ceil(64) * rows.min(WALL_TILE_ROWS) * v + n * rows.saturating_sub(WALL_TILE_ROWS) * v
+        let rows = super::layout::WALL_ROWS as u64;
+        (n.div_ceil(64) * w.min(GUARD_WALLS) + n * w.saturating_sub(GUARD_WALLS)) * rows * v
     } else {
         0
     };
@@ -247,6 +247,6 @@ mod tests {
         let wgsl = include_str!("../../shaders/forces.wgsl");
         assert!(wgsl.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
         let wgsl = include_str!("../../shaders/integrate.wgsl");
-        assert!(wgsl.contains(&format!("const WALL_TILE_ROWS: u32 = {WALL_TILE_ROWS}u;")));
+        assert!(wgsl.contains(&format!("const GUARD_WALLS: u32 = {GUARD_WALLS}u;")));
     }
 }
