@@ -166,11 +166,14 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         table_tile[r] = tables[r];
     }
     workgroupBarrier();
+    let dt = time_step();
+    let time = real(atomicLoad(&status.step)) * dt;
+    // The plane walls where they are now, once per workgroup (`shared/wall.wgsl`; their rows are in the tile).
+    share_wall_poses(lid, time, true);
     let me = thread_index(gid);
     if (me >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
     }
-    let dt = time_step();
     let nm = params.n_materials;
     var f = vec3<real>(0.0);
     var t = vec3<real>(0.0);
@@ -264,7 +267,6 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     }
     let p = own_p;
     let mat = own_c & MATERIAL_BITS;
-    let time = real(atomicLoad(&status.step)) * dt;
     // The plane walls in slots: a wall keeps its slot while it touches, a new contact takes the first free one
     // (step one's guard grows the slots before a sphere can run out). Forces are summed in wall order.
     let slots = params.wall_slots;
@@ -274,7 +276,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         if (FRICTION) {
             let row = history_row(wall_slot(me, s));
             let w = u32(wall_history[row].w);
-            if (w > 0u && plane_overlap(p, own_lo, wall_pose(wall_at(w - 1u), time)) > 0.0) {
+            if (w > 0u && plane_overlap(p, own_lo, pose_of(w - 1u, time)) > 0.0) {
                 held[s] = w;
             } else if (w > 0u) {
                 wall_history[row] = vec4<real>(0.0);
@@ -285,7 +287,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         }
     }
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        let pose = wall_pose(wall_at(w), time);
+        let pose = pose_of(w, time);
         let n = pose.normal;
         let overlap = plane_overlap(p, own_lo, pose);
         if (overlap <= 0.0) {

@@ -35,11 +35,6 @@ fn table_row(k: u32) -> vec4<real> {
     return tables[k];
 }
 
-// The first walls where they will be at the next step, which every thread of step one's guard needs: computed
-// once per workgroup (each from its 6 rows of the tables).
-const GUARD_WALLS: u32 = 16u;
-var<workgroup> guard_poses: array<WallPose, GUARD_WALLS>;
-
 // The guard: a sphere at x = hi + lo that will reach more plane walls at the next step (`time`) than it has
 // slots for (`forces.wgsl`) says so (`status.wall_slots_needed`, as `walls_in_reach` counts); the next step's
 // `contacts_check` then freezes the device and the host grows the slots. Scenes with no more walls than slots
@@ -47,13 +42,7 @@ var<workgroup> guard_poses: array<WallPose, GUARD_WALLS>;
 fn guard_wall_slots(p: vec4<real>, lo: vec3<real>, time: real) {
     var count = 0u;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        var pose: WallPose;
-        if (w < GUARD_WALLS) {
-            pose = guard_poses[w];
-        } else {
-            pose = wall_pose(wall_at(w), time);
-        }
-        if (within_reach(p, lo, pose)) {
+        if (within_reach(p, lo, pose_of(w, time))) {
             count = count + 1u;
         }
     }
@@ -94,10 +83,8 @@ fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> rea
 fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let guard = params.wall_slots < params.n_walls;
     let next = real(atomicLoad(&status.step) + 1u) * time_step();
-    if (guard && lid < min(params.n_walls, GUARD_WALLS)) {
-        guard_poses[lid] = wall_pose(wall_at(lid), next);
-    }
-    workgroupBarrier();
+    // The walls where they will be at the next step, once per workgroup (`shared/wall.wgsl`).
+    share_wall_poses(lid, next, guard);
     let i = thread_index(gid);
     if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;

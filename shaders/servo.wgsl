@@ -84,7 +84,7 @@ fn wall_load(i: u32, w: u32, n: vec3<real>, point: vec3<real>, first: u32) -> ve
             if (r.w < 0.5 || (u32(r.w) - 1u) / 2u != w) {
                 continue;
             }
-            let overlap = (p.w - dot(p.xyz - point, n)) - dot(pos_lo[i].xyz, n);
+            let overlap = plane_overlap_at(p, pos_lo[i].xyz, point, n);
             let law = law_at(nm * nm + mat * params.n_walls + w);
             let k = normal_response(law, p.w, overlap).normal_stiffness;
             var c: real = 0.0;

@@ -69,7 +69,35 @@ fn wall_pose(w: Wall, time: real) -> WallPose {
 // How far a sphere (centre hi = p.xyz, lo, radius p.w) reaches into a plane: r - (x - point).n with x = hi + lo,
 // the large parts cancelling exactly near contact before lo corrects.
 fn plane_overlap(p: vec4<real>, lo: vec3<real>, pose: WallPose) -> real {
-    return (p.w - dot(p.xyz - pose.point, pose.normal)) - dot(lo, pose.normal);
+    return plane_overlap_at(p, lo, pose.point, pose.normal);
+}
+
+// The same for the plane through `point` along unit `normal`.
+fn plane_overlap_at(p: vec4<real>, lo: vec3<real>, point: vec3<real>, normal: vec3<real>) -> real {
+    return (p.w - dot(p.xyz - point, normal)) - dot(lo, normal);
+}
+
+// The first POSE_WALLS walls' poses at one time, for stages where every thread needs them (`forces`, step one's
+// guard): computed once per workgroup by `share_wall_poses`, read with `pose_of` (the walls past them computed
+// by each thread from their 6 rows of the tables).
+const POSE_WALLS: u32 = 16u;
+var<workgroup> shared_poses: array<WallPose, POSE_WALLS>;
+
+// Called by every thread of the workgroup in uniform control flow, with the same `time`: thread `lid` computes
+// wall `lid`'s pose (if `needed`), and all wait for them.
+fn share_wall_poses(lid: u32, time: real, needed: bool) {
+    if (needed && lid < min(params.n_walls, POSE_WALLS)) {
+        shared_poses[lid] = wall_pose(wall_at(lid), time);
+    }
+    workgroupBarrier();
+}
+
+// Wall w's pose at the time `share_wall_poses` was given.
+fn pose_of(w: u32, time: real) -> WallPose {
+    if (w < POSE_WALLS) {
+        return shared_poses[w];
+    }
+    return wall_pose(wall_at(w), time);
 }
 
 // Plane walls a sphere at x = hi + lo (radius p.w) reaches at `time`, or comes within 5 % of its radius of: what

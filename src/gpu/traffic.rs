@@ -57,9 +57,9 @@ fn scan(count: u64) -> (u64, u64) {
 }
 
 /// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`), and the walls whose
-/// poses step one's guard computes once per workgroup (`GUARD_WALLS` in `shaders/integrate.wgsl`).
+/// poses `forces` and step one's guard compute once per workgroup (`POSE_WALLS` in `shaders/shared/wall.wgsl`).
 const TILE_ROWS: u64 = 128;
-const GUARD_WALLS: u64 = 16;
+const POSE_WALLS: u64 = 16;
 
 /// The status words a gated kernel's workgroup reads (step, overflow, rebuild_at: one read per workgroup of 64,
 /// all its threads reading the same address) for `threads` threads.
@@ -105,24 +105,30 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos and
     // pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; with
     // friction every wall slot's first row (which wall holds it); per wall contact the sphere's pos, pos_lo, vel,
-    // spin and props (`plane_contact`) and the history; every sphere reads the rows of the walls that lie past the
-    // tile (scenes with many walls) from the buffer. Every entry's history written (zero when not touching), each
-    // wall contact's; force, torque, diag written.
+    // spin and props (`plane_contact`) and the history; the rows of the walls past the tile (scenes with many
+    // walls) come from the buffer, once per workgroup for the first 16 (their poses are shared), by every sphere
+    // for the others. Every entry's history written (zero when not touching), each wall contact's; force, torque,
+    // diag written.
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
-    let walls_past_tile = wall_end.saturating_sub(s.first_wall_row.max(TILE_ROWS));
+    let rows_past_tile = |from: u64, to: u64| to.saturating_sub(from.max(TILE_ROWS));
+    let shared_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w.min(POSE_WALLS);
+    let (shared_past_tile, own_past_tile) = (
+        rows_past_tile(s.first_wall_row, shared_end),
+        rows_past_tile(shared_end, wall_end),
+    );
     let forces_read = n * (8 + 4 * v + 4)
         + n.div_ceil(64) * s.table_rows.min(TILE_ROWS) * v
         + e * (4 + 2 * v)
         + t * (2 * v + 4 + h)
         + if f.friction { n * s.wall_slots * v } else { 0 }
         + s.wall_contacts * (5 * v + hw)
-        + n * walls_past_tile * v;
+        + (n.div_ceil(64) * shared_past_tile + n * own_past_tile) * v;
     let forces_write = e * h + s.wall_contacts * hw + 3 * v * n;
     // Step one's wall-slot guard (scenes with more plane walls than slots): the walls' rows, those of the first 16
-    // once per workgroup of 64 (`GUARD_WALLS` in `shaders/integrate.wgsl`), the rest by every sphere.
+    // once per workgroup of 64 (`POSE_WALLS` in `shaders/shared/wall.wgsl`), the rest by every sphere.
     let guard = if s.wall_slots < w {
         let rows = super::layout::WALL_ROWS as u64;
-        (n.div_ceil(64) * w.min(GUARD_WALLS) + n * w.saturating_sub(GUARD_WALLS)) * rows * v
+        (n.div_ceil(64) * w.min(POSE_WALLS) + n * w.saturating_sub(POSE_WALLS)) * rows * v
     } else {
         0
     };
@@ -246,7 +252,7 @@ mod tests {
     fn the_tiles_are_the_ones_the_kernels_keep() {
         let wgsl = include_str!("../../shaders/forces.wgsl");
         assert!(wgsl.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
-        let wgsl = include_str!("../../shaders/integrate.wgsl");
-        assert!(wgsl.contains(&format!("const GUARD_WALLS: u32 = {GUARD_WALLS}u;")));
+        let wgsl = include_str!("../../shaders/shared/wall.wgsl");
+        assert!(wgsl.contains(&format!("const POSE_WALLS: u32 = {POSE_WALLS}u;")));
     }
 }
