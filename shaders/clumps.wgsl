@@ -65,7 +65,12 @@ fn rigid_velocities(q: vec4<real>, principal: vec3<real>, inv_mass: real, veloci
 }
 
 @compute @workgroup_size(64)
-fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let guard = params.wall_slots < params.n_walls;
+    let dt = time_step();
+    let next = real(atomicLoad(&status.step) + 1u) * dt;
+    // The walls where they will be at the next step, once per workgroup (`shared/wall.wgsl`).
+    share_wall_poses(lid, next, guard);
     let c = thread_index(gid);
     if (c >= params.n_clumps || atomicLoad(&status.overflow) != 0u) {
         return;
@@ -108,8 +113,6 @@ fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         clump_state[b + 3u] = vec4<real>(l1, 0.0);
         clump_state[b + 4u] = vec4<real>(w1, 0.0);
     }
-    let dt = time_step();
-    let next = real(atomicLoad(&status.step) + 1u) * dt;
     for (var k = clump_first[c]; k < clump_first[c + 1u]; k = k + 1u) {
         let arm = quat_rotate(q, offset_of(k));
         let vk = v1 + cross(w1, arm);
@@ -117,7 +120,7 @@ fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         spin[k] = vec4<real>(w1, spin[k].w);
         // Step one's wall-slot guard (`shaders/integrate.wgsl`) for the member where step two will put it (to
         // first order in the turn; the guard's margin covers the rest).
-        if (params.wall_slots < params.n_walls) {
+        if (guard) {
             let count = walls_in_reach(pos[k], pos_lo[k].xyz + vk * dt, next);
             if (count > params.wall_slots) {
                 atomicMax(&status.wall_slots_needed, count);

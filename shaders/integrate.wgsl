@@ -40,12 +40,7 @@ fn table_row(k: u32) -> vec4<real> {
 // `contacts_check` then freezes the device and the host grows the slots. Scenes with no more walls than slots
 // skip it.
 fn guard_wall_slots(p: vec4<real>, lo: vec3<real>, time: real) {
-    var count = 0u;
-    for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        if (within_reach(p, lo, pose_of(w, time))) {
-            count = count + 1u;
-        }
-    }
+    let count = walls_in_reach(p, lo, time);
     if (count > params.wall_slots) {
         atomicMax(&status.wall_slots_needed, count);
     }

@@ -102,11 +102,12 @@ fn pose_of(w: u32, time: real) -> WallPose {
 
 // Plane walls a sphere at x = hi + lo (radius p.w) reaches at `time`, or comes within 5 % of its radius of: what
 // step one's guard counts for the next step's `forces`, which keeps a contact slot per touching wall. The margin
-// covers the guard's predicted position (f32 rounding, a clump member's turn) by far.
+// covers the guard's predicted position (f32 rounding, a clump member's turn) by far. The poses come from
+// `share_wall_poses`, called with the same `time`.
 fn walls_in_reach(p: vec4<real>, lo: vec3<real>, time: real) -> u32 {
     var count = 0u;
     for (var w = 0u; w < params.n_walls; w = w + 1u) {
-        if (within_reach(p, lo, wall_pose(wall_at(w), time))) {
+        if (within_reach(p, lo, pose_of(w, time))) {
             count = count + 1u;
         }
     }
