@@ -142,7 +142,23 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     run::install_signal_handler();
-    match dispatch(cli.command) {
+    let threads = match &cli.command {
+        Command::Bench { threads, .. } => *threads,
+        _ => None,
+    };
+    // The engines' parallel loops run on rayon's pool; the command itself runs on one of its workers, so that a
+    // loop does not hand its work from this thread to the pool and wait for it (a futex wake and a sleep per loop,
+    // a fifth to a quarter of a CPU step on the 2-core machine).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .stack_size(16 << 20)
+        .build_global();
+    if let Err(e) = pool {
+        let flag = threads.map_or(String::new(), |t| format!("--threads {t}: "));
+        eprintln!("error: {flag}{e}");
+        return ExitCode::FAILURE;
+    }
+    match rayon::scope(|_| dispatch(cli.command)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
             eprintln!("error: {message}");
@@ -262,7 +278,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             n,
             steps,
             settle,
-            threads,
+            threads: _, // the pool's workers (`main`)
             repeats,
             json,
             csv,
@@ -270,12 +286,6 @@ fn dispatch(command: Command) -> Result<(), String> {
             plot,
             skin,
         } => {
-            if let Some(t) = threads {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
-                    .build_global()
-                    .map_err(|e| format!("--threads {t}: {e}"))?;
-            }
             let sizes: Vec<usize> = n
                 .split(',')
                 .map(|w| {

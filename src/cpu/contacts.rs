@@ -67,8 +67,6 @@ pub struct ContactRecord {
     pub force: Vec3,
     pub normal_force: f64,
     pub viscous_force: Vec3,
-    /// Velocity of j relative to i at the contact point at t - dt/2.
-    pub relative_velocity: Vec3,
     pub strain_energy: f64,
     pub shear_strain_energy: f64,
     pub slip_energy: f64,
@@ -76,14 +74,7 @@ pub struct ContactRecord {
 }
 
 impl ContactRecord {
-    fn new(
-        normal: Vec3,
-        arm_i: f64,
-        arm_j: f64,
-        overlap: f64,
-        u: Vec3,
-        out: &ContactOutcome,
-    ) -> Self {
+    fn new(normal: Vec3, arm_i: f64, arm_j: f64, overlap: f64, out: &ContactOutcome) -> Self {
         ContactRecord {
             normal,
             arm_i,
@@ -92,7 +83,6 @@ impl ContactRecord {
             force: out.force_on_j,
             normal_force: out.normal_force,
             viscous_force: out.viscous_force,
-            relative_velocity: u,
             strain_energy: out.strain_energy,
             shear_strain_energy: out.shear_strain_energy,
             slip_energy: out.slip_energy,
@@ -238,6 +228,9 @@ pub struct ForceTotals {
     pub bond_released: f64,
     /// Work of moving walls on the spheres over this step.
     pub boundary_work: f64,
+    /// The dashpots' share of the dissipation that does not depend on the spheres' velocities: their forces times
+    /// the moving walls' velocities and a deforming cell's flow at the contacts, times dt (`viscous_dissipation`).
+    pub viscous_moving: f64,
     pub stats: ContactStats,
 }
 
@@ -521,9 +514,21 @@ impl CpuEngine {
         }
 
         let mut totals = ForceTotals::default();
+        // Only where a law has a dashpot: the viscous forces and moments on each sphere (`viscous_dissipation`).
+        let viscous = self
+            .laws
+            .iter()
+            .chain(&self.wall_laws)
+            .chain(mesh_laws)
+            .any(|l| l.damping_ratio_normal > 0.0 || l.damping_ratio_shear > 0.0);
         let s = &mut self.spheres;
         s.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
+        let n = if viscous { s.len() } else { 0 };
+        for v in [&mut s.viscous_force, &mut s.viscous_torque] {
+            v.clear();
+            v.resize(n, Vec3::zeros());
+        }
         // Without friction every contact force is along its normal: no moments.
         let friction = self.friction;
         let moment = |list: &[Vec3], k: usize| list.get(k).copied().unwrap_or_default();
@@ -532,13 +537,24 @@ impl CpuEngine {
             let m = moment(&self.rolling_moments, k);
             s.force[j] += r.force;
             s.force[i] -= r.force;
+            let (arm_i, arm_j) = (r.normal * r.arm_i, -r.normal * r.arm_j);
             if friction {
-                s.torque[i] += (r.normal * r.arm_i).cross(&(-r.force)) - m;
-                s.torque[j] += (-r.normal * r.arm_j).cross(&r.force) + m;
+                s.torque[i] += arm_i.cross(&(-r.force)) - m;
+                s.torque[j] += arm_j.cross(&r.force) + m;
             }
-            // A deforming cell's work on the pair: its flow moves j against the contact force.
+            if viscous {
+                s.viscous_force[j] += r.viscous_force;
+                s.viscous_force[i] -= r.viscous_force;
+                if friction {
+                    s.viscous_torque[i] += arm_i.cross(&(-r.viscous_force));
+                    s.viscous_torque[j] += arm_j.cross(&r.viscous_force);
+                }
+            }
+            // A deforming cell's work on the pair: its flow moves j against the contact force (and its dashpot).
             if let Some(c) = cell.filter(|c| c.deforms()) {
-                totals.boundary_work -= r.force.dot(&c.flow(r.normal * (r.arm_i + r.arm_j))) * dt;
+                let flow = c.flow(r.normal * (r.arm_i + r.arm_j));
+                totals.boundary_work -= r.force.dot(&flow) * dt;
+                totals.viscous_moving -= r.viscous_force.dot(&flow) * dt;
             }
             accumulate(&mut totals, r);
         }
@@ -546,15 +562,21 @@ impl CpuEngine {
             let (i, r) = (c.sphere as usize, &c.record);
             let m = moment(&self.wall_rolling, k);
             s.force[i] += r.force;
+            let arm = -r.normal * r.arm_j;
             if friction {
-                s.torque[i] += (-r.normal * r.arm_j).cross(&r.force) + m;
+                s.torque[i] += arm.cross(&r.force) + m;
             }
             // The wall's work on the sphere: the force times the wall's velocity at the contact point.
             let x = s.position[i] - r.normal * r.arm_j;
-            totals.boundary_work += r
-                .force
-                .dot(&self.walls[c.wall as usize].pose.velocity_at(x))
-                * dt;
+            let wall_velocity = self.walls[c.wall as usize].pose.velocity_at(x);
+            totals.boundary_work += r.force.dot(&wall_velocity) * dt;
+            if viscous {
+                s.viscous_force[i] += r.viscous_force;
+                if friction {
+                    s.viscous_torque[i] += arm.cross(&r.viscous_force);
+                }
+                totals.viscous_moving += r.viscous_force.dot(&wall_velocity) * dt;
+            }
             accumulate(&mut totals, r);
         }
         self.bond_forces(&mut totals);
@@ -637,51 +659,27 @@ impl CpuEngine {
         }
     }
 
-    /// Energy taken by the dashpots over this step: -F_visc . u(t) dt, with u(t) the mean of the relative
-    /// velocities at t - dt/2 and t + dt/2 (the geometry held at t).
-    pub(crate) fn viscous_dissipation(&self) -> f64 {
+    /// Energy taken by the dashpots over this step: -F_visc . u(t) dt over the contacts, with u(t) the mean of the
+    /// relative velocities at t - dt/2 and t + dt/2 (the geometry held at t). u is linear in the bodies'
+    /// velocities, so the sum is taken per sphere, in fixed chunks: its dashpot force (and moment) from
+    /// `compute_forces` times its velocity (and spin) at t, plus `moving`, the part the walls' and a deforming
+    /// cell's motion add (`ForceTotals::viscous_moving`).
+    pub(crate) fn viscous_dissipation(&self, moving: f64) -> f64 {
         let (s, dt) = (&self.spheres, self.dt);
-        let cell = self.periodic;
-        let pair = |c: &Contact| -> f64 {
-            let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
-            if r.viscous_force == Vec3::zeros() {
-                return 0.0;
-            }
-            let flow = cell.map_or(Vec3::zeros(), |c| c.flow(r.normal * (r.arm_i + r.arm_j)));
-            let u = relative_velocity(
-                s.velocity[i],
-                s.spin[i],
-                s.velocity[j],
-                s.spin[j],
-                r.normal,
-                r.arm_i,
-                r.arm_j,
-            ) + flow;
-            -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
-        };
-        let wall = |c: &WallContact| -> f64 {
-            let (i, r, w) = (c.sphere as usize, &c.record, &self.walls[c.wall as usize]);
-            if r.viscous_force == Vec3::zeros() {
-                return 0.0;
-            }
-            let u = relative_velocity(
-                w.pose.velocity_at(s.position[i] - r.normal * r.arm_j),
-                Vec3::zeros(),
-                s.velocity[i],
-                s.spin[i],
-                r.normal,
-                0.0,
-                r.arm_j,
-            );
-            -r.viscous_force.dot(&(0.5 * (u + r.relative_velocity))) * dt
-        };
-        // Fixed chunks summed in order: the same result on any number of threads.
-        let parts: Vec<f64> = self
-            .contacts
-            .par_chunks(CHUNK)
-            .map(|ch| ch.iter().map(pair).sum::<f64>())
+        let n = s.viscous_force.len();
+        let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                (c * CHUNK..((c + 1) * CHUNK).min(n))
+                    .map(|i| {
+                        -(s.viscous_force[i].dot(&s.velocity_at_step(i))
+                            + s.viscous_torque[i].dot(&s.spin_at_step(i)))
+                            * dt
+                    })
+                    .sum::<f64>()
+            })
             .collect();
-        parts.iter().sum::<f64>() + self.wall_contacts.iter().map(wall).sum::<f64>()
+        parts.iter().sum::<f64>() + moving
     }
 }
 
@@ -731,7 +729,7 @@ fn sphere_contact(
         m_star: effective_mass(s, i, j),
     };
     let out = contact_force(law, &geo, state, dt);
-    let mut record = ContactRecord::new(n, arm_i, arm_j, overlap, u, &out);
+    let mut record = ContactRecord::new(n, arm_i, arm_j, overlap, &out);
     record.roll(
         law,
         &out,
@@ -774,7 +772,7 @@ fn wall_contact(
         m_star: s.inertial_mass[i],
     };
     let out = contact_force(law, &geo, state, dt);
-    *record = ContactRecord::new(n, 0.0, arm, overlap, u, &out);
+    *record = ContactRecord::new(n, 0.0, arm, overlap, &out);
     record.roll(
         law,
         &out,

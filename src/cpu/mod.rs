@@ -67,6 +67,9 @@ pub struct Spheres {
     /// Velocities at t - dt/2, kept during a step for the energy bookkeeping.
     pub velocity_before: Vec<Vec3>,
     pub spin_before: Vec<Vec3>,
+    /// The dashpots' part of `force` and `torque` (scratch for `viscous_dissipation`; empty where no law has one).
+    pub viscous_force: Vec<Vec3>,
+    pub viscous_torque: Vec<Vec3>,
     /// Periods crossed along each axis of a periodic cell (empty without one): the unwrapped position is
     /// position + image * period.
     pub image: Vec<[i32; 3]>,
@@ -345,7 +348,7 @@ impl CpuEngine {
         let forces = self.compute_forces();
         self.servo_walls();
         let inc = self.integrate_velocities()?;
-        let viscous = self.viscous_dissipation();
+        let viscous = self.viscous_dissipation(forces.viscous_moving);
         self.increments = energy::Increments {
             viscous,
             local_damping: inc.local_damping,
@@ -956,6 +959,8 @@ impl Engine for CpuEngine {
             + self.touching.capacity()
             + self.reference_positions.capacity() * 24;
         let optional = self.spheres.image.capacity() * std::mem::size_of::<[i32; 3]>()
+            + (self.spheres.viscous_force.capacity() + self.spheres.viscous_torque.capacity())
+                * std::mem::size_of::<Vec3>()
             + self.applied.capacity() * std::mem::size_of::<(Vec3, Vec3)>();
         (self.spheres.len() * BYTES_PER_SPHERE
             + contacts
