@@ -157,6 +157,18 @@ fn plane_contact(me: u32, n: vec3<real>, overlap: real, pose: WallPose, law: Law
     return PlaneOut(out.force_on_j, torque, out.shear, moment, out.sliding, out.normal_force, out.strain_energy + rolling_energy);
 }
 
+// Whether two spheres with centres hi_i + lo_i, hi_j + lo_j (the low parts unread) are certainly farther apart
+// than `reach`, so that the exact test in `forces` would find them apart too: a low part is at most half an ulp of
+// its high part (`advance_positions` renormalises them), here taken as 2^-20 of it, and the rounding of the squared
+// distance as 2^-12 of the reach.
+fn apart(hi_i: vec3<real>, hi_j: vec3<real>, reach: real) -> bool {
+    let d = separation(hi_i, vec3<real>(0.0), hi_j, vec3<real>(0.0));
+    let low_parts = (abs(hi_i) + abs(hi_j)) * real(9.5367431640625e-7);
+    let least = max(abs(d) - low_parts, vec3<real>(0.0));
+    let r = reach * real(1.000244140625);
+    return dot(least, least) > r * r;
+}
+
 //! include shared/mesh.wgsl
 
 @compute @workgroup_size(64)
@@ -188,17 +200,23 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
         let other = partners[k];
         let other_p = pos[other];
-        let other_lo = pos_lo[other].xyz;
         // Body i is the lower id (`low`: this sphere), j the higher.
         let low = me < other;
         let pi = select(other_p, own_p, low);
         let pj = select(own_p, other_p, low);
-        let dv = separation(pi.xyz, select(other_lo, own_lo, low), pj.xyz, select(own_lo, other_lo, low));
         let reach = pi.w + pj.w;
         let word = pair_word(k);
         // A list entry within the skin but not touching (`contacts.wgsl` lists the same test with the skin added):
-        // no force, and a history that starts again from zero should they touch.
-        if (!(dot(dv, dv) < reach * reach)) {
+        // no force, and a history that starts again from zero should they touch. The partner's low part is read
+        // only where the high parts alone cannot tell (`apart`).
+        var touching = !apart(pi.xyz, pj.xyz, reach);
+        var dv = vec3<real>(0.0);
+        if (touching) {
+            let other_lo = pos_lo[other].xyz;
+            dv = separation(pi.xyz, select(other_lo, own_lo, low), pj.xyz, select(own_lo, other_lo, low));
+            touching = dot(dv, dv) < reach * reach;
+        }
+        if (!touching) {
             if (FRICTION) {
                 store_pair(word, vec3<real>(0.0));
             }

@@ -102,13 +102,14 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let h = f.pair_history_bytes();
     let hw = if f.friction { v * rows } else { 0 };
     // forces: per sphere its offsets and own pos, pos_lo, vel, spin and material; per workgroup of 64 the tables'
-    // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id, pos and
-    // pos_lo; per touching entry also its vel (with the inverse mass), spin, material and the history; with
-    // friction every wall slot's first row (which wall holds it); per wall contact the sphere's pos, pos_lo, vel,
-    // spin and props (`plane_contact`) and the history; the rows of the walls past the tile (scenes with many
-    // walls) come from the buffer, once per workgroup for the first 16 (their poses are shared), by every sphere
-    // for the others. Every entry's history written (zero when not touching), each wall contact's; force, torque,
-    // diag written.
+    // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id and pos; per
+    // touching entry also its pos_lo (read where the high parts cannot tell it apart: the touching entries and
+    // the few within 2^-12 of the reach, not counted), vel (with the inverse mass), spin, material and the
+    // history; with friction every wall slot's first row (which wall holds it); per wall contact the sphere's pos,
+    // pos_lo, vel, spin and props (`plane_contact`) and the history; the rows of the walls past the tile (scenes
+    // with many walls) come from the buffer, once per workgroup for the first 16 (their poses are shared), by every
+    // sphere for the others. Every entry's history written (zero when not touching), each wall contact's; force,
+    // torque, diag written.
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
     let rows_past_tile = |from: u64, to: u64| to.saturating_sub(from.max(TILE_ROWS));
     let shared_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w.min(POSE_WALLS);
@@ -118,8 +119,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     );
     let forces_read = n * (8 + 4 * v + 4)
         + n.div_ceil(64) * s.table_rows.min(TILE_ROWS) * v
-        + e * (4 + 2 * v)
-        + t * (2 * v + 4 + h)
+        + e * (4 + v)
+        + t * (3 * v + 4 + h)
         + if f.friction { n * s.wall_slots * v } else { 0 }
         + s.wall_contacts * (5 * v + hw)
         + (n.div_ceil(64) * shared_past_tile + n * own_past_tile) * v;
