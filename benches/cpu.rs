@@ -52,14 +52,17 @@ fn hot_paths(c: &mut Criterion) {
             ))
         })
     });
+    // On one of rayon's workers, as `wgdem bench` runs it: the step's parallel loops then hand no work over to the
+    // pool from outside it.
     c.bench_function("step/10k settled bed (forces + integration)", |b| {
-        b.iter(|| engine.advance().expect("stable"))
+        b.iter(|| rayon::scope(|_| engine.advance().expect("stable")))
     });
 }
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().sample_size(20);
+    // No plots: criterion draws them with system fonts, which a headless machine may lack.
+    config = Criterion::default().sample_size(20).without_plots();
     targets = hot_paths
 }
 criterion_main!(benches);

@@ -63,23 +63,9 @@ pub fn rotate_shear(shear: Vec3, normal: Vec3, twist: f64) -> Vec3 {
     }
     let v = projected * (magnitude / p);
     if twist == 0.0 {
-        return v;
-    }
-    let (sin, cos) = small_angle_sin_cos(twist);
-    v * cos + normal.cross(&v) * sin
-}
-
-/// sin and cos of an angle, by their series where |angle| < 1e-3 (a contact's twist over one step, almost always:
-/// the first terms left out are below 1e-20 of the result) and by `sin_cos` elsewhere.
-pub fn small_angle_sin_cos(angle: f64) -> (f64, f64) {
-    if angle.abs() < 1e-3 {
-        let a2 = angle * angle;
-        (
-            angle * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0)),
-            1.0 - 0.5 * a2 * (1.0 - a2 / 12.0),
-        )
+        v
     } else {
-        angle.sin_cos()
+        v * twist.cos() + normal.cross(&v) * twist.sin()
     }
 }
 
@@ -313,16 +299,6 @@ mod tests {
         // No rolling friction: no moment.
         let out = rolling_resistance(Vec3::zeros(), n, 0.0, step, ks, r, 0.0, fn_);
         assert_eq!(out.moment, Vec3::zeros());
-    }
-
-    #[test]
-    fn small_angle_sin_cos_equals_sin_cos_to_rounding() {
-        for &a in &[1e-12, -3e-7, 2.5e-5, -4e-4, 9.99e-4, 1e-3, 0.3, -2.0] {
-            let (s, c) = small_angle_sin_cos(a);
-            let (s0, c0) = f64::sin_cos(a);
-            assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {a}: {s} vs {s0}");
-            assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {a}: {c} vs {c0}");
-        }
     }
 
     #[test]
