@@ -573,11 +573,17 @@ pub fn describe(s: &Scene) -> String {
         s.has_local_damping()
     );
     // Contacts per sphere are estimated at 6 (a settled packing has about 4.6 to 6 per sphere).
-    let bytes = s.spheres.len() * (cpu::BYTES_PER_SPHERE + 6 * cpu::BYTES_PER_CONTACT / 2);
+    let per_sphere = cpu::BYTES_PER_SPHERE
+        + if s.has_viscous_damping() {
+            cpu::BYTES_PER_DAMPED_SPHERE
+        } else {
+            0
+        };
+    let bytes = s.spheres.len() * (per_sphere + 6 * cpu::BYTES_PER_CONTACT / 2);
     out += &format!(
         "memory       about {:.1} MB ({} B per sphere + {} B per contact, at 6 contacts per sphere)\n",
         bytes as f64 / 1e6,
-        cpu::BYTES_PER_SPHERE,
+        per_sphere,
         cpu::BYTES_PER_CONTACT
     );
     out

@@ -99,6 +99,8 @@ pub const BYTES_PER_SPHERE: usize = 7 * std::mem::size_of::<Vec3>()
     + std::mem::size_of::<u32>()
     + 1
     + 2 * std::mem::size_of::<u32>();
+/// Bytes more per sphere where a law has a dashpot (`Spheres::viscous_force`, `viscous_torque`).
+pub const BYTES_PER_DAMPED_SPHERE: usize = 2 * std::mem::size_of::<Vec3>();
 /// Bytes per sphere–sphere contact (history plus bookkeeping).
 pub const BYTES_PER_CONTACT: usize = std::mem::size_of::<Contact>();
 
