@@ -520,7 +520,7 @@ impl CpuEngine {
             .iter()
             .chain(&self.wall_laws)
             .chain(mesh_laws)
-            .any(|l| l.damping_ratio_normal != 0.0 || l.damping_ratio_shear != 0.0);
+            .any(|l| l.has_dashpot());
         let s = &mut self.spheres;
         s.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());

@@ -61,6 +61,13 @@ pub struct PairLaw {
     pub clip_attractive: bool,
 }
 
+impl PairLaw {
+    /// Whether the law has a normal or shear dashpot.
+    pub fn has_dashpot(&self) -> bool {
+        self.damping_ratio_normal != 0.0 || self.damping_ratio_shear != 0.0
+    }
+}
+
 /// Mixing rules (documented in the README):
 /// - linear stiffness: springs in series, scaled so that equal materials keep their value, k = 2 k1 k2 / (k1 + k2);
 /// - Hertz–Mindlin: E*, G* as above; `rigid_b` makes body b infinitely stiff (walls are rigid unless deformable);

@@ -648,9 +648,7 @@ impl Scene {
 
     /// Whether any contact has a dashpot.
     pub fn has_viscous_damping(&self) -> bool {
-        self.laws()
-            .iter()
-            .any(|l| l.damping_ratio_normal != 0.0 || l.damping_ratio_shear != 0.0)
+        self.laws().iter().any(|l| l.has_dashpot())
     }
 
     /// Whether any material has local damping.
