@@ -62,20 +62,42 @@ fn glued(i: u32, j: u32) -> bool {
 
 // Whether j belongs in the list of i (own position `a`, low part `a_lo`): closer than r_i + r_j + skin, the
 // separation taken from the lower id to the higher, as `forces` takes it, so that with no skin a pair is listed
-// exactly when `forces` finds it touching.
+// exactly when `forces` finds it touching. The candidate's low part is read only where the high parts alone
+// cannot tell (`apart`, `shared/params.wgsl`), as in `forces`.
 fn listed(i: u32, a: vec4<real>, a_lo: vec3<real>, j: u32) -> bool {
     if (CLUMPS && clump_of[i] != 0xffffffffu && clump_of[i] == clump_of[j]) {
         return false;
     }
     let b = pos[j];
-    let b_lo = pos_lo[j].xyz;
     let low = i < j;
-    let d = separation(select(b.xyz, a.xyz, low), select(b_lo, a_lo, low), select(a.xyz, b.xyz, low), select(a_lo, b_lo, low));
     let reach = select(b.w, a.w, low) + select(a.w, b.w, low) + real(params.skin);
+    if (apart(select(b.xyz, a.xyz, low), select(a.xyz, b.xyz, low), reach)) {
+        return false;
+    }
+    let b_lo = pos_lo[j].xyz;
+    let d = separation(select(b.xyz, a.xyz, low), select(b_lo, a_lo, low), select(a.xyz, b.xyz, low), select(a_lo, b_lo, low));
     return dot(d, d) < reach * reach && !(CONTACT_BONDS && glued(i, j));
 }
 
-// Visits the partners of sphere i cell by cell; writes them from `write_at` when `write` is set.
+// Appends to the list of i the partners among the spheres `sorted[start..end]` (writing them from `write_at + count`
+// when `write` is set); returns the new count.
+fn visit_range(i: u32, own: vec4<real>, own_lo: vec3<real>, start: u32, end: u32, write: bool, write_at: u32, count_in: u32) -> u32 {
+    var count = count_in;
+    for (var k = start; k < end; k = k + 1u) {
+        let j = sorted[k];
+        if (j != i && listed(i, own, own_lo, j)) {
+            if (write) {
+                partners[write_at + count] = j;
+            }
+            count = count + 1u;
+        }
+    }
+    return count;
+}
+
+// Visits the partners of sphere i cell by cell, in the order dz, dy, dx (each from -1 to 1); writes them from
+// `write_at` when `write` is set. The three cells of a row along x are adjacent in `sorted` (`cell_linear`), so a
+// row is one range of it, its two ends read from `cell_start`, unless x wraps around a period.
 fn visit(i: u32, write: bool, write_at: u32) -> u32 {
     let own = pos[i];
     let own_lo = pos_lo[i].xyz;
@@ -86,29 +108,31 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
     let wraps = vec3<bool>(params.period.x > 0.0, params.period.y > 0.0, params.period.z > 0.0) & vec3<bool>(PERIODIC);
     for (var dz = -1; dz <= 1; dz = dz + 1) {
         for (var dy = -1; dy <= 1; dy = dy + 1) {
-            for (var dx = -1; dx <= 1; dx = dx + 1) {
-                let o = vec3<i32>(dx, dy, dz);
-                var q = c + o;
-                if (PERIODIC) {
-                    let twice = wraps & ((dims == vec3<i32>(1) & o != vec3<i32>(0)) | (dims == vec3<i32>(2) & o == vec3<i32>(1)));
-                    if (any(twice)) {
-                        continue;
-                    }
-                    q = select(q, (q + dims) % dims, wraps);
-                }
-                if (any(q < vec3<i32>(0)) || any(q >= dims)) {
+            let o = vec3<i32>(0, dy, dz);
+            var q = c + o;
+            if (PERIODIC) {
+                let twice = wraps & ((dims == vec3<i32>(1) & o != vec3<i32>(0)) | (dims == vec3<i32>(2) & o == vec3<i32>(1)));
+                if (any(twice)) {
                     continue;
                 }
-                let cell = cell_linear(vec3<u32>(q));
-                for (var k = cell_start[cell]; k < cell_start[cell + 1u]; k = k + 1u) {
-                    let j = sorted[k];
-                    if (j != i && listed(i, own, own_lo, j)) {
-                        if (write) {
-                            partners[write_at + count] = j;
-                        }
-                        count = count + 1u;
-                    }
+                q = select(q, (q + dims) % dims, wraps);
+            }
+            if (any(q < vec3<i32>(0)) || any(q >= dims)) {
+                continue;
+            }
+            if (!wraps.x) {
+                let first = cell_linear(vec3<u32>(vec3<i32>(max(c.x - 1, 0), q.y, q.z)));
+                let last = cell_linear(vec3<u32>(vec3<i32>(min(c.x + 1, dims.x - 1), q.y, q.z)));
+                count = visit_range(i, own, own_lo, cell_start[first], cell_start[last + 1u], write, write_at, count);
+                continue;
+            }
+            for (var dx = -1; dx <= 1; dx = dx + 1) {
+                if ((dims.x == 1 && dx != 0) || (dims.x == 2 && dx == 1)) {
+                    continue;
                 }
+                let x = (c.x + dx + dims.x) % dims.x;
+                let cell = cell_linear(vec3<u32>(vec3<i32>(x, q.y, q.z)));
+                count = visit_range(i, own, own_lo, cell_start[cell], cell_start[cell + 1u], write, write_at, count);
             }
         }
     }

@@ -157,18 +157,6 @@ fn plane_contact(me: u32, n: vec3<real>, overlap: real, pose: WallPose, law: Law
     return PlaneOut(out.force_on_j, torque, out.shear, moment, out.sliding, out.normal_force, out.strain_energy + rolling_energy);
 }
 
-// Whether two spheres with centres hi_i + lo_i, hi_j + lo_j (the low parts unread) are certainly farther apart
-// than `reach`, so that the exact test in `forces` would find them apart too: a low part is at most half an ulp of
-// its high part (`advance_positions` renormalises them), here taken as 2^-20 of it, and the rounding of the squared
-// distance as 2^-12 of the reach.
-fn apart(hi_i: vec3<real>, hi_j: vec3<real>, reach: real) -> bool {
-    let d = separation(hi_i, vec3<real>(0.0), hi_j, vec3<real>(0.0));
-    let low_parts = (abs(hi_i) + abs(hi_j)) * real(9.5367431640625e-7);
-    let least = max(abs(d) - low_parts, vec3<real>(0.0));
-    let r = reach * real(1.000244140625);
-    return dot(least, least) > r * r;
-}
-
 //! include shared/mesh.wgsl
 
 @compute @workgroup_size(64)

@@ -95,3 +95,15 @@ fn separation(hi_i: vec3<real>, lo_i: vec3<real>, hi_j: vec3<real>, lo_j: vec3<r
     let k = select(vec3<real>(0.0), round(approx / max(l, vec3<real>(1e-30))), l > vec3<real>(0.0));
     return (d[0] - k * l) + ((d[1] + (lo_j - lo_i)) - k * l_lo);
 }
+
+// Whether two spheres with centres hi_i + lo_i, hi_j + lo_j (the low parts unread) are certainly farther apart
+// than `reach`, so that the exact test (`forces`, `listed` in `contacts.wgsl`) would find them apart too: a low
+// part is at most half an ulp of its high part (`advance_positions` renormalises them), here taken as 2^-20 of
+// it, and the rounding of the squared distance as 2^-12 of the reach.
+fn apart(hi_i: vec3<real>, hi_j: vec3<real>, reach: real) -> bool {
+    let d = separation(hi_i, vec3<real>(0.0), hi_j, vec3<real>(0.0));
+    let low_parts = (abs(hi_i) + abs(hi_j)) * real(9.5367431640625e-7);
+    let least = max(abs(d) - low_parts, vec3<real>(0.0));
+    let r = reach * real(1.000244140625);
+    return dot(least, least) > r * r;
+}

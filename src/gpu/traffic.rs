@@ -95,9 +95,12 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // One vec4<real> row: 16 B in the f32 kernels, 32 B in the f64 ones.
     let v = f.precision.row();
     let rows = f.history_rows();
-    // The contact search of one sphere: its own position (hi, lo), 27 cell ranges, then for every candidate its
-    // index in `sorted` and its position (hi, lo).
-    let visit = n * (2 * v + 27 * 8) + cand * (4 + 2 * v);
+    // The contact search of one sphere: its own position (hi, lo), the ends of 9 rows of three cells (27 cells
+    // where x wraps around a period), then for every candidate its index in `sorted` and its position's high part,
+    // and the low part of those listed (read where the high parts cannot tell: the listed ones and the few within
+    // 2^-12 of the reach, not counted).
+    let ranges = if f.periodic { 27 } else { 9 };
+    let visit = n * (2 * v + ranges * 8) + cand * (4 + v) + e * v;
     // A list entry's history (three or six words), a wall contact's (one or two rows): read, written.
     let h = f.pair_history_bytes();
     let hw = if f.friction { v * rows } else { 0 };
