@@ -239,20 +239,19 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
         var hi = oe;
         while (lo < hi) {
             let mid = (lo + hi) / 2u;
-            if (old_partners[mid] < j) {
+            if ((old_partners[mid] & PARTNER_BITS) < j) {
                 lo = mid + 1u;
             } else {
                 hi = mid;
             }
         }
-        let found = lo < oe && old_partners[lo] == j;
-        let hw = history_words();
-        for (var w = 0u; w < hw; w = w + 1u) {
-            var h: real = 0.0;
-            if (found) {
-                h = old_history[hw * lo + w];
+        // Only a HELD entry has history (`shared/params.wgsl`): the new entry takes it and the flag.
+        if (lo < oe && old_partners[lo] == (j | HELD)) {
+            let hw = history_words();
+            for (var w = 0u; w < hw; w = w + 1u) {
+                history[hw * k + w] = old_history[hw * lo + w];
             }
-            history[hw * k + w] = h;
+            partners[k] = j | HELD;
         }
     }
 }
@@ -272,8 +271,9 @@ fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     old_offsets[i] = offsets[i];
     for (var k = offsets[i]; k < offsets[i + 1u]; k = k + 1u) {
-        old_partners[k] = partners[k];
-        if (HISTORY) {
+        let entry = partners[k];
+        old_partners[k] = entry;
+        if (HISTORY && (entry & HELD) != 0u) {
             let hw = history_words();
             for (var w = 0u; w < hw; w = w + 1u) {
                 old_history[hw * k + w] = history[hw * k + w];

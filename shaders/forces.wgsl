@@ -33,7 +33,8 @@ fn table_row(k: u32) -> vec4<real> {
 // one row per sphere and wall slot (xyz = force on the sphere, w = 0 empty, else 1 + sliding + 2 wall).
 @group(0) @binding(7) var<storage, read_write> record: array<vec4<real>>;
 @group(0) @binding(8) var<storage, read> offsets: array<u32>;
-@group(0) @binding(9) var<storage, read> partners: array<u32>;
+// The partner of each entry, with its HELD flag (`shared/params.wgsl`), which `forces` sets and clears.
+@group(0) @binding(9) var<storage, read_write> partners: array<u32>;
 // Per list entry its shear history (three words; six with ROLLING: shear, then rolling moment). Rust
 // `Features::pair_history_bytes`.
 @group(0) @binding(10) var<storage, read_write> history: array<real>;
@@ -186,7 +187,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     let own_w = spin[me].xyz;
     let own_c = material[me];
     for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
-        let other = partners[k];
+        let entry = partners[k];
+        let other = entry & PARTNER_BITS;
+        let held = (entry & HELD) != 0u;
         let other_p = pos[other];
         // Body i is the lower id (`low`: this sphere), j the higher.
         let low = me < other;
@@ -195,8 +198,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         let reach = pi.w + pj.w;
         let word = pair_word(k);
         // A list entry within the skin but not touching (`contacts.wgsl` lists the same test with the skin added):
-        // no force, and a history that starts again from zero should they touch. The partner's low part is read
-        // only where the high parts alone cannot tell (`apart`).
+        // no force, and a history that starts again from zero should they touch (HELD cleared when they part,
+        // `shared/params.wgsl`). The partner's low part is read only where the high parts alone cannot tell
+        // (`apart`).
         var touching = !apart(pi.xyz, pj.xyz, reach);
         var dv = vec3<real>(0.0);
         if (touching) {
@@ -205,11 +209,8 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
             touching = dot(dv, dv) < reach * reach;
         }
         if (!touching) {
-            if (FRICTION) {
-                store_pair(word, vec3<real>(0.0));
-            }
-            if (ROLLING) {
-                store_pair(word + 3u, vec3<real>(0.0));
+            if (FRICTION && held) {
+                partners[k] = other;
             }
             if (RECORD_PAIRS) {
                 record[k] = vec4<real>(0.0, 0.0, 0.0, -1.0);
@@ -239,18 +240,26 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         let mass = effective_mass(select(other_vel.w, own_vel.w, low), select(own_vel.w, other_vel.w, low), ci, cj);
         let geo = ContactGeometry(n, overlap, u, 0.5 * dot(wi + wj, n) * dt, pi.w * pj.w / (pi.w + pj.w), mass);
         let law = law_at((ci & MATERIAL_BITS) * nm + (cj & MATERIAL_BITS));
+        // A contact begun at this step (HELD clear) starts from zero history.
         var before = vec3<real>(0.0);
-        if (FRICTION) {
+        if (FRICTION && held) {
             before = load_pair(word);
         }
         let out = contact_force(law, geo, before, dt);
         if (FRICTION) {
             store_pair(word, out.shear);
+            if (!held) {
+                partners[k] = entry | HELD;
+            }
         }
         var moment = vec3<real>(0.0);
         var rolling_energy: real = 0.0;
         if (ROLLING && law.rolling_friction > 0.0) {
-            let r = rolling_resistance(load_pair(word + 3u), n, geo.twist, (wj - wi) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+            var rolled = vec3<real>(0.0);
+            if (held) {
+                rolled = load_pair(word + 3u);
+            }
+            let r = rolling_resistance(rolled, n, geo.twist, (wj - wi) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
             store_pair(word + 3u, r.moment);
             moment = r.moment;
             rolling_energy = r.strain_energy;

@@ -107,3 +107,10 @@ fn apart(hi_i: vec3<real>, hi_j: vec3<real>, reach: real) -> bool {
     let r = reach * real(1.000244140625);
     return dot(least, least) > r * r;
 }
+
+// A list entry's word in `partners` (`contacts.wgsl`, `forces.wgsl`): the partner's index, with HELD set while the
+// entry's spheres touch and so have a history. Clear, the entry's history words hold nothing (whatever was last
+// there), and nobody reads them: a contact begins from zero, and an entry whose spheres part is only unflagged.
+// Rust `gpu::HELD`.
+const HELD: u32 = 0x80000000u;
+const PARTNER_BITS: u32 = 0x7fffffffu;

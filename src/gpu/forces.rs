@@ -4,9 +4,9 @@ use super::GpuError;
 use super::kernel::{Slot, Stage};
 use super::shader::Features;
 
-/// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners, history, wall_history,
-/// force, torque, diag, status (written only when a wall contact finds no slot), pos_lo (see
-/// `shaders/forces.wgsl`).
+/// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners (their `HELD` flags
+/// written), history, wall_history, force, torque, diag, status (written only when a wall contact finds no slot),
+/// pos_lo (see `shaders/forces.wgsl`).
 pub const SLOTS: [Slot; 17] = [
     Slot::Uniform,
     Slot::Read,
@@ -17,7 +17,7 @@ pub const SLOTS: [Slot; 17] = [
     Slot::Read,
     Slot::ReadWrite,
     Slot::Read,
-    Slot::Read,
+    Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,
     Slot::ReadWrite,

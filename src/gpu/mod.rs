@@ -228,6 +228,9 @@ struct Clumps {
 }
 
 /// Flags in the high bits of a sphere's material word (WGSL `FIXED`, `MEMBER`).
+/// A list entry's partner word: the partner's index, this bit set while the entry's history may be nonzero (WGSL
+/// `HELD`, `shaders/shared/params.wgsl`; `forces` sets and clears it, `contacts_fill` carries it).
+pub const HELD: u32 = 1 << 31;
 const FIXED: u32 = 1 << 31;
 const MEMBER: u32 = 1 << 30;
 
@@ -1818,7 +1821,7 @@ impl GpuEngine {
             cell_of: u(&raw[0], n),
             cell_start: u(&raw[1], self.cells as usize + 1),
             sorted: u(&raw[2], n),
-            partners: u(&raw[4], total),
+            partners: u(&raw[4], total).iter().map(|p| p & !HELD).collect(),
             offsets,
         })
     }
@@ -1914,7 +1917,7 @@ impl GpuEngine {
         if self.record.pairs {
             for i in 0..n {
                 for k in offsets[i] as usize..offsets[i + 1] as usize {
-                    let j = partners[k] as usize;
+                    let j = (partners[k] & !HELD) as usize;
                     // Each pair once; entries within the skin but not touching are marked w = -1.
                     if j <= i || record[k][3] < 0.0 {
                         continue;

@@ -111,8 +111,9 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // history; with friction every wall slot's first row (which wall holds it); per wall contact the sphere's pos,
     // pos_lo, vel, spin and props (`plane_contact`) and the history; the rows of the walls past the tile (scenes
     // with many walls) come from the buffer, once per workgroup for the first 16 (their poses are shared), by every
-    // sphere for the others. Every entry's history written (zero when not touching), each wall contact's; force,
-    // torque, diag written.
+    // sphere for the others. Each touching entry's history written, each wall contact's; force, torque, diag
+    // written; a contact's HELD flag written in its partner word only at the steps it begins or ends (not
+    // counted: a few entries a step in a settled bed).
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
     let rows_past_tile = |from: u64, to: u64| to.saturating_sub(from.max(TILE_ROWS));
     let shared_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w.min(POSE_WALLS);
@@ -127,7 +128,7 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         + if f.friction { n * s.wall_slots * v } else { 0 }
         + s.wall_contacts * (5 * v + hw)
         + (n.div_ceil(64) * shared_past_tile + n * own_past_tile) * v;
-    let forces_write = e * h + s.wall_contacts * hw + 3 * v * n;
+    let forces_write = t * h + s.wall_contacts * hw + 3 * v * n;
     // Step one's wall-slot guard (scenes with more plane walls than slots): the walls' rows, those of the first 16
     // once per workgroup of 64 (`POSE_WALLS` in `shaders/shared/wall.wgsl`), the rest by every sphere.
     let guard = if s.wall_slots < w {
@@ -153,7 +154,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         mix("hash_sort_cells", c, (8 * c + 8 * n, 8 * n + 4 * c), (0, 0)),
         mix("contacts_count", n, (visit, 4 * n), (0, 0)),
         mix("scan (lists)", n + 1, (list_scan_r, list_scan_w), (0, 0)),
-        // The search again, the sort, the history found in the lists in use, the positions kept.
+        // The search again, the sort, the binary search of the lists in use and the history of their HELD entries
+        // (the touching ones), which the new entries take with their flags, the positions kept.
         mix(
             "contacts_fill",
             n,
@@ -162,17 +164,21 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
                     + 4
                     + 8 * n
                     + 8 * e
-                    + if f.friction { 8 * n + e * (12 + h) } else { 0 }
+                    + if f.friction {
+                        8 * n + e * 12 + t * h
+                    } else {
+                        0
+                    }
                     + v * n,
-                4 * e + 8 * e + h * e + v * n,
+                4 * e + 8 * e + if f.friction { (4 + h) * t } else { 0 } + v * n,
             ),
             (0, 0),
         ),
-        // The new lists copied over the ones in use.
+        // The new lists copied over the ones in use, the history of their HELD entries only.
         mix(
             "contacts_commit",
             n,
-            (4 * n + 8 * n + 4 * e + h * e, 4 * n + 4 * e + h * e),
+            (4 * n + 8 * n + 4 * e + h * t, 4 * n + 4 * e + h * t),
             (0, 0),
         ),
         k("forces", forces_read, forces_write),

@@ -6,8 +6,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Checkpoints of another format version are refused. Version 2 (2026-12-17): spheres carry no orientation and the
-/// GPU contact histories are three words an entry.
-pub const FORMAT_VERSION: u32 = 2;
+/// GPU contact histories are three words an entry. Version 3 (2026-12-17): a GPU list entry's partner word flags
+/// the entries whose history may be nonzero (`gpu::HELD`).
+pub const FORMAT_VERSION: u32 = 3;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {
