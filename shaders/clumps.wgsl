@@ -1,13 +1,13 @@
 // Stage `clumps`: rigid groups of spheres, one thread per clump. `clump_velocities` (after `integrate_velocities`,
 // which leaves members alone) sums the members' forces and moments into the clump's, takes the rigid-body
-// leapfrog step and gives each member v = V + w x arm and the clump's spin; `clump_positions` (after
-// `advance_positions`) moves the centre (double-float, as spheres) and the orientation and places every member.
+// leapfrog step and gives each member v = V + w x arm and the clump's spin; `clump_positions` (before
+// `advance_positions`, which then checks every sphere where it now is) moves the centre (double-float, as spheres)
+// and the orientation and places every member.
 // Rust: `gpu::clumps` (CPU twin: `cpu::clumps`, law `physics::clump`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/quat.wgsl
-//! include shared/wall.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;
@@ -26,14 +26,8 @@
 // Per member its centre in the clump's principal frame; members follow the free spheres, so member k's row is
 // k - clump_first[0].
 @group(0) @binding(10) var<storage, read> clump_offsets: array<vec4<real>>;
-// Read-write for step one's wall-slot guard (`shaders/integrate.wgsl`).
+// Read for the overflow flag (atomics need read-write).
 @group(0) @binding(11) var<storage, read_write> status: Status;
-// The scene's tables (`shaders/forces.wgsl`), for the guard's walls.
-@group(0) @binding(12) var<storage, read> tables: array<vec4<real>>;
-
-fn table_row(k: u32) -> vec4<real> {
-    return tables[k];
-}
 
 fn offset_of(k: u32) -> vec3<real> {
     return clump_offsets[k - clump_first[0]].xyz;
@@ -65,12 +59,7 @@ fn rigid_velocities(q: vec4<real>, principal: vec3<real>, inv_mass: real, veloci
 }
 
 @compute @workgroup_size(64)
-fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let guard = params.wall_slots < params.n_walls;
-    let dt = time_step();
-    let next = real(atomicLoad(&status.step) + 1u) * dt;
-    // The walls where they will be at the next step, once per workgroup (`shared/wall.wgsl`).
-    share_wall_poses(lid, next, guard);
+fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = thread_index(gid);
     if (c >= params.n_clumps || atomicLoad(&status.overflow) != 0u) {
         return;
@@ -118,14 +107,6 @@ fn clump_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(loca
         let vk = v1 + cross(w1, arm);
         vel[k] = vec4<real>(vk, vel[k].w);
         spin[k] = vec4<real>(w1, spin[k].w);
-        // Step one's wall-slot guard (`shaders/integrate.wgsl`) for the member where step two will put it (to
-        // first order in the turn; the guard's margin covers the rest).
-        if (guard) {
-            let count = walls_in_reach(pos[k], pos_lo[k].xyz + vk * dt, next);
-            if (count > params.wall_slots) {
-                atomicMax(&status.wall_slots_needed, count);
-            }
-        }
     }
 }
 

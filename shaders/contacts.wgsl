@@ -1,9 +1,9 @@
 // Stage `contacts`: per-sphere Verlet lists of variable length (count, prefix sum, fill): every pair closer than
 // r_i + r_j + skin, each list sorted by partner id, the tangential history carried over from the previous list by
-// partner id. `contacts_check` opens each step: when some sphere has moved more than half the skin (less a
-// rounding margin) since the last build, this step builds (`status.rebuild_at`) new lists beside the lists in use
-// (`old_*`: the ones `forces` reads), carrying their history, and `contacts_commit` copies them over; otherwise
-// every kernel of the build returns at once. `forces` skips the entries not touching, so results do not depend on
+// partner id. When some sphere has moved more than half the skin (less a rounding margin) since the last build
+// (`check_lists` in `shaders/integrate.wgsl`, at the end of the step before), this step builds
+// (`status.rebuild_at`) new lists beside the lists in use (`old_*`: the ones `forces` reads), carrying their
+// history, and `contacts_commit` copies them over; otherwise every kernel of the build returns at once. `forces` skips the entries not touching, so results do not depend on
 // when the lists were built. A list that would exceed the capacity raises the overflow flag and writes nothing; the device
 // then stays frozen until the host has grown the lists and redone the steps from the one that overflowed
 // (`shared/status.wgsl`). Rust: `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
@@ -33,7 +33,7 @@
 @group(0) @binding(13) var<storage, read> bond_offsets: array<u32>;
 @group(0) @binding(14) var<storage, read> bond_partners: array<u32>;
 @group(0) @binding(15) var<storage, read> bond_state: array<vec4<real>>;
-// Each sphere's position (hi part) at the last build.
+// Each sphere's position (hi part) at the last build (written by `contacts_fill`, read by `advance_positions`).
 @group(0) @binding(16) var<storage, read_write> built: array<vec4<real>>;
 
 // Without friction no contact has a history: the carry below is compiled out and the history buffers are 16-byte
@@ -137,35 +137,6 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
         }
     }
     return count;
-}
-
-fn largest(v: vec3<real>) -> real {
-    let a = abs(v);
-    return max(a.x, max(a.y, a.z));
-}
-
-// Whether this step rebuilds the lists: some sphere has moved more than half the skin since the last build, less
-// what rounding could hide (the low parts of the positions, which are not compared, and the pairs' distances, which
-// carry the error of the cell's size). A periodic wrap moves a sphere by a period: a rebuild. No skin: every step.
-@compute @workgroup_size(64)
-fn contacts_check(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = thread_index(gid);
-    if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
-        return;
-    }
-    // Last step's guard found a sphere about to reach more plane walls than it has slots for: freeze, so that
-    // the host grows them and redoes this step (`shared/status.wgsl`).
-    if (i == 0u && atomicLoad(&status.wall_slots_needed) > params.wall_slots) {
-        atomicStore(&status.overflow, 1u);
-    }
-    let p = pos[i].xyz;
-    let b = built[i].xyz;
-    let d = p - b;
-    let slack = 2.4e-7 * (largest(p) + largest(b) + real(1.0 / params.grid_origin.w));
-    let half = 0.5 * real(params.skin) - slack;
-    if (half <= 0.0 || !(dot(d, d) < half * half)) {
-        atomicStore(&status.rebuild_at, atomicLoad(&status.step));
-    }
 }
 
 // `shared/status.wgsl`'s `builds`, read atomically.

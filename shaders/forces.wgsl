@@ -136,18 +136,20 @@ struct PlaneOut {
 }
 
 fn plane_contact(me: u32, n: vec3<real>, overlap: real, pose: WallPose, law: Law, shear_before: vec3<real>, rolled_before: vec3<real>, dt: real) -> PlaneOut {
+    // The sphere's state, each read once.
     let p = pos[me];
+    let w = spin[me].xyz;
     let arm = p.w - 0.5 * overlap;
     // The wall's velocity at the contact point (translation and spin about its moving centre).
     let contact_point = (p.xyz - pose.centre) + pos_lo[me].xyz - n * arm;
     let wall_velocity = pose.velocity + cross(pose.spin, contact_point);
-    let u = relative_velocity(wall_velocity, vec3<real>(0.0), vel[me].xyz, spin[me].xyz, n, 0.0, arm);
-    let geo = ContactGeometry(n, overlap, u, 0.5 * dot(spin[me].xyz + pose.spin, n) * dt, p.w, props[me].z);
+    let u = relative_velocity(wall_velocity, vec3<real>(0.0), vel[me].xyz, w, n, 0.0, arm);
+    let geo = ContactGeometry(n, overlap, u, 0.5 * dot(w + pose.spin, n) * dt, p.w, props[me].z);
     let out = contact_force(law, geo, shear_before, dt);
     var moment = vec3<real>(0.0);
     var rolling_energy: real = 0.0;
     if (ROLLING && law.rolling_friction > 0.0) {
-        let r = rolling_resistance(rolled_before, n, geo.twist, (spin[me].xyz - pose.spin) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
+        let r = rolling_resistance(rolled_before, n, geo.twist, (w - pose.spin) * dt, out.shear_stiffness, geo.r_star, law.rolling_friction, out.elastic_force);
         moment = r.moment;
         rolling_energy = r.strain_energy;
     }
@@ -283,7 +285,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     let p = own_p;
     let mat = own_c & MATERIAL_BITS;
     // The plane walls in slots: a wall keeps its slot while it touches, a new contact takes the first free one
-    // (step one's guard grows the slots before a sphere can run out). Forces are summed in wall order.
+    // (step two's guard grows the slots before a sphere can run out). Forces are summed in wall order.
     let slots = params.wall_slots;
     var held: array<u32, MAX_WALL_SLOTS>;
     for (var s = 0u; s < slots; s = s + 1u) {

@@ -1,6 +1,7 @@
 // Stage `integrate`: PFC's central difference, step one (velocities, with gravity and local damping; fixed spheres
-// keep theirs; 2D discs keep three degrees of freedom) and step two (positions: a sphere's orientation is not kept).
-// Rust: `gpu::integrate` (CPU twin: `cpu::integrate`).
+// keep theirs; 2D discs keep three degrees of freedom) and step two (positions: a sphere's orientation is not kept;
+// then, at each sphere's new position, whether the next step builds the lists and needs more wall slots), and the
+// step's end (the clock). Rust: `gpu::integrate` (CPU twin: `cpu::integrate`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
@@ -27,8 +28,10 @@
 @group(0) @binding(11) var<storage, read> applied: array<vec4<real>>;
 // With PERIODIC: the periods each sphere has crossed (xyz; Rust `cpu::Spheres::image`); else a stand-in.
 @group(0) @binding(12) var<storage, read_write> image: array<vec4<i32>>;
-// The scene's tables (`shaders/forces.wgsl`): step one's guard reads the walls from them.
+// The scene's tables (`shaders/forces.wgsl`): step two's guard reads the walls from them.
 @group(0) @binding(13) var<storage, read> tables: array<vec4<real>>;
+// Each sphere's position (hi part) at the last list build (`contacts_fill`).
+@group(0) @binding(14) var<storage, read> built: array<vec4<real>>;
 
 // Row k of the tables (`shared/wall.wgsl`).
 fn table_row(k: u32) -> vec4<real> {
@@ -36,9 +39,8 @@ fn table_row(k: u32) -> vec4<real> {
 }
 
 // The guard: a sphere at x = hi + lo that will reach more plane walls at the next step (`time`) than it has
-// slots for (`forces.wgsl`) says so (`status.wall_slots_needed`, as `walls_in_reach` counts); the next step's
-// `contacts_check` then freezes the device and the host grows the slots. Scenes with no more walls than slots
-// skip it.
+// slots for (`forces.wgsl`) says so (`status.wall_slots_needed`, as `walls_in_reach` counts); `step_end` then
+// freezes the device and the host grows the slots. Scenes with no more walls than slots skip it.
 fn guard_wall_slots(p: vec4<real>, lo: vec3<real>, time: real) {
     let count = walls_in_reach(p, lo, time);
     if (count > params.wall_slots) {
@@ -75,11 +77,7 @@ fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> rea
 }
 
 @compute @workgroup_size(64)
-fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let guard = params.wall_slots < params.n_walls;
-    let next = real(atomicLoad(&status.step) + 1u) * time_step();
-    // The walls where they will be at the next step, once per workgroup (`shared/wall.wgsl`).
-    share_wall_poses(lid, next, guard);
+fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
     if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
@@ -93,9 +91,6 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(
         return;
     }
     if ((material[i] & FIXED) != 0u) {
-        if (guard) {
-            guard_wall_slots(pos[i], pos_lo[i].xyz + v.xyz * dt, next);
-        }
         return;
     }
     let alpha = props[i].y;
@@ -121,9 +116,6 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(
         v1.z = 0.0;
     }
     vel[i] = vec4<real>(v1, v.w);
-    if (guard) {
-        guard_wall_slots(pos[i], pos_lo[i].xyz + v1 * dt, next);
-    }
     if (ROTATION || APPLIED) {
         var md = vec3<real>(0.0);
         if (LOCAL_DAMPING) {
@@ -137,29 +129,53 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(
     }
 }
 
+fn largest(v: vec3<real>) -> real {
+    let a = abs(v);
+    return max(a.x, max(a.y, a.z));
+}
+
+// Whether the next step builds the lists (`shaders/contacts.wgsl`): this sphere, now at `p` (hi part), has moved
+// more than half the skin since the last build, less what rounding could hide (the low parts of the positions,
+// which are not compared, and the pairs' distances, which carry the error of the cell's size). A periodic wrap
+// moves a sphere by a period: a rebuild. No skin: every step.
+fn check_lists(i: u32, p: vec3<real>, step: u32) {
+    let b = built[i].xyz;
+    let d = p - b;
+    let slack = 2.4e-7 * (largest(p) + largest(b) + real(1.0 / params.grid_origin.w));
+    let half = 0.5 * real(params.skin) - slack;
+    if (half <= 0.0 || !(dot(d, d) < half * half)) {
+        atomicStore(&status.rebuild_at, step + 1u);
+    }
+}
+
+// Step two. Clump members were placed by `clump_positions` (dispatched first); every sphere, at its new position,
+// then asks for a list build and more wall slots where the next step needs them.
 @compute @workgroup_size(64)
-fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let step = atomicLoad(&status.step);
+    let guard = params.wall_slots < params.n_walls;
+    let next = real(step + 1u) * time_step();
+    // The walls where they will be at the next step, once per workgroup (`shared/wall.wgsl`).
+    share_wall_poses(lid, next, guard);
     let i = thread_index(gid);
-    if (atomicLoad(&status.overflow) != 0u) {
+    if (i >= params.n || atomicLoad(&status.overflow) != 0u) {
         return;
     }
-    if (i == 0u) {
-        atomicAdd(&status.step, 1u);
-    }
-    if (i >= params.n) {
-        return;
-    }
+    let p = pos[i];
     if ((material[i] & MEMBER) != 0u) {
+        check_lists(i, p.xyz, step);
+        if (guard) {
+            guard_wall_slots(p, pos_lo[i].xyz, next);
+        }
         return;
     }
     let dt = time_step();
     // x += v dt in double precision (two reals): an error-free sum of hi and the step, the error folded into lo, renormalised.
-    let p = pos[i];
-    let step = vel[i].xyz * dt;
+    let dx = vel[i].xyz * dt;
     let unit = real(params.unit);
-    let s = (p.xyz + step) * unit;
+    let s = (p.xyz + dx) * unit;
     let b = (s - p.xyz) * unit;
-    let err = (p.xyz - (s - b)) + (step - b);
+    let err = (p.xyz - (s - b)) + (dx - b);
     let lo = pos_lo[i].xyz + err;
     var hi = (s + lo) * unit;
     var rest = lo - (hi - s);
@@ -188,4 +204,22 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     pos[i] = vec4<real>(hi, p.w);
     pos_lo[i] = vec4<real>(rest, 0.0);
+    check_lists(i, hi, step);
+    if (guard) {
+        guard_wall_slots(vec4<real>(hi, p.w), rest, next);
+    }
+}
+
+// The step's end, after every kernel that reads the clock: the device step counter + 1. Should step two's guard
+// have found a sphere about to reach more plane walls than it has slots for, the device freezes at the new step,
+// so that the host grows the slots and redoes it (`shared/status.wgsl`).
+@compute @workgroup_size(1)
+fn step_end() {
+    if (atomicLoad(&status.overflow) != 0u) {
+        return;
+    }
+    atomicAdd(&status.step, 1u);
+    if (atomicLoad(&status.wall_slots_needed) > params.wall_slots) {
+        atomicStore(&status.overflow, 1u);
+    }
 }

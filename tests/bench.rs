@@ -110,7 +110,6 @@ fn gpu_time_per_kernel_from_timestamps() {
         assert_eq!(
             names,
             [
-                "contacts_check",
                 "hash_count",
                 "hash_copy",
                 "scan (cells)",
@@ -122,7 +121,8 @@ fn gpu_time_per_kernel_from_timestamps() {
                 "contacts_commit",
                 "forces",
                 "integrate_velocities",
-                "advance_positions"
+                "advance_positions",
+                "step_end"
             ]
         );
         let total: f64 = times.iter().map(|t| t.1).sum();

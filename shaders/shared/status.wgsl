@@ -6,7 +6,7 @@ struct Status {
     max_contacts: atomic<u32>,
     rebuild_at: atomic<u32>,
     rebuilds: atomic<u32>,
-    // The most plane walls a sphere will be within reach of at the next step (step one's guard), and a sphere's
+    // The most plane walls a sphere will be within reach of at the next step (step two's guard), and a sphere's
     // touching walls that found no slot in `forces` (zero unless that guard failed).
     wall_slots_needed: atomic<u32>,
     wall_slots_lost: atomic<u32>,
@@ -25,9 +25,9 @@ struct StatusView {
 }
 
 // A contact list overflowed at step `status.step`, or a sphere is about to touch more plane walls than it has
-// slots for (`contacts_check` sees `wall_slots_needed` above `params.wall_slots`): the device is frozen (every kernel that writes state or the
-// lists returns at once) until the host grows the lists or the wall slots and redoes the steps from there (Rust
-// `GpuEngine::check`).
+// slots for (`step_end` sees `wall_slots_needed` above `params.wall_slots`): the device is frozen (every kernel
+// that writes state or the lists returns at once) until the host grows the lists or the wall slots and redoes the
+// steps from there (Rust `GpuEngine::check`).
 // The lists are rebuilt (the hash, the lists' count, scan and fill) at the step `status.rebuild_at` names and
 // reused at the others (`contacts.wgsl`).
 

@@ -101,8 +101,8 @@ fn pose_of(w: u32, time: real) -> WallPose {
 }
 
 // Plane walls a sphere at x = hi + lo (radius p.w) reaches at `time`, or comes within 5 % of its radius of: what
-// step one's guard counts for the next step's `forces`, which keeps a contact slot per touching wall. The margin
-// covers the guard's predicted position (f32 rounding, a clump member's turn) by far. The poses come from
+// step two's guard counts for the next step's `forces`, which keeps a contact slot per touching wall. The margin
+// covers the rounding of the positions by far. The poses come from
 // `share_wall_poses`, called with the same `time`.
 fn walls_in_reach(p: vec4<real>, lo: vec3<real>, time: real) -> u32 {
     var count = 0u;

@@ -935,9 +935,9 @@ impl Engine for CpuEngine {
     }
 
     fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError> {
-        Ok(crate::io::checkpoint::EngineState::Cpu(
+        Ok(crate::io::checkpoint::EngineState::Cpu(Box::new(
             CpuEngine::save_state(self),
-        ))
+        )))
     }
 
     fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {

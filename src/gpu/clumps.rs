@@ -1,10 +1,10 @@
 //! Stage `clumps` (`shaders/clumps.wgsl`): the clumps' rigid-body step, `clump_velocities` after
-//! `integrate_velocities` and `clump_positions` after `advance_positions`. CPU twin: `cpu::clumps`, the law
+//! `integrate_velocities` and `clump_positions` before `advance_positions`. CPU twin: `cpu::clumps`, the law
 //! `physics::clump`. Built only for scenes with clumps.
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 13] = [
+pub const SLOTS: [Slot; 12] = [
     Slot::Uniform,
     Slot::ReadWrite,
     Slot::ReadWrite,
@@ -17,7 +17,6 @@ pub const SLOTS: [Slot; 13] = [
     Slot::Read,
     Slot::Read,
     Slot::ReadWrite,
-    Slot::Read,
 ];
 pub const ENTRIES: [&str; 2] = ["clump_velocities", "clump_positions"];
 

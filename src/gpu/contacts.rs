@@ -25,12 +25,7 @@ pub const SLOTS: [Slot; 17] = [
     Slot::Read,
     Slot::ReadWrite,
 ];
-pub const ENTRIES: [&str; 4] = [
-    "contacts_check",
-    "contacts_count",
-    "contacts_fill",
-    "contacts_commit",
-];
+pub const ENTRIES: [&str; 3] = ["contacts_count", "contacts_fill", "contacts_commit"];
 
 /// The contacts stage; without friction it carries no history (HISTORY = false); with clumps it skips pairs
 /// within a clump (CLUMPS), with contact bonds pairs glued by an intact one (CONTACT_BONDS).

@@ -49,7 +49,7 @@ pub struct GpuParams {
     pub cell_centre_lo: [f32; 4],
     pub remap: [f32; 4],
     /// Plane-wall contact slots per sphere (`shaders/forces.wgsl`, at most `gpu::MAX_WALL_SLOTS`; grown by the
-    /// host when step one's guard finds a sphere about to reach more walls).
+    /// host when step two's guard finds a sphere about to reach more walls).
     pub wall_slots: u32,
     pub _pad0: u32,
     pub _pad1: u32,
@@ -69,12 +69,12 @@ pub struct GpuStatus {
     pub contacts: u32,
     /// The most entries any detection needed since the status was reset.
     pub max_contacts: u32,
-    /// The lists are rebuilt at the step whose `step` equals this (set by `contacts_check`, by `bonds` when a
-    /// contact bond breaks, and by the host); at other steps they are reused.
+    /// The lists are rebuilt at the step whose `step` equals this (set by `advance_positions` for the next step,
+    /// by `bonds` when a contact bond breaks, and by the host); at other steps they are reused.
     pub rebuild_at: u32,
     /// List builds so far.
     pub rebuilds: u32,
-    /// The most plane walls a sphere will reach at the next step, where that exceeds its slots (step one's guard);
+    /// The most plane walls a sphere will reach at the next step, where that exceeds its slots (step two's guard);
     /// the next step then freezes until the host grows them.
     pub wall_slots_needed: u32,
     /// Nonzero when a touching wall found no slot in `forces` (the guard failed; the run cannot be trusted).

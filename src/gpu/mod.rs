@@ -829,7 +829,6 @@ impl GpuEngine {
                     &first,
                     &offsets,
                     &engine.status,
-                    &engine.tables,
                 ],
             );
             engine.clumps = Some(Clumps {
@@ -1014,6 +1013,7 @@ impl GpuEngine {
                     &s.applied,
                     &s.image,
                     tables,
+                    built,
                 ],
             ),
         }
@@ -1373,11 +1373,8 @@ impl GpuEngine {
         });
         let (st, g) = (&self.stages, &self.groups);
         // Every kernel of the list build (hash, scans, count, fill) is dispatched every step and does its work
-        // only at the steps `contacts_check` (or the host, or a breaking contact bond) marks for a rebuild.
-        let check = |pass: &mut wgpu::ComputePass<'_>| {
-            st.contacts
-                .dispatch(pass, "contacts_check", &g.contacts, n.max(1), 64);
-        };
+        // only at the steps the step before (`advance_positions`), the host or a breaking contact bond marks for
+        // a rebuild.
         let hash_count = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_count", &g.hash, n, 64);
         };
@@ -1411,7 +1408,6 @@ impl GpuEngine {
                 .dispatch(pass, "contacts_commit", &g.contacts, n.max(1), 64);
         };
         let mut kernels: Vec<profile::Kernel<'_>> = vec![
-            ("contacts_check", &check),
             ("hash_count", &hash_count),
             ("hash_copy", &hash_copy),
             ("scan (cells)", &cell_scan),
@@ -1464,7 +1460,8 @@ impl GpuEngine {
         profile::encode(enc, "step one", &kernels, self.profiler.as_mut());
     }
 
-    /// Encode step two: positions, the device step counter.
+    /// Encode step two: the clumps' members placed, every sphere's position (and, where it now is, the next step's
+    /// list build and wall-slot guard), the device step counter.
     fn encode_step_two(&mut self) {
         let n = self.n;
         let enc = self.encoder.get_or_insert_with(|| {
@@ -1485,10 +1482,15 @@ impl GpuEngine {
                     .dispatch(pass, "clump_positions", &c.group, c.count, 64);
             }
         };
-        let mut kernels: Vec<profile::Kernel<'_>> = vec![("advance_positions", &positions)];
+        let step_end = |pass: &mut wgpu::ComputePass<'_>| {
+            st.integrate.dispatch(pass, "step_end", &g.integrate, 1, 1);
+        };
+        let mut kernels: Vec<profile::Kernel<'_>> = Vec::new();
         if self.clumps.is_some() {
             kernels.push(("clump_positions", &clump_positions));
         }
+        kernels.push(("advance_positions", &positions));
+        kernels.push(("step_end", &step_end));
         profile::encode(enc, "integrate", &kernels, self.profiler.as_mut());
         self.step += 1;
         self.pending += 1;
@@ -1558,7 +1560,7 @@ impl GpuEngine {
             self.builds = status.rebuilds as u64;
             if status.wall_slots_lost != 0 {
                 return Err(GpuError::Validation(format!(
-                    "by step {}: a sphere touched more plane walls than its {} wall-contact slots (step one's guard \
+                    "by step {}: a sphere touched more plane walls than its {} wall-contact slots (step two's guard \
                      should have grown them first); its wall contacts were lost",
                     status.step, self.params.wall_slots
                 )));
@@ -1577,7 +1579,7 @@ impl GpuEngine {
             }
             let frozen = target - behind;
             // A list overflow (the step's fill needed more entries), a sphere about to reach more plane walls
-            // than it has slots for (`contacts_check` froze the step), or both.
+            // than it has slots for (`step_end` froze the step), or both.
             if status.max_contacts > self.params.capacity {
                 let needed = (status.max_contacts as u64 * 3 / 2 + 1024)
                     .max(2 * self.params.capacity as u64);

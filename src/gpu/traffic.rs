@@ -3,6 +3,7 @@
 //! cannot go below (each sphere's state read and written once, each contact's list entry and history once).
 //! Kept beside the shaders it describes: change a kernel's accesses, change its line here.
 use super::shader::Features;
+use crate::physics::fluid::DragLaw;
 
 /// What the counts depend on, for one step.
 #[derive(Clone, Copy, Debug, Default)]
@@ -57,7 +58,7 @@ fn scan(count: u64) -> (u64, u64) {
 }
 
 /// Table rows `forces` keeps in workgroup memory (WGSL `TILE_ROWS` in `shaders/forces.wgsl`), and the walls whose
-/// poses `forces` and step one's guard compute once per workgroup (`POSE_WALLS` in `shaders/shared/wall.wgsl`).
+/// poses `forces` and step two's guard compute once per workgroup (`POSE_WALLS` in `shaders/shared/wall.wgsl`).
 const TILE_ROWS: u64 = 128;
 const POSE_WALLS: u64 = 16;
 
@@ -94,6 +95,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let (list_scan_r, list_scan_w) = scan(n + 1);
     // One vec4<real> row: 16 B in the f32 kernels, 32 B in the f64 ones.
     let v = f.precision.row();
+    // One real (a component loaded alone).
+    let scalar = f.precision.bytes();
     let rows = f.history_rows();
     // The contact search of one sphere: its own position (hi, lo), the ends of 9 rows of three cells (27 cells
     // where x wraps around a period), then for every candidate its index in `sorted` and its position's high part,
@@ -108,8 +111,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id and pos; per
     // touching entry also its pos_lo (read where the high parts cannot tell it apart: the touching entries and
     // the few within 2^-12 of the reach, not counted), vel (with the inverse mass), spin, material and the
-    // history; with friction every wall slot's first row (which wall holds it); per wall contact the sphere's pos,
-    // pos_lo, vel, spin and props (`plane_contact`) and the history; the rows of the walls past the tile (scenes
+    // history; with friction every wall slot's wall word (`.w` of its first row: one real); per wall contact the
+    // sphere's pos, pos_lo, vel, spin and inertial mass (`plane_contact`) and the history; the rows of the walls past the tile (scenes
     // with many walls) come from the buffer, once per workgroup for the first 16 (their poses are shared), by every
     // sphere for the others. Each touching entry's history written, each wall contact's; force, torque, diag
     // written; a contact's HELD flag written in its partner word only at the steps it begins or ends (not
@@ -125,12 +128,17 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         + n.div_ceil(64) * s.table_rows.min(TILE_ROWS) * v
         + e * (4 + v)
         + t * (3 * v + 4 + h)
-        + if f.friction { n * s.wall_slots * v } else { 0 }
-        + s.wall_contacts * (5 * v + hw)
+        + if f.friction {
+            n * s.wall_slots * scalar
+        } else {
+            0
+        }
+        + s.wall_contacts * (4 * v + scalar + hw)
         + (n.div_ceil(64) * shared_past_tile + n * own_past_tile) * v;
     let forces_write = t * h + s.wall_contacts * hw + 3 * v * n;
-    // Step one's wall-slot guard (scenes with more plane walls than slots): the walls' rows, those of the first 16
-    // once per workgroup of 64 (`POSE_WALLS` in `shaders/shared/wall.wgsl`), the rest by every sphere.
+    // Step two's wall-slot guard (scenes with more plane walls than slots), at the position `advance_positions`
+    // has just computed: the walls' rows, those of the first 16 once per workgroup of 64 (`POSE_WALLS` in
+    // `shaders/shared/wall.wgsl`), the rest by every sphere.
     let guard = if s.wall_slots < w {
         let rows = super::layout::WALL_ROWS as u64;
         (n.div_ceil(64) * w.min(POSE_WALLS) + n * w.saturating_sub(POSE_WALLS)) * rows * v
@@ -138,7 +146,6 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         0
     };
     vec![
-        k("contacts_check", n * 2 * v + gate(n), 0),
         mix("hash_count", n, (v * n, 4 * n + 8 * n), (0, 0)),
         // Each count copied into cell_start and cleared.
         mix("hash_copy", c, (4 * c, 8 * c), (0, 0)),
@@ -182,15 +189,22 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
             (0, 0),
         ),
         k("forces", forces_read, forces_write),
-        // vel, spin, force, torque, props, material; writes the two rows before step one, vel (and spin with
-        // rotation).
+        // vel, spin, force, torque, the gravitational mass and damping (two reals of props), material, the radius
+        // with drag; writes the two rows before step one, vel (and spin with rotation).
         k(
             "integrate_velocities",
-            n * (5 * v + 4) + guard,
+            n * (4 * v + 2 * scalar + 4 + if f.drag == DragLaw::None { 0 } else { scalar }),
             n * (2 * v + if f.friction { 2 * v } else { v }),
         ),
-        // material, pos, pos_lo, vel; writes pos, pos_lo (a sphere has no orientation to turn).
-        k("advance_positions", n * (3 * v + 4), n * 2 * v),
+        // material, pos, pos_lo, vel, the position at the last build (`check_lists`), the status words; writes pos,
+        // pos_lo (a sphere has no orientation to turn); the guard.
+        k(
+            "advance_positions",
+            n * (4 * v + 4) + gate(n) + guard,
+            n * 2 * v,
+        ),
+        // One thread: the step counter, the overflow flag and the wall slots needed.
+        k("step_end", 12, 4),
     ]
 }
 

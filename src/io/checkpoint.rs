@@ -25,7 +25,8 @@ pub struct Checkpoint {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum EngineState {
-    Cpu(CpuState),
+    // Boxed: the CPU state's fields make it far larger than the GPU's (a table of buffers).
+    Cpu(Box<CpuState>),
     Gpu(GpuState),
 }
 

@@ -112,7 +112,9 @@ pub struct RollingOutcome {
 
 /// PFC's rolling-resistance linear model: an incremental rolling spring k_r = k_s R*^2 on the bending part of the
 /// relative rotation (j relative to i over the step, twist about the normal removed), its history carried like
-/// the shear force's (`rotate_shear`), limited to mu_r R* F_n with F_n the elastic normal force.
+/// the shear force's (`rotate_shear`), limited to mu_r R* F_n with F_n the elastic normal force. Its arguments are
+/// those of its WGSL twin (`shaders/shared/contact.wgsl`), one by one.
+#[allow(clippy::too_many_arguments)]
 pub fn rolling_resistance(
     before: Vec3,
     normal: Vec3,

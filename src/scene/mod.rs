@@ -966,7 +966,6 @@ impl Resolver<'_> {
                 ));
             }
         };
-        let mut spheres = spheres;
         // Buoyancy: the weight of the displaced fluid, as a reduced gravitational mass (a sphere lighter than
         // the fluid gets a negative one and rises).
         if let Some(fl) = fluid.filter(|fl| fl.buoyancy) {
@@ -1067,14 +1066,14 @@ impl Resolver<'_> {
             })
             .collect();
         changes.sort_by_key(|c| c.step);
-        if let Some(cell) = periodic.filter(|c| c.deforms()) {
-            if !bonds.is_empty() || !bond_rules.is_empty() {
-                return Err(self.invalid(
-                    "periodic.strain_rate",
-                    format!("{:?}", cell.strain_rate.as_slice()),
-                    "a deforming cell cannot hold bonds yet",
-                ));
-            }
+        if let Some(cell) = periodic.filter(|c| c.deforms())
+            && (!bonds.is_empty() || !bond_rules.is_empty())
+        {
+            return Err(self.invalid(
+                "periodic.strain_rate",
+                format!("{:?}", cell.strain_rate.as_slice()),
+                "a deforming cell cannot hold bonds yet",
+            ));
         }
         let mut bond_rules = bond_rules;
         for r in &mut bond_rules {
