@@ -3,10 +3,11 @@
 // partner id. When some sphere has moved more than half the skin (less a rounding margin) since the last build
 // (`check_lists` in `shaders/integrate.wgsl`, at the end of the step before), this step builds
 // (`status.rebuild_at`) new lists beside the lists in use (`old_*`: the ones `forces` reads), carrying their
-// history, and `contacts_commit` copies them over; otherwise every kernel of the build returns at once. `forces` skips the entries not touching, so results do not depend on
-// when the lists were built. A list that would exceed the capacity raises the overflow flag and writes nothing; the device
-// then stays frozen until the host has grown the lists and redone the steps from the one that overflowed
-// (`shared/status.wgsl`). Rust: `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
+// history, and `contacts_commit` copies them over; otherwise every kernel of the build returns at once. `forces`
+// skips the entries not touching, so results do not depend on when the lists were built. A list that would
+// exceed the capacity raises the overflow flag and writes nothing; the device then stays frozen until the host
+// has grown the lists and redone the steps from the one that overflowed (`shared/status.wgsl`). Rust:
+// `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/grid.wgsl
