@@ -61,7 +61,7 @@ fn bench_scene_follows_the_definition() {
 
 /// `wgdem bench`'s GPU time per kernel: on an adapter with timestamp queries every kernel of a step is timed (the
 /// thirteen the standard scene dispatches, in order, each above zero, their sum below the wall-clock time the profiled
-/// steps took), and a profiled step — each kernel in a compute pass of its own — computes exactly what an
+/// steps took; the traffic count names the same kernels), and a profiled step — each kernel in a compute pass of its own — computes exactly what an
 /// unprofiled one does (positions equal to the bit after 30 steps). Without timestamps there are no times.
 #[test]
 fn gpu_time_per_kernel_from_timestamps() {
@@ -125,6 +125,10 @@ fn gpu_time_per_kernel_from_timestamps() {
                 "step_end"
             ]
         );
+        // The counted traffic has a line for every kernel timed, in the same order.
+        let (traffic, _) = profiled.traffic(1.0 / 40.0).unwrap();
+        let counted: Vec<&str> = traffic.iter().map(|k| k.kernel).collect();
+        assert_eq!(counted, names, "{b:?}: the traffic count's kernels");
         let total: f64 = times.iter().map(|t| t.1).sum();
         eprintln!("{b:?}: {times:?}, kernels {total:.0} ns of {wall:.0} ns per step");
         assert!(times.iter().all(|t| t.1 > 0.0), "{times:?}");
