@@ -100,7 +100,8 @@ fn bonds(@builtin(global_invocation_id) gid: vec3<u32>) {
     var f = vec3<real>(0.0);
     var t = vec3<real>(0.0);
     var d = vec4<real>(0.0);
-    for (var k = bond_offsets[me]; k < bond_offsets[me + 1u]; k = k + 1u) {
+    let list_end = bond_offsets[me + 1u];
+    for (var k = bond_offsets[me]; k < list_end; k = k + 1u) {
         let s0 = bond_state[2u * k];
         let s1 = bond_state[2u * k + 1u];
         if (s1.w < 0.5) {

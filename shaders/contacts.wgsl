@@ -242,7 +242,8 @@ fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     old_offsets[i] = offsets[i];
-    for (var k = offsets[i]; k < offsets[i + 1u]; k = k + 1u) {
+    let list_end = offsets[i + 1u];
+    for (var k = offsets[i]; k < list_end; k = k + 1u) {
         let entry = partners[k];
         old_partners[k] = entry;
         if (HISTORY && (entry & HELD) != 0u) {

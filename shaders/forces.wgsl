@@ -188,7 +188,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     let own_v = own_vel.xyz;
     let own_w = spin[me].xyz;
     let own_c = material[me];
-    for (var k = offsets[me]; k < offsets[me + 1u]; k = k + 1u) {
+    // The list's end read once (the loop's test would read it again at every entry).
+    let list_end = offsets[me + 1u];
+    for (var k = offsets[me]; k < list_end; k = k + 1u) {
         let entry = partners[k];
         let other = entry & PARTNER_BITS;
         let held = (entry & HELD) != 0u;
