@@ -228,8 +228,8 @@ struct Clumps {
 }
 
 /// Flags in the high bits of a sphere's material word (WGSL `FIXED`, `MEMBER`).
-/// A list entry's partner word: the partner's index, this bit set while the entry's history may be nonzero (WGSL
-/// `HELD`, `shaders/shared/params.wgsl`; `forces` sets and clears it, `contacts_fill` carries it).
+/// A list entry's partner word: the partner's index, this bit set while the entry's spheres touch and so have a
+/// history (WGSL `HELD`, `shaders/shared/params.wgsl`; `forces` sets and clears it, `contacts_fill` carries it).
 pub const HELD: u32 = 1 << 31;
 const FIXED: u32 = 1 << 31;
 const MEMBER: u32 = 1 << 30;

@@ -109,14 +109,14 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let hw = if f.friction { v * rows } else { 0 };
     // forces: per sphere its offsets and own pos, pos_lo, vel, spin and material; per workgroup of 64 the tables'
     // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id and pos; per
-    // touching entry also its pos_lo (read where the high parts cannot tell it apart: the touching entries and
-    // the few within 2^-12 of the reach, not counted), vel (with the inverse mass), spin, material and the
-    // history; with friction every wall slot's wall word (`.w` of its first row: one real); per wall contact the
-    // sphere's pos, pos_lo, vel, spin and inertial mass (`plane_contact`) and the history; the rows of the walls past the tile (scenes
-    // with many walls) come from the buffer, once per workgroup for the first 16 (their poses are shared), by every
-    // sphere for the others. Each touching entry's history written, each wall contact's; force, torque, diag
-    // written; a contact's HELD flag written in its partner word only at the steps it begins or ends (not
-    // counted: a few entries a step in a settled bed).
+    // touching entry also its pos_lo (read where the high parts cannot tell it apart: the touching entries and the
+    // few within 2^-12 of the reach, not counted), vel (with the inverse mass), spin, material and the history;
+    // with friction every wall slot's wall word (`.w` of its first row: one real); per wall contact the sphere's
+    // pos, pos_lo, vel, spin and inertial mass (`plane_contact`) and the history; the rows of the walls past the
+    // tile (scenes with many walls) come from the buffer, once per workgroup for the first 16 (their poses are
+    // shared), by every sphere for the others. Each touching entry's history written, each wall contact's; force,
+    // torque, diag written; a contact's HELD flag written in its partner word only at the steps it begins or ends
+    // (not counted: a few entries a step in a settled bed).
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
     let rows_past_tile = |from: u64, to: u64| to.saturating_sub(from.max(TILE_ROWS));
     let shared_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w.min(POSE_WALLS);
