@@ -96,6 +96,12 @@ fn visit_range(i: u32, own: vec4<real>, own_lo: vec3<real>, start: u32, end: u32
     return count;
 }
 
+// The offsets `o` along periodic axes (`wraps`) of only one or two cells that would visit a cell visited already:
+// a period of one or two cells is visited once per distinct cell.
+fn visited_before(o: vec3<i32>, dims: vec3<i32>, wraps: vec3<bool>) -> vec3<bool> {
+    return wraps & ((dims == vec3<i32>(1) & o != vec3<i32>(0)) | (dims == vec3<i32>(2) & o == vec3<i32>(1)));
+}
+
 // Visits the partners of sphere i cell by cell, in the order dz, dy, dx (each from -1 to 1); writes them from
 // `write_at` when `write` is set. The three cells of a row along x are adjacent in `sorted` (`cell_linear`), so a
 // row is one range of it, its two ends read from `cell_start`, unless x wraps around a period.
@@ -105,15 +111,14 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
     let c = vec3<i32>(cell_coords(own.xyz));
     let dims = vec3<i32>(params.grid_dims.xyz);
     var count = 0u;
-    // Periodic axes wrap (a period of one or two cells is visited once per distinct cell).
+    // Periodic axes wrap (`visited_before`).
     let wraps = vec3<bool>(params.period.x > 0.0, params.period.y > 0.0, params.period.z > 0.0) & vec3<bool>(PERIODIC);
     for (var dz = -1; dz <= 1; dz = dz + 1) {
         for (var dy = -1; dy <= 1; dy = dy + 1) {
             let o = vec3<i32>(0, dy, dz);
             var q = c + o;
             if (PERIODIC) {
-                let twice = wraps & ((dims == vec3<i32>(1) & o != vec3<i32>(0)) | (dims == vec3<i32>(2) & o == vec3<i32>(1)));
-                if (any(twice)) {
+                if (any(visited_before(o, dims, wraps))) {
                     continue;
                 }
                 q = select(q, (q + dims) % dims, wraps);
@@ -128,7 +133,7 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
                 continue;
             }
             for (var dx = -1; dx <= 1; dx = dx + 1) {
-                if ((dims.x == 1 && dx != 0) || (dims.x == 2 && dx == 1)) {
+                if (visited_before(vec3<i32>(dx, 0, 0), dims, wraps).x) {
                     continue;
                 }
                 let x = (c.x + dx + dims.x) % dims.x;
