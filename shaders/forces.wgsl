@@ -1,10 +1,12 @@
 // Stage `forces`: each sphere gathers the forces and torques of its own contacts (spheres and walls) without
 // float atomics. Every pair is computed in the canonical orientation (lower id = body i), so both partners get
-// exactly opposite forces and identical histories. Rust: `gpu::forces` (CPU twin: `cpu::contacts`).
+// exactly opposite forces and identical histories. With FUSED each sphere then does its own step one (the
+// velocity update of `integrate_velocities`). Rust: `gpu::forces` (CPU twin: `cpu::contacts`, `cpu::integrate`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/wall.wgsl
+//! include shared/velocity.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
@@ -41,10 +43,16 @@ fn table_row(k: u32) -> vec4<real> {
 // Per sphere `params.wall_slots` plane-wall slots (xyz = shear history, w = wall + 1, 0: free), then the mesh
 // slots (`shared/mesh.wgsl`); a second row each with ROLLING.
 @group(0) @binding(11) var<storage, read_write> wall_history: array<vec4<real>>;
-@group(0) @binding(12) var<storage, read_write> force: array<vec4<real>>;
-@group(0) @binding(13) var<storage, read_write> torque: array<vec4<real>>;
-// x = contacts (each wall or mesh contact counted 1 + 1/256, so that the fraction counts them: Rust
-// `GpuEngine::observe`), y = largest overlap, z = largest normal force, w = strain energy share.
+// Step one's per-sphere results. Unfused: the contact force and torque on each sphere (which
+// `integrate_velocities`, the bonds and the clumps read). FUSED: the velocity and spin at t + dt/2, in the other
+// buffer of each pair (`vel` and `spin` hold those at t - dt/2; the two swap every step, Rust
+// `GpuEngine::parity`; the spins only with FRICTION, else they never change and this binding is a stand-in).
+@group(0) @binding(12) var<storage, read_write> force_or_vel: array<vec4<real>>;
+@group(0) @binding(13) var<storage, read_write> torque_or_spin: array<vec4<real>>;
+// Row i: x = contacts (each wall or mesh contact counted 1 + 1/256, so that the fraction counts them: Rust
+// `GpuEngine::observe`), y = largest overlap, z = largest normal force, w = strain energy share. With FUSED the
+// buffer is the lists' being built (free between a commit and the next build, Rust `gpu::Lists`) and row n + i
+// holds the contact force on sphere i, row 2n + i its torque (RECORD_TORQUE).
 @group(0) @binding(14) var<storage, read_write> diag: array<vec4<real>>;
 // Read-write only for `wall_slots_lost`.
 @group(0) @binding(15) var<storage, read_write> status: Status;
@@ -60,6 +68,21 @@ override PAIR_ROWS: bool = false;
 // Rolling resistance (Rust `gpu::Features::rolling`): each history entry holds the shear, then the rolling moment
 // (six words of `history`, two rows of `wall_history`).
 override ROLLING: bool = false;
+// Step one done here (Rust `Features::fused`: scenes without clumps, bonds or applied loads): no force and torque
+// buffers, no `integrate_velocities`. RECORD_TORQUE (its recording variant) keeps the torques for the host.
+override FUSED: bool = false;
+override RECORD_TORQUE: bool = false;
+// Every sphere of material 0, none fixed and none a clump member (Rust `Features::one_material`): the material
+// words are not read.
+override ONE_MATERIAL: bool = false;
+
+// Sphere i's material word (its index and the FIXED and MEMBER flags).
+fn material_of(i: u32) -> u32 {
+    if (ONE_MATERIAL) {
+        return 0u;
+    }
+    return material[i];
+}
 
 // A wall (or mesh) slot's first row of `wall_history`.
 fn history_row(k: u32) -> u32 {
@@ -186,8 +209,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     let own_lo = pos_lo[me].xyz;
     let own_vel = vel[me];
     let own_v = own_vel.xyz;
-    let own_w = spin[me].xyz;
-    let own_c = material[me];
+    let own_spin = spin[me];
+    let own_w = own_spin.xyz;
+    let own_c = material_of(me);
     // The list's end read once (the loop's test would read it again at every entry).
     let list_end = offsets[me + 1u];
     for (var k = offsets[me]; k < list_end; k = k + 1u) {
@@ -224,7 +248,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         let other_vel = vel[other];
         let other_v = other_vel.xyz;
         let other_w = spin[other].xyz;
-        let other_c = material[other];
+        let other_c = material_of(other);
         let vi = select(other_v, own_v, low);
         let vj = select(own_v, other_v, low);
         let wi = select(other_w, own_w, low);
@@ -369,7 +393,28 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         t = t + m.torque;
         d = vec4<real>(d.x + m.diag.x * BOUNDARY_CONTACT, max(d.y, m.diag.y), max(d.z, m.diag.z), d.w + m.diag.w);
     }
-    force[me] = vec4<real>(f, 0.0);
-    torque[me] = vec4<real>(t, 0.0);
     diag[me] = d;
+    if (!FUSED) {
+        force_or_vel[me] = vec4<real>(f, 0.0);
+        torque_or_spin[me] = vec4<real>(t, 0.0);
+        return;
+    }
+    // Step one (`integrate_velocities`' update, fixed spheres keeping their velocities), into the other buffers.
+    diag[params.n + me] = vec4<real>(f, 0.0);
+    if (RECORD_TORQUE) {
+        diag[2u * params.n + me] = vec4<real>(t, 0.0);
+    }
+    var v1 = own_v;
+    var w1 = own_w;
+    if ((own_c & FIXED) == 0u) {
+        let alpha = props[me].y;
+        v1 = velocity_after(own_vel, f + gravity() * props[me].x, alpha, own_p.w, dt);
+        if (FRICTION) {
+            w1 = spin_after(own_spin, t, alpha, dt);
+        }
+    }
+    force_or_vel[me] = vec4<real>(v1, own_vel.w);
+    if (FRICTION) {
+        torque_or_spin[me] = vec4<real>(w1, own_spin.w);
+    }
 }

@@ -6,6 +6,7 @@
 //! include shared/status.wgsl
 //! include shared/contact.wgsl
 //! include shared/wall.wgsl
+//! include shared/velocity.wgsl
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec4<real>>;
@@ -52,29 +53,12 @@ const FIXED: u32 = 0x80000000u;
 // A clump member: the `clumps` stage moves it with its clump (Rust `gpu::MEMBER`).
 const MEMBER: u32 = 0x40000000u;
 
-// Specialisations (Rust `gpu::Features`): without friction no contact exerts a moment, so spins never change; without
-// local damping its term is skipped. The results equal the general code's on such a scene up to rounding.
+// Specialisations (Rust `gpu::Features`; local damping, drag and 2D discs in `shared/velocity.wgsl`): without
+// friction no contact exerts a moment, so spins never change; applied loads only where the scene has them.
 override ROTATION: bool = true;
-override LOCAL_DAMPING: bool = true;
-// Fluid drag (Rust `physics::fluid::DragLaw`): 0 none, 1 Stokes, 2 Di Felice; applied loads.
-override DRAG: u32 = 0u;
 override APPLIED: bool = false;
-// 2D discs (Rust `gpu::Features::planar`): velocity z and spin x, y held at zero (three degrees of freedom).
-override PLANAR: bool = false;
-
-// Twin of Rust `physics::fluid::drag_coefficient`: beta with F = beta (u - v).
-fn drag_coefficient(rho_f: real, mu: real, d: real, relative_speed: real) -> real {
-    let pi = real(3.141592653589793);
-    if (DRAG == 1u) {
-        return 3.0 * pi * mu * d;
-    }
-    let re = rho_f * d * relative_speed / mu;
-    if (re <= 0.0) {
-        return 0.5 * pi * d * d / 4.0 * 4.8 * 4.8 * mu / d;
-    }
-    let c = 0.63 + 4.8 / sqrt(re);
-    return 0.5 * rho_f * c * c * pi * d * d / 4.0 * relative_speed;
-}
+// Some spheres are clump members (Rust `Features::clumps`): step two reads the material words only then.
+override CLUMPS: bool = true;
 
 @compute @workgroup_size(64)
 fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -100,32 +84,9 @@ fn integrate_velocities(@builtin(global_invocation_id) gid: vec3<u32>) {
         f = f + applied[2u * i].xyz;
         m = m + applied[2u * i + 1u].xyz;
     }
-    var fd = vec3<real>(0.0);
-    if (LOCAL_DAMPING) {
-        fd = local_damping_force(f, v.xyz, alpha);
-    }
-    var v1 = v.xyz + (f + fd) * (v.w * dt);
-    if (DRAG != 0u) {
-        // Trapezoidal in the drag (as the CPU engine): stable for any beta dt / m.
-        let u = vec3<real>(params.fluid.xyz);
-        let beta = drag_coefficient(real(params.fluid_density), real(params.fluid.w), 2.0 * pos[i].w, length(u - v.xyz));
-        let h = 0.5 * beta * v.w * dt;
-        v1 = (v.xyz * (1.0 - h) + (f + fd + u * beta) * (v.w * dt)) / (1.0 + h);
-    }
-    if (PLANAR) {
-        v1.z = 0.0;
-    }
-    vel[i] = vec4<real>(v1, v.w);
+    vel[i] = vec4<real>(velocity_after(v, f, alpha, pos[i].w, dt), v.w);
     if (ROTATION || APPLIED) {
-        var md = vec3<real>(0.0);
-        if (LOCAL_DAMPING) {
-            md = local_damping_force(m, w.xyz, alpha);
-        }
-        var w1 = w.xyz + (m + md) * (w.w * dt);
-        if (PLANAR) {
-            w1 = vec3<real>(0.0, 0.0, w1.z);
-        }
-        spin[i] = vec4<real>(w1, w.w);
+        spin[i] = vec4<real>(spin_after(w, m, alpha, dt), w.w);
     }
 }
 
@@ -162,7 +123,7 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(loc
         return;
     }
     let p = pos[i];
-    if ((material[i] & MEMBER) != 0u) {
+    if (CLUMPS && (material[i] & MEMBER) != 0u) {
         check_lists(i, p.xyz, step);
         if (guard) {
             guard_wall_slots(p, pos_lo[i].xyz, next);

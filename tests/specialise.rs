@@ -7,8 +7,7 @@ use wgdem::gpu::GpuEngine;
 use wgdem::gpu::shader::Features;
 
 /// A compressed 10 x 10 x 10 lattice in a box (every sphere in contact from the start), friction 0, dashpots.
-fn frictionless() -> (tempfile::TempDir, wgdem::scene::Scene) {
-    let text = r#"
+const FRICTIONLESS: &str = r#"
 [simulation]
 steps = 60
 gravity = [0.0, 0.0, -9.81]
@@ -36,7 +35,9 @@ min = [0.0, 0.0, 0.0]
 max = [9.9e-3, 9.9e-3, 0.02]
 material = "glass"
 "#;
-    common::scene_text(text)
+
+fn frictionless() -> (tempfile::TempDir, wgdem::scene::Scene) {
+    common::scene_text(FRICTIONLESS)
 }
 
 fn engines(scene: &wgdem::scene::Scene, kind: Kind) -> (Box<dyn Engine>, Box<dyn Engine>) {
@@ -111,6 +112,83 @@ fn frictionless_kernels_match_the_general_ones_and_use_less_memory() {
             worst / scale,
             ms as f64 / n,
             mg as f64 / n
+        );
+    }
+}
+
+/// A settling bed with friction, local damping and rolling spheres in a box: `forces` doing step one itself
+/// (`Features::fused`) gives what `integrate_velocities` gives after it, with one dispatch fewer and no more memory.
+#[test]
+fn step_one_in_forces_matches_the_separate_kernel() {
+    let (_d, scene) = common::scene_text(
+        &FRICTIONLESS.replace("friction = 0.0", "friction = 0.5\nlocal_damping = 0.7"),
+    );
+    for kind in common::gpu_kinds() {
+        let Kind::Gpu(b) = kind else { continue };
+        let ctx = || wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let fused = GpuEngine::new(&scene, ctx()).unwrap();
+        assert!(fused.features.fused && fused.features.friction && fused.features.local_damping);
+        let features = Features {
+            fused: false,
+            ..fused.features
+        };
+        let apart = GpuEngine::with_options(&scene, ctx(), None, features).unwrap();
+        assert!(!apart.features.fused);
+        assert_eq!(fused.dispatches_per_step() + 1, apart.dispatches_per_step());
+        assert!(fused.memory_bytes() <= apart.memory_bytes());
+        let (mut a, mut b): (Box<dyn Engine>, Box<dyn Engine>) = (Box::new(fused), Box::new(apart));
+        let label = a.label();
+        let (mut worst_x, mut worst_v, mut worst_w, mut worst_f) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut scale_v, mut scale_w, mut scale_f) = (0.0f64, 0.0f64, 0.0f64);
+        for step in 0..60 {
+            a.step_one().unwrap();
+            b.step_one().unwrap();
+            if step % 20 == 19 {
+                let (oa, ob) = (a.observe(true).unwrap(), b.observe(true).unwrap());
+                assert_eq!(oa.stats.contacts, ob.stats.contacts, "{label}: contacts");
+                assert!(
+                    (oa.energies.kinetic - ob.energies.kinetic).abs() <= 1e-5 * ob.energies.kinetic
+                );
+                for (x, y) in oa.spheres.iter().zip(&ob.spheres) {
+                    worst_x = worst_x.max((x.position - y.position).norm());
+                    worst_v = worst_v.max((x.velocity - y.velocity).norm());
+                    worst_w = worst_w.max((x.spin - y.spin).norm());
+                    worst_f = worst_f.max((x.force - y.force).norm());
+                    scale_v = scale_v.max(y.velocity.norm());
+                    scale_w = scale_w.max(y.spin.norm());
+                    scale_f = scale_f.max(y.force.norm());
+                }
+            }
+            a.step_two();
+            b.step_two();
+        }
+        assert!(
+            scale_v > 0.0 && scale_w > 0.0 && scale_f > 0.0,
+            "{label}: the bed moves"
+        );
+        // The same arithmetic in another kernel: equal up to how a compiler contracts it (lavapipe and llvmpipe
+        // give the same bits).
+        assert!(
+            worst_x <= 1e-12,
+            "{label}: positions differ by {worst_x:e} m"
+        );
+        assert!(
+            worst_v <= 1e-6 * scale_v,
+            "{label}: velocities {worst_v:e} of {scale_v:e}"
+        );
+        assert!(
+            worst_w <= 1e-6 * scale_w,
+            "{label}: spins {worst_w:e} of {scale_w:e}"
+        );
+        assert!(
+            worst_f <= 1e-6 * scale_f,
+            "{label}: forces {worst_f:e} of {scale_f:e}"
+        );
+        println!(
+            "{label}: fused against separate step one: x within {worst_x:.1e} m, v {:.1e}, spin {:.1e}, force {:.1e} of the largest",
+            worst_v / scale_v,
+            worst_w / scale_w,
+            worst_f / scale_f
         );
     }
 }

@@ -235,7 +235,7 @@ fn mesh_contacts(me: u32, time: real, dt: real) -> MeshOut {
         }
     }
     var out = MeshOut(vec3<real>(0.0), vec3<real>(0.0), vec4<real>(0.0));
-    let mat = material[me] & MATERIAL_BITS;
+    let mat = material_of(me) & MATERIAL_BITS;
     let records = wall_record_base() + params.n * params.wall_slots;
     for (var s = 0u; s < MESH_SLOTS; s = s + 1u) {
         let row = history_row(mesh_slot(me, s));

@@ -1,12 +1,13 @@
 //! Stage `forces` (`shaders/forces.wgsl`): per-sphere gather of contact forces and torques, spheres and walls, in
-//! canonical pair order. CPU twin: `cpu::contacts` with `physics::contact_force`.
+//! canonical pair order, and where the scene allows (`Features::fused`) step one's velocity update. CPU twin:
+//! `cpu::contacts` with `physics::contact_force` (and `cpu::integrate`).
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 use super::shader::Features;
 
 /// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners (their `HELD` flags
-/// written), history, wall_history, force, torque, diag, status (written only when a wall contact finds no slot),
-/// pos_lo (see `shaders/forces.wgsl`).
+/// written), history, wall_history, force or the next velocities, torque or the next spins, diag (with the forces
+/// where fused), status (written only when a wall contact finds no slot), pos_lo (see `shaders/forces.wgsl`).
 pub const SLOTS: [Slot; 17] = [
     Slot::Uniform,
     Slot::Read,
@@ -42,13 +43,20 @@ impl Record {
 }
 
 /// The override constants of one variant; `pair_rows`: the record buffer holds pair rows before the wall rows
-/// (the scene records pairs), whichever variant runs.
-pub fn constants(features: Features, record: Record, pair_rows: bool) -> Vec<(&'static str, f64)> {
+/// (the scene records pairs), whichever variant runs; `torques`: a fused variant keeps the torques (its recording
+/// variant, for `GpuEngine::read_forces`).
+pub fn constants(
+    features: Features,
+    record: Record,
+    pair_rows: bool,
+    torques: bool,
+) -> Vec<(&'static str, f64)> {
     let b = |x: bool| if x { 1.0 } else { 0.0 };
     let mut c = features.constants("forces");
     c.push(("RECORD_PAIRS", b(record.pairs)));
     c.push(("RECORD_WALLS", b(record.walls)));
     c.push(("PAIR_ROWS", b(pair_rows)));
+    c.push(("RECORD_TORQUE", b(torques && features.fused)));
     c
 }
 
@@ -61,12 +69,17 @@ pub fn every_step(features: Features) -> Record {
 }
 
 /// The forces stage specialised for the scene's physics (`Features`): variant 0 records what every step needs
-/// (`every_step`); variant 1, built only when the scene's outputs need per-contact forces, records what `record`
-/// names.
+/// (`every_step`); variant 1, built only when the scene's outputs need per-contact forces or the stage is fused
+/// (`recording_variant`), records what `record` names and, fused, the torques.
 pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Result<Stage, GpuError> {
-    let mut variants = vec![constants(features, every_step(features), record.pairs)];
-    if record.any() {
-        variants.push(constants(features, record, record.pairs));
+    let mut variants = vec![constants(
+        features,
+        every_step(features),
+        record.pairs,
+        false,
+    )];
+    if recording_variant(features, record) {
+        variants.push(constants(features, record, record.pairs, true));
     }
     Stage::with_variants(
         device,
@@ -76,4 +89,10 @@ pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Resul
         &ENTRIES,
         &variants,
     )
+}
+
+/// Whether the stage has a recording variant: the scene's outputs need per-contact forces, or the stage is fused
+/// (its torques are kept only when the host asks, `Engine::record_next_step`).
+pub fn recording_variant(features: Features, record: Record) -> bool {
+    record.any() || features.fused
 }

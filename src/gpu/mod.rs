@@ -81,7 +81,8 @@ pub struct StageOutputs {
 /// writes before `contacts_commit` copies them over (`lists[BUILDING]`). Once committed, the lists being built hold
 /// nothing until the next build, so `forces` and step one, which run after the commit, keep what the host reads
 /// after the step in their buffers: the history buffer of `lists[BUILDING]` is also the recording variant's record
-/// (`shaders/forces.wgsl`), its partners buffer the velocities and spins before step one (`shaders/integrate.wgsl`).
+/// (`shaders/forces.wgsl`), its partners buffer the velocities and spins before step one (`shaders/integrate.wgsl`)
+/// or, where `forces` does step one (`Features::fused`), each sphere's diagnostics, force and torque.
 struct Lists {
     offsets: wgpu::Buffer,
     partners: wgpu::Buffer,
@@ -98,13 +99,20 @@ struct SphereBuffers {
     vel: wgpu::Buffer,
     /// xyz = spin, w = 1 / inertia.
     spin: wgpu::Buffer,
+    /// Where `forces` does step one (`Features::fused`): the other velocity and spin buffers, `vel` and `spin`
+    /// holding those at t - dt/2 at even steps, these at odd ones (`GpuEngine::parity`). Stand-ins otherwise, and
+    /// `spin_next` without friction (the spins never change).
+    vel_next: wgpu::Buffer,
+    spin_next: wgpu::Buffer,
+    /// The contact force and torque on each sphere (stand-ins where fused).
     force: wgpu::Buffer,
     torque: wgpu::Buffer,
     /// gravitational mass, alpha, inertial mass, inertia.
     props: wgpu::Buffer,
     /// material | fixed << 31.
     material: wgpu::Buffer,
-    /// contacts, largest overlap, largest normal force, strain energy share.
+    /// contacts, largest overlap, largest normal force, strain energy share (a stand-in where fused: the lists
+    /// being built hold them, `GpuEngine::diag_buffer`).
     diag: wgpu::Buffer,
     cell_of: wgpu::Buffer,
     sorted: wgpu::Buffer,
@@ -117,12 +125,14 @@ struct SphereBuffers {
 }
 
 impl SphereBuffers {
-    fn all(&self) -> [&wgpu::Buffer; 14] {
+    fn all(&self) -> [&wgpu::Buffer; 16] {
         [
             &self.pos,
             &self.pos_lo,
             &self.vel,
             &self.spin,
+            &self.vel_next,
+            &self.spin_next,
             &self.force,
             &self.torque,
             &self.props,
@@ -150,8 +160,9 @@ struct Groups {
     cell_scan: ScanPlan,
     contacts: wgpu::BindGroup,
     list_scan: ScanPlan,
-    forces: wgpu::BindGroup,
-    integrate: wgpu::BindGroup,
+    /// By parity (`GpuEngine::parity`; the same group twice unless fused).
+    forces: [wgpu::BindGroup; 2],
+    integrate: [wgpu::BindGroup; 2],
 }
 
 /// The contact lists in use and the ones being built (`GpuEngine::lists`).
@@ -313,9 +324,36 @@ fn contact_counts(x: f64) -> (f64, f64) {
 /// Bytes of the smallest buffer: one `vec4<f64>` row, so that an empty or stand-in buffer fills any binding.
 const MIN_BUFFER: u64 = 32;
 
-/// Bytes of the velocities and spins before step one (two rows per sphere, `shaders/integrate.wgsl`).
-fn before_bytes(n: usize, precision: shader::Precision) -> u64 {
-    2 * n as u64 * precision.row()
+/// Bytes step one keeps in the partners buffer of the lists being built: the velocities and spins before it (two
+/// rows per sphere, `shaders/integrate.wgsl`), or where `forces` does step one the diagnostics, forces and
+/// torques (three rows, `shaders/forces.wgsl`).
+fn step_one_bytes(n: usize, features: shader::Features) -> u64 {
+    let rows = if features.fused { 3 } else { 2 };
+    rows * n as u64 * features.precision.row()
+}
+
+/// The velocity and spin buffers at a step of parity p (`GpuEngine::parity`): those step one reads (at t - dt/2)
+/// and those it leaves (t + dt/2), the same unless fused; without friction one spin buffer, which never changes
+/// (`forces` then writes none: its binding is the stand-in `spin_next`).
+fn velocity_buffers(
+    s: &SphereBuffers,
+    features: shader::Features,
+    p: usize,
+) -> ([&wgpu::Buffer; 2], [&wgpu::Buffer; 2]) {
+    if !features.fused {
+        return ([&s.vel, &s.spin], [&s.vel, &s.spin]);
+    }
+    let (a, b) = if p == 0 {
+        (&s.vel, &s.vel_next)
+    } else {
+        (&s.vel_next, &s.vel)
+    };
+    let (sa, sb) = match (features.friction, p) {
+        (false, _) => (&s.spin, &s.spin),
+        (true, 0) => (&s.spin, &s.spin_next),
+        (true, _) => (&s.spin_next, &s.spin),
+    };
+    ([a, sa], [b, sb])
 }
 
 fn buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
@@ -396,6 +434,12 @@ impl GpuEngine {
             contact_bonds: own.contact_bonds,
             clumps: own.clumps,
             planar: own.planar,
+            ..features
+        };
+        // Fused only where no stage reads the forces; one material only where the scene has it.
+        let features = shader::Features {
+            fused: features.fused && features.can_fuse(),
+            one_material: features.one_material && own.one_material,
             ..features
         };
         let precision = features.precision;
@@ -602,16 +646,21 @@ impl GpuEngine {
             precision.pack(&rows)
         };
         let rows = row * n as u64;
+        // Where fused, the second velocity (and, with friction, spin) buffers instead of force, torque and diag.
+        let (fused, spins) = (features.fused, features.fused && features.friction);
+        let unfused = if fused { MIN_BUFFER } else { rows };
         let spheres = SphereBuffers {
             pos: buffer_init(device, "pos", &pos),
             pos_lo: buffer_init(device, "pos_lo", &pos_lo),
             vel: buffer_init(device, "vel", &vel),
             spin: buffer_init(device, "spin", &spin),
-            force: buffer(device, "force", rows),
-            torque: buffer(device, "torque", rows),
+            vel_next: buffer(device, "vel_next", if fused { rows } else { MIN_BUFFER }),
+            spin_next: buffer(device, "spin_next", if spins { rows } else { MIN_BUFFER }),
+            force: buffer(device, "force", unfused),
+            torque: buffer(device, "torque", unfused),
             props: buffer_init(device, "props", &props),
             material: buffer_init(device, "material", bytemuck::cast_slice(&material)),
-            diag: buffer(device, "diag", rows),
+            diag: buffer(device, "diag", unfused),
             cell_of: buffer(device, "cell_of", 4 * n as u64),
             sorted: buffer(device, "sorted", 4 * n as u64),
             applied: buffer_init(device, "applied", &applied),
@@ -643,7 +692,7 @@ impl GpuEngine {
                 n,
                 capacity,
                 features,
-                [record_bytes, before_bytes(n, precision)],
+                [record_bytes, step_one_bytes(n, features)],
             ),
         ];
         let built = buffer(device, "built", rows.max(MIN_BUFFER));
@@ -717,6 +766,7 @@ impl GpuEngine {
                 [&bond_standin; 3],
                 n,
                 cells,
+                features,
             ),
             ctx,
             n: n as u32,
@@ -860,6 +910,32 @@ impl GpuEngine {
         Ok(engine)
     }
 
+    /// Which of the two velocity (and spin) buffers the current step's step one reads where fused: `vel` at even
+    /// steps, `vel_next` at odd ones (the device runs the same steps as the host, a replay included); 0 unfused.
+    fn parity(&self) -> usize {
+        if self.features.fused {
+            (self.step % 2) as usize
+        } else {
+            0
+        }
+    }
+
+    /// The velocity and spin buffers of the current step: at t - dt/2 (what step one reads; at a step boundary the
+    /// state) and at t + dt/2 (after step one).
+    fn velocities(&self) -> ([&wgpu::Buffer; 2], [&wgpu::Buffer; 2]) {
+        velocity_buffers(&self.spheres, self.features, self.parity())
+    }
+
+    /// Each sphere's diagnostics after step one (row i, `shaders/forces.wgsl`), where fused with the forces at rows
+    /// n + i and (recorded steps) the torques at 2n + i.
+    fn diag_buffer(&self) -> &wgpu::Buffer {
+        if self.features.fused {
+            &self.lists[BUILDING].partners
+        } else {
+            &self.spheres.diag
+        }
+    }
+
     /// The recording variant's record: the history buffer of the lists being built, which holds nothing between
     /// a commit and the next build (`Lists`).
     fn record_buffer(&self) -> &wgpu::Buffer {
@@ -878,14 +954,14 @@ impl GpuEngine {
         precision.row() * rows.max(1)
     }
 
-    /// Lists of `capacity` entries; the history and partners buffers hold at least `[record, before]` bytes (the
-    /// record and the velocities before step one, in the lists being built).
+    /// Lists of `capacity` entries; the history and partners buffers hold at least `[record, step one]` bytes (the
+    /// record and what step one keeps, `step_one_bytes`, in the lists being built).
     fn lists(
         device: &wgpu::Device,
         n: usize,
         capacity: u32,
         features: shader::Features,
-        [record_bytes, before_bytes]: [u64; 2],
+        [record_bytes, step_one_bytes]: [u64; 2],
     ) -> Lists {
         Lists {
             offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
@@ -893,7 +969,7 @@ impl GpuEngine {
                 device,
                 "partners",
                 (4 * capacity as u64)
-                    .max(before_bytes)
+                    .max(step_one_bytes)
                     .max(MIN_BUFFER)
                     .next_multiple_of(features.precision.row()),
             ),
@@ -927,6 +1003,7 @@ impl GpuEngine {
         [bond_offsets, bond_partners, bond_state]: [&wgpu::Buffer; 3],
         n: usize,
         cells: u32,
+        features: shader::Features,
     ) -> Groups {
         let contacts = {
             let (new, old) = (&lists[BUILDING], &lists[IN_USE]);
@@ -953,15 +1030,29 @@ impl GpuEngine {
                 ],
             )
         };
-        let forces = {
+        // Parity p: the velocities and spins step one reads and the ones it leaves (`velocity_buffers`).
+        let forces = |p: usize| {
             let l = &lists[IN_USE];
+            let ([vel, spin], [vel_next, spin_next]) = velocity_buffers(s, features, p);
+            // Fused, the diagnostics and forces go to the lists being built, force and torque are the next
+            // velocities and spins (without friction a stand-in: the spins never change).
+            let (out_a, out_b, diag) = if features.fused {
+                let spin_next = if features.friction {
+                    spin_next
+                } else {
+                    &s.spin_next
+                };
+                (vel_next, spin_next, &lists[BUILDING].partners)
+            } else {
+                (&s.force, &s.torque, &s.diag)
+            };
             st.forces.bind(
                 device,
                 &[
                     params,
                     &s.pos,
-                    &s.vel,
-                    &s.spin,
+                    vel,
+                    spin,
                     &s.props,
                     &s.material,
                     tables,
@@ -970,11 +1061,35 @@ impl GpuEngine {
                     &l.partners,
                     &l.history,
                     wall_history,
-                    &s.force,
-                    &s.torque,
-                    &s.diag,
+                    out_a,
+                    out_b,
+                    diag,
                     status,
                     &s.pos_lo,
+                ],
+            )
+        };
+        // Step two reads the velocities step one left.
+        let integrate = |p: usize| {
+            let (_, [vel, spin]) = velocity_buffers(s, features, p);
+            st.integrate.bind(
+                device,
+                &[
+                    params,
+                    &s.pos,
+                    vel,
+                    spin,
+                    &lists[BUILDING].partners,
+                    &s.force,
+                    &s.torque,
+                    &s.props,
+                    &s.material,
+                    status,
+                    &s.pos_lo,
+                    &s.applied,
+                    &s.image,
+                    tables,
+                    built,
                 ],
             )
         };
@@ -995,27 +1110,8 @@ impl GpuEngine {
                 status,
                 true,
             ),
-            forces,
-            integrate: st.integrate.bind(
-                device,
-                &[
-                    params,
-                    &s.pos,
-                    &s.vel,
-                    &s.spin,
-                    &lists[BUILDING].partners,
-                    &s.force,
-                    &s.torque,
-                    &s.props,
-                    &s.material,
-                    status,
-                    &s.pos_lo,
-                    &s.applied,
-                    &s.image,
-                    tables,
-                    built,
-                ],
-            ),
+            forces: [forces(0), forces(1)],
+            integrate: [integrate(0), integrate(1)],
         }
     }
 
@@ -1058,6 +1154,7 @@ impl GpuEngine {
             bond_lists,
             self.n as usize,
             self.cells,
+            self.features,
         );
         if let Some(v) = &self.servo {
             let group = self.servo_group(&v.stage, &v.state);
@@ -1277,11 +1374,13 @@ impl GpuEngine {
     /// The per-sphere and status buffers of the state at a step boundary, by name.
     fn core_state(&self) -> Vec<(&'static str, wgpu::Buffer)> {
         let s = &self.spheres;
+        // At a step boundary the velocities step one reads next.
+        let ([vel, spin], _) = self.velocities();
         let mut state = vec![
             ("pos", s.pos.clone()),
             ("pos_lo", s.pos_lo.clone()),
-            ("vel", s.vel.clone()),
-            ("spin", s.spin.clone()),
+            ("vel", vel.clone()),
+            ("spin", spin.clone()),
             ("image", s.image.clone()),
             ("wall_history", self.wall_history.clone()),
             ("status", self.status.clone()),
@@ -1360,7 +1459,7 @@ impl GpuEngine {
         if self.cell0.is_some() {
             self.deform_params();
         }
-        let (n, cells) = (self.n, self.cells);
+        let (n, cells, p) = (self.n, self.cells, self.parity());
         if self.recording {
             self.recorded_step = Some(self.step);
         }
@@ -1381,7 +1480,8 @@ impl GpuEngine {
         let hash_copy = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_copy", &g.hash, cells + 1, 64);
         };
-        let variant = usize::from(self.recording && self.record.any());
+        let variant =
+            usize::from(self.recording && forces::recording_variant(self.features, self.record));
         let cell_scan = |pass: &mut wgpu::ComputePass<'_>| g.cell_scan.encode(&st.scan, pass);
         let scatter = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_scatter", &g.hash, n, 64);
@@ -1401,7 +1501,7 @@ impl GpuEngine {
         };
         let forces = |pass: &mut wgpu::ComputePass<'_>| {
             st.forces
-                .dispatch_variant(pass, "forces", variant, &g.forces, n, 64);
+                .dispatch_variant(pass, "forces", variant, &g.forces[p], n, 64);
         };
         let commit = |pass: &mut wgpu::ComputePass<'_>| {
             st.contacts
@@ -1445,9 +1545,12 @@ impl GpuEngine {
         }
         let velocities = |pass: &mut wgpu::ComputePass<'_>| {
             st.integrate
-                .dispatch(pass, "integrate_velocities", &g.integrate, n, 64);
+                .dispatch(pass, "integrate_velocities", &g.integrate[p], n, 64);
         };
-        kernels.push(("integrate_velocities", &velocities));
+        // Fused, `forces` has done it.
+        if !self.features.fused {
+            kernels.push(("integrate_velocities", &velocities));
+        }
         let clump_velocities = |pass: &mut wgpu::ComputePass<'_>| {
             if let Some(c) = &self.clumps {
                 c.stage
@@ -1463,7 +1566,7 @@ impl GpuEngine {
     /// Encode step two: the clumps' members placed, every sphere's position (and, where it now is, the next step's
     /// list build and wall-slot guard), the device step counter.
     fn encode_step_two(&mut self) {
-        let n = self.n;
+        let (n, p) = (self.n, self.parity());
         let enc = self.encoder.get_or_insert_with(|| {
             self.ctx
                 .device
@@ -1474,7 +1577,7 @@ impl GpuEngine {
         let (st, g) = (&self.stages, &self.groups);
         let positions = |pass: &mut wgpu::ComputePass<'_>| {
             st.integrate
-                .dispatch(pass, "advance_positions", &g.integrate, n.max(1), 64);
+                .dispatch(pass, "advance_positions", &g.integrate[p], n.max(1), 64);
         };
         let clump_positions = |pass: &mut wgpu::ComputePass<'_>| {
             if let Some(c) = &self.clumps {
@@ -1483,7 +1586,8 @@ impl GpuEngine {
             }
         };
         let step_end = |pass: &mut wgpu::ComputePass<'_>| {
-            st.integrate.dispatch(pass, "step_end", &g.integrate, 1, 1);
+            st.integrate
+                .dispatch(pass, "step_end", &g.integrate[p], 1, 1);
         };
         let mut kernels: Vec<profile::Kernel<'_>> = Vec::new();
         if self.clumps.is_some() {
@@ -1675,13 +1779,12 @@ impl GpuEngine {
             .queue
             .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
         let record = self.record_bytes(self.params.capacity);
-        let precision = self.features.precision;
         self.lists[BUILDING] = Self::lists(
             &self.ctx.device,
             n,
             self.params.capacity,
             self.features,
-            [record, before_bytes(n, precision)],
+            [record, step_one_bytes(n, self.features)],
         );
         self.rebuild_groups();
         Ok(())
@@ -1709,10 +1812,7 @@ impl GpuEngine {
                     self.n as usize,
                     capacity,
                     self.features,
-                    [
-                        record_bytes,
-                        before_bytes(self.n as usize, self.features.precision),
-                    ],
+                    [record_bytes, step_one_bytes(self.n as usize, self.features)],
                 ),
             ],
         );
@@ -1744,9 +1844,11 @@ impl GpuEngine {
         named.into_iter().unzip()
     }
 
-    /// Compute dispatches per step: eleven kernels plus the two prefix sums (the list build's dispatched every step).
+    /// Compute dispatches per step: eleven kernels (ten where `forces` does step one) plus the two prefix sums (the
+    /// list build's dispatched every step).
     pub fn dispatches_per_step(&self) -> u32 {
-        11 + self.groups.cell_scan.dispatches()
+        11 - u32::from(self.features.fused)
+            + self.groups.cell_scan.dispatches()
             + self.groups.list_scan.dispatches()
             + u32::from(self.bonds.is_some())
             + 2 * u32::from(self.clumps.is_some())
@@ -2036,7 +2138,7 @@ impl GpuEngine {
         builds_per_step: f64,
     ) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
         let out = self.read_lists()?;
-        let diag = self.spheres.diag.clone();
+        let diag = self.diag_buffer().clone();
         let diag = self.features.precision.unpack(&self.read(&[&diag])?[0]);
         let (touching, wall_contacts) = diag
             .iter()
@@ -2086,20 +2188,32 @@ impl GpuEngine {
         &self.params
     }
 
-    /// Per-sphere force and torque after the last step one (f32 widened to f64 in the f32 kernels).
+    /// Per-sphere force and torque after the last step one (f32 widened to f64 in the f32 kernels). Where `forces`
+    /// does step one (`Features::fused`) the torques are kept only at a recorded step (`record_next_step`).
     pub fn read_forces(&mut self) -> Result<(Vec<Vec3>, Vec<Vec3>), GpuError> {
+        let n = self.n as usize;
+        let v = |rows: &[[f64; 4]]| -> Vec<Vec3> {
+            rows.iter().map(|q| Vec3::new(q[0], q[1], q[2])).collect()
+        };
+        if self.features.fused {
+            if self.recorded_step != Some(self.step) {
+                return Err(GpuError::Readback(format!(
+                    "step {}: the torques were not kept (record_next_step before step one)",
+                    self.step
+                )));
+            }
+            let buf = self.diag_buffer().clone();
+            let rows = self.features.precision.unpack(&self.read(&[&buf])?[0]);
+            return Ok((v(&rows[n..2 * n]), v(&rows[2 * n..3 * n])));
+        }
         let bufs = [self.spheres.force.clone(), self.spheres.torque.clone()];
         let raw = self.read(&[&bufs[0], &bufs[1]])?;
-        let v = |b: &Vec<u8>| -> Vec<Vec3> {
-            self.features
-                .precision
-                .unpack(b)
-                .iter()
-                .take(self.n as usize)
-                .map(|q| Vec3::new(q[0], q[1], q[2]))
-                .collect()
+        let rows = |b: &Vec<u8>| {
+            let mut r = self.features.precision.unpack(b);
+            r.truncate(n);
+            r
         };
-        Ok((v(&raw[0]), v(&raw[1])))
+        Ok((v(&rows(&raw[0])), v(&rows(&raw[1]))))
     }
 }
 
@@ -2138,14 +2252,18 @@ impl Engine for GpuEngine {
         self.check(true)
             .map_err(|e| EngineError::Gpu(e.to_string()))?;
         let s = &self.spheres;
+        let ([vel0, spin0], [vel1, spin1]) = self.velocities();
+        let fused = self.features.fused;
+        // Unfused, the velocities before step one are in the lists being built; fused, they are where they were
+        // and the lists being built hold the diagnostics and the forces.
         let bufs = [
             s.pos.clone(),
             s.pos_lo.clone(),
-            s.vel.clone(),
-            s.spin.clone(),
+            vel1.clone(),
+            spin1.clone(),
             self.lists[BUILDING].partners.clone(),
-            s.force.clone(),
-            s.diag.clone(),
+            if fused { vel0.clone() } else { s.force.clone() },
+            if fused { spin0.clone() } else { s.diag.clone() },
             self.status.clone(),
             s.image.clone(),
             self.bonds
@@ -2173,8 +2291,17 @@ impl Engine for GpuEngine {
             None => p,
         };
         let q = |k: usize| self.features.precision.unpack(&raw[k]);
-        let (pos, pos_lo, vel, spin, before, force, diag) =
-            (q(0), q(1), q(2), q(3), q(4), q(5), q(6));
+        let n = self.n as usize;
+        let (pos, pos_lo, vel, spin) = (q(0), q(1), q(2), q(3));
+        let (before, force, diag) = if fused {
+            // Rows: diagnostics, then forces; the velocities and spins before interleaved as unfused.
+            let rows = q(4);
+            let (v0, w0) = (q(5), q(6));
+            let before: Vec<[f64; 4]> = (0..n).flat_map(|i| [v0[i], w0[i]]).collect();
+            (before, rows[n..2 * n].to_vec(), rows[..n].to_vec())
+        } else {
+            (q(4), q(5), q(6))
+        };
         let v3 = |a: &[f64; 4]| Vec3::new(a[0], a[1], a[2]);
         let time = self.step as f64 * self.dt;
         let mut e = Energies {
@@ -2239,7 +2366,6 @@ impl Engine for GpuEngine {
             clock,
             (0..self.n as usize).map(|i| v3(&pos[i]) + v3(&pos_lo[i])),
         )?;
-        let n = self.n as usize;
         crate::engine::check_motion(
             clock,
             (0..n).map(|i| {
@@ -2286,7 +2412,7 @@ impl Engine for GpuEngine {
     }
 
     fn record_next_step(&mut self) {
-        self.recording = self.record.any();
+        self.recording = forces::recording_variant(self.features, self.record);
     }
 
     /// List builds up to the last check (every 512 steps, and before each observation).
@@ -2388,7 +2514,9 @@ impl Engine for GpuEngine {
         if let Some((_, rules)) = &mut self.later_bonds {
             rules.retain(|r| r.step >= st.step);
         }
-        // Whatever its parity, a checkpoint holds the lists in use.
+        // Whatever its parity, a checkpoint holds the lists in use; the velocities go where the step's parity
+        // reads them.
+        self.step = st.step;
         let (names, buffers) = self.state_buffers();
         if names.len() != st.buffers.len() {
             return Err(format!(

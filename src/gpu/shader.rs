@@ -30,6 +30,7 @@ fn raw(name: &str) -> Option<&'static str> {
         "shared/status.wgsl" => include_str!("../../shaders/shared/status.wgsl"),
         "shared/grid.wgsl" => include_str!("../../shaders/shared/grid.wgsl"),
         "shared/contact.wgsl" => include_str!("../../shaders/shared/contact.wgsl"),
+        "shared/velocity.wgsl" => include_str!("../../shaders/shared/velocity.wgsl"),
         "shared/real.wgsl" => include_str!("../../shaders/shared/real.wgsl"),
         "shared/real64.wgsl" => include_str!("../../shaders/shared/real64.wgsl"),
         "contact_law_probe" => include_str!("../../shaders/contact_law_probe.wgsl"),
@@ -172,6 +173,13 @@ pub struct Features {
     pub meshes: bool,
     /// A deforming periodic cell (`integrate` remaps positions, `forces` adds the cell's flow).
     pub deform: bool,
+    /// Step one's velocity update done by `forces` (FUSED in `shaders/forces.wgsl`): no force and torque buffers
+    /// and no `integrate_velocities`, the velocities and spins double-buffered instead. Only for scenes without
+    /// clumps, bonds or applied loads, whose stages read the forces (`GpuEngine::with_options` clears it there).
+    pub fused: bool,
+    /// Every sphere is of material 0, none is fixed and none a clump member: `forces` reads no material words
+    /// (ONE_MATERIAL). A scene property, like `clumps`.
+    pub one_material: bool,
     /// Not physics but arithmetic: the kernels' float type (the scene's own is f32).
     pub precision: Precision,
 }
@@ -206,8 +214,19 @@ impl Features {
                 || scene.meshes.iter().any(|m| m.servo.is_some()),
             meshes: !scene.meshes.is_empty(),
             deform: scene.periodic.is_some_and(|c| c.deforms()),
+            fused: scene.clumps.is_empty()
+                && scene.bonds.is_empty()
+                && scene.bond_rules.is_empty()
+                && scene.loads.is_empty(),
+            one_material: scene.clumps.is_empty()
+                && scene.spheres.iter().all(|b| b.material == 0 && !b.fixed),
             precision: Precision::F32,
         }
+    }
+
+    /// Whether `forces` may do step one for these features (none of the stages that read the forces is built).
+    pub fn can_fuse(&self) -> bool {
+        !self.clumps && !self.bonds && !self.applied
     }
 
     /// Rows of history per wall or mesh contact slot (`vec4` rows: xyz, w = in contact): the shear force, and
@@ -243,6 +262,8 @@ impl Features {
         servo: false,
         meshes: false,
         deform: false,
+        fused: true,
+        one_material: false,
         precision: Precision::F32,
     };
 
@@ -258,6 +279,19 @@ impl Features {
                 ("PERIODIC", b(self.periodic)),
                 ("MESHES", b(self.meshes)),
                 ("DEFORM", b(self.deform)),
+                // Step one's specialisations (`shared/velocity.wgsl`), used only with FUSED.
+                ("FUSED", b(self.fused)),
+                ("LOCAL_DAMPING", b(self.fused && self.local_damping)),
+                (
+                    "DRAG",
+                    if self.fused {
+                        self.drag_constant()
+                    } else {
+                        0.0
+                    },
+                ),
+                ("PLANAR", b(self.fused && self.planar)),
+                ("ONE_MATERIAL", b(self.one_material)),
             ],
             "contacts" => vec![
                 ("HISTORY", b(self.friction)),
@@ -271,23 +305,26 @@ impl Features {
             "integrate" => vec![
                 ("ROTATION", b(self.friction || self.bonds)),
                 ("LOCAL_DAMPING", b(self.local_damping)),
-                (
-                    "DRAG",
-                    match self.drag {
-                        crate::physics::fluid::DragLaw::None => 0.0,
-                        crate::physics::fluid::DragLaw::Stokes => 1.0,
-                        crate::physics::fluid::DragLaw::DiFelice => 2.0,
-                    },
-                ),
+                ("DRAG", self.drag_constant()),
                 ("APPLIED", b(self.applied)),
                 ("PERIODIC", b(self.periodic)),
                 ("PLANAR", b(self.planar)),
                 ("DEFORM", b(self.deform)),
+                ("CLUMPS", b(self.clumps)),
             ],
             "contact_law_probe" => vec![("HERTZ", b(self.hertz))],
             // The record's layout (pair rows first) is the forces stage's: see `forces::pair_rows`.
             "servo" => vec![("HERTZ", b(self.hertz)), ("VISCOUS", b(self.viscous))],
             _ => Vec::new(),
+        }
+    }
+
+    /// WGSL `DRAG` (`shaders/shared/velocity.wgsl`): 0 none, 1 Stokes, 2 Di Felice.
+    fn drag_constant(&self) -> f64 {
+        match self.drag {
+            crate::physics::fluid::DragLaw::None => 0.0,
+            crate::physics::fluid::DragLaw::Stokes => 1.0,
+            crate::physics::fluid::DragLaw::DiFelice => 2.0,
         }
     }
 
@@ -315,6 +352,9 @@ impl Features {
                         servo: applied,
                         meshes: applied,
                         deform: applied,
+                        // Fused where it may be; `planar` is validated unfused, drag and damping both ways.
+                        fused: !applied,
+                        one_material: !applied,
                         precision: Precision::F32,
                     });
                 }
@@ -362,14 +402,16 @@ pub fn variants() -> Vec<Variant> {
                 };
                 for &(pairs, walls) in records {
                     let record = super::forces::Record { pairs, walls };
-                    let c = match stage {
-                        "forces" => super::forces::constants(f, record, pairs),
-                        "servo" => super::servo::constants(f, pairs),
-                        _ => f.constants(stage),
-                    };
-                    if !seen.contains(&c) {
-                        seen.push(c.clone());
-                        v.push((stage, precision, c));
+                    for torques in [false, true] {
+                        let c = match stage {
+                            "forces" => super::forces::constants(f, record, pairs, torques),
+                            "servo" => super::servo::constants(f, pairs),
+                            _ => f.constants(stage),
+                        };
+                        if !seen.contains(&c) {
+                            seen.push(c.clone());
+                            v.push((stage, precision, c));
+                        }
                     }
                 }
             }

@@ -116,7 +116,9 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // tile (scenes with many walls) come from the buffer, once per workgroup for the first 16 (their poses are
     // shared), by every sphere for the others. Each touching entry's history written, each wall contact's; force,
     // torque, diag written; a contact's HELD flag written in its partner word only at the steps it begins or ends
-    // (not counted: a few entries a step in a settled bed).
+    // (not counted: a few entries a step in a settled bed). Fused (`Features::fused`), step one's update adds
+    // the gravitational mass and damping (two reals of props) and writes diag, the force, the velocity and (with
+    // friction) the spin instead; the torque only at recorded steps (not counted).
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
     let rows_past_tile = |from: u64, to: u64| to.saturating_sub(from.max(TILE_ROWS));
     let shared_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w.min(POSE_WALLS);
@@ -124,10 +126,12 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         rows_past_tile(s.first_wall_row, shared_end),
         rows_past_tile(shared_end, wall_end),
     );
-    let forces_read = n * (8 + 4 * v + 4)
+    // A material word (none read where every sphere is of material 0, `Features::one_material`).
+    let mat = if f.one_material { 0 } else { 4 };
+    let forces_read = n * (8 + 4 * v + mat)
         + n.div_ceil(64) * s.table_rows.min(TILE_ROWS) * v
         + e * (4 + v)
-        + t * (3 * v + 4 + h)
+        + t * (3 * v + mat + h)
         + if f.friction {
             n * s.wall_slots * scalar
         } else {
@@ -135,7 +139,13 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         }
         + s.wall_contacts * (4 * v + scalar + hw)
         + (n.div_ceil(64) * shared_past_tile + n * own_past_tile) * v;
-    let forces_write = t * h + s.wall_contacts * hw + 3 * v * n;
+    let (step_one_read, step_one_write) = if f.fused {
+        (2 * scalar, if f.friction { 4 * v } else { 3 * v })
+    } else {
+        (0, 3 * v)
+    };
+    let forces_read = forces_read + n * step_one_read;
+    let forces_write = t * h + s.wall_contacts * hw + n * step_one_write;
     // Step two's wall-slot guard (scenes with more plane walls than slots), at the position `advance_positions`
     // has just computed: the walls' rows, those of the first 16 once per workgroup of 64 (`POSE_WALLS` in
     // `shaders/shared/wall.wgsl`), the rest by every sphere.
@@ -145,7 +155,7 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     } else {
         0
     };
-    vec![
+    let mut kernels = vec![
         mix("hash_count", n, (v * n, 4 * n + 8 * n), (0, 0)),
         // Each count copied into cell_start and cleared.
         mix("hash_copy", c, (4 * c, 8 * c), (0, 0)),
@@ -189,32 +199,37 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
             (0, 0),
         ),
         k("forces", forces_read, forces_write),
+    ];
+    if !f.fused {
         // vel, spin, force, torque, the gravitational mass and damping (two reals of props), material, the radius
         // with drag; writes the two rows before step one, vel (and spin with rotation).
-        k(
+        kernels.push(k(
             "integrate_velocities",
             n * (4 * v + 2 * scalar + 4 + if f.drag == DragLaw::None { 0 } else { scalar }),
             n * (2 * v + if f.friction { 2 * v } else { v }),
-        ),
-        // material, pos, pos_lo, vel, the position at the last build (`check_lists`), the status words; writes pos,
-        // pos_lo (a sphere has no orientation to turn); the guard.
+        ));
+    }
+    kernels.extend([
+        // pos, pos_lo, vel, the position at the last build (`check_lists`), the material (with clumps, for the
+        // members), the status words; writes pos, pos_lo (a sphere has no orientation to turn); the guard.
         k(
             "advance_positions",
-            n * (4 * v + 4) + gate(n) + guard,
+            n * (4 * v + if f.clumps { 4 } else { 0 }) + gate(n) + guard,
             n * 2 * v,
         ),
         // One thread: the step counter, the overflow flag and the wall slots needed.
         k("step_end", 12, 4),
-    ]
+    ]);
+    kernels
 }
 
 /// The least a step must move: every sphere's state (position hi and lo, velocity, spin) read and written once,
-/// its properties read once, and every contact's partner and history read and written once (a wall contact's
+/// its properties read once (the material word only where spheres differ in it), and every contact's partner and history read and written once (a wall contact's
 /// history only where the sphere touches the wall).
 pub fn floor(s: StepShape, f: Features) -> u64 {
     let v = f.precision.row();
     let state = 4 * v;
-    let n = s.spheres * (2 * state + v + 4);
+    let n = s.spheres * (2 * state + v + if f.one_material { 0 } else { 4 });
     let entries = s.touching * (4 + 2 * f.pair_history_bytes());
     let walls = if f.friction {
         s.wall_contacts * 2 * v * f.history_rows()

@@ -359,6 +359,8 @@ pub fn forces_after(
         Engine::step_two(gpu);
     }
     cpu.step_one().expect("cpu step");
+    // Where `forces` does step one the torques are kept at recorded steps only.
+    Engine::record_next_step(gpu);
     Engine::step_one(gpu).expect("gpu step");
     let (f, t) = gpu.read_forces().expect("read back");
     (
