@@ -72,6 +72,9 @@ override ROLLING: bool = false;
 // buffers, no `integrate_velocities`. RECORD_TORQUE (its recording variant) keeps the torques for the host.
 override FUSED: bool = false;
 override RECORD_TORQUE: bool = false;
+// The host observes this step: the diagnostics (and, fused, the forces) are written. Cleared only in the variant
+// for the steps nobody observes, where the host announces its observations (Rust `Engine::observe_next_step`).
+override OBSERVE: bool = true;
 // Every sphere of material 0, none fixed and none a clump member (Rust `Features::one_material`): the material
 // words are not read.
 override ONE_MATERIAL: bool = false;
@@ -393,16 +396,20 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         t = t + m.torque;
         d = vec4<real>(d.x + m.diag.x * BOUNDARY_CONTACT, max(d.y, m.diag.y), max(d.z, m.diag.z), d.w + m.diag.w);
     }
-    diag[me] = d;
+    if (OBSERVE) {
+        diag[me] = d;
+    }
     if (!FUSED) {
         force_or_vel[me] = vec4<real>(f, 0.0);
         torque_or_spin[me] = vec4<real>(t, 0.0);
         return;
     }
     // Step one (`integrate_velocities`' update, fixed spheres keeping their velocities), into the other buffers.
-    diag[params.n + me] = vec4<real>(f, 0.0);
-    if (RECORD_TORQUE) {
-        diag[2u * params.n + me] = vec4<real>(t, 0.0);
+    if (OBSERVE) {
+        diag[params.n + me] = vec4<real>(f, 0.0);
+        if (RECORD_TORQUE) {
+            diag[2u * params.n + me] = vec4<real>(t, 0.0);
+        }
     }
     var v1 = own_v;
     var w1 = own_w;

@@ -206,7 +206,17 @@ pub trait Engine {
     /// The state at the current step, valid after `step_one`; `spheres` asks for the per-sphere rows.
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError>;
     /// Ask the next `step_one` to keep per-contact forces for `contacts` (engines that always keep them ignore it).
+    /// It announces an observation too (`observe_next_step`).
     fn record_next_step(&mut self) {}
+    /// From now on the caller announces every step it observes (`observe_next_step` or `record_next_step` before
+    /// its `step_one`), so that an engine may skip what only an observation reads at the other steps (the GPU's
+    /// per-sphere diagnostics); `observe` after a step not announced is then an error. Engines that keep
+    /// everything anyway ignore it.
+    fn observe_only_announced(&mut self) -> Result<(), EngineError> {
+        Ok(())
+    }
+    /// The next `step_one`'s state will be observed (after `observe_only_announced`).
+    fn observe_next_step(&mut self) {}
     /// Every contact at the current step (after a `step_one` that was asked to record).
     fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError>;
     /// "cpu", or "gpu (<adapter>, <backend>)".

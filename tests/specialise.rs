@@ -192,3 +192,54 @@ fn step_one_in_forces_matches_the_separate_kernel() {
         );
     }
 }
+
+/// Where the host announces its observations (as `wgdem run` and `bench` do), the steps nobody observes write no
+/// diagnostics: an announced step observes exactly what an engine that keeps them every step observes, and an
+/// unannounced one is refused rather than read stale.
+#[test]
+fn announced_observations_are_exact_and_unannounced_ones_refused() {
+    let (_d, scene) = frictionless();
+    for kind in common::gpu_kinds() {
+        let Kind::Gpu(b) = kind else { continue };
+        let ctx = || wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let mut every: Box<dyn Engine> = Box::new(GpuEngine::new(&scene, ctx()).unwrap());
+        let mut quiet: Box<dyn Engine> = Box::new(GpuEngine::new(&scene, ctx()).unwrap());
+        quiet.observe_only_announced().unwrap();
+        let label = quiet.label();
+        for step in 0..40 {
+            let announced = step % 20 == 19;
+            if announced {
+                quiet.observe_next_step();
+            }
+            every.step_one().unwrap();
+            quiet.step_one().unwrap();
+            if announced {
+                let (a, b) = (every.observe(true).unwrap(), quiet.observe(true).unwrap());
+                assert!(a.stats.contacts > 0, "{label}: contacts");
+                assert_eq!(a.stats.contacts, b.stats.contacts, "{label}: contacts");
+                assert_eq!(a.stats.max_overlap, b.stats.max_overlap, "{label}: overlap");
+                assert_eq!(
+                    a.energies.strain, b.energies.strain,
+                    "{label}: strain energy"
+                );
+                assert_eq!(
+                    a.energies.kinetic, b.energies.kinetic,
+                    "{label}: kinetic energy"
+                );
+                for (x, y) in a.spheres.iter().zip(&b.spheres) {
+                    assert_eq!(x.force, y.force, "{label}: forces");
+                    assert_eq!(x.position, y.position, "{label}: positions");
+                    assert_eq!(x.coordination, y.coordination, "{label}: coordination");
+                }
+            } else if step == 25 {
+                let e = quiet
+                    .observe(false)
+                    .err()
+                    .expect("an unannounced step is refused");
+                assert!(e.to_string().contains("observe_next_step"), "{label}: {e}");
+            }
+            every.step_two();
+            quiet.step_two();
+        }
+    }
+}

@@ -254,8 +254,11 @@ pub fn run(
         }
         Ok(())
     };
+    // Observations announced: the timed steps keep only what a run keeps between its outputs.
+    engine.observe_only_announced().map_err(|e| e.to_string())?;
     full(&mut engine, settle)?;
     full(&mut engine, (steps / 10).max(1))?;
+    engine.observe_next_step();
     engine.step_one().map_err(|e| e.to_string())?;
     let before = engine.observe(true).map_err(|e| e.to_string())?;
     engine.step_two();
@@ -265,6 +268,7 @@ pub fn run(
         let t = Instant::now();
         full(&mut engine, steps)?;
         // Wait for the device: an observation reads back.
+        engine.observe_next_step();
         engine.step_one().map_err(|e| e.to_string())?;
         engine.observe(false).map_err(|e| e.to_string())?;
         engine.step_two();
@@ -291,6 +295,8 @@ pub fn run(
     };
     let mut traffic = (None, None, Vec::new());
     if gpu {
+        // The traffic of an unobserved step, counted from an observed one (its diagnostics).
+        engine.observe_next_step();
         engine.step_one().map_err(|e| e.to_string())?;
         if let Some((kernels, floor)) = engine.traffic(builds_per_step) {
             let per = |b: u64| b as f64 / n as f64;

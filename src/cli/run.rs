@@ -196,7 +196,15 @@ fn run_loop(
     let mut last_checkpoint = (first > 0).then_some(first);
     let wants_contacts =
         !scene.walls.is_empty() || !scene.meshes.is_empty() || scene.output.needs_pair_contacts();
+    // This loop announces every step it observes (an output, or a checkpoint's checks), so that an engine may skip
+    // what only an observation reads at the others.
+    if let Err(e) = engine.observe_only_announced() {
+        failure = Some(e);
+    }
     for k in first..=scene.steps {
+        if failure.is_some() {
+            break;
+        }
         let stop = STOP.swap(false, Ordering::SeqCst) && k < scene.steps;
         if stop {
             interrupted = Some(k);
@@ -227,6 +235,8 @@ fn run_loop(
         let observed = k % every == 0 || k == scene.steps;
         if observed && wants_contacts {
             engine.record_next_step();
+        } else if observed || pending.is_some() {
+            engine.observe_next_step();
         }
         if let Err(e) = engine.step_one() {
             failure = Some(e);

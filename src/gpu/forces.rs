@@ -44,12 +44,13 @@ impl Record {
 
 /// The override constants of one variant; `pair_rows`: the record buffer holds pair rows before the wall rows
 /// (the scene records pairs), whichever variant runs; `torques`: a fused variant keeps the torques (its recording
-/// variant, for `GpuEngine::read_forces`).
+/// variant, for `GpuEngine::read_forces`); `observed`: the diagnostics (and fused, the forces) are written.
 pub fn constants(
     features: Features,
     record: Record,
     pair_rows: bool,
     torques: bool,
+    observed: bool,
 ) -> Vec<(&'static str, f64)> {
     let b = |x: bool| if x { 1.0 } else { 0.0 };
     let mut c = features.constants("forces");
@@ -57,6 +58,7 @@ pub fn constants(
     c.push(("RECORD_WALLS", b(record.walls)));
     c.push(("PAIR_ROWS", b(pair_rows)));
     c.push(("RECORD_TORQUE", b(torques && features.fused)));
+    c.push(("OBSERVE", b(observed)));
     c
 }
 
@@ -70,16 +72,21 @@ pub fn every_step(features: Features) -> Record {
 
 /// The forces stage specialised for the scene's physics (`Features`): variant 0 records what every step needs
 /// (`every_step`); variant 1, built only when the scene's outputs need per-contact forces or the stage is fused
-/// (`recording_variant`), records what `record` names and, fused, the torques.
-pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Result<Stage, GpuError> {
-    let mut variants = vec![constants(
-        features,
-        every_step(features),
-        record.pairs,
-        false,
-    )];
+/// (`recording_variant`), records what `record` names and, fused, the torques; with `quiet` (the host announces
+/// its observations) a last variant, `quiet_variant`, for the steps nobody observes writes no diagnostics.
+pub fn stage(
+    device: &wgpu::Device,
+    features: Features,
+    record: Record,
+    quiet: bool,
+) -> Result<Stage, GpuError> {
+    let every = every_step(features);
+    let mut variants = vec![constants(features, every, record.pairs, false, true)];
     if recording_variant(features, record) {
-        variants.push(constants(features, record, record.pairs, true));
+        variants.push(constants(features, record, record.pairs, true, true));
+    }
+    if quiet {
+        variants.push(constants(features, every, record.pairs, false, false));
     }
     Stage::with_variants(
         device,
@@ -95,4 +102,9 @@ pub fn stage(device: &wgpu::Device, features: Features, record: Record) -> Resul
 /// (its torques are kept only when the host asks, `Engine::record_next_step`).
 pub fn recording_variant(features: Features, record: Record) -> bool {
     record.any() || features.fused
+}
+
+/// The index of the variant for the steps nobody observes (a stage built with `quiet`).
+pub fn quiet_variant(features: Features, record: Record) -> usize {
+    1 + usize::from(recording_variant(features, record))
 }

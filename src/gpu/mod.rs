@@ -285,6 +285,13 @@ pub struct GpuEngine {
     recording: bool,
     /// The step whose contacts `pair_out` and `wall_out` hold.
     recorded_step: Option<u64>,
+    /// The host announces every step it observes (`Engine::observe_only_announced`): the other steps run the
+    /// variant of `forces` that writes no diagnostics.
+    announced: bool,
+    /// The next step one is observed (`Engine::observe_next_step`).
+    observing: bool,
+    /// The last step whose step one wrote the diagnostics.
+    observed_step: Option<u64>,
     n_walls: usize,
     domain: crate::scene::Domain,
     /// `engine::overlap_limit` of the scene.
@@ -746,7 +753,7 @@ impl GpuEngine {
             hash: hash::stage(device, precision)?,
             scan: scan::stage(device)?,
             contacts: contacts::stage(device, features)?,
-            forces: forces::stage(device, features, record)?,
+            forces: forces::stage(device, features, record, false)?,
             integrate: integrate::stage(device, features)?,
         };
         let bond_standin = buffer(device, "bond_standin", MIN_BUFFER);
@@ -786,6 +793,9 @@ impl GpuEngine {
             features,
             recording: false,
             recorded_step: None,
+            announced: false,
+            observing: false,
+            observed_step: None,
             n_walls: nw,
             domain: scene.domain,
             overlap_limit: crate::engine::overlap_limit(scene),
@@ -908,6 +918,18 @@ impl GpuEngine {
             return Err(GpuError::Validation(e));
         }
         Ok(engine)
+    }
+
+    /// Where the host announces its observations, the current step must have been announced (its diagnostics are
+    /// written only then).
+    fn require_observed(&self) -> Result<(), GpuError> {
+        if self.announced && self.observed_step != Some(self.step) {
+            return Err(GpuError::Readback(format!(
+                "step {}: its state was not kept for observation (observe_next_step before step one)",
+                self.step
+            )));
+        }
+        Ok(())
     }
 
     /// Which of the two velocity (and spin) buffers the current step's step one reads where fused: `vel` at even
@@ -1463,6 +1485,10 @@ impl GpuEngine {
         if self.recording {
             self.recorded_step = Some(self.step);
         }
+        let observed = !self.announced || self.observing || self.recording;
+        if observed {
+            self.observed_step = Some(self.step);
+        }
         let enc = self.encoder.get_or_insert_with(|| {
             self.ctx
                 .device
@@ -1480,8 +1506,13 @@ impl GpuEngine {
         let hash_copy = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_copy", &g.hash, cells + 1, 64);
         };
-        let variant =
-            usize::from(self.recording && forces::recording_variant(self.features, self.record));
+        let variant = if self.recording && forces::recording_variant(self.features, self.record) {
+            1
+        } else if observed {
+            0
+        } else {
+            forces::quiet_variant(self.features, self.record)
+        };
         let cell_scan = |pass: &mut wgpu::ComputePass<'_>| g.cell_scan.encode(&st.scan, pass);
         let scatter = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_scatter", &g.hash, n, 64);
@@ -1715,6 +1746,7 @@ impl GpuEngine {
                 .write_buffer(&self.status, 0, bytemuck::bytes_of(&thawed));
             self.step = frozen;
             let recording = std::mem::take(&mut self.recording);
+            let observing = std::mem::take(&mut self.observing);
             while self.step < target {
                 self.encode_step_one();
                 self.encode_step_two();
@@ -1722,7 +1754,7 @@ impl GpuEngine {
                     self.submit();
                 }
             }
-            self.recording = recording;
+            (self.recording, self.observing) = (recording, observing);
             if mid_step {
                 self.encode_step_one();
             }
@@ -2137,6 +2169,7 @@ impl GpuEngine {
         &mut self,
         builds_per_step: f64,
     ) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
+        self.require_observed()?;
         let out = self.read_lists()?;
         let diag = self.diag_buffer().clone();
         let diag = self.features.precision.unpack(&self.read(&[&diag])?[0]);
@@ -2177,6 +2210,8 @@ impl GpuEngine {
             first_wall_row: self.params.wall_rows as u64,
             candidates,
             builds_per_step,
+            // Where observations are announced, the count is an unobserved step's.
+            observed_per_step: if self.announced { 0.0 } else { 1.0 },
         };
         Ok((
             traffic::per_step(shape, self.features),
@@ -2238,6 +2273,7 @@ impl Engine for GpuEngine {
 
     fn step_two(&mut self) {
         self.recording = false;
+        self.observing = false;
         self.encode_step_two();
         if self.pending >= SUBMIT_EVERY {
             self.submit();
@@ -2249,6 +2285,8 @@ impl Engine for GpuEngine {
     }
 
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
+        self.require_observed()
+            .map_err(|e| EngineError::Gpu(e.to_string()))?;
         self.check(true)
             .map_err(|e| EngineError::Gpu(e.to_string()))?;
         let s = &self.spheres;
@@ -2413,6 +2451,21 @@ impl Engine for GpuEngine {
 
     fn record_next_step(&mut self) {
         self.recording = forces::recording_variant(self.features, self.record);
+    }
+
+    fn observe_only_announced(&mut self) -> Result<(), EngineError> {
+        if !self.announced {
+            self.stages.forces = forces::stage(&self.ctx.device, self.features, self.record, true)
+                .map_err(|e| EngineError::Gpu(e.to_string()))?;
+            // The groups bound to the stage as it was.
+            self.rebuild_groups();
+            self.announced = true;
+        }
+        Ok(())
+    }
+
+    fn observe_next_step(&mut self) {
+        self.observing = true;
     }
 
     /// List builds up to the last check (every 512 steps, and before each observation).

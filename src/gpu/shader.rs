@@ -402,9 +402,11 @@ pub fn variants() -> Vec<Variant> {
                 };
                 for &(pairs, walls) in records {
                     let record = super::forces::Record { pairs, walls };
-                    for torques in [false, true] {
+                    for (torques, observed) in [(false, true), (true, true), (false, false)] {
                         let c = match stage {
-                            "forces" => super::forces::constants(f, record, pairs, torques),
+                            "forces" => {
+                                super::forces::constants(f, record, pairs, torques, observed)
+                            }
                             "servo" => super::servo::constants(f, pairs),
                             _ => f.constants(stage),
                         };

@@ -28,6 +28,9 @@ pub struct StepShape {
     /// List builds per step (1 without a skin): the build's kernels do their work at that share of the steps and
     /// return at once at the others.
     pub builds_per_step: f64,
+    /// The share of steps the host observes (1 unless it announces its observations, `Engine::observe_next_step`):
+    /// only those write the per-sphere diagnostics.
+    pub observed_per_step: f64,
 }
 
 /// Bytes one kernel (or copy/clear) reads and writes in a step.
@@ -118,7 +121,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // torque, diag written; a contact's HELD flag written in its partner word only at the steps it begins or ends
     // (not counted: a few entries a step in a settled bed). Fused (`Features::fused`), step one's update adds
     // the gravitational mass and damping (two reals of props) and writes diag, the force, the velocity and (with
-    // friction) the spin instead; the torque only at recorded steps (not counted).
+    // friction) the spin instead; the torque only at recorded steps (not counted). Diag (and fused, the force)
+    // only at the steps the host observes.
     let wall_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w;
     let rows_past_tile = |from: u64, to: u64| to.saturating_sub(from.max(TILE_ROWS));
     let shared_end = s.first_wall_row + super::layout::WALL_ROWS as u64 * w.min(POSE_WALLS);
@@ -139,10 +143,14 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         }
         + s.wall_contacts * (4 * v + scalar + hw)
         + (n.div_ceil(64) * shared_past_tile + n * own_past_tile) * v;
+    let observed = |bytes: u64| (s.observed_per_step.clamp(0.0, 1.0) * bytes as f64).round() as u64;
     let (step_one_read, step_one_write) = if f.fused {
-        (2 * scalar, if f.friction { 4 * v } else { 3 * v })
+        (
+            2 * scalar,
+            if f.friction { 2 * v } else { v } + observed(2 * v),
+        )
     } else {
-        (0, 3 * v)
+        (0, 2 * v + observed(v))
     };
     let forces_read = forces_read + n * step_one_read;
     let forces_write = t * h + s.wall_contacts * hw + n * step_one_write;
@@ -257,6 +265,7 @@ mod tests {
             first_wall_row: 10,
             candidates: 10_000 * 31,
             builds_per_step: 1.0,
+            observed_per_step: 1.0,
         };
         let total = |f| per_step(s, f).iter().map(|k| k.read + k.write).sum::<u64>();
         let frictionless = Features {
@@ -285,6 +294,16 @@ mod tests {
                     .sum::<u64>()
         );
         assert_eq!(floor(reused, Features::ALL), floor(s, Features::ALL));
+        // A step nobody observes writes no diagnostics or forces (fused: 32 B per sphere less).
+        let quiet = StepShape {
+            observed_per_step: 0.0,
+            ..s
+        };
+        let quiet_total = per_step(quiet, Features::ALL)
+            .iter()
+            .map(|k| k.read + k.write)
+            .sum::<u64>();
+        assert_eq!(total(Features::ALL) - quiet_total, 32 * s.spheres);
     }
 
     #[test]
