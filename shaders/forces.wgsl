@@ -52,7 +52,7 @@ fn table_row(k: u32) -> vec4<real> {
 // Row i: x = contacts (each wall or mesh contact counted 1 + 1/256, so that the fraction counts them: Rust
 // `GpuEngine::observe`), y = largest overlap, z = largest normal force, w = strain energy share. With FUSED the
 // buffer is the lists' being built (free between a commit and the next build, Rust `gpu::Lists`) and row n + i
-// holds the contact force on sphere i, row 2n + i its torque (RECORD_TORQUE).
+// holds the contact force on sphere i; its torque goes to `record` (RECORD_TORQUE, at `params.torque_row` + i).
 @group(0) @binding(14) var<storage, read_write> diag: array<vec4<real>>;
 // Read-write only for `wall_slots_lost`.
 @group(0) @binding(15) var<storage, read_write> status: Status;
@@ -408,7 +408,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     if (OBSERVE) {
         diag[params.n + me] = vec4<real>(f, 0.0);
         if (RECORD_TORQUE) {
-            diag[2u * params.n + me] = vec4<real>(t, 0.0);
+            record[params.torque_row + me] = vec4<real>(t, 0.0);
         }
     }
     var v1 = own_v;

@@ -46,7 +46,8 @@ struct Params {
     remap: vec4<f32>,
     // Contact slots per sphere for plane walls (`forces.wgsl`; at most MAX_WALL_SLOTS), grown by the host.
     wall_slots: u32,
-    _pad0: u32,
+    // Fused (`forces.wgsl`): the record's first row of torques (Rust `GpuParams::torque_row`).
+    torque_row: u32,
     _pad1: u32,
     _pad2: u32,
 }

@@ -57,7 +57,11 @@ pub fn constants(
     c.push(("RECORD_PAIRS", b(record.pairs)));
     c.push(("RECORD_WALLS", b(record.walls)));
     c.push(("PAIR_ROWS", b(pair_rows)));
-    c.push(("RECORD_TORQUE", b(torques && features.fused)));
+    // Without friction every torque is zero: none kept.
+    c.push((
+        "RECORD_TORQUE",
+        b(torques && features.fused && features.friction),
+    ));
     c.push(("OBSERVE", b(observed)));
     c
 }

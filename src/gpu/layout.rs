@@ -51,7 +51,9 @@ pub struct GpuParams {
     /// Plane-wall contact slots per sphere (`shaders/forces.wgsl`, at most `gpu::MAX_WALL_SLOTS`; grown by the
     /// host when step two's guard finds a sphere about to reach more walls).
     pub wall_slots: u32,
-    pub _pad0: u32,
+    /// Where `forces` does step one, the first row of the record (`lists[BUILDING].history`) that its recording
+    /// variant writes the torques to, after the pair and wall rows (`GpuEngine::record_rows`).
+    pub torque_row: u32,
     pub _pad1: u32,
     pub _pad2: u32,
 }
@@ -385,7 +387,7 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("cell_centre_lo", offset_of!(GpuParams, cell_centre_lo)),
                 ("remap", offset_of!(GpuParams, remap)),
                 ("wall_slots", offset_of!(GpuParams, wall_slots)),
-                ("_pad0", offset_of!(GpuParams, _pad0)),
+                ("torque_row", offset_of!(GpuParams, torque_row)),
                 ("_pad1", offset_of!(GpuParams, _pad1)),
                 ("_pad2", offset_of!(GpuParams, _pad2)),
             ],

@@ -331,12 +331,11 @@ fn contact_counts(x: f64) -> (f64, f64) {
 /// Bytes of the smallest buffer: one `vec4<f64>` row, so that an empty or stand-in buffer fills any binding.
 const MIN_BUFFER: u64 = 32;
 
-/// Bytes step one keeps in the partners buffer of the lists being built: the velocities and spins before it (two
-/// rows per sphere, `shaders/integrate.wgsl`), or where `forces` does step one the diagnostics, forces and
-/// torques (three rows, `shaders/forces.wgsl`).
+/// Bytes step one keeps in the partners buffer of the lists being built: the velocities and spins before it, or
+/// where `forces` does step one the diagnostics and forces (two rows per sphere either way,
+/// `shaders/integrate.wgsl`, `shaders/forces.wgsl`).
 fn step_one_bytes(n: usize, features: shader::Features) -> u64 {
-    let rows = if features.fused { 3 } else { 2 };
-    rows * n as u64 * features.precision.row()
+    2 * n as u64 * features.precision.row()
 }
 
 /// The velocity and spin buffers at a step of parity p (`GpuEngine::parity`): those step one reads (at t - dt/2)
@@ -557,6 +556,13 @@ impl GpuEngine {
             .map(|c| c.max(1) as u64)
             .unwrap_or(8 * n as u64 + 1024)
             .min(fits) as u32;
+        let record = forces::Record {
+            pairs: scene.output.needs_pair_contacts(),
+            walls: nw > 0 || features.meshes,
+        };
+        // Per sphere a row per wall slot and two per mesh slot (force, then normal and overlap).
+        let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
+        let wall_rows = n * (wall_slots + 2 * mesh_slots);
         let params = GpuParams {
             n: n as u32,
             n_walls: nw as u32,
@@ -598,7 +604,8 @@ impl GpuEngine {
             cell_centre_lo: [0.0; 4],
             remap: [0.0; 4],
             wall_slots: wall_slots as u32,
-            _pad0: 0,
+            // The record's rows before the torques.
+            torque_row: Self::record_rows(record, capacity, wall_rows) as u32,
             _pad1: 0,
             _pad2: 0,
         };
@@ -684,14 +691,7 @@ impl GpuEngine {
         };
         let cell_count = buffer(device, "cell_count", 4 * (cells as u64 + 1));
         let cell_start = buffer(device, "cell_start", 4 * (cells as u64 + 1));
-        let record = forces::Record {
-            pairs: scene.output.needs_pair_contacts(),
-            walls: nw > 0 || features.meshes,
-        };
-        // Per sphere a row per wall slot and two per mesh slot (force, then normal and overlap).
-        let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
-        let wall_rows = n * (wall_slots + 2 * mesh_slots);
-        let record_bytes = Self::record_size(record, capacity, wall_rows, precision);
+        let record_bytes = Self::record_size(record, capacity, wall_rows, features, n);
         let lists = [
             Self::lists(device, n, capacity, features, [0, 0]),
             Self::lists(
@@ -949,7 +949,7 @@ impl GpuEngine {
     }
 
     /// Each sphere's diagnostics after step one (row i, `shaders/forces.wgsl`), where fused with the forces at rows
-    /// n + i and (recorded steps) the torques at 2n + i.
+    /// n + i (the torques of a recorded step are in the record, `GpuParams::torque_row`).
     fn diag_buffer(&self) -> &wgpu::Buffer {
         if self.features.fused {
             &self.lists[BUILDING].partners
@@ -964,16 +964,29 @@ impl GpuEngine {
         &self.lists[BUILDING].history
     }
 
-    /// Bytes of the record: a row per list entry (pairs), then per sphere and wall slot (walls).
+    /// Rows of the record: one per list entry (pairs), then per sphere and wall slot (walls); where fused, the
+    /// torques follow them (`GpuParams::torque_row`).
+    fn record_rows(record: forces::Record, capacity: u32, sphere_walls: usize) -> u64 {
+        let pairs = if record.pairs { capacity as u64 } else { 0 };
+        pairs + if record.walls { sphere_walls as u64 } else { 0 }
+    }
+
+    /// Bytes of the record, the torques of a fused step one (a row per sphere; none without friction, where every
+    /// torque is zero) included.
     fn record_size(
         record: forces::Record,
         capacity: u32,
         sphere_walls: usize,
-        precision: shader::Precision,
+        features: shader::Features,
+        n: usize,
     ) -> u64 {
-        let rows = if record.pairs { capacity as u64 } else { 0 }
-            + if record.walls { sphere_walls as u64 } else { 0 };
-        precision.row() * rows.max(1)
+        let torques = if features.fused && features.friction {
+            n as u64
+        } else {
+            0
+        };
+        features.precision.row()
+            * (Self::record_rows(record, capacity, sphere_walls) + torques).max(1)
     }
 
     /// Lists of `capacity` entries; the history and partners buffers hold at least `[record, step one]` bytes (the
@@ -1762,15 +1775,26 @@ impl GpuEngine {
         }
     }
 
+    /// Record rows per sphere and wall slot in all (a row per plane-wall slot, two per mesh slot).
+    fn sphere_wall_rows(&self) -> usize {
+        let slots = if self.features.meshes { MESH_SLOTS } else { 0 };
+        self.n as usize * (self.params.wall_slots as usize + 2 * slots)
+    }
+
     /// Bytes of the record at `capacity` list entries and the current wall slots.
     fn record_bytes(&self, capacity: u32) -> u64 {
-        let slots = if self.features.meshes { MESH_SLOTS } else { 0 };
         Self::record_size(
             self.record,
             capacity,
-            self.n as usize * (self.params.wall_slots as usize + 2 * slots),
-            self.features.precision,
+            self.sphere_wall_rows(),
+            self.features,
+            self.n as usize,
         )
+    }
+
+    /// `GpuParams::torque_row` at the current capacity and wall slots.
+    fn torque_row(&self) -> u32 {
+        Self::record_rows(self.record, self.params.capacity, self.sphere_wall_rows()) as u32
     }
 
     /// At least `needed` plane-wall slots per sphere (at a frozen step boundary): the wall history laid out again
@@ -1806,6 +1830,7 @@ impl GpuEngine {
             self.wall_history = buffer_init(&self.ctx.device, "wall_history", &bytes);
         }
         self.params.wall_slots = new as u32;
+        self.params.torque_row = self.torque_row();
         self.submit();
         self.ctx
             .queue
@@ -1829,6 +1854,7 @@ impl GpuEngine {
         self.submit();
         let device = &self.ctx.device;
         self.params.capacity = capacity;
+        self.params.torque_row = self.torque_row();
         self.params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(&self.params),
@@ -2237,9 +2263,19 @@ impl GpuEngine {
                     self.step
                 )));
             }
-            let buf = self.diag_buffer().clone();
-            let rows = self.features.precision.unpack(&self.read(&[&buf])?[0]);
-            return Ok((v(&rows[n..2 * n]), v(&rows[2 * n..3 * n])));
+            let bufs = [self.diag_buffer().clone(), self.record_buffer().clone()];
+            let raw = self.read(&[&bufs[0], &bufs[1]])?;
+            let (rows, record) = (
+                self.features.precision.unpack(&raw[0]),
+                self.features.precision.unpack(&raw[1]),
+            );
+            let t = self.params.torque_row as usize;
+            let torques = if self.features.friction {
+                v(&record[t..t + n])
+            } else {
+                vec![Vec3::zeros(); n]
+            };
+            return Ok((v(&rows[n..2 * n]), torques));
         }
         let bufs = [self.spheres.force.clone(), self.spheres.torque.clone()];
         let raw = self.read(&[&bufs[0], &bufs[1]])?;
