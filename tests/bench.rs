@@ -23,10 +23,10 @@ fn bench_scene_follows_the_definition() {
                 (id / dims[0]) % dims[1],
                 id / (dims[0] * dims[1]),
             ];
-            for c in 0..3 {
+            for (c, &cell) in idx.iter().enumerate() {
                 let u = (splitmix64(12345 + 3 * id as u64 + c as u64) >> 11) as f64
                     / (1u64 << 53) as f64;
-                let want = (idx[c] as f64 + 0.5) * a + 0.05 * d * (2.0 * u - 1.0);
+                let want = (cell as f64 + 0.5) * a + 0.05 * d * (2.0 * u - 1.0);
                 assert!(
                     (s.spheres[id].position[c] - want).abs() < 1e-15,
                     "sphere {id} axis {c}"

@@ -309,14 +309,14 @@ formats = ["contacts"]
         let mut worst = 0.0f64;
         let (slide, slide_ref) = (t.col("sliding"), reference.col("sliding"));
         let mut flips = 0;
-        for k in 0..t.rows.len() {
+        for (k, &sliding) in slide.iter().enumerate() {
             let c = *by_key.get(&key(&t, k)).unwrap_or_else(|| {
                 panic!("{}: contact {:?} not in the reference", r.label, key(&t, k))
             });
             for col in ["normal_force", "fsx", "fsy", "fsz"] {
                 worst = worst.max((t.col(col)[k] - reference.col(col)[c]).abs() / fmax);
             }
-            flips += (slide[k] != slide_ref[c]) as usize;
+            flips += (sliding != slide_ref[c]) as usize;
         }
         let sliding = slide_ref.iter().filter(|&&x| x == 1.0).count();
         assert!(

@@ -232,10 +232,9 @@ fn announced_observations_are_exact_and_unannounced_ones_refused() {
                     assert_eq!(x.coordination, y.coordination, "{label}: coordination");
                 }
             } else if step == 25 {
-                let e = quiet
-                    .observe(false)
-                    .err()
-                    .expect("an unannounced step is refused");
+                let Err(e) = quiet.observe(false) else {
+                    panic!("{label}: an unannounced step is refused")
+                };
                 assert!(e.to_string().contains("observe_next_step"), "{label}: {e}");
             }
             every.step_two();

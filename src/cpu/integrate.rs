@@ -1,6 +1,7 @@
 //! Central-difference (leapfrog) integration exactly as PFC states it, with local damping, gravity and fixed
-//! spheres. GPU twin: `shaders/integrate.wgsl`. Spheres are updated in parallel in fixed chunks whose energy sums
-//! are added in chunk order, so results do not depend on the number of threads.
+//! spheres. GPU twin: `shaders/integrate.wgsl` (the velocity update in `shaders/shared/velocity.wgsl`, which
+//! `forces` runs itself where fused). Spheres are updated in parallel in fixed chunks whose energy sums are added
+//! in chunk order, so results do not depend on the number of threads.
 use super::{CHUNK, CpuEngine, EngineError, Spheres};
 use crate::Vec3;
 use crate::physics::damping::local_damping_force;

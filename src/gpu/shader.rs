@@ -186,7 +186,7 @@ pub struct Features {
 
 impl Features {
     pub fn of(scene: &crate::scene::Scene) -> Features {
-        Features {
+        let f = Features {
             hertz: scene.materials.iter().any(|m| {
                 matches!(
                     m.model,
@@ -214,13 +214,14 @@ impl Features {
                 || scene.meshes.iter().any(|m| m.servo.is_some()),
             meshes: !scene.meshes.is_empty(),
             deform: scene.periodic.is_some_and(|c| c.deforms()),
-            fused: scene.clumps.is_empty()
-                && scene.bonds.is_empty()
-                && scene.bond_rules.is_empty()
-                && scene.loads.is_empty(),
+            fused: true,
             one_material: scene.clumps.is_empty()
                 && scene.spheres.iter().all(|b| b.material == 0 && !b.fixed),
             precision: Precision::F32,
+        };
+        Features {
+            fused: f.can_fuse(),
+            ..f
         }
     }
 

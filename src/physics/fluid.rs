@@ -1,6 +1,6 @@
 //! Fluid–particle forces on single spheres in a prescribed uniform flow: Stokes drag and a Di Felice-type drag, as
 //! a drag coefficient beta [N s/m] such that F = beta (u - v). WGSL twin: `drag_coefficient` in
-//! `shaders/integrate.wgsl`. Buoyancy is applied as a reduced gravitational mass (`scene`).
+//! `shaders/shared/velocity.wgsl`. Buoyancy is applied as a reduced gravitational mass (`scene`).
 
 /// The drag law of a scene's fluid.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -217,6 +217,40 @@ impl MeshGrid {
 }
 
 #[cfg(test)]
+fn v3(x: f64, y: f64, z: f64) -> Vec3 {
+    Vec3::new(x, y, z)
+}
+
+/// The 8 corners and 12 triangles (outward-facing) of the cube [0, a]^3, for tests.
+#[cfg(test)]
+pub fn cube(a: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let v = (0..8)
+        .map(|k| {
+            v3(
+                (k & 1) as f64 * a,
+                ((k >> 1) & 1) as f64 * a,
+                ((k >> 2) & 1) as f64 * a,
+            )
+        })
+        .collect();
+    let t = vec![
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    (v, t)
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
@@ -335,38 +369,4 @@ mod tests {
             "cells list only nearby triangles"
         );
     }
-}
-
-#[cfg(test)]
-fn v3(x: f64, y: f64, z: f64) -> Vec3 {
-    Vec3::new(x, y, z)
-}
-
-/// The 8 corners and 12 triangles (outward-facing) of the cube [0, a]^3, for tests.
-#[cfg(test)]
-pub fn cube(a: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let v = (0..8)
-        .map(|k| {
-            v3(
-                (k & 1) as f64 * a,
-                ((k >> 1) & 1) as f64 * a,
-                ((k >> 2) & 1) as f64 * a,
-            )
-        })
-        .collect();
-    let t = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    (v, t)
 }
