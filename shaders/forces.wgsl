@@ -78,6 +78,40 @@ override OBSERVE: bool = true;
 // Every sphere of material 0, none fixed and none a clump member (Rust `Features::one_material`): the material
 // words are not read.
 override ONE_MATERIAL: bool = false;
+// A sphere's position at the step before is x - v dt and the walls' poses then can be computed (Rust
+// `Features::fresh_slots`: no servo walls, whose tables hold only their poses now, no periodic cell, where a wrap
+// moves x by a period, no clumps, whose members turn with their clump).
+override FRESH_SLOTS: bool = false;
+
+// Whether this sphere touched no plane wall at the step before: at hi + (lo - v dt), v its velocity at t - dt/2,
+// each wall nearer by what its surface at the sphere moved in dt (the walls' poses now, `share_wall_poses`), none
+// within 2^-10 of its radius (far more than the rounding of that position and the second-order terms of the
+// walls' motion). Its wall slots are then all free (that step cleared every slot whose wall it did not touch), so
+// they are not read.
+fn touched_no_wall_before(p: vec4<real>, lo: vec3<real>, v: vec3<real>, time: real, dt: real) -> bool {
+    if (!FRESH_SLOTS) {
+        return false;
+    }
+    let before = lo - v * dt;
+    let margin = p.w * real(0.0009765625);
+    for (var w = 0u; w < params.n_walls; w = w + 1u) {
+        let pose = pose_of(w, time);
+        let surface = pose.velocity + cross(pose.spin, (p.xyz - pose.centre) + lo);
+        let moved = abs(dot(surface, pose.normal)) * dt;
+        if (plane_overlap(p, before, pose) > -(margin + moved)) {
+            return false;
+        }
+    }
+    return true;
+}
+
+// Sphere i's local damping alpha: one material's from the parameters (hi + lo, `GpuParams::alpha`).
+fn local_alpha(i: u32) -> real {
+    if (ONE_MATERIAL) {
+        return real(params.alpha) + real(params.alpha_lo);
+    }
+    return props[i].y;
+}
 
 // Sphere i's material word (its index and the FIXED and MEMBER flags).
 fn material_of(i: u32) -> u32 {
@@ -317,9 +351,10 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     // (step two's guard grows the slots before a sphere can run out). Forces are summed in wall order.
     let slots = params.wall_slots;
     var held: array<u32, MAX_WALL_SLOTS>;
+    let fresh = FRICTION && touched_no_wall_before(p, own_lo, own_v, time, dt);
     for (var s = 0u; s < slots; s = s + 1u) {
         held[s] = 0u;
-        if (FRICTION) {
+        if (FRICTION && !fresh) {
             let row = history_row(wall_slot(me, s));
             let w = u32(wall_history[row].w);
             if (w > 0u && plane_overlap(p, own_lo, pose_of(w - 1u, time)) > 0.0) {
@@ -414,7 +449,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     var v1 = own_v;
     var w1 = own_w;
     if ((own_c & FIXED) == 0u) {
-        let alpha = props[me].y;
+        let alpha = local_alpha(me);
         v1 = velocity_after(own_vel, f + gravity() * props[me].x, alpha, own_p.w, dt);
         if (FRICTION) {
             w1 = spin_after(own_spin, t, alpha, dt);

@@ -48,8 +48,9 @@ struct Params {
     wall_slots: u32,
     // Fused (`forces.wgsl`): the record's first row of torques (Rust `GpuParams::torque_row`).
     torque_row: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // One material's local damping alpha (`forces.wgsl` with ONE_MATERIAL), as hi + lo (lo zero for f32 kernels).
+    alpha: f32,
+    alpha_lo: f32,
 }
 
 // A periodic cell along some axes (Rust `gpu::Features::periodic`): nearest-image separations, wrapped cells

@@ -54,8 +54,10 @@ pub struct GpuParams {
     /// Where `forces` does step one, the first row of the record (`lists[BUILDING].history`) that its recording
     /// variant writes the torques to, after the pair and wall rows (`GpuEngine::record_rows`).
     pub torque_row: u32,
-    pub _pad1: u32,
-    pub _pad2: u32,
+    /// Where every sphere is of one material (`Features::one_material`), its local damping alpha as hi + lo (lo
+    /// zero for the f32 kernels), which `forces` reads instead of each sphere's `props.y`.
+    pub alpha: f32,
+    pub alpha_lo: f32,
 }
 const _: () = assert!(std::mem::size_of::<GpuParams>() == 288);
 
@@ -388,8 +390,8 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                 ("remap", offset_of!(GpuParams, remap)),
                 ("wall_slots", offset_of!(GpuParams, wall_slots)),
                 ("torque_row", offset_of!(GpuParams, torque_row)),
-                ("_pad1", offset_of!(GpuParams, _pad1)),
-                ("_pad2", offset_of!(GpuParams, _pad2)),
+                ("alpha", offset_of!(GpuParams, alpha)),
+                ("alpha_lo", offset_of!(GpuParams, alpha_lo)),
             ],
         ),
         (

@@ -563,6 +563,8 @@ impl GpuEngine {
         // Per sphere a row per wall slot and two per mesh slot (force, then normal and overlap).
         let mesh_slots = if features.meshes { MESH_SLOTS } else { 0 };
         let wall_rows = n * (wall_slots + 2 * mesh_slots);
+        // One material's local damping (`GpuParams::alpha`; `props` hold each sphere's).
+        let alpha = scene.materials.first().map_or(0.0, |m| m.local_damping);
         let params = GpuParams {
             n: n as u32,
             n_walls: nw as u32,
@@ -606,8 +608,11 @@ impl GpuEngine {
             wall_slots: wall_slots as u32,
             // The record's rows before the torques.
             torque_row: Self::record_rows(record, capacity, wall_rows) as u32,
-            _pad1: 0,
-            _pad2: 0,
+            alpha: alpha as f32,
+            alpha_lo: match precision {
+                shader::Precision::F32 => 0.0,
+                shader::Precision::F64 => f32_rest(alpha),
+            },
         };
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -2204,6 +2209,11 @@ impl GpuEngine {
             .take(self.n as usize)
             .map(|d| contact_counts(d[0]))
             .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+        let wall_free = diag
+            .iter()
+            .take(self.n as usize)
+            .filter(|d| contact_counts(d[0]).1 == 0.0)
+            .count() as u64;
         let [dx, dy, dz, _] = self.params.grid_dims;
         let pop = |x: i64, y: i64, z: i64| -> u64 {
             if x < 0 || y < 0 || z < 0 || x >= dx as i64 || y >= dy as i64 || z >= dz as i64 {
@@ -2232,6 +2242,7 @@ impl GpuEngine {
             walls: self.n_walls as u64,
             wall_slots: self.params.wall_slots as u64,
             wall_contacts: wall_contacts as u64,
+            wall_free,
             table_rows: self.tables.size() / self.features.precision.row(),
             first_wall_row: self.params.wall_rows as u64,
             candidates,

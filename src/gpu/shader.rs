@@ -225,6 +225,13 @@ impl Features {
         }
     }
 
+    /// Whether a sphere's position at the step before is x - v dt and the walls' poses then computable (no servo
+    /// walls, periodic cell or clumps): `forces` then reads no wall-slot words of a sphere that touched no wall at
+    /// the step before (FRESH_SLOTS).
+    pub fn fresh_slots(&self) -> bool {
+        !self.servo && !self.periodic && !self.clumps
+    }
+
     /// Whether `forces` may do step one for these features (none of the stages that read the forces is built).
     pub fn can_fuse(&self) -> bool {
         !self.clumps && !self.bonds && !self.applied
@@ -293,6 +300,7 @@ impl Features {
                 ),
                 ("PLANAR", b(self.fused && self.planar)),
                 ("ONE_MATERIAL", b(self.one_material)),
+                ("FRESH_SLOTS", b(self.fresh_slots())),
             ],
             "contacts" => vec![
                 ("HISTORY", b(self.friction)),

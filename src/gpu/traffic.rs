@@ -19,6 +19,9 @@ pub struct StepShape {
     pub wall_slots: u64,
     /// Sphere–wall and sphere–mesh contacts.
     pub wall_contacts: u64,
+    /// Spheres without a wall or mesh contact (at this step: as many as touched none at the step before, which
+    /// `forces` tests, to a few).
+    pub wall_free: u64,
     /// Rows of the tables (laws, walls, meshes; `shaders/forces.wgsl` loads the first 128 once per workgroup), and
     /// the first wall row (`GpuParams::wall_rows`).
     pub table_rows: u64,
@@ -114,7 +117,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // first 128 rows (laws and walls, read from workgroup memory after); per entry the partner's id and pos; per
     // touching entry also its pos_lo (read where the high parts cannot tell it apart: the touching entries and the
     // few within 2^-12 of the reach, not counted), vel (with the inverse mass), spin, material and the history;
-    // with friction every wall slot's wall word (`.w` of its first row: one real); per wall contact the sphere's
+    // with friction every wall slot's wall word (`.w` of its first row: one real), except for the spheres that
+    // touched no wall at the step before (`Features::fresh_slots`; counted as those without a wall contact now); per wall contact the sphere's
     // pos, pos_lo, vel, spin and inertial mass (`plane_contact`) and the history; the rows of the walls past the
     // tile (scenes with many walls) come from the buffer, once per workgroup for the first 16 (their poses are
     // shared), by every sphere for the others. Each touching entry's history written, each wall contact's; force,
@@ -137,7 +141,13 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         + e * (4 + v)
         + t * (3 * v + mat + h)
         + if f.friction {
-            n * s.wall_slots * scalar
+            // Not for the spheres that touched no wall at the step before (`Features::fresh_slots`).
+            let readers = if f.fresh_slots() {
+                n.saturating_sub(s.wall_free)
+            } else {
+                n
+            };
+            readers * s.wall_slots * scalar
         } else {
             0
         }
@@ -146,7 +156,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let observed = |bytes: u64| (s.observed_per_step.clamp(0.0, 1.0) * bytes as f64).round() as u64;
     let (step_one_read, step_one_write) = if f.fused {
         (
-            2 * scalar,
+            // The gravitational mass and (unless one material's, from the parameters) the damping.
+            if f.one_material { scalar } else { 2 * scalar },
             if f.friction { 2 * v } else { v } + observed(2 * v),
         )
     } else {
@@ -261,6 +272,7 @@ mod tests {
             walls: 5,
             wall_slots: 3,
             wall_contacts: 2_000,
+            wall_free: 8_000,
             table_rows: 40,
             first_wall_row: 10,
             candidates: 10_000 * 31,
