@@ -2204,16 +2204,14 @@ impl GpuEngine {
         let out = self.read_lists()?;
         let diag = self.diag_buffer().clone();
         let diag = self.features.precision.unpack(&self.read(&[&diag])?[0]);
-        let (touching, wall_contacts) = diag
+        // Directed sphere contacts, wall contacts, and the spheres without one (a pass over the diagnostics).
+        let (touching, wall_contacts, wall_free) = diag
             .iter()
             .take(self.n as usize)
             .map(|d| contact_counts(d[0]))
-            .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
-        let wall_free = diag
-            .iter()
-            .take(self.n as usize)
-            .filter(|d| contact_counts(d[0]).1 == 0.0)
-            .count() as u64;
+            .fold((0.0, 0.0, 0u64), |(a, b, c), (x, y)| {
+                (a + x, b + y, c + u64::from(y == 0.0))
+            });
         let [dx, dy, dz, _] = self.params.grid_dims;
         let pop = |x: i64, y: i64, z: i64| -> u64 {
             if x < 0 || y < 0 || z < 0 || x >= dx as i64 || y >= dy as i64 || z >= dz as i64 {
