@@ -234,6 +234,20 @@ pub struct ForceTotals {
     pub stats: ContactStats,
 }
 
+impl ForceTotals {
+    /// Add the totals of the contacts after these.
+    fn add(&mut self, o: &ForceTotals) {
+        self.strain_energy += o.strain_energy;
+        self.slip_energy += o.slip_energy;
+        self.bond_released += o.bond_released;
+        self.boundary_work += o.boundary_work;
+        self.viscous_moving += o.viscous_moving;
+        self.stats.contacts += o.stats.contacts;
+        self.stats.max_overlap = self.stats.max_overlap.max(o.stats.max_overlap);
+        self.stats.max_normal_force = self.stats.max_normal_force.max(o.stats.max_normal_force);
+    }
+}
+
 impl CpuEngine {
     /// Rebuild the contact lists from the neighbour list, carrying each surviving contact's history (matched by
     /// partner id: both lists are sorted, so this is a merge) and dropping the history of broken contacts.
@@ -329,13 +343,15 @@ impl CpuEngine {
             .map(|b| (b.i, b.j))
             .collect();
         let first_old = |key: (u32, u32)| old.partition_point(|c| c.key() < key);
+        let (position, radius) = (&s.position[..], &s.radius[..]);
         let touching = |&(i, j): &(u32, u32)| {
             let (a, b) = (i as usize, j as usize);
-            let reach = s.radius[a] + s.radius[b];
-            let d = s.position[b] - s.position[a];
+            let reach = radius[a] + radius[b];
+            let d = position[b] - position[a];
             let d = cell.map_or(d, |c| c.min_image(d));
-            d.norm_squared() < reach * reach
-                && (glued.is_empty() || glued.binary_search(&(i, j)).is_err())
+            // `&`, not `&&`: no branch on whether the pair touches (about every other one does).
+            (d.norm_squared() < reach * reach)
+                & (glued.is_empty() || glued.binary_search(&(i, j)).is_err())
         };
         // Pass one marks the touching pairs and counts each chunk's, so that pass two writes them in place.
         let mut marks = std::mem::take(&mut self.touching);
@@ -368,6 +384,7 @@ impl CpuEngine {
             &mut moments,
             counts.iter().map(|&n| if rolling { n } else { 0 }),
         );
+        let mut pair_totals = ForceTotals::default();
         let released: f64 = neighbours
             .par_chunks(CHUNK)
             .zip(marks.par_chunks(CHUNK))
@@ -382,7 +399,7 @@ impl CpuEngine {
                     .get((c + 1) * CHUNK)
                     .map_or(old.len(), |&k| first_old(k));
                 let mut carry = Carry::new(&old[lo..hi]);
-                let mut released = 0.0;
+                let (mut released, mut totals) = (0.0, ForceTotals::default());
                 let mut k = 0;
                 let marked = pairs.iter().zip(marks).filter(|(_, m)| **m);
                 for (&(i, j), _) in marked {
@@ -406,6 +423,14 @@ impl CpuEngine {
                         (&mut state, rolling.then_some(&mut moment)),
                         dt,
                     );
+                    // A deforming cell's work on the pair: its flow moves j against the contact force (and its
+                    // dashpot).
+                    if let Some(c) = cell.filter(|c| c.deforms()) {
+                        let flow = c.flow(record.normal * (record.arm_i + record.arm_j));
+                        totals.boundary_work -= record.force.dot(&flow) * dt;
+                        totals.viscous_moving -= record.viscous_force.dot(&flow) * dt;
+                    }
+                    accumulate(&mut totals, &record);
                     out[k].write(Contact {
                         i,
                         j,
@@ -424,13 +449,17 @@ impl CpuEngine {
                     "pass two wrote as many contacts as pass one counted"
                 );
                 carry.finish(&mut released);
-                released
+                (released, totals)
             })
-            .collect::<Vec<f64>>()
+            .collect::<Vec<(f64, ForceTotals)>>()
             .iter()
-            .sum();
+            .fold(0.0, |sum, (released, totals)| {
+                pair_totals.add(totals);
+                sum + released
+            });
         // SAFETY: pass two wrote every one of the `total` slots: each chunk as many as pass one counted in it.
         unsafe { contacts.set_len(total) };
+        self.pair_totals = pair_totals;
         self.contacts = contacts;
         self.rolling_moments = moments;
         self.touching = marks;
@@ -475,12 +504,19 @@ impl CpuEngine {
     }
 
     /// Contact forces and torques at x(t) with velocities at t - dt/2: each wall contact in parallel (the sphere
-    /// pairs' came with their detection), then all summed per sphere in contact order.
+    /// pairs' came with their detection), then all summed per sphere in contact order on one thread; the totals
+    /// (energies, statistics) by fixed chunks in parallel, added in chunk order.
     pub(crate) fn compute_forces(&mut self) -> ForceTotals {
         let dt = self.dt;
         let (s, walls, wall_laws) = (&self.spheres, &self.walls, &self.wall_laws);
-        let cell = self.periodic;
         let (nw, mesh_laws, n_meshes) = (self.n_walls, &self.mesh_laws, self.meshes.len());
+        // Only where a law has a dashpot: the viscous forces and moments on each sphere (`viscous_dissipation`).
+        let viscous = self
+            .laws
+            .iter()
+            .chain(wall_laws)
+            .chain(mesh_laws)
+            .any(|l| l.has_dashpot());
         let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
             let i = c.sphere as usize;
             let m = s.material[i] as usize;
@@ -498,29 +534,47 @@ impl CpuEngine {
                 dt,
             );
         };
+        // What a chunk of wall contacts adds to the totals.
+        let totals_of = |chunk: &[WallContact]| {
+            let mut t = ForceTotals::default();
+            for c in chunk {
+                let (i, r) = (c.sphere as usize, &c.record);
+                // The wall's work on the sphere: the force times the wall's velocity at the contact point.
+                let x = s.position[i] - r.normal * r.arm_j;
+                let wall_velocity = walls[c.wall as usize].pose.velocity_at(x);
+                t.boundary_work += r.force.dot(&wall_velocity) * dt;
+                if viscous {
+                    t.viscous_moving += r.viscous_force.dot(&wall_velocity) * dt;
+                }
+                accumulate(&mut t, r);
+            }
+            t
+        };
         // The sphere pairs' forces came with their detection (`pair_contacts`); the rolling moments (only with
-        // rolling resistance) sit beside the contacts, in the same order.
-        if self.rolling {
+        // rolling resistance) sit beside the contacts, in the same order. Fixed chunks, totals in chunk order.
+        let parts: Vec<ForceTotals> = if self.rolling {
             self.wall_contacts
-                .par_iter_mut()
-                .zip(self.wall_rolling.par_iter_mut())
-                .with_min_len(CHUNK)
-                .for_each(|(c, m)| wall(c, Some(m)));
+                .par_chunks_mut(CHUNK)
+                .zip(self.wall_rolling.par_chunks_mut(CHUNK))
+                .map(|(cs, ms)| {
+                    for (c, m) in cs.iter_mut().zip(ms) {
+                        wall(c, Some(m));
+                    }
+                    totals_of(cs)
+                })
+                .collect()
         } else {
             self.wall_contacts
-                .par_iter_mut()
-                .with_min_len(CHUNK)
-                .for_each(|c| wall(c, None));
-        }
+                .par_chunks_mut(CHUNK)
+                .map(|cs| {
+                    cs.iter_mut().for_each(|c| wall(c, None));
+                    totals_of(cs)
+                })
+                .collect()
+        };
+        let mut totals = self.pair_totals;
+        parts.iter().for_each(|p| totals.add(p));
 
-        let mut totals = ForceTotals::default();
-        // Only where a law has a dashpot: the viscous forces and moments on each sphere (`viscous_dissipation`).
-        let viscous = self
-            .laws
-            .iter()
-            .chain(&self.wall_laws)
-            .chain(mesh_laws)
-            .any(|l| l.has_dashpot());
         let s = &mut self.spheres;
         s.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
@@ -550,13 +604,6 @@ impl CpuEngine {
                     s.viscous_torque[j] += arm_j.cross(&r.viscous_force);
                 }
             }
-            // A deforming cell's work on the pair: its flow moves j against the contact force (and its dashpot).
-            if let Some(c) = cell.filter(|c| c.deforms()) {
-                let flow = c.flow(r.normal * (r.arm_i + r.arm_j));
-                totals.boundary_work -= r.force.dot(&flow) * dt;
-                totals.viscous_moving -= r.viscous_force.dot(&flow) * dt;
-            }
-            accumulate(&mut totals, r);
         }
         for (k, c) in self.wall_contacts.iter().enumerate() {
             let (i, r) = (c.sphere as usize, &c.record);
@@ -566,18 +613,12 @@ impl CpuEngine {
             if friction {
                 s.torque[i] += arm.cross(&r.force) + m;
             }
-            // The wall's work on the sphere: the force times the wall's velocity at the contact point.
-            let x = s.position[i] - r.normal * r.arm_j;
-            let wall_velocity = self.walls[c.wall as usize].pose.velocity_at(x);
-            totals.boundary_work += r.force.dot(&wall_velocity) * dt;
             if viscous {
                 s.viscous_force[i] += r.viscous_force;
                 if friction {
                     s.viscous_torque[i] += arm.cross(&r.viscous_force);
                 }
-                totals.viscous_moving += r.viscous_force.dot(&wall_velocity) * dt;
             }
-            accumulate(&mut totals, r);
         }
         self.bond_forces(&mut totals);
         totals
@@ -707,7 +748,7 @@ fn sphere_contact(
     let d = s.position[j] - s.position[i];
     let d = cell.map_or(d, |c| c.min_image(d));
     let dist = d.norm();
-    let n = d / dist;
+    let n = d * (1.0 / dist);
     let overlap = s.radius[i] + s.radius[j] - dist;
     let (arm_i, arm_j) = (s.radius[i] - 0.5 * overlap, s.radius[j] - 0.5 * overlap);
     // In a deforming cell the homogeneous flow moves j relative to i too.

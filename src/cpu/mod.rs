@@ -123,6 +123,8 @@ pub struct CpuEngine {
     previous_contacts: Vec<Contact>,
     /// Which neighbour pairs touch this step (scratch of `pair_contacts`, kept to reuse the allocation).
     touching: Vec<bool>,
+    /// The sphere pairs' totals from `pair_contacts`, for `compute_forces`.
+    pair_totals: contacts::ForceTotals,
     pub(crate) wall_contacts: Vec<WallContact>,
     grid: CellGrid,
     /// Verlet list: candidate pairs within the skin, sorted by (i, j); positions when it was built.
@@ -242,6 +244,7 @@ impl CpuEngine {
             contacts: Vec::new(),
             previous_contacts: Vec::new(),
             touching: Vec::new(),
+            pair_totals: Default::default(),
             wall_contacts: Vec::new(),
             grid: CellGrid::periodic(scene.periodic),
             neighbours: Vec::new(),

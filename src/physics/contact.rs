@@ -54,27 +54,54 @@ pub fn dashpot_coefficient(model: &ContactModel, zeta: f64, stiffness: f64, m_st
 
 /// Carry the shear-force history into the current tangent plane: project out the normal component, keep its
 /// magnitude, and turn it about the normal by `twist` radians (the pair's mean spin about n times dt).
+#[inline(always)]
 pub fn rotate_shear(shear: Vec3, normal: Vec3, twist: f64) -> Vec3 {
-    let magnitude = shear.norm();
-    let projected = shear - normal * normal.dot(&shear);
-    let p = projected.norm();
-    if p <= 0.0 || magnitude <= 0.0 {
+    let m2 = shear.norm_squared();
+    let along = normal.dot(&shear);
+    let projected = shear - normal * along;
+    let p2 = projected.norm_squared();
+    if p2 <= 0.0 || m2 <= 0.0 {
         return Vec3::zeros();
     }
-    let v = projected * (magnitude / p);
+    // |shear| / |projected| = (1 - c)^(-1/2), c = along^2 / |shear|^2: from its series where c < 1e-6 (the first
+    // term left out, 5/16 c^3, is below 1e-18), so that the common case waits on no square root or division.
+    let c = along * along * (1.0 / m2);
+    let scale = if c < 1e-6 {
+        1.0 + c * (0.5 + 0.375 * c)
+    } else {
+        (m2 / p2).sqrt()
+    };
+    let v = projected * scale;
     if twist == 0.0 {
         v
     } else {
-        v * twist.cos() + normal.cross(&v) * twist.sin()
+        let (sin, cos) = small_sin_cos(twist);
+        v * cos + normal.cross(&v) * sin
+    }
+}
+
+/// sin and cos of an angle, below 1e-3 rad (a pair's twist in one step, nearly always) from their series to the
+/// a^5 and a^4 terms, whose first omitted terms are below 1e-20 of the result: the same to rounding as libm's,
+/// without its call.
+fn small_sin_cos(a: f64) -> (f64, f64) {
+    if a.abs() < 1e-3 {
+        let a2 = a * a;
+        (
+            a - a * a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0)),
+            1.0 - a2 * (0.5 - a2 * (1.0 / 24.0)),
+        )
+    } else {
+        a.sin_cos()
     }
 }
 
 /// Coulomb limit |T| <= limit: returns the admissible shear force and whether the contact slides.
 pub fn coulomb_limit(trial: Vec3, limit: f64) -> (Vec3, bool) {
-    let t = trial.norm();
-    if t > limit {
-        let scaled = if t > 0.0 {
-            trial * (limit.max(0.0) / t)
+    // |T| > limit compared squared: a sticking contact (most of them) takes no square root.
+    let t2 = trial.norm_squared();
+    if limit < 0.0 || t2 > limit * limit {
+        let scaled = if t2 > 0.0 {
+            trial * (limit.max(0.0) / t2.sqrt())
         } else {
             Vec3::zeros()
         };
@@ -202,6 +229,7 @@ pub fn normal_response(law: &PairLaw, r_star: f64, overlap: f64) -> NormalRespon
 /// One contact: elastic normal force, normal dashpot (optionally clipped so that the normal force never
 /// attracts), incremental shear spring with history, Coulomb limit mu * F_n(elastic) as in PFC, and a shear
 /// dashpot that is inactive while sliding (PFC's convention).
+#[inline(always)]
 pub fn contact_force(
     law: &PairLaw,
     geo: &ContactGeometry,
@@ -310,6 +338,42 @@ mod tests {
         let r = rotate_shear(s, n, 0.3);
         assert!((r.norm() - s.norm()).abs() < 1e-12);
         assert!(r.dot(&n).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotate_shear_series_agree_with_the_closed_forms_to_rounding() {
+        // The small-angle series (twist below 1e-3 rad, a normal turned by less than 1e-3 rad from the shear's
+        // plane) against the closed forms they replace: |s| / |p| and libm's sin and cos.
+        let exact = |s: Vec3, n: Vec3, twist: f64| {
+            let p = s - n * n.dot(&s);
+            let v = p * (s.norm() / p.norm());
+            v * twist.cos() + n.cross(&v) * twist.sin()
+        };
+        let s = Vec3::new(3.0, -1.5, 0.0);
+        for (tilt, twist) in [(0.0, 1e-7), (2e-5, -4e-4), (9e-4, 9.9e-4), (3e-3, 2e-3)] {
+            let n = Vec3::new(tilt, 0.5 * tilt, 1.0).normalize();
+            let (r, e) = (rotate_shear(s, n, twist), exact(s, n, twist));
+            assert!(
+                (r - e).norm() <= 4.0 * f64::EPSILON * s.norm(),
+                "{tilt} {twist}: {r} {e}"
+            );
+        }
+        for a in [1e-9, -3e-6, 5e-4, -9.99e-4, 1e-3, 0.7] {
+            let (sin, cos) = small_sin_cos(a);
+            assert!((sin - a.sin()).abs() <= f64::EPSILON * a.abs(), "sin {a}");
+            assert!((cos - a.cos()).abs() <= f64::EPSILON, "cos {a}");
+        }
+    }
+
+    #[test]
+    fn coulomb_limit_without_a_limit_slides_with_no_force() {
+        assert_eq!(
+            coulomb_limit(Vec3::new(1.0, 0.0, 0.0), -1.0),
+            (Vec3::zeros(), true)
+        );
+        assert_eq!(coulomb_limit(Vec3::zeros(), 0.0), (Vec3::zeros(), false));
+        let t = Vec3::new(0.3, 0.4, 0.0);
+        assert_eq!(coulomb_limit(t, 0.5), (t, false));
     }
 
     #[test]
