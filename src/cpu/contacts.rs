@@ -504,19 +504,25 @@ impl CpuEngine {
     }
 
     /// Contact forces and torques at x(t) with velocities at t - dt/2: each wall contact in parallel (the sphere
-    /// pairs' came with their detection), then all summed per sphere in contact order on one thread; the totals
-    /// (energies, statistics) by fixed chunks in parallel, added in chunk order.
+    /// pairs' came with their detection) while, beside them, the sphere pairs' forces are summed per sphere in
+    /// contact order on one thread; then the wall contacts' are added likewise. The totals (energies, statistics)
+    /// by fixed chunks in parallel, added in chunk order.
     pub(crate) fn compute_forces(&mut self) -> ForceTotals {
         let dt = self.dt;
-        let (s, walls, wall_laws) = (&self.spheres, &self.walls, &self.wall_laws);
-        let (nw, mesh_laws, n_meshes) = (self.n_walls, &self.mesh_laws, self.meshes.len());
         // Only where a law has a dashpot: the viscous forces and moments on each sphere (`viscous_dissipation`).
         let viscous = self
             .laws
             .iter()
-            .chain(wall_laws)
-            .chain(mesh_laws)
+            .chain(&self.wall_laws)
+            .chain(&self.mesh_laws)
             .any(|l| l.has_dashpot());
+        // The sums are taken out of the spheres, which the wall contacts read meanwhile, and put back after.
+        let mut sums = SphereSums::take(&mut self.spheres, viscous);
+        let (s, walls, wall_laws) = (&self.spheres, &self.walls, &self.wall_laws);
+        let (nw, mesh_laws, n_meshes) = (self.n_walls, &self.mesh_laws, self.meshes.len());
+        let (rolling, friction) = (self.rolling, self.friction);
+        let (contacts, moments) = (&self.contacts, &self.rolling_moments);
+        let (wall_contacts, wall_rolling) = (&mut self.wall_contacts, &mut self.wall_rolling);
         let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
             let i = c.sphere as usize;
             let m = s.material[i] as usize;
@@ -550,76 +556,43 @@ impl CpuEngine {
             }
             t
         };
-        // The sphere pairs' forces came with their detection (`pair_contacts`); the rolling moments (only with
-        // rolling resistance) sit beside the contacts, in the same order. Fixed chunks, totals in chunk order.
-        let parts: Vec<ForceTotals> = if self.rolling {
-            self.wall_contacts
-                .par_chunks_mut(CHUNK)
-                .zip(self.wall_rolling.par_chunks_mut(CHUNK))
-                .map(|(cs, ms)| {
-                    for (c, m) in cs.iter_mut().zip(ms) {
-                        wall(c, Some(m));
-                    }
-                    totals_of(cs)
-                })
-                .collect()
-        } else {
-            self.wall_contacts
-                .par_chunks_mut(CHUNK)
-                .map(|cs| {
-                    cs.iter_mut().for_each(|c| wall(c, None));
-                    totals_of(cs)
-                })
-                .collect()
+        // The rolling moments (only with rolling resistance) sit beside the contacts, in the same order. Fixed
+        // chunks of wall contacts, their totals in chunk order.
+        let wall_forces = || -> Vec<ForceTotals> {
+            if rolling {
+                wall_contacts
+                    .par_chunks_mut(CHUNK)
+                    .zip(wall_rolling.par_chunks_mut(CHUNK))
+                    .map(|(cs, ms)| {
+                        for (c, m) in cs.iter_mut().zip(ms) {
+                            wall(c, Some(m));
+                        }
+                        totals_of(cs)
+                    })
+                    .collect()
+            } else {
+                wall_contacts
+                    .par_chunks_mut(CHUNK)
+                    .map(|cs| {
+                        cs.iter_mut().for_each(|c| wall(c, None));
+                        totals_of(cs)
+                    })
+                    .collect()
+            }
         };
+        let (parts, ()) = rayon::join(wall_forces, || {
+            for (k, c) in contacts.iter().enumerate() {
+                let m = moments.get(k).copied().unwrap_or_default();
+                sums.add_pair(c, m, friction);
+            }
+        });
+        for (k, c) in self.wall_contacts.iter().enumerate() {
+            let m = self.wall_rolling.get(k).copied().unwrap_or_default();
+            sums.add_wall(c, m, friction);
+        }
+        sums.put_back(&mut self.spheres);
         let mut totals = self.pair_totals;
         parts.iter().for_each(|p| totals.add(p));
-
-        let s = &mut self.spheres;
-        s.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-        s.torque.iter_mut().for_each(|t| *t = Vec3::zeros());
-        let n = if viscous { s.len() } else { 0 };
-        for v in [&mut s.viscous_force, &mut s.viscous_torque] {
-            v.clear();
-            v.resize(n, Vec3::zeros());
-        }
-        // Without friction every contact force is along its normal: no moments.
-        let friction = self.friction;
-        let moment = |list: &[Vec3], k: usize| list.get(k).copied().unwrap_or_default();
-        for (k, c) in self.contacts.iter().enumerate() {
-            let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
-            let m = moment(&self.rolling_moments, k);
-            s.force[j] += r.force;
-            s.force[i] -= r.force;
-            let (arm_i, arm_j) = (r.normal * r.arm_i, -r.normal * r.arm_j);
-            if friction {
-                s.torque[i] += arm_i.cross(&(-r.force)) - m;
-                s.torque[j] += arm_j.cross(&r.force) + m;
-            }
-            if viscous {
-                s.viscous_force[j] += r.viscous_force;
-                s.viscous_force[i] -= r.viscous_force;
-                if friction {
-                    s.viscous_torque[i] += arm_i.cross(&(-r.viscous_force));
-                    s.viscous_torque[j] += arm_j.cross(&r.viscous_force);
-                }
-            }
-        }
-        for (k, c) in self.wall_contacts.iter().enumerate() {
-            let (i, r) = (c.sphere as usize, &c.record);
-            let m = moment(&self.wall_rolling, k);
-            s.force[i] += r.force;
-            let arm = -r.normal * r.arm_j;
-            if friction {
-                s.torque[i] += arm.cross(&r.force) + m;
-            }
-            if viscous {
-                s.viscous_force[i] += r.viscous_force;
-                if friction {
-                    s.viscous_torque[i] += arm.cross(&r.viscous_force);
-                }
-            }
-        }
         self.bond_forces(&mut totals);
         totals
     }
@@ -721,6 +694,84 @@ impl CpuEngine {
             })
             .collect();
         parts.iter().sum::<f64>() + moving
+    }
+}
+
+/// Each sphere's contact forces and moments, and the dashpots' share of them (empty where no law has a dashpot),
+/// while they are summed (`compute_forces`).
+struct SphereSums {
+    force: Vec<Vec3>,
+    torque: Vec<Vec3>,
+    viscous_force: Vec<Vec3>,
+    viscous_torque: Vec<Vec3>,
+}
+
+impl SphereSums {
+    /// The spheres' sums, taken out of them and zeroed.
+    fn take(s: &mut Spheres, viscous: bool) -> Self {
+        let n = s.len();
+        let mut sums = SphereSums {
+            force: std::mem::take(&mut s.force),
+            torque: std::mem::take(&mut s.torque),
+            viscous_force: std::mem::take(&mut s.viscous_force),
+            viscous_torque: std::mem::take(&mut s.viscous_torque),
+        };
+        for (v, len) in [
+            (&mut sums.force, n),
+            (&mut sums.torque, n),
+            (&mut sums.viscous_force, if viscous { n } else { 0 }),
+            (&mut sums.viscous_torque, if viscous { n } else { 0 }),
+        ] {
+            v.clear();
+            v.resize(len, Vec3::zeros());
+        }
+        sums
+    }
+
+    fn put_back(self, s: &mut Spheres) {
+        (s.force, s.torque, s.viscous_force, s.viscous_torque) = (
+            self.force,
+            self.torque,
+            self.viscous_force,
+            self.viscous_torque,
+        );
+    }
+
+    /// A sphere pair's force on j (i gets the opposite), its moments (with the rolling moment `m` on j; none
+    /// without friction, where every force is along its normal) and its dashpot's.
+    fn add_pair(&mut self, c: &Contact, m: Vec3, friction: bool) {
+        let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
+        self.force[j] += r.force;
+        self.force[i] -= r.force;
+        let (arm_i, arm_j) = (r.normal * r.arm_i, -r.normal * r.arm_j);
+        if friction {
+            self.torque[i] += arm_i.cross(&(-r.force)) - m;
+            self.torque[j] += arm_j.cross(&r.force) + m;
+        }
+        if !self.viscous_force.is_empty() {
+            self.viscous_force[j] += r.viscous_force;
+            self.viscous_force[i] -= r.viscous_force;
+            if friction {
+                self.viscous_torque[i] += arm_i.cross(&(-r.viscous_force));
+                self.viscous_torque[j] += arm_j.cross(&r.viscous_force);
+            }
+        }
+    }
+
+    /// A wall contact's force on its sphere, likewise.
+    fn add_wall(&mut self, c: &WallContact, m: Vec3, friction: bool) {
+        let (i, r) = (c.sphere as usize, &c.record);
+        self.force[i] += r.force;
+        let arm = -r.normal * r.arm_j;
+        if friction {
+            self.torque[i] += arm.cross(&r.force) + m;
+        }
+        if !self.viscous_force.is_empty() {
+            self.viscous_force[i] += r.viscous_force;
+            if friction {
+                self.viscous_torque[i] += arm.cross(&r.viscous_force);
+            }
+        }
     }
 }
 

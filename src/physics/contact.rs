@@ -1,6 +1,7 @@
 //! Contact laws as small pure functions (normal response, dashpot, shear history, Coulomb limit) and their
-//! composition `contact_force`, shared by sphere–sphere and sphere–wall contacts. GPU twin: `shaders/shared/contact.wgsl`
-//! (to come with the GPU engine).
+//! composition `contact_force`, shared by sphere–sphere and sphere–wall contacts. GPU twin:
+//! `shaders/shared/contact.wgsl` (the same functions; this copy takes a few shortcuts exact to rounding, each said
+//! where it is taken).
 use super::material::{ContactModel, PairLaw};
 use crate::Vec3;
 
