@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The GPU benchmark on a lent device machine, in one call (see README, "Benchmarks"): run by the `device` tool from
+# The GPU benchmark on a lent device machine, in one call (the README, on `bench`): run by the `device` tool from
 # the repository root with `.device` and `.gl` carried (scripts/prepare_device.sh makes them); writes its JSON
 # and log to $OUT (at most 9 minutes). DEVICE_BENCH_SIZES and DEVICE_BENCH_LARGE override the sphere counts (a
 # quick check on a software adapter: DEVICE_BENCH_SIZES=1e3 DEVICE_BENCH_LARGE=2e3).
