@@ -8,32 +8,13 @@ use common::{Kind, engine};
 use std::io::Write;
 use wgdem::Vec3;
 
-/// The 12 triangles of the box [0, a]^3, two per face, each face's diagonal a seam.
+/// The 12 triangles of the box [0, a]^3, two per face, each face's diagonal a seam (`physics::mesh::cube`).
 fn box_triangles(a: f64) -> Vec<[Vec3; 3]> {
-    let v = |k: usize| {
-        Vec3::new(
-            (k & 1) as f64 * a,
-            ((k >> 1) & 1) as f64 * a,
-            ((k >> 2) & 1) as f64 * a,
-        )
-    };
-    [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ]
-    .iter()
-    .map(|t| t.map(v))
-    .collect()
+    let (corners, triangles) = wgdem::physics::mesh::cube(a);
+    triangles
+        .iter()
+        .map(|t| t.map(|k| corners[k as usize]))
+        .collect()
 }
 
 fn write_ascii(path: &std::path::Path, tris: &[[Vec3; 3]]) {

@@ -221,12 +221,12 @@ fn v3(x: f64, y: f64, z: f64) -> Vec3 {
     Vec3::new(x, y, z)
 }
 
-/// The 8 corners and 12 triangles (outward-facing) of the cube [0, a]^3, for tests.
-#[cfg(test)]
+/// The 8 corners and 12 triangles (outward-facing, each face's diagonal a seam) of the cube [0, a]^3: the
+/// tests' mesh box.
 pub fn cube(a: f64) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let v = (0..8)
         .map(|k| {
-            v3(
+            Vec3::new(
                 (k & 1) as f64 * a,
                 ((k >> 1) & 1) as f64 * a,
                 ((k >> 2) & 1) as f64 * a,
