@@ -200,8 +200,8 @@ material = "m"
     assert_eq!(scene::load(&p).unwrap_err().field(), "simulation.dt");
 }
 
-/// The same scene gives a bitwise-identical final state on 1 and 2 threads, and with the Verlet skin or with
-/// the neighbour list rebuilt every step.
+/// The same scene gives a bitwise-identical final state on 1, 2 and 3 threads (the forces are summed in as
+/// many parts), and with the Verlet skin or with the neighbour list rebuilt every step.
 #[test]
 fn results_do_not_depend_on_threads_or_skin() {
     let tmp = tempfile::tempdir().unwrap();
@@ -231,6 +231,7 @@ fn results_do_not_depend_on_threads_or_skin() {
     };
     let one = run_on(1, None);
     let two = run_on(2, None);
+    let three = run_on(3, None);
     let every = run_on(2, Some(0.0));
     assert!(
         one.3 < s.steps / 5,
@@ -239,7 +240,7 @@ fn results_do_not_depend_on_threads_or_skin() {
         s.steps
     );
     assert_eq!(every.3, s.steps + 1);
-    for (a, b) in [(&one, &two), (&one, &every)] {
+    for (a, b) in [(&one, &two), (&one, &three), (&one, &every)] {
         assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "states differ");
     }
 }

@@ -2,8 +2,9 @@
 //! sphere–wall) of the reference engine. GPU twin: `shaders/contacts.wgsl`.
 //!
 //! Contacts are found and their forces computed in fixed chunks in parallel (each contact owns its history; a
-//! sphere pair's force comes with its detection) and then summed per sphere in contact order on one thread, so
-//! results do not depend on the number of threads.
+//! sphere pair's force comes with its detection) and then summed per sphere in contact order, in parallel by
+//! ranges of spheres (each sphere's additions in the same order whatever the ranges), so results do not depend
+//! on the number of threads.
 use super::{CHUNK, ContactStats, CpuEngine, Spheres};
 use crate::Vec3;
 use crate::physics::PairLaw;
@@ -127,13 +128,16 @@ impl ContactRecord {
     }
 }
 
-/// A sphere–sphere contact (i < j) with its history.
+/// A sphere–sphere contact (i < j) with its history: what carries over to the next step (and into checkpoints).
+/// What it did this step is beside it, in `CpuEngine::contact_records` (the same order): the next step's merge
+/// reads only these 40 bytes of each previous contact.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Contact {
     pub i: u32,
     pub j: u32,
     pub state: ContactState,
-    pub record: ContactRecord,
+    /// The shear spring's energy (`ContactRecord::shear_strain_energy`): released if the contact breaks.
+    pub shear_strain_energy: f64,
 }
 
 /// `WallContact::mesh` of a plane wall's contact.
@@ -168,7 +172,7 @@ impl Keyed for Contact {
         self.state
     }
     fn shear_strain_energy(&self) -> f64 {
-        self.record.shear_strain_energy
+        self.shear_strain_energy
     }
 }
 
@@ -371,13 +375,20 @@ impl CpuEngine {
             .collect();
         let total: usize = counts.iter().sum();
         let mut contacts = std::mem::take(&mut self.contacts);
+        let mut records = std::mem::take(&mut self.contact_records);
         let mut moments = std::mem::take(&mut self.rolling_moments);
         contacts.clear();
         contacts.reserve(total);
+        records.clear();
+        records.reserve(total);
         moments.clear();
         moments.resize(if rolling { total } else { 0 }, Vec3::zeros());
         let slots = split_by(
             &mut contacts.spare_capacity_mut()[..total],
+            counts.iter().copied(),
+        );
+        let record_slots = split_by(
+            &mut records.spare_capacity_mut()[..total],
             counts.iter().copied(),
         );
         let moment_slots = split_by(
@@ -385,13 +396,17 @@ impl CpuEngine {
             counts.iter().map(|&n| if rolling { n } else { 0 }),
         );
         let mut pair_totals = ForceTotals::default();
+        let mut pair_chunks = std::mem::take(&mut self.pair_chunks);
+        pair_chunks.clear();
+        let mut start = 0;
         let released: f64 = neighbours
             .par_chunks(CHUNK)
             .zip(marks.par_chunks(CHUNK))
             .zip(slots.into_par_iter())
+            .zip(record_slots.into_par_iter())
             .zip(moment_slots.into_par_iter())
             .enumerate()
-            .map(|(c, (((pairs, marks), out), out_moments))| {
+            .map(|(c, ((((pairs, marks), out), out_records), out_moments))| {
                 // The previous contacts whose keys fall in this chunk's range (the first chunk's starts at the
                 // beginning, the last one's runs to the end).
                 let lo = if c == 0 { 0 } else { first_old(pairs[0]) };
@@ -399,7 +414,7 @@ impl CpuEngine {
                     .get((c + 1) * CHUNK)
                     .map_or(old.len(), |&k| first_old(k));
                 let mut carry = Carry::new(&old[lo..hi]);
-                let (mut released, mut totals) = (0.0, ForceTotals::default());
+                let (mut released, mut totals, mut max_j) = (0.0, ForceTotals::default(), 0);
                 let mut k = 0;
                 let marked = pairs.iter().zip(marks).filter(|(_, m)| **m);
                 for (&(i, j), _) in marked {
@@ -435,8 +450,10 @@ impl CpuEngine {
                         i,
                         j,
                         state,
-                        record,
+                        shear_strain_energy: record.shear_strain_energy,
                     });
+                    out_records[k].write(record);
+                    max_j = max_j.max(j);
                     if rolling {
                         out_moments[k] = moment;
                     }
@@ -449,18 +466,28 @@ impl CpuEngine {
                     "pass two wrote as many contacts as pass one counted"
                 );
                 carry.finish(&mut released);
-                (released, totals)
+                (released, totals, max_j)
             })
-            .collect::<Vec<(f64, ForceTotals)>>()
+            .collect::<Vec<(f64, ForceTotals, u32)>>()
             .iter()
-            .fold(0.0, |sum, (released, totals)| {
+            .zip(&counts)
+            .fold(0.0, |sum, ((released, totals, max_j), count)| {
                 pair_totals.add(totals);
+                // Where the chunk's contacts start, and their largest body j (`SphereSums::add_contacts`).
+                pair_chunks.push((start, *max_j));
+                start += count;
                 sum + released
             });
-        // SAFETY: pass two wrote every one of the `total` slots: each chunk as many as pass one counted in it.
-        unsafe { contacts.set_len(total) };
+        // SAFETY: pass two wrote every one of the `total` slots of both: each chunk as many as pass one counted in
+        // it.
+        unsafe {
+            contacts.set_len(total);
+            records.set_len(total);
+        }
         self.pair_totals = pair_totals;
         self.contacts = contacts;
+        self.contact_records = records;
+        self.pair_chunks = pair_chunks;
         self.rolling_moments = moments;
         self.touching = marks;
         // No neighbours: every previous contact broke.
@@ -504,9 +531,9 @@ impl CpuEngine {
     }
 
     /// Contact forces and torques at x(t) with velocities at t - dt/2: each wall contact in parallel (the sphere
-    /// pairs' came with their detection) while, beside them, the sphere pairs' forces are summed per sphere in
-    /// contact order on one thread; then the wall contacts' are added likewise. The totals (energies, statistics)
-    /// by fixed chunks in parallel, added in chunk order.
+    /// pairs' came with their detection), then the sphere pairs' forces and the wall contacts' summed per sphere
+    /// in contact order, a range of spheres per thread (`SphereSums::add_contacts`). The totals (energies,
+    /// statistics) by fixed chunks in parallel, added in chunk order.
     pub(crate) fn compute_forces(&mut self) -> ForceTotals {
         let dt = self.dt;
         // Only where a law has a dashpot: the viscous forces and moments on each sphere (`viscous_dissipation`).
@@ -521,7 +548,8 @@ impl CpuEngine {
         let (s, walls, wall_laws) = (&self.spheres, &self.walls, &self.wall_laws);
         let (nw, mesh_laws, n_meshes) = (self.n_walls, &self.mesh_laws, self.meshes.len());
         let (rolling, friction) = (self.rolling, self.friction);
-        let (contacts, moments) = (&self.contacts, &self.rolling_moments);
+        let (contacts, records, moments) =
+            (&self.contacts, &self.contact_records, &self.rolling_moments);
         let (wall_contacts, wall_rolling) = (&mut self.wall_contacts, &mut self.wall_rolling);
         let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
             let i = c.sphere as usize;
@@ -558,38 +586,33 @@ impl CpuEngine {
         };
         // The rolling moments (only with rolling resistance) sit beside the contacts, in the same order. Fixed
         // chunks of wall contacts, their totals in chunk order.
-        let wall_forces = || -> Vec<ForceTotals> {
-            if rolling {
-                wall_contacts
-                    .par_chunks_mut(CHUNK)
-                    .zip(wall_rolling.par_chunks_mut(CHUNK))
-                    .map(|(cs, ms)| {
-                        for (c, m) in cs.iter_mut().zip(ms) {
-                            wall(c, Some(m));
-                        }
-                        totals_of(cs)
-                    })
-                    .collect()
-            } else {
-                wall_contacts
-                    .par_chunks_mut(CHUNK)
-                    .map(|cs| {
-                        cs.iter_mut().for_each(|c| wall(c, None));
-                        totals_of(cs)
-                    })
-                    .collect()
-            }
+        let parts: Vec<ForceTotals> = if rolling {
+            wall_contacts
+                .par_chunks_mut(CHUNK)
+                .zip(wall_rolling.par_chunks_mut(CHUNK))
+                .map(|(cs, ms)| {
+                    for (c, m) in cs.iter_mut().zip(ms) {
+                        wall(c, Some(m));
+                    }
+                    totals_of(cs)
+                })
+                .collect()
+        } else {
+            wall_contacts
+                .par_chunks_mut(CHUNK)
+                .map(|cs| {
+                    cs.iter_mut().for_each(|c| wall(c, None));
+                    totals_of(cs)
+                })
+                .collect()
         };
-        let (parts, ()) = rayon::join(wall_forces, || {
-            for (k, c) in contacts.iter().enumerate() {
-                let m = moments.get(k).copied().unwrap_or_default();
-                sums.add_pair(c, m, friction);
-            }
-        });
-        for (k, c) in self.wall_contacts.iter().enumerate() {
-            let m = self.wall_rolling.get(k).copied().unwrap_or_default();
-            sums.add_wall(c, m, friction);
-        }
+        sums.add_contacts(
+            (contacts, records, moments),
+            &self.pair_chunks,
+            (&self.wall_contacts, &self.wall_rolling),
+            friction,
+            rayon::current_num_threads(),
+        );
         sums.put_back(&mut self.spheres);
         let mut totals = self.pair_totals;
         parts.iter().for_each(|p| totals.add(p));
@@ -737,30 +760,191 @@ impl SphereSums {
         );
     }
 
-    /// A sphere pair's force on j (i gets the opposite), its moments (with the rolling moment `m` on j; none
-    /// without friction, where every force is along its normal) and its dashpot's.
-    fn add_pair(&mut self, c: &Contact, m: Vec3, friction: bool) {
-        let (i, j, r) = (c.i as usize, c.j as usize, &c.record);
-        self.force[j] += r.force;
-        self.force[i] -= r.force;
-        let (arm_i, arm_j) = (r.normal * r.arm_i, -r.normal * r.arm_j);
-        if friction {
-            self.torque[i] += arm_i.cross(&(-r.force)) - m;
-            self.torque[j] += arm_j.cross(&r.force) + m;
+    /// Each sphere's sums from the sphere pairs' contacts and then the wall contacts, in contact order, in
+    /// `parts` parts at once: each part owns a range of spheres (cut where the contacts are about equal in
+    /// number) and reads the contacts that can touch them (`pair_chunks`: where each chunk of pass two's
+    /// contacts starts and its largest body j). Every sphere gets the same additions in the same order as from
+    /// one part, so the sums do not depend on the number of parts.
+    #[allow(clippy::too_many_arguments)]
+    fn add_contacts(
+        &mut self,
+        (contacts, records, moments): (&[Contact], &[ContactRecord], &[Vec3]),
+        pair_chunks: &[(usize, u32)],
+        (walls, wall_moments): (&[WallContact], &[Vec3]),
+        friction: bool,
+        parts: usize,
+    ) {
+        let n = self.force.len();
+        let viscous = !self.viscous_force.is_empty();
+        // Part p owns spheres bounds[p]..bounds[p + 1].
+        let mut bounds = vec![0];
+        for p in 1..parts {
+            let cut = contacts
+                .get(p * contacts.len() / parts)
+                .map_or(n, |c| c.i as usize);
+            bounds.push(cut.max(bounds[p - 1]));
         }
-        if !self.viscous_force.is_empty() {
-            self.viscous_force[j] += r.viscous_force;
-            self.viscous_force[i] -= r.viscous_force;
-            if friction {
-                self.viscous_torque[i] += arm_i.cross(&(-r.viscous_force));
-                self.viscous_torque[j] += arm_j.cross(&r.viscous_force);
+        bounds.push(n);
+        let lengths = bounds.windows(2).map(|b| b[1] - b[0]);
+        let lengths_v = lengths.clone().map(|l| if viscous { l } else { 0 });
+        let pieces = split_by(&mut self.force, lengths.clone())
+            .into_iter()
+            .zip(split_by(&mut self.torque, lengths))
+            .zip(split_by(&mut self.viscous_force, lengths_v.clone()))
+            .zip(split_by(&mut self.viscous_torque, lengths_v))
+            .zip(bounds.windows(2));
+        let planes = walls.partition_point(|c| c.mesh == NO_MESH);
+        let part = |((((force, torque), viscous_force), viscous_torque), b): PartSlices| {
+            let (first, last) = (b[0], b[1]);
+            let mut part = SumsPart {
+                first,
+                force,
+                torque,
+                viscous_force,
+                viscous_torque,
+            };
+            // The contacts that can touch the part: from the first chunk reaching body j = first (before it,
+            // i < j < first), to the last one with body i < last.
+            let lo = if first == 0 {
+                0
+            } else {
+                pair_chunks
+                    .iter()
+                    .find(|c| c.1 as usize >= first)
+                    .map_or(contacts.len(), |c| c.0)
+            };
+            let hi = contacts.partition_point(|c| (c.i as usize) < last);
+            part.add_pairs(lo.min(hi)..hi, (contacts, records, moments), friction);
+            // The plane walls' contacts are sorted by sphere, the meshes' after them are read whole.
+            let a = walls[..planes].partition_point(|c| (c.sphere as usize) < first);
+            let z = walls[..planes].partition_point(|c| (c.sphere as usize) < last);
+            for k in (a..z).chain(planes..walls.len()) {
+                let c = &walls[k];
+                if part.owns(c.sphere as usize) {
+                    part.add_wall(c, wall_moments.get(k).copied().unwrap_or_default(), friction);
+                }
             }
+        };
+        if parts == 1 {
+            pieces.for_each(part);
+        } else {
+            pieces.collect::<Vec<_>>().into_par_iter().for_each(part);
+        }
+    }
+}
+
+/// One part's slices of the sums, and its range of spheres (`SphereSums::add_contacts`).
+type PartSlices<'a> = (
+    (
+        ((&'a mut [Vec3], &'a mut [Vec3]), &'a mut [Vec3]),
+        &'a mut [Vec3],
+    ),
+    &'a [usize],
+);
+
+/// The sums of the spheres from `first` on (`force.len()` of them; the viscous ones empty without dashpots).
+struct SumsPart<'a> {
+    first: usize,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    viscous_force: &'a mut [Vec3],
+    viscous_torque: &'a mut [Vec3],
+}
+
+impl SumsPart<'_> {
+    /// Whether sphere k is one of this part's.
+    #[inline(always)]
+    fn owns(&self, k: usize) -> bool {
+        k.wrapping_sub(self.first) < self.force.len()
+    }
+
+    /// The sphere pairs' forces on j (i gets the opposite), their moments (with the rolling moments `moments`
+    /// on j, in contact order; none without friction, where every force is along its normal) and their
+    /// dashpots', for the contacts `range`, on the part's spheres. The contacts are sorted by body i, so body
+    /// i's sums are carried in registers over its run of contacts, loaded once at its first: every contact
+    /// where it is body j comes before (its partner, body i there, is smaller). The same additions in the same
+    /// order as one contact at a time.
+    fn add_pairs(
+        &mut self,
+        range: std::ops::Range<usize>,
+        (contacts, records, moments): (&[Contact], &[ContactRecord], &[Vec3]),
+        friction: bool,
+    ) {
+        let viscous = !self.viscous_force.is_empty();
+        // Body i of the run (the part's index), and its force, moment, viscous force and viscous moment so far.
+        let mut run = None;
+        let mut sum = [Vec3::zeros(); 4];
+        for k in range {
+            let (c, r) = (&contacts[k], &records[k]);
+            let (i, j) = (c.i as usize, c.j as usize);
+            let (arm_i, arm_j) = (r.normal * r.arm_i, -r.normal * r.arm_j);
+            let m = moments.get(k).copied().unwrap_or_default();
+            if self.owns(i) {
+                let i = i - self.first;
+                if run != Some(i) {
+                    if let Some(last) = run {
+                        self.put(last, &sum, viscous);
+                    }
+                    run = Some(i);
+                    sum = self.get(i, viscous);
+                }
+                sum[0] -= r.force;
+                if friction {
+                    sum[1] += arm_i.cross(&(-r.force)) - m;
+                }
+                if viscous {
+                    sum[2] -= r.viscous_force;
+                    if friction {
+                        sum[3] += arm_i.cross(&(-r.viscous_force));
+                    }
+                }
+            }
+            if self.owns(j) {
+                let j = j - self.first;
+                self.force[j] += r.force;
+                if friction {
+                    self.torque[j] += arm_j.cross(&r.force) + m;
+                }
+                if viscous {
+                    self.viscous_force[j] += r.viscous_force;
+                    if friction {
+                        self.viscous_torque[j] += arm_j.cross(&r.viscous_force);
+                    }
+                }
+            }
+        }
+        if let Some(last) = run {
+            self.put(last, &sum, viscous);
         }
     }
 
-    /// A wall contact's force on its sphere, likewise.
+    /// The part's sphere i's force, moment, viscous force and viscous moment (the last two zero without
+    /// dashpots).
+    #[inline(always)]
+    fn get(&self, i: usize, viscous: bool) -> [Vec3; 4] {
+        if viscous {
+            [
+                self.force[i],
+                self.torque[i],
+                self.viscous_force[i],
+                self.viscous_torque[i],
+            ]
+        } else {
+            [self.force[i], self.torque[i], Vec3::zeros(), Vec3::zeros()]
+        }
+    }
+
+    #[inline(always)]
+    fn put(&mut self, i: usize, sum: &[Vec3; 4], viscous: bool) {
+        (self.force[i], self.torque[i]) = (sum[0], sum[1]);
+        if viscous {
+            (self.viscous_force[i], self.viscous_torque[i]) = (sum[2], sum[3]);
+        }
+    }
+
+    /// A wall contact's force on its sphere (one of the part's), its moments and its dashpot's, likewise.
     fn add_wall(&mut self, c: &WallContact, m: Vec3, friction: bool) {
-        let (i, r) = (c.sphere as usize, &c.record);
+        let (i, r) = (c.sphere as usize - self.first, &c.record);
         self.force[i] += r.force;
         let arm = -r.normal * r.arm_j;
         if friction {

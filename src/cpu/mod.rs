@@ -101,8 +101,9 @@ pub const BYTES_PER_SPHERE: usize = 7 * std::mem::size_of::<Vec3>()
     + 2 * std::mem::size_of::<u32>();
 /// Bytes more per sphere where a law has a dashpot (`Spheres::viscous_force`, `viscous_torque`).
 pub const BYTES_PER_DAMPED_SPHERE: usize = 2 * std::mem::size_of::<Vec3>();
-/// Bytes per sphere–sphere contact (history plus bookkeeping).
-pub const BYTES_PER_CONTACT: usize = std::mem::size_of::<Contact>();
+/// Bytes per sphere–sphere contact: its history this step and the last, and what it did this step.
+pub const BYTES_PER_CONTACT: usize =
+    2 * std::mem::size_of::<Contact>() + std::mem::size_of::<contacts::ContactRecord>();
 
 /// The reference engine.
 pub struct CpuEngine {
@@ -119,6 +120,10 @@ pub struct CpuEngine {
     wall_laws: Vec<PairLaw>,
     walls: Vec<contacts::WallState>,
     pub(crate) contacts: Vec<Contact>,
+    /// What each of `contacts` did this step, in the same order.
+    pub(crate) contact_records: Vec<contacts::ContactRecord>,
+    /// Where each chunk of `pair_contacts`' contacts starts and its largest body j (for summing in parts).
+    pair_chunks: Vec<(usize, u32)>,
     /// The previous step's contacts (their history is carried over), kept to reuse the allocation.
     previous_contacts: Vec<Contact>,
     /// Which neighbour pairs touch this step (scratch of `pair_contacts`, kept to reuse the allocation).
@@ -242,6 +247,8 @@ impl CpuEngine {
             wall_laws,
             walls,
             contacts: Vec::new(),
+            contact_records: Vec::new(),
+            pair_chunks: Vec::new(),
             previous_contacts: Vec::new(),
             touching: Vec::new(),
             pair_totals: Default::default(),
@@ -465,15 +472,10 @@ impl CpuEngine {
 
     /// Sphere–sphere contacts as (i, j, overlap, normal force, sliding) at the current step.
     pub fn contact_pairs(&self) -> impl Iterator<Item = (u32, u32, f64, f64, bool)> + '_ {
-        self.contacts.iter().map(|c| {
-            (
-                c.i,
-                c.j,
-                c.record.overlap,
-                c.record.normal_force,
-                c.record.sliding,
-            )
-        })
+        self.contacts
+            .iter()
+            .zip(&self.contact_records)
+            .map(|(c, r)| (c.i, c.j, r.overlap, r.normal_force, r.sliding))
     }
 
     /// Number of contacts (sphere–sphere and sphere–wall) of each sphere at the current step.
@@ -538,7 +540,7 @@ impl CpuEngine {
             contacts: self
                 .contacts
                 .iter()
-                .map(|c| (c.i, c.j, v3(&c.state.shear), c.record.shear_strain_energy))
+                .map(|c| (c.i, c.j, v3(&c.state.shear), c.shear_strain_energy))
                 .collect(),
             image: s.image.clone(),
             clumps: self
@@ -690,17 +692,14 @@ impl CpuEngine {
         self.contacts = st
             .contacts
             .iter()
-            .map(|c| {
-                let mut k = Contact {
-                    i: c.0,
-                    j: c.1,
-                    state: state(c.2),
-                    ..Contact::default()
-                };
-                k.record.shear_strain_energy = c.3;
-                k
+            .map(|c| Contact {
+                i: c.0,
+                j: c.1,
+                state: state(c.2),
+                shear_strain_energy: c.3,
             })
             .collect();
+        self.contact_records = vec![Default::default(); self.contacts.len()];
         self.wall_contacts = st
             .wall_contacts
             .iter()
@@ -842,10 +841,10 @@ impl Engine for CpuEngine {
         crate::engine::check_domain(&self.domain, clock, self.spheres.position.iter().copied())?;
         let s = &self.spheres;
         let mut deepest = vec![0.0f64; s.len()];
-        for c in &self.contacts {
+        for (c, r) in self.contacts.iter().zip(&self.contact_records) {
             let (i, j) = (c.i as usize, c.j as usize);
-            deepest[i] = deepest[i].max(c.record.overlap / s.radius[i]);
-            deepest[j] = deepest[j].max(c.record.overlap / s.radius[j]);
+            deepest[i] = deepest[i].max(r.overlap / s.radius[i]);
+            deepest[j] = deepest[j].max(r.overlap / s.radius[j]);
         }
         for c in &self.wall_contacts {
             let i = c.sphere as usize;
@@ -904,15 +903,19 @@ impl Engine for CpuEngine {
 
     fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError> {
         let s = &self.spheres;
-        let pairs = self.contacts.iter().map(|c| ContactRow {
-            i: c.i,
-            partner: Partner::Sphere(c.j),
-            point: s.position[c.i as usize] + c.record.normal * c.record.arm_i,
-            normal: c.record.normal,
-            overlap: c.record.overlap,
-            force: c.record.force,
-            sliding: c.record.sliding,
-        });
+        let pairs = self
+            .contacts
+            .iter()
+            .zip(&self.contact_records)
+            .map(|(c, r)| ContactRow {
+                i: c.i,
+                partner: Partner::Sphere(c.j),
+                point: s.position[c.i as usize] + r.normal * r.arm_i,
+                normal: r.normal,
+                overlap: r.overlap,
+                force: r.force,
+                sliding: r.sliding,
+            });
         let walls = self.wall_contacts.iter().map(|c| ContactRow {
             i: c.sphere,
             partner: if c.mesh == contacts::NO_MESH {
@@ -955,6 +958,7 @@ impl Engine for CpuEngine {
     fn memory_bytes(&self) -> u64 {
         let contacts = (self.contacts.capacity() + self.previous_contacts.capacity())
             * std::mem::size_of::<Contact>()
+            + self.contact_records.capacity() * std::mem::size_of::<contacts::ContactRecord>()
             + self.wall_contacts.capacity() * std::mem::size_of::<WallContact>()
             + (self.rolling_moments.capacity()
                 + self.previous_rolling.capacity()
