@@ -55,47 +55,55 @@ impl WallState {
     }
 }
 
-/// What one contact did this step, kept for the bookkeeping after integration.
+/// What one contact did this step, kept for the sums and the bookkeeping after integration (its energies go
+/// straight into the totals: `ContactEnergy`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ContactRecord {
     /// Unit normal from body i to body j.
     pub normal: Vec3,
-    /// Distances from the centres of i and j to the contact point.
-    pub arm_i: f64,
-    pub arm_j: f64,
     pub overlap: f64,
     /// Force on j (i gets the opposite).
     pub force: Vec3,
     pub normal_force: f64,
     pub viscous_force: Vec3,
-    pub strain_energy: f64,
     pub shear_strain_energy: f64,
-    pub slip_energy: f64,
     pub sliding: bool,
 }
 
+/// The energies of one contact this step: stored in its springs after the step, and lost by sliding in it.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactEnergy {
+    pub strain: f64,
+    pub slip: f64,
+}
+
 impl ContactRecord {
-    fn new(normal: Vec3, arm_i: f64, arm_j: f64, overlap: f64, out: &ContactOutcome) -> Self {
+    fn new(normal: Vec3, overlap: f64, out: &ContactOutcome) -> Self {
         ContactRecord {
             normal,
-            arm_i,
-            arm_j,
             overlap,
             force: out.force_on_j,
             normal_force: out.normal_force,
             viscous_force: out.viscous_force,
-            strain_energy: out.strain_energy,
             shear_strain_energy: out.shear_strain_energy,
-            slip_energy: out.slip_energy,
             sliding: out.sliding,
         }
     }
 
+    /// The distance from the centre of a sphere of this radius to the contact point, midway through the overlap
+    /// (for a wall contact, its sphere's).
+    #[inline(always)]
+    pub fn arm(&self, radius: f64) -> f64 {
+        radius - 0.5 * self.overlap
+    }
+
     /// Add the rolling-resistance spring of the contact (body j's spin `wj` relative to body i's `wi`), whose
-    /// moment on j (`rolling`, the history) is updated in place; `None`: the scene has none.
+    /// moment on j (`rolling`, the history) is updated in place, and its energies to `energy`; `None`: the scene
+    /// has none.
     #[allow(clippy::too_many_arguments)]
     fn roll(
         &mut self,
+        energy: &mut ContactEnergy,
         law: &PairLaw,
         out: &ContactOutcome,
         rolling: Option<&mut Vec3>,
@@ -122,9 +130,9 @@ impl ContactRecord {
             out.elastic_force,
         );
         *moment = r.moment;
-        self.strain_energy += r.strain_energy;
+        energy.strain += r.strain_energy;
         self.shear_strain_energy += r.strain_energy;
-        self.slip_energy += r.slip_energy;
+        energy.slip += r.slip_energy;
     }
 }
 
@@ -430,7 +438,7 @@ impl CpuEngine {
                         _ => Vec3::zeros(),
                     };
                     let law = &laws[s.material[a] as usize * nm + s.material[b] as usize];
-                    let record = sphere_contact(
+                    let (record, energy) = sphere_contact(
                         s,
                         law,
                         (a, b),
@@ -441,11 +449,12 @@ impl CpuEngine {
                     // A deforming cell's work on the pair: its flow moves j against the contact force (and its
                     // dashpot).
                     if let Some(c) = cell.filter(|c| c.deforms()) {
-                        let flow = c.flow(record.normal * (record.arm_i + record.arm_j));
+                        let arms = record.arm(s.radius[a]) + record.arm(s.radius[b]);
+                        let flow = c.flow(record.normal * arms);
                         totals.boundary_work -= record.force.dot(&flow) * dt;
                         totals.viscous_moving -= record.viscous_force.dot(&flow) * dt;
                     }
-                    accumulate(&mut totals, &record);
+                    accumulate(&mut totals, &record, energy);
                     out[k].write(Contact {
                         i,
                         j,
@@ -551,7 +560,7 @@ impl CpuEngine {
         let (contacts, records, moments) =
             (&self.contacts, &self.contact_records, &self.rolling_moments);
         let (wall_contacts, wall_rolling) = (&mut self.wall_contacts, &mut self.wall_rolling);
-        let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| {
+        let wall = |c: &mut WallContact, rolling: Option<&mut Vec3>| -> ContactEnergy {
             let i = c.sphere as usize;
             let m = s.material[i] as usize;
             let law = if c.mesh == NO_MESH {
@@ -566,23 +575,19 @@ impl CpuEngine {
                 i,
                 (&mut c.state, rolling, &mut c.record),
                 dt,
-            );
+            )
         };
-        // What a chunk of wall contacts adds to the totals.
-        let totals_of = |chunk: &[WallContact]| {
-            let mut t = ForceTotals::default();
-            for c in chunk {
-                let (i, r) = (c.sphere as usize, &c.record);
-                // The wall's work on the sphere: the force times the wall's velocity at the contact point.
-                let x = s.position[i] - r.normal * r.arm_j;
-                let wall_velocity = walls[c.wall as usize].pose.velocity_at(x);
-                t.boundary_work += r.force.dot(&wall_velocity) * dt;
-                if viscous {
-                    t.viscous_moving += r.viscous_force.dot(&wall_velocity) * dt;
-                }
-                accumulate(&mut t, r);
+        // What a wall contact adds to its chunk's totals.
+        let add_to = |t: &mut ForceTotals, c: &WallContact, energy: ContactEnergy| {
+            let (i, r) = (c.sphere as usize, &c.record);
+            // The wall's work on the sphere: the force times the wall's velocity at the contact point.
+            let x = s.position[i] - r.normal * r.arm(s.radius[i]);
+            let wall_velocity = walls[c.wall as usize].pose.velocity_at(x);
+            t.boundary_work += r.force.dot(&wall_velocity) * dt;
+            if viscous {
+                t.viscous_moving += r.viscous_force.dot(&wall_velocity) * dt;
             }
-            t
+            accumulate(t, r, energy);
         };
         // The rolling moments (only with rolling resistance) sit beside the contacts, in the same order. Fixed
         // chunks of wall contacts, their totals in chunk order.
@@ -591,18 +596,24 @@ impl CpuEngine {
                 .par_chunks_mut(CHUNK)
                 .zip(wall_rolling.par_chunks_mut(CHUNK))
                 .map(|(cs, ms)| {
+                    let mut t = ForceTotals::default();
                     for (c, m) in cs.iter_mut().zip(ms) {
-                        wall(c, Some(m));
+                        let energy = wall(c, Some(m));
+                        add_to(&mut t, c, energy);
                     }
-                    totals_of(cs)
+                    t
                 })
                 .collect()
         } else {
             wall_contacts
                 .par_chunks_mut(CHUNK)
                 .map(|cs| {
-                    cs.iter_mut().for_each(|c| wall(c, None));
-                    totals_of(cs)
+                    let mut t = ForceTotals::default();
+                    for c in cs.iter_mut() {
+                        let energy = wall(c, None);
+                        add_to(&mut t, c, energy);
+                    }
+                    t
                 })
                 .collect()
         };
@@ -610,6 +621,7 @@ impl CpuEngine {
             (contacts, records, moments),
             &self.pair_chunks,
             (&self.wall_contacts, &self.wall_rolling),
+            &self.spheres.radius,
             friction,
             rayon::current_num_threads(),
         );
@@ -771,6 +783,7 @@ impl SphereSums {
         (contacts, records, moments): (&[Contact], &[ContactRecord], &[Vec3]),
         pair_chunks: &[(usize, u32)],
         (walls, wall_moments): (&[WallContact], &[Vec3]),
+        radius: &[f64],
         friction: bool,
         parts: usize,
     ) {
@@ -814,14 +827,21 @@ impl SphereSums {
                     .map_or(contacts.len(), |c| c.0)
             };
             let hi = contacts.partition_point(|c| (c.i as usize) < last);
-            part.add_pairs(lo.min(hi)..hi, (contacts, records, moments), friction);
+            part.add_pairs(
+                lo.min(hi)..hi,
+                (contacts, records, moments),
+                radius,
+                friction,
+            );
             // The plane walls' contacts are sorted by sphere, the meshes' after them are read whole.
             let a = walls[..planes].partition_point(|c| (c.sphere as usize) < first);
             let z = walls[..planes].partition_point(|c| (c.sphere as usize) < last);
             for k in (a..z).chain(planes..walls.len()) {
                 let c = &walls[k];
-                if part.owns(c.sphere as usize) {
-                    part.add_wall(c, wall_moments.get(k).copied().unwrap_or_default(), friction);
+                let i = c.sphere as usize;
+                if part.owns(i) {
+                    let m = wall_moments.get(k).copied().unwrap_or_default();
+                    part.add_wall(c, m, radius[i], friction);
                 }
             }
         };
@@ -868,6 +888,7 @@ impl SumsPart<'_> {
         &mut self,
         range: std::ops::Range<usize>,
         (contacts, records, moments): (&[Contact], &[ContactRecord], &[Vec3]),
+        radius: &[f64],
         friction: bool,
     ) {
         let viscous = !self.viscous_force.is_empty();
@@ -877,7 +898,7 @@ impl SumsPart<'_> {
         for k in range {
             let (c, r) = (&contacts[k], &records[k]);
             let (i, j) = (c.i as usize, c.j as usize);
-            let (arm_i, arm_j) = (r.normal * r.arm_i, -r.normal * r.arm_j);
+            let (arm_i, arm_j) = (r.normal * r.arm(radius[i]), -r.normal * r.arm(radius[j]));
             let m = moments.get(k).copied().unwrap_or_default();
             if self.owns(i) {
                 let i = i - self.first;
@@ -943,10 +964,10 @@ impl SumsPart<'_> {
     }
 
     /// A wall contact's force on its sphere (one of the part's), its moments and its dashpot's, likewise.
-    fn add_wall(&mut self, c: &WallContact, m: Vec3, friction: bool) {
+    fn add_wall(&mut self, c: &WallContact, m: Vec3, radius: f64, friction: bool) {
         let (i, r) = (c.sphere as usize - self.first, &c.record);
         self.force[i] += r.force;
-        let arm = -r.normal * r.arm_j;
+        let arm = -r.normal * r.arm(radius);
         if friction {
             self.torque[i] += arm.cross(&r.force) + m;
         }
@@ -970,7 +991,7 @@ fn split_by<T>(mut items: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec
     pieces
 }
 
-/// One sphere–sphere contact at this step.
+/// One sphere–sphere contact at this step, and its energies.
 fn sphere_contact(
     s: &Spheres,
     law: &PairLaw,
@@ -978,7 +999,7 @@ fn sphere_contact(
     cell: Option<&crate::scene::Periodic>,
     (state, rolling): (&mut ContactState, Option<&mut Vec3>),
     dt: f64,
-) -> ContactRecord {
+) -> (ContactRecord, ContactEnergy) {
     // The nearest image of j in a periodic cell.
     let d = s.position[j] - s.position[i];
     let d = cell.map_or(d, |c| c.min_image(d));
@@ -1005,8 +1026,13 @@ fn sphere_contact(
         m_star: effective_mass(s, i, j),
     };
     let out = contact_force(law, &geo, state, dt);
-    let mut record = ContactRecord::new(n, arm_i, arm_j, overlap, &out);
+    let mut record = ContactRecord::new(n, overlap, &out);
+    let mut energy = ContactEnergy {
+        strain: out.strain_energy,
+        slip: out.slip_energy,
+    };
     record.roll(
+        &mut energy,
         law,
         &out,
         rolling,
@@ -1015,10 +1041,11 @@ fn sphere_contact(
         geo.r_star,
         dt,
     );
-    record
+    (record, energy)
 }
 
-/// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin).
+/// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin); its
+/// energies.
 fn wall_contact(
     s: &Spheres,
     law: &PairLaw,
@@ -1026,7 +1053,7 @@ fn wall_contact(
     i: usize,
     (state, rolling, record): (&mut ContactState, Option<&mut Vec3>, &mut ContactRecord),
     dt: f64,
-) {
+) -> ContactEnergy {
     let n = wall.normal;
     let overlap = s.radius[i] - (s.position[i] - wall.point).dot(&n);
     let arm = s.radius[i] - 0.5 * overlap;
@@ -1048,8 +1075,13 @@ fn wall_contact(
         m_star: s.inertial_mass[i],
     };
     let out = contact_force(law, &geo, state, dt);
-    *record = ContactRecord::new(n, 0.0, arm, overlap, &out);
+    *record = ContactRecord::new(n, overlap, &out);
+    let mut energy = ContactEnergy {
+        strain: out.strain_energy,
+        slip: out.slip_energy,
+    };
     record.roll(
+        &mut energy,
         law,
         &out,
         rolling,
@@ -1058,6 +1090,7 @@ fn wall_contact(
         geo.r_star,
         dt,
     );
+    energy
 }
 
 /// Velocity of body j relative to body i at the contact point; the point lies `arm_i` along n from i's centre
@@ -1086,9 +1119,9 @@ fn effective_mass(s: &Spheres, i: usize, j: usize) -> f64 {
     }
 }
 
-fn accumulate(t: &mut ForceTotals, r: &ContactRecord) {
-    t.strain_energy += r.strain_energy;
-    t.slip_energy += r.slip_energy;
+fn accumulate(t: &mut ForceTotals, r: &ContactRecord, energy: ContactEnergy) {
+    t.strain_energy += energy.strain;
+    t.slip_energy += energy.slip;
     t.stats.contacts += 1;
     t.stats.max_overlap = t.stats.max_overlap.max(r.overlap);
     t.stats.max_normal_force = t.stats.max_normal_force.max(r.normal_force);

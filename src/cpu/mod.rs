@@ -910,7 +910,7 @@ impl Engine for CpuEngine {
             .map(|(c, r)| ContactRow {
                 i: c.i,
                 partner: Partner::Sphere(c.j),
-                point: s.position[c.i as usize] + r.normal * r.arm_i,
+                point: s.position[c.i as usize] + r.normal * r.arm(s.radius[c.i as usize]),
                 normal: r.normal,
                 overlap: r.overlap,
                 force: r.force,
@@ -923,7 +923,8 @@ impl Engine for CpuEngine {
             } else {
                 Partner::Mesh(c.mesh)
             },
-            point: s.position[c.sphere as usize] - c.record.normal * c.record.arm_j,
+            point: s.position[c.sphere as usize]
+                - c.record.normal * c.record.arm(s.radius[c.sphere as usize]),
             normal: c.record.normal,
             overlap: c.record.overlap,
             force: c.record.force,
