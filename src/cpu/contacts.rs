@@ -892,50 +892,58 @@ impl SumsPart<'_> {
         friction: bool,
     ) {
         let viscous = !self.viscous_force.is_empty();
-        // Body i of the run (the part's index), and its force, moment, viscous force and viscous moment so far.
-        let mut run = None;
+        let rolling = !moments.is_empty();
+        let (first, len, start) = (self.first, self.force.len(), range.start);
+        // Body i of the run (the part's index; usize::MAX: none yet), and its force, moment, viscous force and
+        // viscous moment so far.
+        let mut run = usize::MAX;
         let mut sum = [Vec3::zeros(); 4];
-        for k in range {
-            let (c, r) = (&contacts[k], &records[k]);
+        let pairs = contacts[range.clone()].iter().zip(&records[range]);
+        for (k, (c, r)) in pairs.enumerate() {
             let (i, j) = (c.i as usize, c.j as usize);
-            let (arm_i, arm_j) = (r.normal * r.arm(radius[i]), -r.normal * r.arm(radius[j]));
-            let m = moments.get(k).copied().unwrap_or_default();
-            if self.owns(i) {
-                let i = i - self.first;
-                if run != Some(i) {
-                    if let Some(last) = run {
-                        self.put(last, &sum, viscous);
+            let m = if rolling {
+                moments.get(start + k).copied().unwrap_or_default()
+            } else {
+                Vec3::zeros()
+            };
+            // The part's indices of i and j (past its length where not its own).
+            let (li, lj) = (i.wrapping_sub(first), j.wrapping_sub(first));
+            if li < len {
+                if li != run {
+                    if run != usize::MAX {
+                        self.put(run, &sum, viscous);
                     }
-                    run = Some(i);
-                    sum = self.get(i, viscous);
+                    run = li;
+                    sum = self.get(li, viscous);
                 }
                 sum[0] -= r.force;
                 if friction {
+                    let arm_i = r.normal * r.arm(radius[i]);
                     sum[1] += arm_i.cross(&(-r.force)) - m;
-                }
-                if viscous {
-                    sum[2] -= r.viscous_force;
-                    if friction {
+                    if viscous {
                         sum[3] += arm_i.cross(&(-r.viscous_force));
                     }
                 }
-            }
-            if self.owns(j) {
-                let j = j - self.first;
-                self.force[j] += r.force;
-                if friction {
-                    self.torque[j] += arm_j.cross(&r.force) + m;
-                }
                 if viscous {
-                    self.viscous_force[j] += r.viscous_force;
-                    if friction {
-                        self.viscous_torque[j] += arm_j.cross(&r.viscous_force);
+                    sum[2] -= r.viscous_force;
+                }
+            }
+            if lj < len {
+                self.force[lj] += r.force;
+                if viscous {
+                    self.viscous_force[lj] += r.viscous_force;
+                }
+                if friction {
+                    let arm_j = -r.normal * r.arm(radius[j]);
+                    self.torque[lj] += arm_j.cross(&r.force) + m;
+                    if viscous {
+                        self.viscous_torque[lj] += arm_j.cross(&r.viscous_force);
                     }
                 }
             }
         }
-        if let Some(last) = run {
-            self.put(last, &sum, viscous);
+        if run != usize::MAX {
+            self.put(run, &sum, viscous);
         }
     }
 
