@@ -3,6 +3,7 @@
 mod common;
 use common::rel;
 use wgdem::cpu::CpuEngine;
+use wgdem::engine::{Engine, Partner};
 use wgdem::scene::{self, Scene};
 
 fn scene_from(text: &str) -> (tempfile::TempDir, Scene) {
@@ -243,6 +244,53 @@ fn results_do_not_depend_on_threads_or_skin() {
     for (a, b) in [(&one, &two), (&one, &three), (&one, &every)] {
         assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "states differ");
     }
+}
+
+/// A block of 1,728 spheres pressed together at the start (the benchmark lattice drawn in to 0.8 of its spacing,
+/// about 0.96 d): its thousands of contacts span several of pass two's chunks, so the parts of the per-sphere sum
+/// on 3 threads skip the chunks below their ranges of spheres. The final state is the same bits on 1 and 3
+/// threads.
+#[test]
+fn the_sum_in_parts_reads_every_chunk_it_needs() {
+    let (_d, s) = scene_from(&wgdem::cli::bench::scene_text([12, 12, 12], 300));
+    let run_on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut e = CpuEngine::new(&s);
+            for p in e.spheres.position.iter_mut() {
+                *p *= 0.8;
+            }
+            e.step_one().unwrap();
+            let first = e
+                .contacts()
+                .unwrap()
+                .iter()
+                .filter(|c| matches!(c.partner, Partner::Sphere(_)))
+                .count();
+            for _ in 0..s.steps {
+                e.step_one().unwrap();
+            }
+            (
+                first,
+                e.spheres.position.clone(),
+                e.spheres.velocity.clone(),
+                e.spheres.spin.clone(),
+            )
+        })
+    };
+    let (one, three) = (run_on(1), run_on(3));
+    assert!(
+        one.0 > 2 * wgdem::cpu::CHUNK,
+        "{} contacts: fewer than three chunks' worth",
+        one.0
+    );
+    assert!(
+        one.1 == three.1 && one.2 == three.2 && one.3 == three.3,
+        "states differ"
+    );
 }
 
 /// A run that blows up (here: dt forced past the stability limit behind the validation's back) stops within a

@@ -66,7 +66,6 @@ pub struct ContactRecord {
     pub force: Vec3,
     pub normal_force: f64,
     pub viscous_force: Vec3,
-    pub shear_strain_energy: f64,
     pub sliding: bool,
 }
 
@@ -75,6 +74,8 @@ pub struct ContactRecord {
 pub struct ContactEnergy {
     pub strain: f64,
     pub slip: f64,
+    /// The part of `strain` in the springs the history keeps (shear and rolling): released if the contact breaks.
+    pub shear_strain: f64,
 }
 
 impl ContactRecord {
@@ -85,7 +86,6 @@ impl ContactRecord {
             force: out.force_on_j,
             normal_force: out.normal_force,
             viscous_force: out.viscous_force,
-            shear_strain_energy: out.shear_strain_energy,
             sliding: out.sliding,
         }
     }
@@ -102,7 +102,7 @@ impl ContactRecord {
     /// has none.
     #[allow(clippy::too_many_arguments)]
     fn roll(
-        &mut self,
+        &self,
         energy: &mut ContactEnergy,
         law: &PairLaw,
         out: &ContactOutcome,
@@ -131,7 +131,7 @@ impl ContactRecord {
         );
         *moment = r.moment;
         energy.strain += r.strain_energy;
-        self.shear_strain_energy += r.strain_energy;
+        energy.shear_strain += r.strain_energy;
         energy.slip += r.slip_energy;
     }
 }
@@ -144,7 +144,8 @@ pub struct Contact {
     pub i: u32,
     pub j: u32,
     pub state: ContactState,
-    /// The shear spring's energy (`ContactRecord::shear_strain_energy`): released if the contact breaks.
+    /// The energy of the springs in `state` and the rolling moment (`ContactEnergy::shear_strain`): released if
+    /// the contact breaks.
     pub shear_strain_energy: f64,
 }
 
@@ -162,6 +163,8 @@ pub struct WallContact {
     pub mesh: u32,
     pub triangle: u32,
     pub state: ContactState,
+    /// As `Contact::shear_strain_energy`.
+    pub shear_strain_energy: f64,
     pub record: ContactRecord,
 }
 
@@ -192,7 +195,7 @@ impl Keyed for WallContact {
         self.state
     }
     fn shear_strain_energy(&self) -> f64 {
-        self.record.shear_strain_energy
+        self.shear_strain_energy
     }
 }
 
@@ -308,6 +311,7 @@ impl CpuEngine {
                                 mesh: NO_MESH,
                                 triangle: 0,
                                 state,
+                                shear_strain_energy: 0.0,
                                 record: ContactRecord::default(),
                             });
                         }
@@ -459,7 +463,7 @@ impl CpuEngine {
                         i,
                         j,
                         state,
-                        shear_strain_energy: record.shear_strain_energy,
+                        shear_strain_energy: energy.shear_strain,
                     });
                     out_records[k].write(record);
                     max_j = max_j.max(j);
@@ -568,14 +572,16 @@ impl CpuEngine {
             } else {
                 &mesh_laws[m * n_meshes + c.mesh as usize]
             };
-            wall_contact(
+            let energy = wall_contact(
                 s,
                 law,
                 &walls[c.wall as usize],
                 i,
                 (&mut c.state, rolling, &mut c.record),
                 dt,
-            )
+            );
+            c.shear_strain_energy = energy.shear_strain;
+            energy
         };
         // What a wall contact adds to its chunk's totals.
         let add_to = |t: &mut ForceTotals, c: &WallContact, energy: ContactEnergy| {
@@ -777,7 +783,6 @@ impl SphereSums {
     /// number) and reads the contacts that can touch them (`pair_chunks`: where each chunk of pass two's
     /// contacts starts and its largest body j). Every sphere gets the same additions in the same order as from
     /// one part, so the sums do not depend on the number of parts.
-    #[allow(clippy::too_many_arguments)]
     fn add_contacts(
         &mut self,
         (contacts, records, moments): (&[Contact], &[ContactRecord], &[Vec3]),
@@ -1034,10 +1039,11 @@ fn sphere_contact(
         m_star: effective_mass(s, i, j),
     };
     let out = contact_force(law, &geo, state, dt);
-    let mut record = ContactRecord::new(n, overlap, &out);
+    let record = ContactRecord::new(n, overlap, &out);
     let mut energy = ContactEnergy {
         strain: out.strain_energy,
         slip: out.slip_energy,
+        shear_strain: out.shear_strain_energy,
     };
     record.roll(
         &mut energy,
@@ -1087,6 +1093,7 @@ fn wall_contact(
     let mut energy = ContactEnergy {
         strain: out.strain_energy,
         slip: out.slip_energy,
+        shear_strain: out.shear_strain_energy,
     };
     record.roll(
         &mut energy,

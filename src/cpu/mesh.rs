@@ -154,7 +154,7 @@ impl CpuEngine {
             }
             for (h, o) in mine.iter().enumerate() {
                 if !used[h] {
-                    released += o.record.shear_strain_energy;
+                    released += o.shear_strain_energy;
                 }
             }
             for (slot, &k) in kept.iter().enumerate() {
@@ -193,6 +193,7 @@ impl CpuEngine {
                     mesh: f.mesh,
                     triangle: f.touch.triangle,
                     state,
+                    shear_strain_energy: 0.0,
                     record: Default::default(),
                 });
                 self.walls.push(plane);

@@ -20,7 +20,7 @@ pub use energy::Energies;
 use nalgebra::UnitQuaternion;
 
 /// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count.
-pub(crate) const CHUNK: usize = 2048;
+pub const CHUNK: usize = 2048;
 
 /// Contact statistics of one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -606,7 +606,7 @@ impl CpuEngine {
                         c.mesh,
                         c.triangle,
                         v3(&c.state.shear),
-                        c.record.shear_strain_energy,
+                        c.shear_strain_energy,
                     )
                 })
                 .collect(),
@@ -614,14 +614,7 @@ impl CpuEngine {
                 .wall_contacts
                 .iter()
                 .filter(|c| c.mesh == contacts::NO_MESH)
-                .map(|c| {
-                    (
-                        c.sphere,
-                        c.wall,
-                        v3(&c.state.shear),
-                        c.record.shear_strain_energy,
-                    )
-                })
+                .map(|c| (c.sphere, c.wall, v3(&c.state.shear), c.shear_strain_energy))
                 .collect(),
             servo: self
                 .walls
@@ -703,27 +696,21 @@ impl CpuEngine {
         self.wall_contacts = st
             .wall_contacts
             .iter()
-            .map(|c| {
-                let mut k = WallContact {
-                    sphere: c.0,
-                    wall: c.1,
-                    mesh: contacts::NO_MESH,
-                    state: state(c.2),
-                    ..WallContact::default()
-                };
-                k.record.shear_strain_energy = c.3;
-                k
+            .map(|c| WallContact {
+                sphere: c.0,
+                wall: c.1,
+                mesh: contacts::NO_MESH,
+                state: state(c.2),
+                shear_strain_energy: c.3,
+                ..WallContact::default()
             })
-            .chain(st.mesh_contacts.iter().map(|c| {
-                let mut k = WallContact {
-                    sphere: c.0,
-                    mesh: c.1,
-                    triangle: c.2,
-                    state: state(c.3),
-                    ..WallContact::default()
-                };
-                k.record.shear_strain_energy = c.4;
-                k
+            .chain(st.mesh_contacts.iter().map(|c| WallContact {
+                sphere: c.0,
+                mesh: c.1,
+                triangle: c.2,
+                state: state(c.3),
+                shear_strain_energy: c.4,
+                ..WallContact::default()
             }))
             .collect();
         if let Some(c) = self.cell0 {
