@@ -19,6 +19,15 @@ fn run_engine(s: &Scene) -> CpuEngine {
     e
 }
 
+/// `f` run on a pool of `threads` threads (the engine's parallel stages use it).
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 const SLIDING: &str = r#"
 [simulation]
 duration = 0.25
@@ -216,11 +225,7 @@ fn results_do_not_depend_on_threads_or_skin() {
         if let Some(k) = skin {
             s.skin = k;
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let e = run_engine(&s);
             (
                 e.spheres.position.clone(),
@@ -254,11 +259,7 @@ fn results_do_not_depend_on_threads_or_skin() {
 fn the_sum_in_parts_reads_every_chunk_it_needs() {
     let (_d, s) = scene_from(&wgdem::cli::bench::scene_text([12, 12, 12], 300));
     let run_on = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut e = CpuEngine::new(&s);
             for p in e.spheres.position.iter_mut() {
                 *p *= 0.8;

@@ -78,6 +78,17 @@ pub struct ContactEnergy {
     pub shear_strain: f64,
 }
 
+impl ContactEnergy {
+    /// The springs' energies and the slip of a contact's force law; `ContactRecord::roll` adds its rolling spring's.
+    fn of(out: &ContactOutcome) -> Self {
+        ContactEnergy {
+            strain: out.strain_energy,
+            slip: out.slip_energy,
+            shear_strain: out.shear_strain_energy,
+        }
+    }
+}
+
 impl ContactRecord {
     fn new(normal: Vec3, overlap: f64, out: &ContactOutcome) -> Self {
         ContactRecord {
@@ -1040,11 +1051,7 @@ fn sphere_contact(
     };
     let out = contact_force(law, &geo, state, dt);
     let record = ContactRecord::new(n, overlap, &out);
-    let mut energy = ContactEnergy {
-        strain: out.strain_energy,
-        slip: out.slip_energy,
-        shear_strain: out.shear_strain_energy,
-    };
+    let mut energy = ContactEnergy::of(&out);
     record.roll(
         &mut energy,
         law,
@@ -1090,11 +1097,7 @@ fn wall_contact(
     };
     let out = contact_force(law, &geo, state, dt);
     *record = ContactRecord::new(n, overlap, &out);
-    let mut energy = ContactEnergy {
-        strain: out.strain_energy,
-        slip: out.slip_energy,
-        shear_strain: out.shear_strain_energy,
-    };
+    let mut energy = ContactEnergy::of(&out);
     record.roll(
         &mut energy,
         law,
