@@ -255,7 +255,7 @@ pub struct ForceTotals {
     /// Work of moving walls on the spheres over this step.
     pub boundary_work: f64,
     /// The dashpots' share of the dissipation that does not depend on the spheres' velocities: their forces times
-    /// the moving walls' velocities and a deforming cell's flow at the contacts, times dt (`viscous_dissipation`).
+    /// the moving walls' velocities and a deforming cell's flow at the contacts, times dt (`VelocityTotals::viscous` has the rest).
     pub viscous_moving: f64,
     pub stats: ContactStats,
 }
@@ -560,7 +560,7 @@ impl CpuEngine {
     /// statistics) by fixed chunks in parallel, added in chunk order.
     pub(crate) fn compute_forces(&mut self) -> ForceTotals {
         let dt = self.dt;
-        // Only where a law has a dashpot: the viscous forces and moments on each sphere (`viscous_dissipation`).
+        // Only where a law has a dashpot: the viscous forces and moments on each sphere (`VelocityTotals::viscous`).
         let viscous = self
             .laws
             .iter()
@@ -723,29 +723,6 @@ impl CpuEngine {
             totals.stats.bonds += 1;
             totals.stats.bond_energy += o.strain_energy;
         }
-    }
-
-    /// Energy taken by the dashpots over this step: -F_visc . u(t) dt over the contacts, with u(t) the mean of the
-    /// relative velocities at t - dt/2 and t + dt/2 (the geometry held at t). u is linear in the bodies'
-    /// velocities, so the sum is taken per sphere, in fixed chunks: its dashpot force (and moment) from
-    /// `compute_forces` times its velocity (and spin) at t, plus `moving`, the part the walls' and a deforming
-    /// cell's motion add (`ForceTotals::viscous_moving`).
-    pub(crate) fn viscous_dissipation(&self, moving: f64) -> f64 {
-        let (s, dt) = (&self.spheres, self.dt);
-        let n = s.viscous_force.len();
-        let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                (c * CHUNK..((c + 1) * CHUNK).min(n))
-                    .map(|i| {
-                        -(s.viscous_force[i].dot(&s.velocity_at_step(i))
-                            + s.viscous_torque[i].dot(&s.spin_at_step(i)))
-                            * dt
-                    })
-                    .sum::<f64>()
-            })
-            .collect();
-        parts.iter().sum::<f64>() + moving
     }
 }
 

@@ -17,6 +17,12 @@ pub struct VelocityTotals {
     pub local_damping: f64,
     /// Work of fixed (prescribed-velocity) spheres on the others.
     pub boundary_work: f64,
+    /// Energy taken by the dashpots over this step at the spheres' velocities. It is -F_visc . u(t) dt over the
+    /// contacts, with u(t) the mean of the relative velocities at t - dt/2 and t + dt/2 (the geometry held at
+    /// t); u is linear in the bodies' velocities, so the sum is taken per sphere: its dashpot force and moment
+    /// from `compute_forces` times its velocity and spin at t. The walls' and a deforming cell's motion add the
+    /// rest (`ForceTotals::viscous_moving`).
+    pub viscous: f64,
 }
 
 impl VelocityTotals {
@@ -26,6 +32,7 @@ impl VelocityTotals {
         self.potential += o.potential;
         self.local_damping += o.local_damping;
         self.boundary_work += o.boundary_work;
+        self.viscous += o.viscous;
     }
 }
 
@@ -36,32 +43,42 @@ impl CpuEngine {
     /// velocities (trapezoidal: second order, stable for any beta dt / m). Fixed spheres keep their velocity.
     /// Drag and loads do work from outside, booked as boundary work.
     pub(crate) fn integrate_velocities(&mut self) -> Result<VelocityTotals, EngineError> {
-        let (dt, g) = (self.dt, self.gravity);
+        let dt = self.dt;
         let clumped = if self.clumps.is_empty() {
             VelocityTotals::default()
         } else {
             self.integrate_clumps()?
         };
-        let (fluid, applied, periodic, planar) =
-            (self.fluid, &self.applied, self.periodic, self.planar);
-        let clump_of = &self.clump_of;
         let s = &mut self.spheres;
-        let (force, torque, mass, inv_m, inv_i) = (
-            &s.force,
-            &s.torque,
-            &s.mass,
-            &s.inv_inertial_mass,
-            &s.inv_inertia,
-        );
-        let (m_in, inertia, fixed, alpha, position, radius) = (
-            &s.inertial_mass,
-            &s.inertia,
-            &s.fixed,
-            &s.local_damping,
-            &s.position,
-            &s.radius,
-        );
-        let image = &s.image;
+        let inputs = VelocityInputs {
+            dt,
+            g: self.gravity,
+            fluid: self.fluid,
+            applied: &self.applied,
+            periodic: self.periodic,
+            planar: self.planar,
+            clump_of: &self.clump_of,
+            force: &s.force,
+            torque: &s.torque,
+            mass: &s.mass,
+            inv_m: &s.inv_inertial_mass,
+            inv_i: &s.inv_inertia,
+            m_in: &s.inertial_mass,
+            inertia: &s.inertia,
+            fixed: &s.fixed,
+            alpha: &s.local_damping,
+            position: &s.position,
+            radius: &s.radius,
+            image: &s.image,
+            viscous_force: &s.viscous_force,
+            viscous_torque: &s.viscous_torque,
+        };
+        // Without fluid, loads, a periodic cell, 2D or clumps, a chunk without fixed spheres takes the plain path.
+        let plain = inputs.fluid.is_none()
+            && inputs.applied.is_empty()
+            && inputs.periodic.is_none()
+            && !inputs.planar
+            && inputs.clump_of.is_empty();
         let parts: Vec<Result<VelocityTotals, usize>> = s
             .velocity
             .par_chunks_mut(CHUNK)
@@ -70,87 +87,12 @@ impl CpuEngine {
             .zip(s.spin_before.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (((vel, spin), vel0), spin0))| {
-                let mut t = VelocityTotals::default();
-                for k in 0..vel.len() {
-                    let i = c * CHUNK + k;
-                    // Clump members moved with their clump (`integrate_clumps`).
-                    if clump_of.get(i).is_some_and(|&c| c != u32::MAX) {
-                        continue;
-                    }
-                    let (v0, w0) = (vel[k], spin[k]);
-                    vel0[k] = v0;
-                    spin0[k] = w0;
-                    if fixed[i] {
-                        // The sphere moves as prescribed: what the others push against it is work from outside.
-                        t.boundary_work -= (force[i].dot(&v0) + torque[i].dot(&w0)) * dt;
-                        continue;
-                    }
-                    let (load, moment) = applied.get(i).copied().unwrap_or_default();
-                    let f = force[i] + g * mass[i] + load;
-                    let m = torque[i] + moment;
-                    let fd = if alpha[i] > 0.0 {
-                        local_damping_force(f, v0, alpha[i])
-                    } else {
-                        Vec3::zeros()
-                    };
-                    let v1 = match fluid {
-                        None => v0 + (f + fd) * (inv_m[i] * dt),
-                        Some(fl) => {
-                            let beta = drag_coefficient(
-                                fl.drag,
-                                fl.density,
-                                fl.viscosity,
-                                2.0 * radius[i],
-                                (fl.velocity - v0).norm(),
-                            );
-                            let h = 0.5 * beta * inv_m[i] * dt;
-                            let v1 = (v0 * (1.0 - h)
-                                + (f + fd + fl.velocity * beta) * (inv_m[i] * dt))
-                                / (1.0 + h);
-                            let drag = (fl.velocity - 0.5 * (v0 + v1)) * beta;
-                            t.boundary_work += drag.dot(&(0.5 * (v0 + v1))) * dt;
-                            v1
-                        }
-                    };
-                    let md = if alpha[i] > 0.0 {
-                        local_damping_force(m, w0, alpha[i])
-                    } else {
-                        Vec3::zeros()
-                    };
-                    let mut w1 = w0 + (m + md) * (inv_i[i] * dt);
-                    let mut v1 = v1;
-                    if planar {
-                        // 2D: a disc moves in x and y and turns about z only (three degrees of freedom).
-                        v1.z = 0.0;
-                        w1.x = 0.0;
-                        w1.y = 0.0;
-                    }
-                    t.boundary_work +=
-                        (load.dot(&(0.5 * (v0 + v1))) + moment.dot(&(0.5 * (w0 + w1)))) * dt;
-                    if !(v1.iter().all(|x| x.is_finite()) && w1.iter().all(|x| x.is_finite())) {
-                        return Err(i);
-                    }
-                    vel[k] = v1;
-                    spin[k] = w1;
-                    t.local_damping -=
-                        (fd.dot(&(0.5 * (v0 + v1))) + md.dot(&(0.5 * (w0 + w1)))) * dt;
-                    t.kinetic += 0.25 * m_in[i] * (v0.norm_squared() + v1.norm_squared());
-                    t.rotational += 0.25 * inertia[i] * (w0.norm_squared() + w1.norm_squared());
-                    // With the unwrapped position in a periodic cell.
-                    let x = match (periodic, image.get(i)) {
-                        (Some(c), Some(k)) => {
-                            position[i]
-                                + c.lengths().component_mul(&Vec3::new(
-                                    k[0] as f64,
-                                    k[1] as f64,
-                                    k[2] as f64,
-                                ))
-                        }
-                        _ => position[i],
-                    };
-                    t.potential -= mass[i] * g.dot(&x);
+                let first = c * CHUNK;
+                if plain && !inputs.fixed[first..first + vel.len()].contains(&true) {
+                    inputs.chunk::<true>(first, vel, spin, vel0, spin0)
+                } else {
+                    inputs.chunk::<false>(first, vel, spin, vel0, spin0)
                 }
-                Ok(t)
             })
             .collect();
         let mut total = clumped;
@@ -170,6 +112,177 @@ impl CpuEngine {
             }
         }
         Ok(total)
+    }
+}
+
+/// What the velocity update reads of the engine (`CpuEngine::integrate_velocities`).
+struct VelocityInputs<'a> {
+    dt: f64,
+    g: Vec3,
+    fluid: Option<crate::scene::Fluid>,
+    applied: &'a [(Vec3, Vec3)],
+    periodic: Option<crate::scene::Periodic>,
+    planar: bool,
+    clump_of: &'a [u32],
+    force: &'a [Vec3],
+    torque: &'a [Vec3],
+    mass: &'a [f64],
+    inv_m: &'a [f64],
+    inv_i: &'a [f64],
+    m_in: &'a [f64],
+    inertia: &'a [f64],
+    fixed: &'a [bool],
+    alpha: &'a [f64],
+    position: &'a [Vec3],
+    radius: &'a [f64],
+    image: &'a [[i32; 3]],
+    /// Empty where no law has a dashpot.
+    viscous_force: &'a [Vec3],
+    viscous_torque: &'a [Vec3],
+}
+
+impl VelocityInputs<'_> {
+    /// The spheres `first..first + vel.len()`: their new velocities and spins, the old ones kept in `vel0` and
+    /// `spin0`, and their energies in sphere order; `Err(sphere)` where one is not finite. `PLAIN`: the chunk has
+    /// no fluid, loads, periodic cell, 2D, clumps or fixed spheres (the same arithmetic without their tests).
+    #[inline(always)]
+    fn chunk<const PLAIN: bool>(
+        &self,
+        first: usize,
+        vel: &mut [Vec3],
+        spin: &mut [Vec3],
+        vel0: &mut [Vec3],
+        spin0: &mut [Vec3],
+    ) -> Result<VelocityTotals, usize> {
+        let (dt, g, n) = (self.dt, self.g, vel.len());
+        let range = first..first + n;
+        let (force, torque, mass) = (
+            &self.force[range.clone()],
+            &self.torque[range.clone()],
+            &self.mass[range.clone()],
+        );
+        let (inv_m, inv_i, m_in, inertia) = (
+            &self.inv_m[range.clone()],
+            &self.inv_i[range.clone()],
+            &self.m_in[range.clone()],
+            &self.inertia[range.clone()],
+        );
+        let (fixed, alpha, position) = (
+            &self.fixed[range.clone()],
+            &self.alpha[range.clone()],
+            &self.position[range.clone()],
+        );
+        let viscous = !self.viscous_force.is_empty();
+        let (viscous_force, viscous_torque) = if viscous {
+            (
+                &self.viscous_force[range.clone()],
+                &self.viscous_torque[range.clone()],
+            )
+        } else {
+            (&[][..], &[][..])
+        };
+        let (spin0, vel0, spin) = (&mut spin0[..n], &mut vel0[..n], &mut spin[..n]);
+        let mut t = VelocityTotals::default();
+        for k in 0..n {
+            let i = first + k;
+            let (v0, w0) = (vel[k], spin[k]);
+            // Clump members moved with their clump (`integrate_clumps`), a fixed sphere as prescribed: both only
+            // give their dashpots' dissipation here.
+            let moved = !PLAIN && self.clump_of.get(i).is_some_and(|&c| c != u32::MAX);
+            if !moved {
+                vel0[k] = v0;
+                spin0[k] = w0;
+            }
+            if !PLAIN && (moved || fixed[k]) {
+                if fixed[k] && !moved {
+                    // What the others push against a fixed sphere is work from outside.
+                    t.boundary_work -= (force[k].dot(&v0) + torque[k].dot(&w0)) * dt;
+                }
+                if viscous {
+                    t.viscous -= (viscous_force[k].dot(&(0.5 * (vel0[k] + vel[k])))
+                        + viscous_torque[k].dot(&(0.5 * (spin0[k] + spin[k]))))
+                        * dt;
+                }
+                continue;
+            }
+            let (load, moment) = if PLAIN {
+                (Vec3::zeros(), Vec3::zeros())
+            } else {
+                self.applied.get(i).copied().unwrap_or_default()
+            };
+            let f = force[k] + g * mass[k] + load;
+            let m = torque[k] + moment;
+            let fd = if alpha[k] > 0.0 {
+                local_damping_force(f, v0, alpha[k])
+            } else {
+                Vec3::zeros()
+            };
+            let fluid = if PLAIN { None } else { self.fluid };
+            let v1 = match fluid {
+                None => v0 + (f + fd) * (inv_m[k] * dt),
+                Some(fl) => {
+                    let beta = drag_coefficient(
+                        fl.drag,
+                        fl.density,
+                        fl.viscosity,
+                        2.0 * self.radius[i],
+                        (fl.velocity - v0).norm(),
+                    );
+                    let h = 0.5 * beta * inv_m[k] * dt;
+                    let v1 = (v0 * (1.0 - h) + (f + fd + fl.velocity * beta) * (inv_m[k] * dt))
+                        / (1.0 + h);
+                    let drag = (fl.velocity - 0.5 * (v0 + v1)) * beta;
+                    t.boundary_work += drag.dot(&(0.5 * (v0 + v1))) * dt;
+                    v1
+                }
+            };
+            let md = if alpha[k] > 0.0 {
+                local_damping_force(m, w0, alpha[k])
+            } else {
+                Vec3::zeros()
+            };
+            let mut w1 = w0 + (m + md) * (inv_i[k] * dt);
+            let mut v1 = v1;
+            if !PLAIN && self.planar {
+                // 2D: a disc moves in x and y and turns about z only (three degrees of freedom).
+                v1.z = 0.0;
+                w1.x = 0.0;
+                w1.y = 0.0;
+            }
+            let (v_mean, w_mean) = (0.5 * (v0 + v1), 0.5 * (w0 + w1));
+            if !PLAIN {
+                // Loads do work from outside (without any, this adds zero to zero).
+                t.boundary_work += (load.dot(&v_mean) + moment.dot(&w_mean)) * dt;
+            }
+            // One test for the six components (`&`: no branch on each).
+            let finite = v1.iter().chain(w1.iter()).fold(true, |ok, x| ok & x.is_finite());
+            if !finite {
+                return Err(i);
+            }
+            vel[k] = v1;
+            spin[k] = w1;
+            t.local_damping -= (fd.dot(&v_mean) + md.dot(&w_mean)) * dt;
+            t.kinetic += 0.25 * m_in[k] * (v0.norm_squared() + v1.norm_squared());
+            t.rotational += 0.25 * inertia[k] * (w0.norm_squared() + w1.norm_squared());
+            if viscous {
+                t.viscous -= (viscous_force[k].dot(&v_mean) + viscous_torque[k].dot(&w_mean)) * dt;
+            }
+            // With the unwrapped position in a periodic cell.
+            let periodic = if PLAIN { None } else { self.periodic };
+            let x = match (periodic, self.image.get(i)) {
+                (Some(c), Some(im)) => {
+                    position[k]
+                        + c.lengths().component_mul(&Vec3::new(
+                            im[0] as f64,
+                            im[1] as f64,
+                            im[2] as f64,
+                        ))
+                }
+                _ => position[k],
+            };
+            t.potential -= mass[k] * g.dot(&x);
+        }
+        Ok(t)
     }
 }
 

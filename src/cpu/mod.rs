@@ -67,7 +67,8 @@ pub struct Spheres {
     /// Velocities at t - dt/2, kept during a step for the energy bookkeeping.
     pub velocity_before: Vec<Vec3>,
     pub spin_before: Vec<Vec3>,
-    /// The dashpots' part of `force` and `torque` (scratch for `viscous_dissipation`; empty where no law has one).
+    /// The dashpots' part of `force` and `torque` (for their dissipation, `VelocityTotals::viscous`; empty where
+    /// no law has one).
     pub viscous_force: Vec<Vec3>,
     pub viscous_torque: Vec<Vec3>,
     /// Periods crossed along each axis of a periodic cell (empty without one): the unwrapped position is
@@ -360,7 +361,7 @@ impl CpuEngine {
         let forces = self.compute_forces();
         self.servo_walls();
         let inc = self.integrate_velocities()?;
-        let viscous = self.viscous_dissipation(forces.viscous_moving);
+        let viscous = inc.viscous + forces.viscous_moving;
         self.increments = energy::Increments {
             viscous,
             local_damping: inc.local_damping,
