@@ -300,9 +300,13 @@ impl CpuEngine {
             .into_par_iter()
             .map(|c| {
                 let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(s.len()));
-                let lo = first_old(start);
-                let mut carry = Carry::new(&old[lo..first_old(end)]);
-                let (mut contacts, mut moments, mut released) = (Vec::new(), Vec::new(), 0.0);
+                let (lo, hi) = (first_old(start), first_old(end));
+                let mut carry = Carry::new(&old[lo..hi]);
+                // About as many as the step before: room for those and a few more, so the lists seldom grow.
+                let room = hi - lo + 64;
+                let mut contacts = Vec::with_capacity(room);
+                let mut moments = Vec::with_capacity(if rolling { room } else { 0 });
+                let mut released = 0.0;
                 for i in start..end {
                     let (p, r) = (&s.position[i], s.radius[i]);
                     for (w, wall) in walls.iter().enumerate() {
@@ -332,6 +336,8 @@ impl CpuEngine {
                 (contacts, moments, released)
             })
             .collect();
+        self.wall_contacts
+            .reserve(pieces.iter().map(|p| p.0.len()).sum::<usize>() + 64);
         for (contacts, moments, r) in &pieces {
             self.wall_contacts.extend_from_slice(contacts);
             self.wall_rolling.extend_from_slice(moments);
@@ -736,7 +742,8 @@ struct SphereSums {
 }
 
 impl SphereSums {
-    /// The spheres' sums, taken out of them and zeroed.
+    /// The spheres' sums, taken out of them, of the spheres' number but not zeroed: `add_contacts` zeroes each
+    /// part's range on the thread that sums it.
     fn take(s: &mut Spheres, viscous: bool) -> Self {
         let n = s.len();
         let mut sums = SphereSums {
@@ -751,7 +758,6 @@ impl SphereSums {
             (&mut sums.viscous_force, if viscous { n } else { 0 }),
             (&mut sums.viscous_torque, if viscous { n } else { 0 }),
         ] {
-            v.clear();
             v.resize(len, Vec3::zeros());
         }
         sums
@@ -770,7 +776,7 @@ impl SphereSums {
     /// `parts` parts at once: each part owns a range of spheres (cut where the contacts are about equal in
     /// number) and reads the contacts that can touch them (`pair_chunks`: where each chunk of pass two's
     /// contacts starts and its largest body j). Every sphere gets the same additions in the same order as from
-    /// one part, so the sums do not depend on the number of parts.
+    /// one part, so the sums do not depend on the number of parts. Each part zeroes its range first.
     fn add_contacts(
         &mut self,
         (contacts, records, moments): (&[Contact], &[ContactRecord], &[Vec3]),
@@ -802,6 +808,14 @@ impl SphereSums {
         let planes = walls.partition_point(|c| c.mesh == NO_MESH);
         let part = |((((force, torque), viscous_force), viscous_torque), b): PartSlices| {
             let (first, last) = (b[0], b[1]);
+            for v in [
+                &mut *force,
+                &mut *torque,
+                &mut *viscous_force,
+                &mut *viscous_torque,
+            ] {
+                v.fill(Vec3::zeros());
+            }
             let mut part = SumsPart {
                 first,
                 force,

@@ -255,7 +255,10 @@ impl VelocityInputs<'_> {
                 t.boundary_work += (load.dot(&v_mean) + moment.dot(&w_mean)) * dt;
             }
             // One test for the six components (`&`: no branch on each).
-            let finite = v1.iter().chain(w1.iter()).fold(true, |ok, x| ok & x.is_finite());
+            let finite = v1
+                .iter()
+                .chain(w1.iter())
+                .fold(true, |ok, x| ok & x.is_finite());
             if !finite {
                 return Err(i);
             }
