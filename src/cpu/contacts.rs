@@ -160,6 +160,10 @@ pub struct Contact {
     pub shear_strain_energy: f64,
 }
 
+/// Wall contacts per parallel task of their forces: a box of spheres has a few thousand, so `CHUNK` would
+/// leave them on one thread.
+const WALL_CHUNK: usize = 256;
+
 /// `WallContact::mesh` of a plane wall's contact.
 pub const NO_MESH: u32 = u32::MAX;
 
@@ -616,8 +620,8 @@ impl CpuEngine {
         // chunks of wall contacts, their totals in chunk order.
         let parts: Vec<ForceTotals> = if rolling {
             wall_contacts
-                .par_chunks_mut(CHUNK)
-                .zip(wall_rolling.par_chunks_mut(CHUNK))
+                .par_chunks_mut(WALL_CHUNK)
+                .zip(wall_rolling.par_chunks_mut(WALL_CHUNK))
                 .map(|(cs, ms)| {
                     let mut t = ForceTotals::default();
                     for (c, m) in cs.iter_mut().zip(ms) {
@@ -629,7 +633,7 @@ impl CpuEngine {
                 .collect()
         } else {
             wall_contacts
-                .par_chunks_mut(CHUNK)
+                .par_chunks_mut(WALL_CHUNK)
                 .map(|cs| {
                     let mut t = ForceTotals::default();
                     for c in cs.iter_mut() {
