@@ -259,7 +259,8 @@ pub struct ForceTotals {
     /// Work of moving walls on the spheres over this step.
     pub boundary_work: f64,
     /// The dashpots' share of the dissipation that does not depend on the spheres' velocities: their forces times
-    /// the moving walls' velocities and a deforming cell's flow at the contacts, times dt (`VelocityTotals::viscous` has the rest).
+    /// the moving walls' velocities and a deforming cell's flow at the contacts, times dt
+    /// (`VelocityTotals::viscous` has the rest).
     pub viscous_moving: f64,
     pub stats: ContactStats,
 }
