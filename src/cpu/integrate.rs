@@ -181,6 +181,10 @@ impl VelocityInputs<'_> {
         } else {
             (&[][..], &[][..])
         };
+        // The dashpots' work on sphere k over the step at its velocity and spin at t.
+        let dashpot_work = |k: usize, v: Vec3, w: Vec3| {
+            (viscous_force[k].dot(&v) + viscous_torque[k].dot(&w)) * dt
+        };
         let (spin0, vel0, spin) = (&mut spin0[..n], &mut vel0[..n], &mut spin[..n]);
         let mut t = VelocityTotals::default();
         for k in 0..n {
@@ -199,9 +203,8 @@ impl VelocityInputs<'_> {
                     t.boundary_work -= (force[k].dot(&v0) + torque[k].dot(&w0)) * dt;
                 }
                 if viscous {
-                    t.viscous -= (viscous_force[k].dot(&(0.5 * (vel0[k] + vel[k])))
-                        + viscous_torque[k].dot(&(0.5 * (spin0[k] + spin[k]))))
-                        * dt;
+                    t.viscous -=
+                        dashpot_work(k, 0.5 * (vel0[k] + vel[k]), 0.5 * (spin0[k] + spin[k]));
                 }
                 continue;
             }
@@ -268,7 +271,7 @@ impl VelocityInputs<'_> {
             t.kinetic += 0.25 * m_in[k] * (v0.norm_squared() + v1.norm_squared());
             t.rotational += 0.25 * inertia[k] * (w0.norm_squared() + w1.norm_squared());
             if viscous {
-                t.viscous -= (viscous_force[k].dot(&v_mean) + viscous_torque[k].dot(&w_mean)) * dt;
+                t.viscous -= dashpot_work(k, v_mean, w_mean);
             }
             // With the unwrapped position in a periodic cell.
             let periodic = if PLAIN { None } else { self.periodic };

@@ -64,7 +64,8 @@ pub struct Spheres {
     pub local_damping: Vec<f64>,
     pub force: Vec<Vec3>,
     pub torque: Vec<Vec3>,
-    /// Velocities at t - dt/2, kept during a step for the energy bookkeeping.
+    /// Velocities at t - dt/2, kept during a step for the velocities at t (`velocity_at_step`) that observations
+    /// report.
     pub velocity_before: Vec<Vec3>,
     pub spin_before: Vec<Vec3>,
     /// The dashpots' part of `force` and `torque` (for their dissipation, `VelocityTotals::viscous`; empty where
