@@ -12,8 +12,13 @@ use crate::physics::bond::BondKind;
 use crate::physics::contact::{
     ContactGeometry, ContactOutcome, ContactState, contact_force, rolling_resistance,
 };
+use crate::physics::contact_lanes::{
+    GeometryX4, LinearLaw, V3x4, linear_contact_force_x4, states as lane_states,
+};
+use crate::physics::material::ContactModel;
 use crate::physics::motion::{WallMotion, WallPose, wall_pose};
 use rayon::prelude::*;
+use wide::f64x4;
 
 /// A plane wall at the current step: its plane at t = 0, its motion and where that puts it now.
 #[derive(Clone, Copy, Debug)]
@@ -381,6 +386,28 @@ impl CpuEngine {
             .map(|b| (b.i, b.j))
             .collect();
         let first_old = |key: (u32, u32)| old.partition_point(|c| c.key() < key);
+        // Four contacts at a time in SIMD lanes (`physics::contact_lanes`, the same bits) where the scene is one
+        // material with the linear law, without a periodic cell, rolling resistance or fixed spheres.
+        let lane_law = match laws[..] {
+            [
+                PairLaw {
+                    model: ContactModel::Linear { kn, ks },
+                    friction,
+                    damping_ratio_normal,
+                    damping_ratio_shear,
+                    clip_attractive,
+                    ..
+                },
+            ] if cell.is_none() && !rolling && !s.fixed.iter().any(|&f| f) => Some(LinearLaw {
+                kn,
+                ks,
+                friction,
+                damping_ratio_normal,
+                damping_ratio_shear,
+                clip_attractive,
+            }),
+            _ => None,
+        };
         let (position, radius) = (&s.position[..], &s.radius[..]);
         let touching = |&(i, j): &(u32, u32)| {
             let (a, b) = (i as usize, j as usize);
@@ -448,8 +475,17 @@ impl CpuEngine {
                     .get((c + 1) * CHUNK)
                     .map_or(old.len(), |&k| first_old(k));
                 let mut carry = Carry::new(&old[lo..hi]);
-                let (mut released, mut totals, mut max_j) = (0.0, ForceTotals::default(), 0);
-                let mut k = 0;
+                let mut released = 0.0;
+                let mut done = ChunkContacts {
+                    contacts: out,
+                    records: out_records,
+                    totals: ForceTotals::default(),
+                    max_j: 0,
+                    k: 0,
+                };
+                // The contacts waiting for the lane path, and how many.
+                let mut waiting = [(0u32, 0u32, ContactState::default()); 4];
+                let mut queued = 0;
                 let marked = pairs.iter().zip(marks).filter(|(_, m)| **m);
                 for (&(i, j), _) in marked {
                     let (a, b) = (i as usize, j as usize);
@@ -459,6 +495,15 @@ impl CpuEngine {
                     } else {
                         (ContactState::default(), None)
                     };
+                    if let Some(law) = &lane_law {
+                        waiting[queued] = (i, j, state);
+                        queued += 1;
+                        if queued == 4 {
+                            done.push_lanes(s, law, &waiting, 4, dt);
+                            queued = 0;
+                        }
+                        continue;
+                    }
                     let mut moment = match was {
                         Some(w) if rolling => old_rolling[lo + w],
                         _ => Vec3::zeros(),
@@ -477,27 +522,41 @@ impl CpuEngine {
                     if let Some(c) = cell.filter(|c| c.deforms()) {
                         let arms = record.arm(s.radius[a]) + record.arm(s.radius[b]);
                         let flow = c.flow(record.normal * arms);
-                        totals.boundary_work -= record.force.dot(&flow) * dt;
-                        totals.viscous_moving -= record.viscous_force.dot(&flow) * dt;
+                        done.totals.boundary_work -= record.force.dot(&flow) * dt;
+                        done.totals.viscous_moving -= record.viscous_force.dot(&flow) * dt;
                     }
-                    accumulate(&mut totals, &record, energy);
-                    out[k].write(Contact {
-                        i,
-                        j,
-                        state,
-                        shear_strain_energy: energy.shear_strain,
-                    });
-                    out_records[k].write(record);
-                    max_j = max_j.max(j);
                     if rolling {
-                        out_moments[k] = moment;
+                        out_moments[done.k] = moment;
                     }
-                    k += 1;
+                    done.push(
+                        Contact {
+                            i,
+                            j,
+                            state,
+                            shear_strain_energy: energy.shear_strain,
+                        },
+                        record,
+                        energy,
+                    );
                 }
+                // The lane path's last few (the spare lanes repeat the last and are dropped).
+                if let (Some(law), 1..) = (&lane_law, queued) {
+                    for l in queued..4 {
+                        waiting[l] = waiting[queued - 1];
+                    }
+                    done.push_lanes(s, law, &waiting, queued, dt);
+                }
+                let ChunkContacts {
+                    totals,
+                    max_j,
+                    k,
+                    contacts,
+                    ..
+                } = done;
                 // The pairs pass one marked, so its count: `set_len` below relies on it.
                 assert_eq!(
                     k,
-                    out.len(),
+                    contacts.len(),
                     "pass two wrote as many contacts as pass one counted"
                 );
                 carry.finish(&mut released);
@@ -1061,6 +1120,130 @@ fn sphere_contact(
     (record, energy)
 }
 
+/// The slots of a chunk's contacts and records in pass two (`pair_contacts`), how many are written, and their
+/// totals so far.
+struct ChunkContacts<'a> {
+    contacts: &'a mut [std::mem::MaybeUninit<Contact>],
+    records: &'a mut [std::mem::MaybeUninit<ContactRecord>],
+    totals: ForceTotals,
+    max_j: u32,
+    k: usize,
+}
+
+impl ChunkContacts<'_> {
+    /// The next contact, what it did and its energies.
+    #[inline(always)]
+    fn push(&mut self, contact: Contact, record: ContactRecord, energy: ContactEnergy) {
+        accumulate(&mut self.totals, &record, energy);
+        self.max_j = self.max_j.max(contact.j);
+        self.contacts[self.k].write(contact);
+        self.records[self.k].write(record);
+        self.k += 1;
+    }
+
+    /// The first `count` of four waiting contacts (i, j, history), on the lane path.
+    #[inline(always)]
+    fn push_lanes(
+        &mut self,
+        s: &Spheres,
+        law: &LinearLaw,
+        waiting: &[(u32, u32, ContactState); 4],
+        count: usize,
+        dt: f64,
+    ) {
+        let pair = |l: usize| (waiting[l].0 as usize, waiting[l].1 as usize);
+        let mut states = [waiting[0].2, waiting[1].2, waiting[2].2, waiting[3].2];
+        let out = sphere_contacts_x4(
+            s,
+            law,
+            [pair(0), pair(1), pair(2), pair(3)],
+            &mut states,
+            dt,
+        );
+        for (l, (record, energy)) in out.into_iter().enumerate().take(count) {
+            let (i, j) = (waiting[l].0, waiting[l].1);
+            let contact = Contact {
+                i,
+                j,
+                state: states[l],
+                shear_strain_energy: energy.shear_strain,
+            };
+            self.push(contact, record, energy);
+        }
+    }
+}
+
+/// `sphere_contact` on four pairs at once, lane by lane (the same bits): one linear law, no periodic cell, no
+/// rolling resistance, no fixed sphere (`pair_contacts` takes this path only then); `states` are updated in place.
+#[inline(always)]
+fn sphere_contacts_x4(
+    s: &Spheres,
+    law: &LinearLaw,
+    pairs: [(usize, usize); 4],
+    states: &mut [ContactState; 4],
+    dt: f64,
+) -> [(ContactRecord, ContactEnergy); 4] {
+    let [(i0, j0), (i1, j1), (i2, j2), (i3, j3)] = pairs;
+    let (is, js) = ([i0, i1, i2, i3], [j0, j1, j2, j3]);
+    let of = |v: &[Vec3], k: [usize; 4]| V3x4::gather([v[k[0]], v[k[1]], v[k[2]], v[k[3]]]);
+    let scalar = |v: &[f64], k: [usize; 4]| f64x4::new([v[k[0]], v[k[1]], v[k[2]], v[k[3]]]);
+    let (pi, pj) = (of(&s.position, is), of(&s.position, js));
+    let (ri, rj) = (scalar(&s.radius, is), scalar(&s.radius, js));
+    let d = pj - pi;
+    let dist = d.norm_squared().sqrt();
+    let n = d.scale(f64x4::ONE / dist);
+    let overlap = ri + rj - dist;
+    let half = f64x4::splat(0.5);
+    let (arm_i, arm_j) = (ri - half * overlap, rj - half * overlap);
+    let (vi, vj) = (of(&s.velocity, is), of(&s.velocity, js));
+    let (wi, wj) = (of(&s.spin, is), of(&s.spin, js));
+    // relative_velocity, and the zero flow of no cell
+    let u = (vj + wj.cross((-n).scale(arm_j))) - (vi + wi.cross(n.scale(arm_i))) + V3x4::ZERO;
+    let (mi, mj) = (scalar(&s.inertial_mass, is), scalar(&s.inertial_mass, js));
+    let geo = GeometryX4 {
+        normal: n,
+        overlap,
+        relative_velocity: u,
+        twist: half * (wi + wj).dot(n) * f64x4::splat(dt),
+        m_star: mi * mj / (mi + mj),
+    };
+    let mut shear = V3x4::gather([
+        states[0].shear,
+        states[1].shear,
+        states[2].shear,
+        states[3].shear,
+    ]);
+    let out = linear_contact_force_x4(law, &geo, &mut shear, dt);
+    *states = lane_states(shear);
+    // `ContactRecord::new` and `ContactEnergy::of`, lane by lane.
+    let (normals, overlaps) = (n.lanes(), overlap.to_array());
+    let (force, viscous) = (out.force_on_j.lanes(), out.viscous_force.lanes());
+    let (normal_force, sliding) = (out.normal_force.to_array(), out.sliding.to_array());
+    let (strain, slip, shear_strain) = (
+        out.strain_energy.to_array(),
+        out.slip_energy.to_array(),
+        out.shear_strain_energy.to_array(),
+    );
+    let lane = |l: usize| {
+        (
+            ContactRecord {
+                normal: normals[l],
+                overlap: overlaps[l],
+                force: force[l],
+                normal_force: normal_force[l],
+                viscous_force: viscous[l],
+                sliding: sliding[l].to_bits() != 0,
+            },
+            ContactEnergy {
+                strain: strain[l],
+                slip: slip[l],
+                shear_strain: shear_strain[l],
+            },
+        )
+    };
+    [lane(0), lane(1), lane(2), lane(3)]
+}
+
 /// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin); its
 /// energies.
 fn wall_contact(
@@ -1139,4 +1322,103 @@ fn accumulate(t: &mut ForceTotals, r: &ContactRecord, energy: ContactEnergy) {
     t.stats.contacts += 1;
     t.stats.max_overlap = t.stats.max_overlap.max(r.overlap);
     t.stats.max_normal_force = t.stats.max_normal_force.max(r.normal_force);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::material::ContactModel;
+
+    /// The lane path (`sphere_contacts_x4`) against `sphere_contact`, pair by pair: the same bits in every record,
+    /// energy and history, for touching pairs of spheres of unequal sizes, masses, velocities and spins, fresh and
+    /// carried histories, sticking and sliding.
+    #[test]
+    fn lane_path_matches_sphere_contact_bit_for_bit() {
+        let mut seed = 11u64;
+        let mut r = |lo: f64, hi: f64| {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        let n = 64;
+        let mut s = Spheres::default();
+        for k in 0..n {
+            // Pairs (2m, 2m + 1) overlap by up to 2 % of their radii.
+            let radius = r(4e-4, 6e-4);
+            let p = if k % 2 == 0 {
+                Vec3::new(r(0.0, 1.0), r(0.0, 1.0), r(0.0, 1.0))
+            } else {
+                let dir = Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)).normalize();
+                s.position[k - 1] + dir * ((s.radius[k - 1] + radius) * r(0.98, 1.0))
+            };
+            s.position.push(p);
+            s.radius.push(radius);
+            s.velocity
+                .push(Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)) * 0.02);
+            s.spin
+                .push(Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)) * 30.0);
+            s.inertial_mass.push(r(1e-6, 2e-6));
+            s.material.push(0);
+            s.fixed.push(false);
+        }
+        let (kn, ks) = (100.0, 28.6);
+        let law = PairLaw {
+            model: ContactModel::Linear { kn, ks },
+            friction: 0.5,
+            rolling_friction: 0.0,
+            damping_ratio_normal: 0.2,
+            damping_ratio_shear: 0.1,
+            clip_attractive: true,
+        };
+        let lanes = LinearLaw {
+            kn,
+            ks,
+            friction: 0.5,
+            damping_ratio_normal: 0.2,
+            damping_ratio_shear: 0.1,
+            clip_attractive: true,
+        };
+        let dt = 4.576456e-5;
+        for group in 0..n / 8 {
+            let pairs: [(usize, usize); 4] = std::array::from_fn(|l| {
+                let m = 4 * group + l;
+                (2 * (m % (n / 2)), 2 * (m % (n / 2)) + 1)
+            });
+            let mut states: [ContactState; 4] = std::array::from_fn(|l| ContactState {
+                shear: if l == 0 {
+                    Vec3::zeros()
+                } else {
+                    Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)) * r(0.0, 2e-3)
+                },
+            });
+            let before = states;
+            let got = sphere_contacts_x4(&s, &lanes, pairs, &mut states, dt);
+            for l in 0..4 {
+                let mut state = before[l];
+                let (record, energy) =
+                    sphere_contact(&s, &law, pairs[l], None, (&mut state, None), dt);
+                let bits = |v: Vec3| [v.x, v.y, v.z].map(f64::to_bits);
+                let (g, e) = (&got[l].0, &got[l].1);
+                assert_eq!(bits(g.normal), bits(record.normal));
+                assert_eq!(
+                    bits(g.force),
+                    bits(record.force),
+                    "pair {l} of group {group}"
+                );
+                assert_eq!(bits(g.viscous_force), bits(record.viscous_force));
+                assert_eq!(bits(states[l].shear), bits(state.shear));
+                assert_eq!(g.sliding, record.sliding);
+                for (a, b) in [
+                    (g.overlap, record.overlap),
+                    (g.normal_force, record.normal_force),
+                    (e.strain, energy.strain),
+                    (e.slip, energy.slip),
+                    (e.shear_strain, energy.shear_strain),
+                ] {
+                    assert_eq!(a.to_bits(), b.to_bits());
+                }
+            }
+        }
+    }
 }

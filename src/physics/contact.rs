@@ -81,11 +81,14 @@ pub fn rotate_shear(shear: Vec3, normal: Vec3, twist: f64) -> Vec3 {
     }
 }
 
+/// The angle below which `small_sin_cos` takes its series [rad].
+pub(crate) const SMALL_TWIST: f64 = 1e-3;
+
 /// sin and cos of an angle, below 1e-3 rad (a pair's twist in one step, nearly always) from their series to the
 /// a^5 and a^4 terms, whose first omitted terms are below 1e-20 of the result: the same to rounding as libm's,
 /// without its call.
-fn small_sin_cos(a: f64) -> (f64, f64) {
-    if a.abs() < 1e-3 {
+pub(crate) fn small_sin_cos(a: f64) -> (f64, f64) {
+    if a.abs() < SMALL_TWIST {
         let a2 = a * a;
         (
             a - a * a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0)),

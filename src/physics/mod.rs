@@ -6,6 +6,7 @@
 pub mod bond;
 pub mod clump;
 pub mod contact;
+pub mod contact_lanes;
 pub mod damping;
 pub mod fluid;
 pub mod material;
