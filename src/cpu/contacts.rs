@@ -15,7 +15,6 @@ use crate::physics::contact::{
 use crate::physics::contact_lanes::{
     GeometryX4, LinearLaw, V3x4, linear_contact_force_x4, states as lane_states,
 };
-use crate::physics::material::ContactModel;
 use crate::physics::motion::{WallMotion, WallPose, wall_pose};
 use rayon::prelude::*;
 use wide::f64x4;
@@ -389,23 +388,9 @@ impl CpuEngine {
         // Four contacts at a time in SIMD lanes (`physics::contact_lanes`, the same bits) where the scene is one
         // material with the linear law, without a periodic cell, rolling resistance or fixed spheres.
         let lane_law = match laws[..] {
-            [
-                PairLaw {
-                    model: ContactModel::Linear { kn, ks },
-                    friction,
-                    damping_ratio_normal,
-                    damping_ratio_shear,
-                    clip_attractive,
-                    ..
-                },
-            ] if cell.is_none() && !rolling && !s.fixed.iter().any(|&f| f) => Some(LinearLaw {
-                kn,
-                ks,
-                friction,
-                damping_ratio_normal,
-                damping_ratio_shear,
-                clip_attractive,
-            }),
+            [law] if cell.is_none() && !rolling && !s.fixed.iter().any(|&f| f) => {
+                LinearLaw::of(&law)
+            }
             _ => None,
         };
         let (position, radius) = (&s.position[..], &s.radius[..]);
@@ -1334,13 +1319,8 @@ mod tests {
     /// carried histories, sticking and sliding.
     #[test]
     fn lane_path_matches_sphere_contact_bit_for_bit() {
-        let mut seed = 11u64;
-        let mut r = |lo: f64, hi: f64| {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
-        };
+        let mut stream = crate::scene::generate::Stream::new(11);
+        let mut r = |lo: f64, hi: f64| lo + (hi - lo) * stream.next_f64();
         let n = 64;
         let mut s = Spheres::default();
         for k in 0..n {
@@ -1371,14 +1351,7 @@ mod tests {
             damping_ratio_shear: 0.1,
             clip_attractive: true,
         };
-        let lanes = LinearLaw {
-            kn,
-            ks,
-            friction: 0.5,
-            damping_ratio_normal: 0.2,
-            damping_ratio_shear: 0.1,
-            clip_attractive: true,
-        };
+        let lanes = LinearLaw::of(&law).expect("a linear law");
         let dt = 4.576456e-5;
         for group in 0..n / 8 {
             let pairs: [(usize, usize); 4] = std::array::from_fn(|l| {

@@ -2,7 +2,8 @@
 //! case. Scalar twin: `contact.rs` (`contact_force` with `ContactModel::Linear`, `rotate_shear`, `coulomb_limit`,
 //! `slip_dissipation`): the same operations in the same order in every lane, branches made selects, so each lane
 //! gets the scalar copy's bits (`tests::lanes_match_the_scalar_law_bit_for_bit`).
-use super::contact::{ContactOutcome, ContactState, SMALL_TWIST, small_sin_cos};
+use super::contact::{ContactState, SMALL_TWIST, small_sin_cos};
+use super::material::{ContactModel, PairLaw};
 use crate::Vec3;
 use wide::f64x4;
 
@@ -69,7 +70,7 @@ impl V3x4 {
         }
     }
 
-    /// `if_true` in the lanes where `mask` is set, else `self`.
+    /// `if_true` in the lanes where `mask` is set, else `if_false`.
     #[inline(always)]
     pub fn select(mask: f64x4, if_true: V3x4, if_false: V3x4) -> V3x4 {
         V3x4 {
@@ -127,6 +128,23 @@ pub struct LinearLaw {
     pub clip_attractive: bool,
 }
 
+impl LinearLaw {
+    /// A linear law's constants; `None` for another model.
+    pub fn of(law: &PairLaw) -> Option<Self> {
+        match law.model {
+            ContactModel::Linear { kn, ks } => Some(LinearLaw {
+                kn,
+                ks,
+                friction: law.friction,
+                damping_ratio_normal: law.damping_ratio_normal,
+                damping_ratio_shear: law.damping_ratio_shear,
+                clip_attractive: law.clip_attractive,
+            }),
+            ContactModel::HertzMindlin { .. } => None,
+        }
+    }
+}
+
 /// Four contacts' geometry (`ContactGeometry`, lane by lane).
 #[derive(Clone, Copy, Debug)]
 pub struct GeometryX4 {
@@ -151,9 +169,10 @@ pub struct OutcomeX4 {
     pub elastic_force: f64x4,
 }
 
+#[cfg(test)]
 impl OutcomeX4 {
-    /// Lane by lane (for tests; the engine reads the lanes it needs).
-    pub fn outcomes(&self, ks: f64) -> [ContactOutcome; 4] {
+    /// Lane by lane (the engine reads only the lanes it needs, `cpu::contacts::sphere_contacts_x4`).
+    fn outcomes(&self, ks: f64) -> [super::contact::ContactOutcome; 4] {
         let (f, v) = (self.force_on_j.lanes(), self.viscous_force.lanes());
         let [nf, se, sse, sl, sliding, ef] = [
             self.normal_force,
@@ -164,7 +183,7 @@ impl OutcomeX4 {
             self.elastic_force,
         ]
         .map(|x| x.to_array());
-        std::array::from_fn(|k| ContactOutcome {
+        std::array::from_fn(|k| super::contact::ContactOutcome {
             force_on_j: f[k],
             normal_force: nf[k],
             viscous_force: v[k],
@@ -251,7 +270,7 @@ pub fn linear_contact_force_x4(
 }
 
 /// `rotate_shear` on four histories: the small-angle and small-tilt series where the scalar copy takes them, the
-/// scalar copy's exact forms elsewhere (a lane with a twist past `small_twist` gets libm's sine and cosine).
+/// scalar copy's exact forms elsewhere (a lane with a twist past `SMALL_TWIST` gets libm's sine and cosine).
 #[inline(always)]
 pub fn rotate_shear_x4(shear: V3x4, normal: V3x4, twist: f64x4) -> V3x4 {
     let zero = f64x4::ZERO;
@@ -299,21 +318,12 @@ pub fn states(shear: V3x4) -> [ContactState; 4] {
 mod tests {
     use super::*;
     use crate::physics::contact::{ContactGeometry, contact_force};
-    use crate::physics::material::{ContactModel, PairLaw};
-
-    /// A small deterministic generator (splitmix64), for varied inputs.
-    fn uniform(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = *seed;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::scene::generate::Stream;
 
     #[test]
     fn lanes_match_the_scalar_law_bit_for_bit() {
-        let mut seed = 7u64;
-        let mut r = |lo: f64, hi: f64| lo + (hi - lo) * uniform(&mut seed);
+        let mut stream = Stream::new(7);
+        let mut r = |lo: f64, hi: f64| lo + (hi - lo) * stream.next_f64();
         for (clip, zeta_t, friction) in [(false, 0.1, 0.5), (true, 0.0, 0.3), (false, 0.2, 0.0)] {
             let law = PairLaw {
                 model: ContactModel::Linear {
@@ -326,14 +336,7 @@ mod tests {
                 damping_ratio_shear: zeta_t,
                 clip_attractive: clip,
             };
-            let lanes = LinearLaw {
-                kn: 100.0,
-                ks: 28.6,
-                friction,
-                damping_ratio_normal: 0.215,
-                damping_ratio_shear: zeta_t,
-                clip_attractive: clip,
-            };
+            let lanes = LinearLaw::of(&law).expect("a linear law");
             for _ in 0..2000 {
                 let geos: [ContactGeometry; 4] = std::array::from_fn(|_| {
                     let n = Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)).normalize();
