@@ -584,14 +584,18 @@ impl CpuEngine {
         let s = &self.spheres;
         let half = 0.5 * self.skin;
         let cell = self.periodic;
+        // Step two tested the positions as it moved them, unless something moved them after.
+        let moved = self.moved_past_skin.take();
         let stale = self.reference_positions.len() != s.len()
             || self.skin == 0.0
-            || s.position
-                .par_iter()
-                .zip(&self.reference_positions)
-                .any(|(p, q)| {
-                    cell.map_or(p - q, |c| c.min_image(p - q)).norm_squared() > half * half
-                });
+            || moved.unwrap_or_else(|| {
+                s.position
+                    .par_iter()
+                    .zip(&self.reference_positions)
+                    .any(|(p, q)| {
+                        cell.map_or(p - q, |c| c.min_image(p - q)).norm_squared() > half * half
+                    })
+            });
         if stale {
             self.grid.rebuild(&s.position, &s.radius, self.skin);
             self.grid

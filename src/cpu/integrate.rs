@@ -293,11 +293,34 @@ impl VelocityInputs<'_> {
 }
 
 /// x(t + dt) = x(t) + v(t + dt/2) dt. A sphere's orientation is not kept: nothing about a sphere depends on it
-/// (a clump's is, `cpu::clumps`).
-pub fn advance_positions(s: &mut Spheres, dt: f64) {
+/// (a clump's is, `cpu::clumps`). Returns whether a sphere is now farther than `half` from its place in
+/// `reference` (the neighbour list's, `CpuEngine::update_neighbours`; nearest image in a periodic `cell`), and
+/// true where `reference` does not hold every sphere: the stale test of the next step's list, in the same loop.
+pub fn advance_positions(
+    s: &mut Spheres,
+    dt: f64,
+    reference: &[Vec3],
+    half: f64,
+    cell: Option<crate::scene::Periodic>,
+) -> bool {
+    if reference.len() != s.position.len() {
+        s.position
+            .par_iter_mut()
+            .zip(s.velocity.par_iter())
+            .with_min_len(CHUNK)
+            .for_each(|(x, v)| *x += v * dt);
+        return true;
+    }
     s.position
         .par_iter_mut()
         .zip(s.velocity.par_iter())
+        .zip(reference.par_iter())
         .with_min_len(CHUNK)
-        .for_each(|(x, v)| *x += v * dt);
+        .map(|((x, v), q)| {
+            *x += v * dt;
+            let d = *x - q;
+            cell.map_or(d, |c| c.min_image(d)).norm_squared() > half * half
+        })
+        // `|`, not `any`: every sphere moves.
+        .reduce(|| false, |a, b| a | b)
 }

@@ -20,7 +20,7 @@ pub use energy::Energies;
 use nalgebra::UnitQuaternion;
 
 /// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count.
-pub const CHUNK: usize = 2048;
+pub const CHUNK: usize = 512;
 
 /// Contact statistics of one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -137,6 +137,10 @@ pub struct CpuEngine {
     /// Verlet list: candidate pairs within the skin, sorted by (i, j); positions when it was built.
     neighbours: Vec<(u32, u32)>,
     reference_positions: Vec<Vec3>,
+    /// Whether a sphere has moved past half the skin since the list was built, as step two found while it moved
+    /// them (`integrate::advance_positions`); `None` where positions changed after that (clumps, a deforming cell,
+    /// a restored state), so `update_neighbours` tests them itself.
+    moved_past_skin: Option<bool>,
     skin: f64,
     /// How many times the neighbour list was rebuilt.
     pub neighbour_builds: u64,
@@ -258,6 +262,7 @@ impl CpuEngine {
             grid: CellGrid::periodic(scene.periodic),
             neighbours: Vec::new(),
             reference_positions: Vec::new(),
+            moved_past_skin: None,
             skin: scene.skin,
             neighbour_builds: 0,
             cumulative: Energies::default(),
@@ -421,7 +426,15 @@ impl CpuEngine {
 
     /// Step two: x(t + dt) = x(t) + v(t + dt/2) dt (and the clumps' orientations); the clock advances.
     pub fn step_two(&mut self) {
-        integrate::advance_positions(&mut self.spheres, self.dt);
+        let moved = integrate::advance_positions(
+            &mut self.spheres,
+            self.dt,
+            &self.reference_positions,
+            0.5 * self.skin,
+            self.periodic,
+        );
+        let deforms = self.cell0.is_some_and(|c| c.deforms());
+        self.moved_past_skin = (self.clumps.is_empty() && !deforms).then_some(moved);
         if !self.clumps.is_empty() {
             self.advance_clumps();
         }
@@ -807,6 +820,7 @@ impl CpuEngine {
         self.initial_potential = st.initial_potential;
         self.max_scale = st.max_scale;
         self.reference_positions.clear();
+        self.moved_past_skin = None;
         Ok(())
     }
 }
