@@ -316,28 +316,44 @@ impl CpuEngine {
                 let mut contacts = Vec::with_capacity(room);
                 let mut moments = Vec::with_capacity(if rolling { room } else { 0 });
                 let mut released = 0.0;
-                for i in start..end {
-                    let (p, r) = (&s.position[i], s.radius[i]);
-                    for (w, wall) in walls.iter().enumerate() {
-                        if (p - wall.point).dot(&wall.normal) < r {
-                            let (state, was) = if friction {
-                                carry.take((i as u32, w as u32), &mut released)
-                            } else {
-                                (ContactState::default(), None)
-                            };
-                            if rolling {
-                                moments
-                                    .push(was.map_or(Vec3::zeros(), |k| previous_rolling[lo + k]));
+                // Sphere i touches wall w, with its history.
+                let mut touch = |i: usize, w: usize| {
+                    let (state, was) = if friction {
+                        carry.take((i as u32, w as u32), &mut released)
+                    } else {
+                        (ContactState::default(), None)
+                    };
+                    if rolling {
+                        moments.push(was.map_or(Vec3::zeros(), |k| previous_rolling[lo + k]));
+                    }
+                    contacts.push(WallContact {
+                        sphere: i as u32,
+                        wall: w as u32,
+                        mesh: NO_MESH,
+                        triangle: 0,
+                        state,
+                        shear_strain_energy: 0.0,
+                        record: ContactRecord::default(),
+                    });
+                };
+                if walls.len() <= 32 {
+                    // Four spheres at a time: bit w of a lane's mask says it touches wall w.
+                    for k in (start..end).step_by(4) {
+                        let masks = walls_touched_x4(s, walls, k, end);
+                        for (l, &mask) in masks.iter().enumerate() {
+                            let mut m = mask;
+                            while m != 0 {
+                                touch(k + l, m.trailing_zeros() as usize);
+                                m &= m - 1;
                             }
-                            contacts.push(WallContact {
-                                sphere: i as u32,
-                                wall: w as u32,
-                                mesh: NO_MESH,
-                                triangle: 0,
-                                state,
-                                shear_strain_energy: 0.0,
-                                record: ContactRecord::default(),
-                            });
+                        }
+                    }
+                } else {
+                    for i in start..end {
+                        for (w, wall) in walls.iter().enumerate() {
+                            if touches_wall(&s.position[i], s.radius[i], wall) {
+                                touch(i, w);
+                            }
                         }
                     }
                 }
@@ -1233,6 +1249,46 @@ fn sphere_contacts_x4(
     [lane(0), lane(1), lane(2), lane(3)]
 }
 
+/// Whether a sphere at `p` of radius `r` reaches the plane of `wall` (its side of the normal, at most r from it).
+#[inline(always)]
+fn touches_wall(p: &Vec3, r: f64, wall: &WallState) -> bool {
+    (p - wall.point).dot(&wall.normal) < r
+}
+
+/// `touches_wall` for the spheres `k..k + 4` (those before `end`; the other lanes repeat the last and get no
+/// bits) against every wall (at most 32), lane by lane (the same bits): bit w of a lane's mask is wall w.
+#[inline(always)]
+fn walls_touched_x4(s: &Spheres, walls: &[WallState], k: usize, end: usize) -> [u32; 4] {
+    let at = |l: usize| (k + l).min(end - 1);
+    let p = V3x4::gather([
+        s.position[at(0)],
+        s.position[at(1)],
+        s.position[at(2)],
+        s.position[at(3)],
+    ]);
+    let r = f64x4::new([
+        s.radius[at(0)],
+        s.radius[at(1)],
+        s.radius[at(2)],
+        s.radius[at(3)],
+    ]);
+    let mut masks = [0u32; 4];
+    for (w, wall) in walls.iter().enumerate() {
+        let hit = (p - V3x4::splat(wall.point))
+            .dot(V3x4::splat(wall.normal))
+            .simd_lt(r)
+            .to_bitmask();
+        for (l, m) in masks.iter_mut().enumerate() {
+            *m |= ((hit >> l) & 1) << w;
+        }
+    }
+    // Lanes past `end` repeat the last sphere: no contacts of theirs.
+    for m in masks.iter_mut().skip(end - k) {
+        *m = 0;
+    }
+    masks
+}
+
 /// One sphere–wall contact at this step (the wall is body i: its velocity at the contact point, its spin); its
 /// energies.
 fn wall_contact(
@@ -1397,5 +1453,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The wall test four spheres at a time (`walls_touched_x4`) against `touches_wall` one at a time: the same
+    /// decision for every sphere and wall, for tilted walls, spheres on both sides and spheres within a few
+    /// rounding steps of touching, over a range whose length is not a multiple of four.
+    #[test]
+    fn wall_lanes_match_touches_wall() {
+        let mut stream = crate::scene::generate::Stream::new(5);
+        let mut r = |lo: f64, hi: f64| lo + (hi - lo) * stream.next_f64();
+        let walls: Vec<WallState> = (0..7)
+            .map(|_| {
+                let normal = Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)).normalize();
+                let origin = Vec3::new(r(0.0, 1.0), r(0.0, 1.0), r(0.0, 1.0));
+                WallState::new(origin, normal, WallMotion::default())
+            })
+            .collect();
+        let mut s = Spheres::default();
+        let n = 1003;
+        for k in 0..n {
+            let radius = r(0.01, 0.1);
+            let wall = &walls[k % walls.len()];
+            // Every third sphere sits at its radius from a wall, give or take a few units in the last place.
+            let p = if k % 3 == 0 {
+                let along = Vec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0));
+                let along = along - wall.normal * along.dot(&wall.normal);
+                wall.point + along + wall.normal * (radius * (1.0 + r(-4.0, 4.0) * f64::EPSILON))
+            } else {
+                Vec3::new(r(-0.5, 1.5), r(-0.5, 1.5), r(-0.5, 1.5))
+            };
+            s.position.push(p);
+            s.radius.push(radius);
+        }
+        let (mut touching, mut near) = (0, 0);
+        for (start, end) in [(0, n), (5, 18), (7, 8)] {
+            for k in (start..end).step_by(4) {
+                let masks = walls_touched_x4(&s, &walls, k, end);
+                for (l, &mask) in masks.iter().enumerate() {
+                    for (w, wall) in walls.iter().enumerate() {
+                        let expected =
+                            k + l < end && touches_wall(&s.position[k + l], s.radius[k + l], wall);
+                        assert_eq!(mask >> w & 1 == 1, expected, "sphere {}, wall {w}", k + l);
+                        touching += expected as usize;
+                        let gap = (s.position[(k + l).min(end - 1)] - wall.point).dot(&wall.normal);
+                        near += (k + l < end && (gap - s.radius[k + l]).abs() < 1e-15) as usize;
+                    }
+                }
+            }
+        }
+        // The test means something: many contacts, and spheres right at the edge.
+        assert!(
+            touching > 1000 && near > 100,
+            "{touching} touching, {near} at the edge"
+        );
     }
 }

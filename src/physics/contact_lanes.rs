@@ -32,6 +32,16 @@ impl V3x4 {
         }
     }
 
+    /// `v` in every lane.
+    #[inline(always)]
+    pub fn splat(v: Vec3) -> Self {
+        V3x4 {
+            x: f64x4::splat(v.x),
+            y: f64x4::splat(v.y),
+            z: f64x4::splat(v.z),
+        }
+    }
+
     /// The four vectors.
     #[inline(always)]
     pub fn lanes(self) -> [Vec3; 4] {
