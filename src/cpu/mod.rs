@@ -19,7 +19,9 @@ use contacts::{Contact, WallContact};
 pub use energy::Energies;
 use nalgebra::UnitQuaternion;
 
-/// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count.
+/// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count. Small
+/// enough that two threads end a loop together (at 2048 the 10k bed had five sphere chunks: one thread idled for
+/// a whole chunk in the velocity update and the wall detection).
 pub const CHUNK: usize = 512;
 
 /// Contact statistics of one step.
