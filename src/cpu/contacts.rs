@@ -400,7 +400,6 @@ impl CpuEngine {
             .filter(|b| b.intact && b.law.kind == BondKind::Contact)
             .map(|b| (b.i, b.j))
             .collect();
-        let first_old = |key: (u32, u32)| old.partition_point(|c| c.key() < key);
         // Four contacts at a time in SIMD lanes (`physics::contact_lanes`, the same bits) where the scene is one
         // material with the linear law, without a periodic cell, rolling resistance or fixed spheres.
         let lane_law = match laws[..] {
@@ -461,6 +460,20 @@ impl CpuEngine {
         let mut pair_chunks = std::mem::take(&mut self.pair_chunks);
         pair_chunks.clear();
         let mut start = 0;
+        let pass = PassTwo {
+            s,
+            laws,
+            nm,
+            dt,
+            cell,
+            friction,
+            rolling,
+            old,
+            old_rolling,
+            neighbours,
+            lane_law,
+        };
+        let avx512 = self.avx512;
         let released: f64 = neighbours
             .par_chunks(CHUNK)
             .zip(marks.par_chunks(CHUNK))
@@ -469,99 +482,14 @@ impl CpuEngine {
             .zip(moment_slots.into_par_iter())
             .enumerate()
             .map(|(c, ((((pairs, marks), out), out_records), out_moments))| {
-                // The previous contacts whose keys fall in this chunk's range (the first chunk's starts at the
-                // beginning, the last one's runs to the end).
-                let lo = if c == 0 { 0 } else { first_old(pairs[0]) };
-                let hi = neighbours
-                    .get((c + 1) * CHUNK)
-                    .map_or(old.len(), |&k| first_old(k));
-                let mut carry = Carry::new(&old[lo..hi]);
-                let mut released = 0.0;
-                let mut done = ChunkContacts {
-                    contacts: out,
-                    records: out_records,
-                    totals: ForceTotals::default(),
-                    max_j: 0,
-                    k: 0,
-                };
-                // The contacts waiting for the lane path, and how many.
-                let mut waiting = [(0u32, 0u32, ContactState::default()); 4];
-                let mut queued = 0;
-                let marked = pairs.iter().zip(marks).filter(|(_, m)| **m);
-                for (&(i, j), _) in marked {
-                    let (a, b) = (i as usize, j as usize);
-                    // Without friction no contact has a history to carry.
-                    let (mut state, was) = if friction {
-                        carry.take((i, j), &mut released)
-                    } else {
-                        (ContactState::default(), None)
+                #[cfg(target_arch = "x86_64")]
+                if avx512 {
+                    // SAFETY: `has_avx512` found every feature `pass_two_avx512` is compiled for.
+                    return unsafe {
+                        pass_two_avx512(&pass, c, pairs, marks, out, out_records, out_moments)
                     };
-                    if let Some(law) = &lane_law {
-                        waiting[queued] = (i, j, state);
-                        queued += 1;
-                        if queued == 4 {
-                            done.push_lanes(s, law, &waiting, 4, dt);
-                            queued = 0;
-                        }
-                        continue;
-                    }
-                    let mut moment = match was {
-                        Some(w) if rolling => old_rolling[lo + w],
-                        _ => Vec3::zeros(),
-                    };
-                    let law = &laws[s.material[a] as usize * nm + s.material[b] as usize];
-                    let (record, energy) = sphere_contact(
-                        s,
-                        law,
-                        (a, b),
-                        cell.as_ref(),
-                        (&mut state, rolling.then_some(&mut moment)),
-                        dt,
-                    );
-                    // A deforming cell's work on the pair: its flow moves j against the contact force (and its
-                    // dashpot).
-                    if let Some(c) = cell.filter(|c| c.deforms()) {
-                        let arms = record.arm(s.radius[a]) + record.arm(s.radius[b]);
-                        let flow = c.flow(record.normal * arms);
-                        done.totals.boundary_work -= record.force.dot(&flow) * dt;
-                        done.totals.viscous_moving -= record.viscous_force.dot(&flow) * dt;
-                    }
-                    if rolling {
-                        out_moments[done.k] = moment;
-                    }
-                    done.push(
-                        Contact {
-                            i,
-                            j,
-                            state,
-                            shear_strain_energy: energy.shear_strain,
-                        },
-                        record,
-                        energy,
-                    );
                 }
-                // The lane path's last few (the spare lanes repeat the last and are dropped).
-                if let (Some(law), 1..) = (&lane_law, queued) {
-                    for l in queued..4 {
-                        waiting[l] = waiting[queued - 1];
-                    }
-                    done.push_lanes(s, law, &waiting, queued, dt);
-                }
-                let ChunkContacts {
-                    totals,
-                    max_j,
-                    k,
-                    contacts,
-                    ..
-                } = done;
-                // The pairs pass one marked, so its count: `set_len` below relies on it.
-                assert_eq!(
-                    k,
-                    contacts.len(),
-                    "pass two wrote as many contacts as pass one counted"
-                );
-                carry.finish(&mut released);
-                (released, totals, max_j)
+                pass.chunk(c, pairs, marks, out, out_records, out_moments)
             })
             .collect::<Vec<(f64, ForceTotals, u32)>>()
             .iter()
@@ -1064,6 +992,181 @@ impl SumsPart<'_> {
     }
 }
 
+/// What pass two of `pair_contacts` reads, for a chunk of the neighbour list at a time (`PassTwo::chunk`).
+struct PassTwo<'a> {
+    s: &'a Spheres,
+    laws: &'a [PairLaw],
+    nm: usize,
+    dt: f64,
+    cell: Option<crate::scene::Periodic>,
+    friction: bool,
+    rolling: bool,
+    old: &'a [Contact],
+    old_rolling: &'a [Vec3],
+    neighbours: &'a [(u32, u32)],
+    lane_law: Option<LinearLaw>,
+}
+
+impl PassTwo<'_> {
+    /// Where the previous contacts from `key` on start.
+    fn first_old(&self, key: (u32, u32)) -> usize {
+        self.old.partition_point(|c| c.key() < key)
+    }
+
+    /// Chunk c of the neighbour list (`pairs`, their touching `marks`): its contacts, records and rolling moments
+    /// written into the chunk's slots; the energy its broken contacts released, its totals, its largest body j.
+    #[inline(always)]
+    fn chunk(
+        &self,
+        c: usize,
+        pairs: &[(u32, u32)],
+        marks: &[bool],
+        out: &mut [std::mem::MaybeUninit<Contact>],
+        out_records: &mut [std::mem::MaybeUninit<ContactRecord>],
+        out_moments: &mut [Vec3],
+    ) -> (f64, ForceTotals, u32) {
+        let PassTwo {
+            s,
+            laws,
+            nm,
+            dt,
+            cell,
+            friction,
+            rolling,
+            old,
+            old_rolling,
+            neighbours,
+            lane_law,
+        } = *self;
+        // The previous contacts whose keys fall in this chunk's range (the first chunk's starts at the
+        // beginning, the last one's runs to the end).
+        let lo = if c == 0 { 0 } else { self.first_old(pairs[0]) };
+        let hi = neighbours
+            .get((c + 1) * CHUNK)
+            .map_or(old.len(), |&k| self.first_old(k));
+        let mut carry = Carry::new(&old[lo..hi]);
+        let mut released = 0.0;
+        let mut done = ChunkContacts {
+            contacts: out,
+            records: out_records,
+            totals: ForceTotals::default(),
+            max_j: 0,
+            k: 0,
+        };
+        // The contacts waiting for the lane path, and how many.
+        let mut waiting = [(0u32, 0u32, ContactState::default()); 4];
+        let mut queued = 0;
+        let marked = pairs.iter().zip(marks).filter(|(_, m)| **m);
+        for (&(i, j), _) in marked {
+            let (a, b) = (i as usize, j as usize);
+            // Without friction no contact has a history to carry.
+            let (mut state, was) = if friction {
+                carry.take((i, j), &mut released)
+            } else {
+                (ContactState::default(), None)
+            };
+            if let Some(law) = &lane_law {
+                waiting[queued] = (i, j, state);
+                queued += 1;
+                if queued == 4 {
+                    done.push_lanes(s, law, &waiting, 4, dt);
+                    queued = 0;
+                }
+                continue;
+            }
+            let mut moment = match was {
+                Some(w) if rolling => old_rolling[lo + w],
+                _ => Vec3::zeros(),
+            };
+            let law = &laws[s.material[a] as usize * nm + s.material[b] as usize];
+            let (record, energy) = sphere_contact(
+                s,
+                law,
+                (a, b),
+                cell.as_ref(),
+                (&mut state, rolling.then_some(&mut moment)),
+                dt,
+            );
+            // A deforming cell's work on the pair: its flow moves j against the contact force (and its
+            // dashpot).
+            if let Some(c) = cell.filter(|c| c.deforms()) {
+                let arms = record.arm(s.radius[a]) + record.arm(s.radius[b]);
+                let flow = c.flow(record.normal * arms);
+                done.totals.boundary_work -= record.force.dot(&flow) * dt;
+                done.totals.viscous_moving -= record.viscous_force.dot(&flow) * dt;
+            }
+            if rolling {
+                out_moments[done.k] = moment;
+            }
+            done.push(
+                Contact {
+                    i,
+                    j,
+                    state,
+                    shear_strain_energy: energy.shear_strain,
+                },
+                record,
+                energy,
+            );
+        }
+        // The lane path's last few (the spare lanes repeat the last and are dropped).
+        if let (Some(law), 1..) = (&lane_law, queued) {
+            for l in queued..4 {
+                waiting[l] = waiting[queued - 1];
+            }
+            done.push_lanes(s, law, &waiting, queued, dt);
+        }
+        let ChunkContacts {
+            totals,
+            max_j,
+            k,
+            contacts,
+            ..
+        } = done;
+        // The pairs pass one marked, so its count: `set_len` below relies on it.
+        assert_eq!(
+            k,
+            contacts.len(),
+            "pass two wrote as many contacts as pass one counted"
+        );
+        carry.finish(&mut released);
+        (released, totals, max_j)
+    }
+}
+
+/// `PassTwo::chunk` compiled for AVX-512 (32 vector registers instead of 16; the same operations, so the same
+/// bits), for a CPU that has it (`has_avx512`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx512cd")]
+fn pass_two_avx512(
+    pass: &PassTwo,
+    c: usize,
+    pairs: &[(u32, u32)],
+    marks: &[bool],
+    out: &mut [std::mem::MaybeUninit<Contact>],
+    out_records: &mut [std::mem::MaybeUninit<ContactRecord>],
+    out_moments: &mut [Vec3],
+) -> (f64, ForceTotals, u32) {
+    pass.chunk(c, pairs, marks, out, out_records, out_moments)
+}
+
+/// Whether this CPU has the AVX-512 subsets of `x86-64-v4` (checked once).
+pub(crate) fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static HAS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *HAS.get_or_init(|| {
+            std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+                && std::arch::is_x86_feature_detected!("avx512bw")
+                && std::arch::is_x86_feature_detected!("avx512cd")
+        })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// `items` cut into consecutive pieces of the given lengths (which must not exceed it together).
 fn split_by<T>(mut items: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
     let mut pieces = Vec::new();
@@ -1506,5 +1609,62 @@ mod tests {
             touching > 1000 && near > 100,
             "{touching} touching, {near} at the edge"
         );
+    }
+
+    /// Pass two's AVX-512 build (`pass_two_avx512`) against the same code built for AVX2 (`PassTwo::chunk`), on
+    /// 1000 spheres of the benchmark bed falling onto its floor: the same bits in every position, velocity and
+    /// spin, and in every contact's force and history, after 1000 steps. Where the CPU lacks AVX-512 there is
+    /// nothing to compare, and the test says so.
+    #[test]
+    fn avx512_pass_two_gives_the_same_bits() {
+        if !has_avx512() {
+            eprintln!("this CPU has no AVX-512: pass two has one build here");
+            return;
+        }
+        let scene = crate::cli::bench::scene(1000).expect("the benchmark scene");
+        let mut wide = CpuEngine::new(&scene);
+        let mut narrow = CpuEngine::new(&scene);
+        narrow.avx512 = false;
+        for _ in 0..1000 {
+            wide.advance().expect("a stable step");
+            narrow.advance().expect("a stable step");
+        }
+        // How many components of two lists differ in any bit.
+        let differ = |a: &[Vec3], b: &[Vec3]| {
+            a.iter()
+                .zip(b)
+                .flat_map(|(x, y)| x.iter().zip(y.iter()))
+                .filter(|(x, y)| x.to_bits() != y.to_bits())
+                .count()
+        };
+        let (a, b) = (&wide.spheres, &narrow.spheres);
+        for (what, x, y) in [
+            ("position", &a.position, &b.position),
+            ("velocity", &a.velocity, &b.velocity),
+            ("spin", &a.spin, &b.spin),
+        ] {
+            assert_eq!(differ(x, y), 0, "{what}: components that differ");
+        }
+        assert!(
+            wide.contacts.len() > 1000,
+            "{} contacts",
+            wide.contacts.len()
+        );
+        assert_eq!(wide.contacts.len(), narrow.contacts.len());
+        for ((c, d), (r, q)) in wide
+            .contacts
+            .iter()
+            .zip(&narrow.contacts)
+            .zip(wide.contact_records.iter().zip(&narrow.contact_records))
+        {
+            assert_eq!((c.i, c.j), (d.i, d.j));
+            assert_eq!(
+                differ(&[c.state.shear, r.force], &[d.state.shear, q.force]),
+                0,
+                "contact ({}, {}): history or force",
+                c.i,
+                c.j
+            );
+        }
     }
 }

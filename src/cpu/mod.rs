@@ -146,6 +146,8 @@ pub struct CpuEngine {
     skin: f64,
     /// How many times the neighbour list was rebuilt.
     pub neighbour_builds: u64,
+    /// Whether pass two runs its AVX-512 build (`contacts::has_avx512`: where the CPU has it).
+    pub(crate) avx512: bool,
     /// Cumulative dissipation and boundary work, and this step's increments.
     cumulative: Energies,
     increments: energy::Increments,
@@ -267,6 +269,7 @@ impl CpuEngine {
             moved_past_skin: None,
             skin: scene.skin,
             neighbour_builds: 0,
+            avx512: contacts::has_avx512(),
             cumulative: Energies::default(),
             increments: energy::Increments::default(),
             initial_total: None,
