@@ -473,6 +473,7 @@ impl CpuEngine {
             neighbours,
             lane_law,
         };
+        #[cfg(target_arch = "x86_64")]
         let avx512 = self.avx512;
         let released: f64 = neighbours
             .par_chunks(CHUNK)
