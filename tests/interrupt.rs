@@ -51,3 +51,60 @@ fn interrupted_run_checkpoints_and_resumes_identically() {
         assert!(a == b, "{name} differs after the resume");
     }
 }
+
+/// `wgdem bench` stopped by SIGINT between two sizes: it stops within a few steps, says why, and keeps the row it
+/// had measured in the CSV (before, Ctrl-C was caught and ignored, and a failing size lost every row).
+#[test]
+fn interrupted_bench_keeps_the_rows_it_measured() {
+    use std::io::{BufRead, BufReader};
+    let tmp = tempfile::tempdir().unwrap();
+    let csv = tmp.path().join("bench.csv");
+    // 225 spheres take well under a second; 19,600 for 2,250 steps take many seconds.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"))
+        .args(["bench", "--backend", "cpu", "--n", "225,20000"])
+        .args([
+            "--settle",
+            "50",
+            "--steps",
+            "2000",
+            "--repeats",
+            "1",
+            "--csv",
+        ])
+        .arg(&csv)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    assert!(
+        first.starts_with("measured: ") && first.contains("N = 225"),
+        "{first}"
+    );
+    let started = std::time::Instant::now();
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    let status = child.wait().unwrap();
+    let waited = started.elapsed().as_secs_f64();
+    assert!(!status.success(), "an interrupted bench exits with failure");
+    let text = rest.join("\n");
+    assert!(
+        text.contains("interrupted while benchmarking N = ")
+            && text.contains("the rows measured before it (1) are in"),
+        "{text}"
+    );
+    // The whole size would take several seconds more than this.
+    assert!(waited < 5.0, "stopped {waited:.1} s after the signal");
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(
+        rows.lines().count(),
+        2,
+        "header and the 225-sphere row:\n{rows}"
+    );
+    assert!(rows.lines().nth(1).unwrap().contains(",225,"), "{rows}");
+}

@@ -249,6 +249,9 @@ pub fn run(
     };
     let full = |e: &mut Box<dyn Engine>, k: u64| -> Result<(), String> {
         for _ in 0..k {
+            if crate::cli::run::take_stop_request() {
+                return Err(format!("interrupted while benchmarking N = {n}"));
+            }
             e.step_one().map_err(|e| e.to_string())?;
             e.step_two();
         }

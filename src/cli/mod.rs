@@ -141,7 +141,16 @@ enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    run::install_signal_handler();
+    // Only the commands that poll for a stop catch Ctrl-C; the others end at once, as a program does.
+    if matches!(
+        cli.command,
+        Command::Run { .. }
+            | Command::Resume { .. }
+            | Command::Bench { .. }
+            | Command::Tradeoff { .. }
+    ) {
+        run::install_signal_handler();
+    }
     let threads = match &cli.command {
         Command::Bench { threads, .. } => *threads,
         _ => None,
@@ -320,12 +329,34 @@ fn dispatch(command: Command) -> Result<(), String> {
                 }
             };
             let mut results = Vec::new();
+            let mut cases = Vec::new();
             for &size in &sizes {
                 for &gpu in &gpus {
-                    for &m in &models {
-                        let s = steps.unwrap_or_else(|| bench::default_steps(size));
-                        results.push(bench::run(size, gpu, settle, s, repeats, m, skin)?);
+                    cases.extend(models.iter().map(|&m| (size, gpu, m)));
+                }
+            }
+            for (size, gpu, m) in cases {
+                let s = steps.unwrap_or_else(|| bench::default_steps(size));
+                match bench::run(size, gpu, settle, s, repeats, m, skin) {
+                    Ok(r) => {
+                        eprintln!(
+                            "measured: {}, {}, N = {}: {:.4e} particle-steps/s",
+                            r.backend, r.model, r.n, r.particle_steps_per_s
+                        );
+                        results.push(r);
                     }
+                    // What was measured before is kept.
+                    Err(e) if !results.is_empty() => {
+                        crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())
+                            .map_err(|w| format!("{e}; and {w}"))?;
+                        print!("{}", bench::table(&results));
+                        return Err(format!(
+                            "{e}; the rows measured before it ({}) are in {}",
+                            results.len(),
+                            csv.display()
+                        ));
+                    }
+                    Err(e) => return Err(e),
                 }
             }
             crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())

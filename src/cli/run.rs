@@ -19,6 +19,12 @@ pub fn request_stop() {
     STOP.store(true, Ordering::SeqCst);
 }
 
+/// Whether a stop was requested since the last call (which takes the request): `bench` and `tradeoff` poll it
+/// at each step, the run loop at each step boundary.
+pub fn take_stop_request() -> bool {
+    STOP.swap(false, Ordering::SeqCst)
+}
+
 /// Route SIGINT and SIGTERM to `request_stop` (the `wgdem` command does this once).
 pub fn install_signal_handler() {
     let _ = ctrlc::set_handler(request_stop);
@@ -205,7 +211,7 @@ fn run_loop(
         if failure.is_some() {
             break;
         }
-        let stop = STOP.swap(false, Ordering::SeqCst) && k < scene.steps;
+        let stop = take_stop_request() && k < scene.steps;
         if stop {
             interrupted = Some(k);
         }

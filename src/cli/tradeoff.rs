@@ -163,6 +163,9 @@ fn trace(scene: &Scene, mut engine: Box<dyn Engine>) -> Result<Trace, String> {
     let mut positions = Vec::new();
     let start = Instant::now();
     for k in 0..=scene.steps {
+        if crate::cli::run::take_stop_request() {
+            return Err(format!("interrupted at step {k} of a sweep run"));
+        }
         engine.step_one().map_err(|e| e.to_string())?;
         if marks.contains(&k) {
             let last = k == scene.steps;
