@@ -59,14 +59,14 @@ fn interrupted_bench_keeps_the_rows_it_measured() {
     use std::io::{BufRead, BufReader};
     let tmp = tempfile::tempdir().unwrap();
     let csv = tmp.path().join("bench.csv");
-    // 225 spheres take well under a second; 19,600 for 2,250 steps take many seconds.
+    // 225 spheres take well under a second; 19,600 for 5,551 steps take ten seconds or more.
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"))
         .args(["bench", "--backend", "cpu", "--n", "225,20000"])
         .args([
             "--settle",
             "50",
             "--steps",
-            "2000",
+            "5000",
             "--repeats",
             "1",
             "--csv",
