@@ -335,6 +335,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                     cases.extend(models.iter().map(|&m| (size, gpu, m)));
                 }
             }
+            let mut failure = None;
             for (size, gpu, m) in cases {
                 let s = steps.unwrap_or_else(|| bench::default_steps(size));
                 match bench::run(size, gpu, settle, s, repeats, m, skin) {
@@ -345,22 +346,28 @@ fn dispatch(command: Command) -> Result<(), String> {
                         );
                         results.push(r);
                     }
-                    // What was measured before is kept.
-                    Err(e) if !results.is_empty() => {
-                        crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())
-                            .map_err(|w| format!("{e}; and {w}"))?;
-                        print!("{}", bench::table(&results));
-                        return Err(format!(
-                            "{e}; the rows measured before it ({}) are in {}",
-                            results.len(),
-                            csv.display()
-                        ));
+                    Err(e) if results.is_empty() => return Err(e),
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
                     }
-                    Err(e) => return Err(e),
                 }
             }
-            crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())
-                .map_err(|e| e.to_string())?;
+            // What was measured is kept, also when a later size failed or was interrupted.
+            let written = crate::io::atomic_write(&csv, bench::csv(&results).as_bytes())
+                .map_err(|w| w.to_string());
+            if let Some(e) = failure {
+                print!("{}", bench::table(&results));
+                return Err(match written {
+                    Ok(()) => format!(
+                        "{e}; the rows measured before it ({}) are in {}",
+                        results.len(),
+                        csv.display()
+                    ),
+                    Err(w) => format!("{e}; and {w}"),
+                });
+            }
+            written?;
             if let Some(p) = &plot {
                 bench::plot_scaling(&results, p)?;
                 eprintln!("scaling plot: {}", p.display());
