@@ -457,8 +457,9 @@ impl CpuEngine {
             counts.iter().map(|&n| if rolling { n } else { 0 }),
         );
         let mut pair_totals = ForceTotals::default();
-        let mut pair_chunks = std::mem::take(&mut self.pair_chunks);
+        let mut pair_chunks = std::mem::take(&mut self.previous_pair_chunks);
         pair_chunks.clear();
+        let old_chunks = std::mem::take(&mut self.pair_chunks);
         let mut start = 0;
         let pass = PassTwo {
             s,
@@ -470,6 +471,7 @@ impl CpuEngine {
             rolling,
             old,
             old_rolling,
+            old_chunks: &old_chunks,
             neighbours,
             lane_law,
         };
@@ -512,6 +514,7 @@ impl CpuEngine {
         self.contacts = contacts;
         self.contact_records = records;
         self.pair_chunks = pair_chunks;
+        self.previous_pair_chunks = old_chunks;
         self.rolling_moments = moments;
         self.touching = marks;
         // No neighbours: every previous contact broke.
@@ -903,9 +906,25 @@ impl SumsPart<'_> {
         // viscous moment so far.
         let mut run = usize::MAX;
         let mut sum = [Vec3::zeros(); 4];
+        let ahead = &contacts[range.clone()];
         let pairs = contacts[range.clone()].iter().zip(&records[range]);
         for (k, (c, r)) in pairs.enumerate() {
             let (i, j) = (c.i as usize, c.j as usize);
+            if let Some(next) = ahead.get(k + PREFETCH_AHEAD) {
+                let lj = (next.j as usize).wrapping_sub(first);
+                if lj < len {
+                    prefetch(&self.force[lj]);
+                    if friction {
+                        prefetch(&self.torque[lj]);
+                    }
+                    if viscous {
+                        prefetch(&self.viscous_force[lj]);
+                        if friction {
+                            prefetch(&self.viscous_torque[lj]);
+                        }
+                    }
+                }
+            }
             let m = if rolling {
                 moments.get(start + k).copied().unwrap_or_default()
             } else {
@@ -993,6 +1012,22 @@ impl SumsPart<'_> {
     }
 }
 
+/// How many contacts ahead `SumsPart::add_pairs` asks for body j's sums.
+const PREFETCH_AHEAD: usize = 16;
+
+/// Ask the cache for the line of `x` (a hint: no effect on the result).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing into the program and cannot fault; `x` is a valid reference anyway.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 /// What pass two of `pair_contacts` reads, for a chunk of the neighbour list at a time (`PassTwo::chunk`).
 struct PassTwo<'a> {
     s: &'a Spheres,
@@ -1004,14 +1039,17 @@ struct PassTwo<'a> {
     rolling: bool,
     old: &'a [Contact],
     old_rolling: &'a [Vec3],
+    /// The previous step's `pair_chunks` (`first_old`'s first guess).
+    old_chunks: &'a [(usize, u32)],
     neighbours: &'a [(u32, u32)],
     lane_law: Option<LinearLaw>,
 }
 
 impl PassTwo<'_> {
-    /// Where the previous contacts from `key` on start.
-    fn first_old(&self, key: (u32, u32)) -> usize {
-        self.old.partition_point(|c| c.key() < key)
+    /// Where the previous contacts from `key`, the first pair of chunk c, on start: where the previous step's
+    /// chunk c put its first where that is so (the neighbour list is the same: no search), else by bisection.
+    fn first_old(&self, c: usize, key: (u32, u32)) -> usize {
+        first_from(self.old, self.old_chunks.get(c).map(|h| h.0), key)
     }
 
     /// Chunk c of the neighbour list (`pairs`, their touching `marks`): its contacts, records and rolling moments
@@ -1038,13 +1076,18 @@ impl PassTwo<'_> {
             old_rolling,
             neighbours,
             lane_law,
+            ..
         } = *self;
         // The previous contacts whose keys fall in this chunk's range (the first chunk's starts at the
         // beginning, the last one's runs to the end).
-        let lo = if c == 0 { 0 } else { self.first_old(pairs[0]) };
+        let lo = if c == 0 {
+            0
+        } else {
+            self.first_old(c, pairs[0])
+        };
         let hi = neighbours
             .get((c + 1) * CHUNK)
-            .map_or(old.len(), |&k| self.first_old(k));
+            .map_or(old.len(), |&k| self.first_old(c + 1, k));
         let mut carry = Carry::new(&old[lo..hi]);
         let mut released = 0.0;
         let mut done = ChunkContacts {
@@ -1132,6 +1175,21 @@ impl PassTwo<'_> {
         );
         carry.finish(&mut released);
         (released, totals, max_j)
+    }
+}
+
+/// Where the contacts from `key` on start in `old` (sorted by key): `guess` where it is that place (checked
+/// against its neighbours), else by bisection.
+fn first_from(old: &[Contact], guess: Option<usize>, key: (u32, u32)) -> usize {
+    match guess {
+        Some(k)
+            if k <= old.len()
+                && (k == 0 || old[k - 1].key() < key)
+                && (k == old.len() || old[k].key() >= key) =>
+        {
+            k
+        }
+        _ => old.partition_point(|c| c.key() < key),
     }
 }
 
@@ -1474,6 +1532,33 @@ fn accumulate(t: &mut ForceTotals, r: &ContactRecord, energy: ContactEnergy) {
 mod tests {
     use super::*;
     use crate::physics::material::ContactModel;
+
+    /// Pass two's start of a chunk's previous contacts: the guess where it is right, the bisection's answer for
+    /// any other guess (a stale one after the neighbour list was rebuilt, one past the end, none).
+    #[test]
+    fn first_from_takes_only_a_right_guess() {
+        let keys = [(0, 3), (0, 5), (2, 4), (2, 9), (7, 8)];
+        let old: Vec<Contact> = keys
+            .iter()
+            .map(|&(i, j)| Contact {
+                i,
+                j,
+                ..Default::default()
+            })
+            .collect();
+        for key in [(0, 0), (0, 5), (1, 0), (2, 9), (3, 1), (7, 8), (9, 9)] {
+            let right = old.partition_point(|c| c.key() < key);
+            for guess in (0..=old.len() + 1).map(Some).chain([None]) {
+                assert_eq!(
+                    first_from(&old, guess, key),
+                    right,
+                    "key {key:?}, guess {guess:?}"
+                );
+            }
+        }
+        assert_eq!(first_from(&[], Some(0), (1, 2)), 0);
+        assert_eq!(first_from(&[], Some(3), (1, 2)), 0);
+    }
 
     /// The lane path (`sphere_contacts_x4`) against `sphere_contact`, pair by pair: the same bits in every record,
     /// energy and history, for touching pairs of spheres of unequal sizes, masses, velocities and spins, fresh and

@@ -128,6 +128,9 @@ pub struct CpuEngine {
     pub(crate) contact_records: Vec<contacts::ContactRecord>,
     /// Where each chunk of `pair_contacts`' contacts starts and its largest body j (for summing in parts).
     pair_chunks: Vec<(usize, u32)>,
+    /// The previous step's `pair_chunks` while pass two runs (where the neighbour list is the same, chunk c's
+    /// previous contacts start where it put them), kept to reuse the allocation.
+    previous_pair_chunks: Vec<(usize, u32)>,
     /// The previous step's contacts (their history is carried over), kept to reuse the allocation.
     previous_contacts: Vec<Contact>,
     /// Which neighbour pairs touch this step (scratch of `pair_contacts`, kept to reuse the allocation).
@@ -259,6 +262,7 @@ impl CpuEngine {
             contacts: Vec::new(),
             contact_records: Vec::new(),
             pair_chunks: Vec::new(),
+            previous_pair_chunks: Vec::new(),
             previous_contacts: Vec::new(),
             touching: Vec::new(),
             pair_totals: Default::default(),
