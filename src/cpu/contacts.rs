@@ -907,7 +907,7 @@ impl SumsPart<'_> {
         let mut run = usize::MAX;
         let mut sum = [Vec3::zeros(); 4];
         let ahead = &contacts[range.clone()];
-        let pairs = contacts[range.clone()].iter().zip(&records[range]);
+        let pairs = ahead.iter().zip(&records[range]);
         for (k, (c, r)) in pairs.enumerate() {
             let (i, j) = (c.i as usize, c.j as usize);
             if let Some(next) = ahead.get(k + PREFETCH_AHEAD) {
