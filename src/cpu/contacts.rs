@@ -932,6 +932,19 @@ impl SumsPart<'_> {
             };
             // The part's indices of i and j (past its length where not its own).
             let (li, lj) = (i.wrapping_sub(first), j.wrapping_sub(first));
+            // n x f and n x f_viscous, once for both bodies' moments (none without friction).
+            let (turn, turn_viscous) = if friction {
+                (
+                    r.normal.cross(&r.force),
+                    if viscous {
+                        r.normal.cross(&r.viscous_force)
+                    } else {
+                        Vec3::zeros()
+                    },
+                )
+            } else {
+                (Vec3::zeros(), Vec3::zeros())
+            };
             if li < len {
                 if li != run {
                     if run != usize::MAX {
@@ -942,10 +955,10 @@ impl SumsPart<'_> {
                 }
                 sum[0] -= r.force;
                 if friction {
-                    let arm_i = r.normal * r.arm(radius[i]);
-                    sum[1] += arm_i.cross(&(-r.force)) - m;
+                    // Both moments are multiples of n x f: on i, (a_i n) x (-f); on j, (-a_j n) x f.
+                    sum[1] -= r.arm(radius[i]) * turn + m;
                     if viscous {
-                        sum[3] += arm_i.cross(&(-r.viscous_force));
+                        sum[3] -= r.arm(radius[i]) * turn_viscous;
                     }
                 }
                 if viscous {
@@ -958,10 +971,9 @@ impl SumsPart<'_> {
                     self.viscous_force[lj] += r.viscous_force;
                 }
                 if friction {
-                    let arm_j = -r.normal * r.arm(radius[j]);
-                    self.torque[lj] += arm_j.cross(&r.force) + m;
+                    self.torque[lj] += m - r.arm(radius[j]) * turn;
                     if viscous {
-                        self.viscous_torque[lj] += arm_j.cross(&r.viscous_force);
+                        self.viscous_torque[lj] -= r.arm(radius[j]) * turn_viscous;
                     }
                 }
             }
