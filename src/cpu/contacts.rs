@@ -956,9 +956,10 @@ impl SumsPart<'_> {
                 sum[0] -= r.force;
                 if friction {
                     // Both moments are multiples of n x f: on i, (a_i n) x (-f); on j, (-a_j n) x f.
-                    sum[1] -= r.arm(radius[i]) * turn + m;
+                    let arm_i = r.arm(radius[i]);
+                    sum[1] -= arm_i * turn + m;
                     if viscous {
-                        sum[3] -= r.arm(radius[i]) * turn_viscous;
+                        sum[3] -= arm_i * turn_viscous;
                     }
                 }
                 if viscous {
@@ -971,9 +972,10 @@ impl SumsPart<'_> {
                     self.viscous_force[lj] += r.viscous_force;
                 }
                 if friction {
-                    self.torque[lj] += m - r.arm(radius[j]) * turn;
+                    let arm_j = r.arm(radius[j]);
+                    self.torque[lj] += m - arm_j * turn;
                     if viscous {
-                        self.viscous_torque[lj] -= r.arm(radius[j]) * turn_viscous;
+                        self.viscous_torque[lj] -= arm_j * turn_viscous;
                     }
                 }
             }
