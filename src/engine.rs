@@ -55,6 +55,9 @@ pub enum EngineError {
     },
     #[error("GPU engine: {0}")]
     Gpu(String),
+    /// The reference engine could not store its spheres in a new order (`cpu::renumber`).
+    #[error("step {step}: renumbering the spheres along the Morton curve failed: {message}")]
+    Renumber { step: u64, message: String },
 }
 
 /// The deepest overlap allowed, as a fraction of a sphere's radius: half a radius (a resolved impact stays far

@@ -238,11 +238,14 @@ pub fn run(
         (Box::new(e), label, Some(d))
     } else {
         (
-            Box::new(if general {
-                CpuEngine::unspecialised(&scene)
-            } else {
-                CpuEngine::new(&scene)
-            }),
+            crate::cpu::renumber::engine_for(
+                &scene,
+                if general {
+                    CpuEngine::unspecialised
+                } else {
+                    CpuEngine::new
+                },
+            ),
             format!("cpu ({threads} threads)"),
             None,
         )

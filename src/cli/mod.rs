@@ -610,10 +610,28 @@ pub fn describe(s: &Scene) -> String {
         s.has_viscous_damping(),
         s.has_local_damping()
     );
+    let renumbered = s.spheres.len() >= cpu::renumber::RENUMBER_FROM;
+    out += &if renumbered {
+        format!(
+            "cpu order    spheres stored along a Morton curve, remade every {} steps (from {} spheres on)\n",
+            cpu::renumber::RESORT_EVERY,
+            cpu::renumber::RENUMBER_FROM
+        )
+    } else {
+        format!(
+            "cpu order    the scene's (spheres are stored along a Morton curve from {} on)\n",
+            cpu::renumber::RENUMBER_FROM
+        )
+    };
     // Contacts per sphere are estimated at 6 (a settled packing has about 4.6 to 6 per sphere).
     let per_sphere = cpu::BYTES_PER_SPHERE
         + if s.has_viscous_damping() {
             cpu::BYTES_PER_DAMPED_SPHERE
+        } else {
+            0
+        }
+        + if renumbered {
+            cpu::renumber::BYTES_PER_SPHERE
         } else {
             0
         };

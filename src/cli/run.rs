@@ -85,19 +85,22 @@ pub fn make_engine(
 ) -> Result<(Box<dyn Engine>, Option<String>), GpuError> {
     let gpu = |ctx| GpuEngine::with_precision(scene, ctx, precision);
     match backend {
-        Backend::Cpu => Ok((Box::new(CpuEngine::new(scene)), None)),
+        Backend::Cpu => Ok((
+            crate::cpu::renumber::engine_for(scene, CpuEngine::new),
+            None,
+        )),
         Backend::Gpu => Ok((Box::new(gpu(GpuContext::new()?)?), None)),
         Backend::Auto => match GpuContext::new() {
             Ok(ctx) if !ctx.is_software() => Ok((Box::new(gpu(ctx)?), None)),
             Ok(ctx) => Ok((
-                Box::new(CpuEngine::new(scene)),
+                crate::cpu::renumber::engine_for(scene, CpuEngine::new),
                 Some(format!(
                     "only a software GPU adapter ({}) is present: running on the cpu engine; --backend gpu forces it",
                     ctx.info.name
                 )),
             )),
             Err(e) => Ok((
-                Box::new(CpuEngine::new(scene)),
+                crate::cpu::renumber::engine_for(scene, CpuEngine::new),
                 Some(format!("no GPU adapter: running on the cpu engine ({e})")),
             )),
         },
@@ -131,7 +134,9 @@ pub fn resume(dir: &std::path::Path, opts: &RunOptions) -> Result<RunReport, Run
     let cp = crate::io::checkpoint::read(dir)?;
     let scene = checkpoint_scene(dir, &cp)?;
     let engine: Box<dyn Engine> = match &cp.state {
-        crate::io::checkpoint::EngineState::Cpu(_) => Box::new(CpuEngine::new(&scene)),
+        crate::io::checkpoint::EngineState::Cpu(_) => {
+            crate::cpu::renumber::engine_for(&scene, CpuEngine::new)
+        }
         crate::io::checkpoint::EngineState::Gpu(st) => {
             let precision = match st.precision.as_deref() {
                 Some("f64") => Precision::F64,

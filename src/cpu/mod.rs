@@ -7,6 +7,7 @@ pub mod contacts;
 pub mod energy;
 pub mod integrate;
 pub mod mesh;
+pub mod renumber;
 pub mod servo;
 
 use crate::Vec3;
@@ -552,6 +553,55 @@ impl CpuEngine {
 }
 
 impl CpuEngine {
+    /// Store the spheres in another order at a step boundary: sphere k takes what sphere `take[k]` held (its
+    /// constants, load, clump and, for bonds made later, its place in the scene). The state (positions,
+    /// contacts, bonds) must follow by `restore_state` in the new numbering, which also rebuilds the neighbour
+    /// list; `renumber::Renumbered` does both.
+    pub(crate) fn permute_spheres(&mut self, take: &[u32]) {
+        fn gather<T: Copy>(v: &mut Vec<T>, take: &[u32]) {
+            if !v.is_empty() {
+                *v = take.iter().map(|&k| v[k as usize]).collect();
+            }
+        }
+        let s = &mut self.spheres;
+        for v in [
+            &mut s.position,
+            &mut s.velocity,
+            &mut s.spin,
+            &mut s.force,
+            &mut s.torque,
+            &mut s.velocity_before,
+            &mut s.spin_before,
+            &mut s.viscous_force,
+            &mut s.viscous_torque,
+        ] {
+            gather(v, take);
+        }
+        for v in [
+            &mut s.radius,
+            &mut s.mass,
+            &mut s.inv_inertial_mass,
+            &mut s.inertial_mass,
+            &mut s.inv_inertia,
+            &mut s.inertia,
+            &mut s.local_damping,
+        ] {
+            gather(v, take);
+        }
+        gather(&mut s.material, take);
+        gather(&mut s.fixed, take);
+        gather(&mut s.image, take);
+        gather(&mut self.applied, take);
+        gather(&mut self.clump_of, take);
+        if let Some(scene) = &self.scene {
+            self.scene = Some(std::sync::Arc::new(scene.renumbered(take)));
+        }
+        self.reference_positions.clear();
+        self.moved_past_skin = None;
+    }
+}
+
+impl CpuEngine {
     /// The complete state at the start of the current step (after step two), for a checkpoint.
     pub fn save_state(&self) -> crate::io::checkpoint::CpuState {
         let s = &self.spheres;
@@ -651,6 +701,7 @@ impl CpuEngine {
                         .map(|m| [m.servo_offset, m.servo_velocity]),
                 )
                 .collect(),
+            numbering: Vec::new(),
             cumulative: self.cumulative,
             initial_total: self.initial_total,
             initial_potential: self.initial_potential,

@@ -90,6 +90,11 @@ pub struct CpuState {
     /// Per wall: the servo's displacement along the normal and its velocity (empty without servo walls).
     #[serde(default)]
     pub servo: Vec<[f64; 2]>,
+    /// The order the reference engine stored the spheres in, where it renumbers them (`cpu::renumber`):
+    /// `numbering[k]` is the scene index of stored sphere k. Empty where it keeps the scene's order. Everything
+    /// else here is in the scene's numbering.
+    #[serde(default)]
+    pub numbering: Vec<u32>,
     /// Cumulative dissipation and boundary work.
     pub cumulative: Energies,
     pub initial_total: Option<f64>,

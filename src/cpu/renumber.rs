@@ -1,0 +1,608 @@
+//! The reference engine with its spheres stored along a Morton curve of their positions, so that partners in
+//! contact sit near each other in memory; every output stays in the scene's numbering. Wraps `cpu::CpuEngine`.
+//!
+//! From `RENUMBER_FROM` spheres up, the state outgrows the caches and the gathers of a partner's state (the
+//! contact passes, the per-sphere sums, the neighbour build) miss them when neighbours are far apart in the
+//! scene's numbering. As LAMMPS's `atom_modify sort`, the order is remade every `RESORT_EVERY` steps, for
+//! flowing scenes. Clump members keep their places (a clump's members are contiguous at the end).
+use crate::Vec3;
+use crate::cpu::CpuEngine;
+use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner, SphereRow};
+use crate::io::checkpoint::{CpuState, EngineState};
+use crate::scene::Scene;
+
+/// Scenes with at least this many spheres are renumbered (`engine_for`). Their per-sphere state (about 240 B a
+/// sphere, `cpu::BYTES_PER_SPHERE`) is then 48 MB or more, past the 32 MiB last-level cache of the machines
+/// measured. Below it the scene's own order was as fast or faster on the lattice-ordered benchmark bed (0.5-3.5 %
+/// at 1e5, BENCHMARKS.md).
+pub const RENUMBER_FROM: usize = 200_000;
+
+/// Bytes more per sphere when renumbered: the order and its inverse.
+pub const BYTES_PER_SPHERE: usize = 2 * std::mem::size_of::<u32>();
+
+/// Steps between two orderings (as LAMMPS's default `atom_modify sort 1000`).
+pub const RESORT_EVERY: u64 = 1000;
+
+/// The reference engine for a scene, built by `build` (`CpuEngine::new`, or `unspecialised`): renumbered from
+/// `RENUMBER_FROM` spheres up.
+pub fn engine_for(scene: &Scene, build: fn(&Scene) -> CpuEngine) -> Box<dyn Engine> {
+    if scene.spheres.len() >= RENUMBER_FROM {
+        Box::new(Renumbered::new(scene, build, RESORT_EVERY))
+    } else {
+        Box::new(build(scene))
+    }
+}
+
+/// Spread the low 21 bits of `v` to every third bit (bit k to bit 3k).
+fn spread(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | x << 32) & 0x001f_0000_0000_ffff;
+    x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x << 2) & 0x1249_2492_4924_9249;
+    x
+}
+
+/// The Morton code of a lattice cell (21 bits per axis).
+pub fn morton_code(cell: [u64; 3]) -> u64 {
+    spread(cell[0]) | spread(cell[1]) << 1 | spread(cell[2]) << 2
+}
+
+/// The first `free` of `positions` ordered by the Morton code of their cell in a lattice of spacing `spacing`
+/// (ties by index), then the rest in place: `order[k]` is the index of the sphere to store k-th.
+pub fn morton_order(positions: &[[f64; 3]], free: usize, spacing: f64) -> Vec<u32> {
+    let free = free.min(positions.len());
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in &positions[..free] {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    // A lattice of at most 2^21 cells an axis.
+    let top = ((1u64 << 21) - 1) as f64;
+    let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
+    let h = spacing.max(extent / top);
+    let mut keyed: Vec<(u64, u32)> = positions[..free]
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            // `as` saturates: a non-finite coordinate lands in cell 0, not outside the lattice.
+            let cell = [0, 1, 2].map(|a| (((p[a] - lo[a]) / h).floor().clamp(0.0, top)) as u64);
+            (morton_code(cell), k as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed
+        .into_iter()
+        .map(|(_, k)| k)
+        .chain(free as u32..positions.len() as u32)
+        .collect()
+}
+
+/// `order`'s inverse: `rank[order[k]] = k`.
+fn inverse(order: &[u32]) -> Vec<u32> {
+    let mut rank = vec![0u32; order.len()];
+    for (k, &s) in order.iter().enumerate() {
+        rank[s as usize] = k as u32;
+    }
+    rank
+}
+
+/// Whether `order` numbers `n` spheres: a permutation of them that leaves those from `free` on in place.
+fn is_order(order: &[u32], n: usize, free: usize) -> bool {
+    let mut seen = vec![false; n];
+    order.len() == n
+        && order.iter().enumerate().all(|(k, &s)| {
+            let s = s as usize;
+            let fresh = s < n && !seen[s] && (k < free || s == k);
+            if s < n {
+                seen[s] = true;
+            }
+            fresh
+        })
+}
+
+/// A state with sphere i renamed `map[i]`. A contact or bond whose bodies change order (i < j is kept) has its
+/// shear force, rolling moment and bond moment on the other body, so they change sign; lists are re-sorted as the
+/// engine keeps them: contacts and bonds by (i, j), wall and mesh contacts by sphere (stable: a sphere's mesh
+/// contacts keep their order), the rolling moments beside their contacts.
+pub fn relabel(st: &CpuState, map: &[u32]) -> CpuState {
+    let m = |i: u32| map[i as usize];
+    let moved = |v: &[[f64; 3]]| {
+        let mut out = vec![[0.0; 3]; v.len()];
+        for (i, x) in v.iter().enumerate() {
+            out[map[i] as usize] = *x;
+        }
+        out
+    };
+    let neg = |v: [f64; 3]| v.map(|x| -x);
+    let rolling = !st.rolling.is_empty();
+    let roll = |k: usize| if rolling { st.rolling[k] } else { [0.0; 3] };
+    let (np, nw) = (st.contacts.len(), st.wall_contacts.len());
+
+    let mut pairs: Vec<_> = st
+        .contacts
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, j, shear, energy))| {
+            let (a, b) = (m(i), m(j));
+            if a < b {
+                ((a, b, shear, energy), roll(k))
+            } else {
+                ((b, a, neg(shear), energy), neg(roll(k)))
+            }
+        })
+        .collect();
+    // Pair keys are unique; a sphere's wall and mesh contacts keep their order (stable sorts).
+    pairs.sort_unstable_by_key(|(c, _)| (c.0, c.1));
+    let mut walls: Vec<_> = st
+        .wall_contacts
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, w, shear, energy))| ((m(i), w, shear, energy), roll(np + k)))
+        .collect();
+    walls.sort_by_key(|(c, _)| c.0);
+    let mut meshes: Vec<_> = st
+        .mesh_contacts
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, mesh, t, shear, energy))| {
+            ((m(i), mesh, t, shear, energy), roll(np + nw + k))
+        })
+        .collect();
+    meshes.sort_by_key(|(c, _)| c.0);
+    let mut bonds: Vec<[f64; 17]> = st
+        .bonds
+        .iter()
+        .map(|r| {
+            let (a, b) = (m(r[0] as u32), m(r[1] as u32));
+            let mut r = *r;
+            if a > b {
+                // Shear force and moment (3..9) on the other body.
+                r[3..9].iter_mut().for_each(|x| *x = -*x);
+            }
+            (r[0], r[1]) = (a.min(b) as f64, a.max(b) as f64);
+            r
+        })
+        .collect();
+    bonds.sort_unstable_by(|x, y| {
+        (x[0], x[1])
+            .partial_cmp(&(y[0], y[1]))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    CpuState {
+        position: moved(&st.position),
+        velocity: moved(&st.velocity),
+        spin: moved(&st.spin),
+        image: if st.image.len() == map.len() {
+            let mut out = vec![[0; 3]; map.len()];
+            for (i, x) in st.image.iter().enumerate() {
+                out[map[i] as usize] = *x;
+            }
+            out
+        } else {
+            st.image.clone()
+        },
+        rolling: if rolling {
+            pairs
+                .iter()
+                .map(|p| p.1)
+                .chain(walls.iter().map(|w| w.1))
+                .chain(meshes.iter().map(|w| w.1))
+                .collect()
+        } else {
+            Vec::new()
+        },
+        contacts: pairs.into_iter().map(|p| p.0).collect(),
+        wall_contacts: walls.into_iter().map(|w| w.0).collect(),
+        mesh_contacts: meshes.into_iter().map(|w| w.0).collect(),
+        bonds,
+        ..st.clone()
+    }
+}
+
+/// The sphere of an engine error in the scene's numbering (`order[k]`: the scene index of stored sphere k).
+fn scene_error(e: EngineError, order: &[u32]) -> EngineError {
+    let named = |k: usize| order.get(k).map_or(k, |&s| s as usize);
+    match e {
+        EngineError::NonFinite {
+            step,
+            time,
+            sphere,
+            what,
+            dt,
+            dt_crit,
+        } => EngineError::NonFinite {
+            step,
+            time,
+            sphere: named(sphere),
+            what,
+            dt,
+            dt_crit,
+        },
+        EngineError::EnergyRunaway {
+            step,
+            time,
+            sphere,
+            speed,
+            residual,
+            scale,
+            dt,
+            dt_crit,
+        } => EngineError::EnergyRunaway {
+            step,
+            time,
+            sphere: named(sphere),
+            speed,
+            residual,
+            scale,
+            dt,
+            dt_crit,
+        },
+        EngineError::LeftDomain {
+            step,
+            time,
+            sphere,
+            position,
+            domain,
+            dt,
+            dt_crit,
+        } => EngineError::LeftDomain {
+            step,
+            time,
+            sphere: named(sphere),
+            position,
+            domain,
+            dt,
+            dt_crit,
+        },
+        EngineError::TooFast {
+            step,
+            time,
+            sphere,
+            detail,
+            dt,
+            dt_crit,
+        } => EngineError::TooFast {
+            step,
+            time,
+            sphere: named(sphere),
+            detail,
+            dt,
+            dt_crit,
+        },
+        other => other,
+    }
+}
+
+/// `CpuEngine` with its spheres stored in Morton order (see the module's text).
+pub struct Renumbered {
+    inner: CpuEngine,
+    /// `order[k]`: the scene index of stored sphere k; `rank` its inverse.
+    order: Vec<u32>,
+    rank: Vec<u32>,
+    /// Spheres that may move in the order (those before the first clump member).
+    free: usize,
+    /// The lattice spacing of the Morton code: a neighbour-list cell (largest diameter plus the skin).
+    spacing: f64,
+    /// Steps between orderings (0: never again).
+    every: u64,
+    /// A failed re-ordering at the end of a step, reported by the next `step_one`.
+    failed: Option<String>,
+}
+
+impl Renumbered {
+    /// The engine `build` makes for `scene`, its spheres stored in the Morton order of their start positions;
+    /// re-ordered every `every` steps (0: never).
+    pub fn new(scene: &Scene, build: fn(&Scene) -> CpuEngine, every: u64) -> Self {
+        let (free, spacing) = Self::lattice(scene);
+        let positions: Vec<[f64; 3]> = scene
+            .spheres
+            .iter()
+            .map(|b| [b.position.x, b.position.y, b.position.z])
+            .collect();
+        let order = morton_order(&positions, free, spacing);
+        Self::arranged(scene, build, order, every)
+    }
+
+    /// The spheres that may move in the order (those before the first clump member) and the Morton lattice's
+    /// spacing: a neighbour-list cell (their largest diameter plus the skin).
+    fn lattice(scene: &Scene) -> (usize, f64) {
+        let free = scene
+            .clumps
+            .iter()
+            .map(|c| c.first)
+            .min()
+            .unwrap_or(scene.spheres.len());
+        let largest = scene.spheres[..free]
+            .iter()
+            .map(|b| b.radius)
+            .fold(0.0, f64::max);
+        (free, 2.0 * largest + scene.skin)
+    }
+
+    /// The engine with the spheres stored in a given order (`order[k]`: the scene index of stored sphere k), which
+    /// must be a permutation that leaves clump members in place. Tests use it to reverse the order.
+    pub fn with_order(
+        scene: &Scene,
+        build: fn(&Scene) -> CpuEngine,
+        order: Vec<u32>,
+        every: u64,
+    ) -> Result<Self, String> {
+        if !is_order(&order, scene.spheres.len(), Self::lattice(scene).0) {
+            return Err(
+                "not an order of the scene's spheres that keeps clump members in place".into(),
+            );
+        }
+        Ok(Self::arranged(scene, build, order, every))
+    }
+
+    /// `with_order` for an order known to be one.
+    fn arranged(
+        scene: &Scene,
+        build: fn(&Scene) -> CpuEngine,
+        order: Vec<u32>,
+        every: u64,
+    ) -> Self {
+        let (free, spacing) = Self::lattice(scene);
+        Renumbered {
+            inner: build(&scene.renumbered(&order)),
+            rank: inverse(&order),
+            order,
+            free,
+            spacing,
+            every,
+            failed: None,
+        }
+    }
+
+    /// The stored order (`order[k]`: the scene index of stored sphere k).
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// The engine's state in the scene's numbering.
+    fn scene_state(&self) -> CpuState {
+        CpuState {
+            numbering: self.order.clone(),
+            ..relabel(&self.inner.save_state(), &self.order)
+        }
+    }
+
+    /// Store the spheres in `order` (scene indices) and continue from `st` (in the scene's numbering).
+    fn arrange(&mut self, order: Vec<u32>, st: &CpuState) -> Result<(), String> {
+        let take: Vec<u32> = order.iter().map(|&s| self.rank[s as usize]).collect();
+        self.inner.permute_spheres(&take);
+        self.rank = inverse(&order);
+        self.order = order;
+        let mine = CpuState {
+            numbering: Vec::new(),
+            ..relabel(st, &self.rank)
+        };
+        self.inner.restore_state(&mine)
+    }
+
+    /// Remake the order from the current positions (ties by the current order), relabelling the state once.
+    fn resort(&mut self) -> Result<(), String> {
+        let st = self.inner.save_state();
+        let take = morton_order(&st.position, self.free, self.spacing);
+        self.inner.permute_spheres(&take);
+        self.order = take.iter().map(|&k| self.order[k as usize]).collect();
+        self.rank = inverse(&self.order);
+        self.inner.restore_state(&relabel(&st, &inverse(&take)))
+    }
+}
+
+impl Engine for Renumbered {
+    fn step_one(&mut self) -> Result<(), EngineError> {
+        if let Some(message) = self.failed.take() {
+            return Err(EngineError::Renumber {
+                step: self.inner.step,
+                message,
+            });
+        }
+        self.inner
+            .step_one()
+            .map_err(|e| scene_error(e, &self.order))
+    }
+
+    fn step_two(&mut self) {
+        self.inner.step_two();
+        if self.every > 0 && self.inner.step.is_multiple_of(self.every) {
+            self.failed = self.resort().err();
+        }
+    }
+
+    fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
+        let mut o =
+            Engine::observe(&mut self.inner, spheres).map_err(|e| scene_error(e, &self.order))?;
+        if !o.spheres.is_empty() {
+            let mut rows = vec![SphereRow::default(); o.spheres.len()];
+            for (k, r) in o.spheres.iter().enumerate() {
+                rows[self.order[k] as usize] = *r;
+            }
+            o.spheres = rows;
+        }
+        Ok(o)
+    }
+
+    fn record_next_step(&mut self) {
+        self.inner.record_next_step();
+    }
+
+    fn observe_only_announced(&mut self) -> Result<(), EngineError> {
+        self.inner.observe_only_announced()
+    }
+
+    fn observe_next_step(&mut self) {
+        self.inner.observe_next_step();
+    }
+
+    /// The rows in the order the engine gives them unrenumbered: sphere pairs by (i, j), then the plane-wall
+    /// contacts and the mesh contacts, each by sphere.
+    fn contacts(&mut self) -> Result<Vec<ContactRow>, EngineError> {
+        let rows = Engine::contacts(&mut self.inner).map_err(|e| scene_error(e, &self.order))?;
+        let name = |i: u32| self.order[i as usize];
+        let (position, cell) = (&self.inner.spheres.position, self.inner.periodic);
+        let (mut pairs, mut planes, mut meshes) = (Vec::new(), Vec::new(), Vec::new());
+        for r in rows {
+            let i = name(r.i);
+            match r.partner {
+                Partner::Sphere(stored_j) => {
+                    let j = name(stored_j);
+                    pairs.push(if i < j {
+                        ContactRow {
+                            i,
+                            partner: Partner::Sphere(j),
+                            ..r
+                        }
+                    } else {
+                        // Body j is now the other sphere: the normal and the force on it turn round, and
+                        // in a periodic cell the point moves to the image beside the new body i.
+                        let d = position[stored_j as usize] - position[r.i as usize];
+                        let shift = cell.map_or(Vec3::zeros(), |c| d - c.min_image(d));
+                        ContactRow {
+                            i: j,
+                            partner: Partner::Sphere(i),
+                            point: r.point + shift,
+                            normal: -r.normal,
+                            force: -r.force,
+                            ..r
+                        }
+                    });
+                }
+                Partner::Wall(_) => planes.push(ContactRow { i, ..r }),
+                Partner::Mesh(_) => meshes.push(ContactRow { i, ..r }),
+            }
+        }
+        let j = |r: &ContactRow| match r.partner {
+            Partner::Sphere(j) => j,
+            _ => 0,
+        };
+        pairs.sort_by_key(|r| (r.i, j(r)));
+        planes.sort_by_key(|r| r.i);
+        meshes.sort_by_key(|r| r.i);
+        pairs.extend(planes);
+        pairs.extend(meshes);
+        Ok(pairs)
+    }
+
+    fn label(&self) -> String {
+        self.inner.label()
+    }
+
+    fn neighbour_builds(&self) -> u64 {
+        self.inner.neighbour_builds
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        Engine::memory_bytes(&self.inner)
+            + ((self.order.capacity() + self.rank.capacity()) * std::mem::size_of::<u32>()) as u64
+    }
+
+    fn save_state(&mut self) -> Result<EngineState, EngineError> {
+        Ok(EngineState::Cpu(Box::new(self.scene_state())))
+    }
+
+    /// A checkpoint this engine wrote continues in the order it had (so the run goes on bit for bit); one the
+    /// plain engine wrote is ordered by its positions.
+    fn restore_state(&mut self, state: &EngineState) -> Result<(), String> {
+        let EngineState::Cpu(st) = state else {
+            return Engine::restore_state(&mut self.inner, state);
+        };
+        if st.position.len() != self.order.len() {
+            return Err(format!(
+                "the checkpoint holds {} spheres, the scene {}",
+                st.position.len(),
+                self.order.len()
+            ));
+        }
+        let order = if st.numbering.is_empty() {
+            morton_order(&st.position, self.free, self.spacing)
+        } else if is_order(&st.numbering, self.order.len(), self.free) {
+            st.numbering.clone()
+        } else {
+            return Err(
+                "its sphere numbering (numbering) is not an order of the scene's spheres that keeps clump members in place"
+                    .into(),
+            );
+        };
+        self.arrange(order, st)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_moves_bit_k_to_bit_3k() {
+        for k in 0..21 {
+            assert_eq!(spread(1 << k), 1 << (3 * k), "bit {k}");
+        }
+        assert_eq!(spread(u64::MAX), 0x1249_2492_4924_9249);
+        assert_eq!(morton_code([1, 0, 0]), 1);
+        assert_eq!(morton_code([0, 1, 0]), 2);
+        assert_eq!(morton_code([0, 0, 1]), 4);
+        assert_eq!(morton_code([3, 3, 3]), 63);
+    }
+
+    /// A 4 x 4 x 4 lattice listed z fastest comes out x fastest within each 2 x 2 x 2 block, blocks in Morton
+    /// order; a clump tail stays.
+    #[test]
+    fn morton_order_walks_the_lattice_block_by_block() {
+        let mut p = Vec::new();
+        for x in 0..4 {
+            for y in 0..4 {
+                for z in 0..4 {
+                    p.push([x as f64, y as f64, z as f64]);
+                }
+            }
+        }
+        p.push([0.5, 0.5, 0.5]);
+        let order = morton_order(&p, 64, 1.0);
+        assert_eq!(order.len(), 65);
+        assert_eq!(order[64], 64);
+        for (k, &s) in order[..64].iter().enumerate() {
+            let [x, y, z] = p[s as usize].map(|c| c as u64);
+            assert_eq!(morton_code([x, y, z]), k as u64, "stored {k} is sphere {s}");
+        }
+    }
+
+    #[test]
+    fn relabel_and_its_inverse_give_the_state_back() {
+        let st = CpuState {
+            step: 7,
+            position: vec![[0.0; 3], [1.0; 3], [2.0; 3]],
+            velocity: vec![[0.1; 3], [1.1; 3], [2.1; 3]],
+            spin: vec![[0.2; 3], [1.2; 3], [2.2; 3]],
+            contacts: vec![(0, 1, [1.0, 2.0, 3.0], 0.5), (1, 2, [4.0, 5.0, 6.0], 0.25)],
+            wall_contacts: vec![(0, 0, [7.0; 3], 0.1), (2, 1, [8.0; 3], 0.2)],
+            rolling: vec![[1.0; 3], [2.0; 3], [3.0; 3], [4.0; 3]],
+            bonds: vec![{
+                let mut r = [0.0; 17];
+                (r[0], r[1], r[2], r[3], r[6]) = (0.0, 2.0, -9.0, 1.0, 2.0);
+                r
+            }],
+            ..CpuState::default()
+        };
+        let map = [2, 0, 1];
+        let there = relabel(&st, &map);
+        // Pair (0, 1) becomes (2, 0): stored as (0, 2) with its shear and rolling moment turned round.
+        assert_eq!(there.contacts[0], (0, 1, [4.0, 5.0, 6.0], 0.25));
+        assert_eq!(there.contacts[1], (0, 2, [-1.0, -2.0, -3.0], 0.5));
+        assert_eq!(there.rolling[..2], [[2.0; 3], [-1.0; 3]]);
+        assert_eq!(
+            there.wall_contacts,
+            vec![(1, 1, [8.0; 3], 0.2), (2, 0, [7.0; 3], 0.1)]
+        );
+        assert_eq!(there.rolling[2..], [[4.0; 3], [3.0; 3]]);
+        assert_eq!(there.position[2], [0.0; 3]);
+        // Bond (0, 2) becomes (2, 1): (1, 2), its normal force kept, shear and moment turned round.
+        assert_eq!(there.bonds[0][..7], [1.0, 2.0, -9.0, -1.0, 0.0, 0.0, -2.0]);
+        assert_eq!(relabel(&there, &inverse(&map)), st);
+    }
+}
