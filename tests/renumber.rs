@@ -3,7 +3,8 @@
 //! run, clumps, and a periodic bed. Stored reversed (every pair's bodies change order) or along the Morton
 //! curve remade every few steps, it reports the same spheres, contacts (same rows in the same order), energies and
 //! checkpoints to rounding (1e-9 of each quantity's scale); a checkpoint it writes resumes bit for bit, one either
-//! engine writes resumes on the other; and an error names the sphere in the scene's numbering.
+//! engine writes resumes on the other; an error names the sphere in the scene's numbering; and the run loop
+//! renumbers only from `RENUMBER_FROM` spheres on.
 mod common;
 use common::scene_text;
 use wgdem::cpu::CpuEngine;
@@ -431,5 +432,36 @@ fn an_error_names_the_sphere_in_the_scene_numbering() {
         e.step_one().expect("step one");
         let err = e.observe(false).expect_err("too fast").to_string();
         assert!(err.contains(&format!("sphere {thrown} moves")), "{err}");
+    }
+}
+
+/// The run loop's engine (`engine_for`) renumbers from `RENUMBER_FROM` spheres on (its order costs 8 B a sphere)
+/// and not below; either way a step's per-sphere rows are those of the scene-ordered engine, bit for bit, for
+/// spheres that touch nothing (each sphere's arithmetic is its own).
+#[test]
+fn the_run_loop_renumbers_large_scenes_only() {
+    use wgdem::cpu::renumber::{RENUMBER_FROM, engine_for};
+    let bed = |nz: usize| {
+        let clumps = BED.find("[[particles.clump_random]]").expect("clumps");
+        let walls = BED.find("[[walls.box]]").expect("walls");
+        let bed = format!("{}{}", &BED[..clumps], &BED[walls..]);
+        bed.replace("counts = [8, 8, 6]", &format!("counts = [60, 60, {nz}]"))
+            .replace("spacing = 1.05e-3", "spacing = 1.1e-3")
+            .replace("max = [0.0096, 0.0096, 0.02]", "max = [0.07, 0.07, 0.1]")
+    };
+    for (nz, renumbered) in [(56, true), (20, false)] {
+        let (_dir, s) = scene_text(&bed(nz));
+        let n = s.spheres.len();
+        assert_eq!(n >= RENUMBER_FROM, renumbered, "{n} spheres");
+        let mut plain = CpuEngine::new(&s);
+        let mut chosen = engine_for(&s, CpuEngine::new);
+        let extra = chosen.memory_bytes() as i64 - Engine::memory_bytes(&plain) as i64;
+        assert_eq!(extra, if renumbered { 8 * n as i64 } else { 0 }, "{n} spheres");
+        let (a, b) = (
+            common::observe_after(&mut plain, 2),
+            common::observe_after(chosen.as_mut(), 2),
+        );
+        assert_eq!(a.stats.contacts, 0);
+        assert_eq!(a.spheres, b.spheres, "{n} spheres");
     }
 }
