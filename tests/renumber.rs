@@ -456,7 +456,11 @@ fn the_run_loop_renumbers_large_scenes_only() {
         let mut plain = CpuEngine::new(&s);
         let mut chosen = engine_for(&s, CpuEngine::new);
         let extra = chosen.memory_bytes() as i64 - Engine::memory_bytes(&plain) as i64;
-        assert_eq!(extra, if renumbered { 8 * n as i64 } else { 0 }, "{n} spheres");
+        assert_eq!(
+            extra,
+            if renumbered { 8 * n as i64 } else { 0 },
+            "{n} spheres"
+        );
         let (a, b) = (
             common::observe_after(&mut plain, 2),
             common::observe_after(chosen.as_mut(), 2),

@@ -13,8 +13,8 @@ use crate::scene::Scene;
 
 /// Scenes with at least this many spheres are renumbered (`engine_for`). Their per-sphere state (about 240 B a
 /// sphere, `cpu::BYTES_PER_SPHERE`) is then 48 MB or more, past the 32 MiB last-level cache of the machines
-/// measured. Below it the scene's own order was as fast or faster on the lattice-ordered benchmark bed (0.5-3.5 %
-/// at 1e5, BENCHMARKS.md).
+/// measured. On the lattice-ordered benchmark bed (2 threads, BENCHMARKS.md) the Morton order gave 0.78-0.97 of
+/// the scene's order at 1e5 (one round in four 1.21), 0.80-1.10 at 1.5e5 and 1.26-1.57 at 2.1e5.
 pub const RENUMBER_FROM: usize = 200_000;
 
 /// Bytes more per sphere when renumbered: the order and its inverse.
