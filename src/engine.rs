@@ -60,6 +60,19 @@ pub enum EngineError {
     Renumber { step: u64, message: String },
 }
 
+impl EngineError {
+    /// The sphere the error names (an index into the engine's spheres), where it names one.
+    pub fn sphere_mut(&mut self) -> Option<&mut usize> {
+        match self {
+            EngineError::NonFinite { sphere, .. }
+            | EngineError::EnergyRunaway { sphere, .. }
+            | EngineError::LeftDomain { sphere, .. }
+            | EngineError::TooFast { sphere, .. } => Some(sphere),
+            EngineError::Gpu(_) | EngineError::Renumber { .. } => None,
+        }
+    }
+}
+
 /// The deepest overlap allowed, as a fraction of a sphere's radius: half a radius (a resolved impact stays far
 /// below it), or 1.5 times what the scene allows initially (`simulation.max_initial_overlap`) if that is more.
 pub fn overlap_limit(scene: &crate::scene::Scene) -> f64 {

@@ -593,7 +593,8 @@ impl CpuEngine {
         gather(&mut s.image, take);
         gather(&mut self.applied, take);
         gather(&mut self.clump_of, take);
-        if let Some(scene) = &self.scene {
+        if let Some(scene) = self.scene.take() {
+            let scene = std::sync::Arc::unwrap_or_clone(scene);
             self.scene = Some(std::sync::Arc::new(scene.renumbered(take)));
         }
         self.reference_positions.clear();

@@ -105,19 +105,21 @@ fn is_order(order: &[u32], n: usize, free: usize) -> bool {
         })
 }
 
+/// Per-sphere values with sphere i's moved to `map[i]` (empty stays empty: no periodic images).
+fn scatter<T: Copy + Default>(v: &[T], map: &[u32]) -> Vec<T> {
+    let mut out = vec![T::default(); v.len()];
+    for (x, &to) in v.iter().zip(map) {
+        out[to as usize] = *x;
+    }
+    out
+}
+
 /// A state with sphere i renamed `map[i]`. A contact or bond whose bodies change order (i < j is kept) has its
 /// shear force, rolling moment and bond moment on the other body, so they change sign; lists are re-sorted as the
 /// engine keeps them: contacts and bonds by (i, j), wall and mesh contacts by sphere (stable: a sphere's mesh
 /// contacts keep their order), the rolling moments beside their contacts.
 pub fn relabel(st: &CpuState, map: &[u32]) -> CpuState {
     let m = |i: u32| map[i as usize];
-    let moved = |v: &[[f64; 3]]| {
-        let mut out = vec![[0.0; 3]; v.len()];
-        for (i, x) in v.iter().enumerate() {
-            out[map[i] as usize] = *x;
-        }
-        out
-    };
     let neg = |v: [f64; 3]| v.map(|x| -x);
     let rolling = !st.rolling.is_empty();
     let roll = |k: usize| if rolling { st.rolling[k] } else { [0.0; 3] };
@@ -174,18 +176,10 @@ pub fn relabel(st: &CpuState, map: &[u32]) -> CpuState {
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     CpuState {
-        position: moved(&st.position),
-        velocity: moved(&st.velocity),
-        spin: moved(&st.spin),
-        image: if st.image.len() == map.len() {
-            let mut out = vec![[0; 3]; map.len()];
-            for (i, x) in st.image.iter().enumerate() {
-                out[map[i] as usize] = *x;
-            }
-            out
-        } else {
-            st.image.clone()
-        },
+        position: scatter(&st.position, map),
+        velocity: scatter(&st.velocity, map),
+        spin: scatter(&st.spin, map),
+        image: scatter(&st.image, map),
         rolling: if rolling {
             pairs
                 .iter()
@@ -205,77 +199,13 @@ pub fn relabel(st: &CpuState, map: &[u32]) -> CpuState {
 }
 
 /// The sphere of an engine error in the scene's numbering (`order[k]`: the scene index of stored sphere k).
-fn scene_error(e: EngineError, order: &[u32]) -> EngineError {
-    let named = |k: usize| order.get(k).map_or(k, |&s| s as usize);
-    match e {
-        EngineError::NonFinite {
-            step,
-            time,
-            sphere,
-            what,
-            dt,
-            dt_crit,
-        } => EngineError::NonFinite {
-            step,
-            time,
-            sphere: named(sphere),
-            what,
-            dt,
-            dt_crit,
-        },
-        EngineError::EnergyRunaway {
-            step,
-            time,
-            sphere,
-            speed,
-            residual,
-            scale,
-            dt,
-            dt_crit,
-        } => EngineError::EnergyRunaway {
-            step,
-            time,
-            sphere: named(sphere),
-            speed,
-            residual,
-            scale,
-            dt,
-            dt_crit,
-        },
-        EngineError::LeftDomain {
-            step,
-            time,
-            sphere,
-            position,
-            domain,
-            dt,
-            dt_crit,
-        } => EngineError::LeftDomain {
-            step,
-            time,
-            sphere: named(sphere),
-            position,
-            domain,
-            dt,
-            dt_crit,
-        },
-        EngineError::TooFast {
-            step,
-            time,
-            sphere,
-            detail,
-            dt,
-            dt_crit,
-        } => EngineError::TooFast {
-            step,
-            time,
-            sphere: named(sphere),
-            detail,
-            dt,
-            dt_crit,
-        },
-        other => other,
+fn scene_error(mut e: EngineError, order: &[u32]) -> EngineError {
+    if let Some(sphere) = e.sphere_mut()
+        && let Some(&s) = order.get(*sphere)
+    {
+        *sphere = s as usize;
     }
+    e
 }
 
 /// `CpuEngine` with its spheres stored in Morton order (see the module's text).
@@ -305,7 +235,7 @@ impl Renumbered {
             .map(|b| [b.position.x, b.position.y, b.position.z])
             .collect();
         let order = morton_order(&positions, free, spacing);
-        Self::arranged(scene, build, order, every)
+        Self::arranged(scene, build, order, (free, spacing), every)
     }
 
     /// The spheres that may move in the order (those before the first clump member) and the Morton lattice's
@@ -332,24 +262,25 @@ impl Renumbered {
         order: Vec<u32>,
         every: u64,
     ) -> Result<Self, String> {
-        if !is_order(&order, scene.spheres.len(), Self::lattice(scene).0) {
+        let lattice = Self::lattice(scene);
+        if !is_order(&order, scene.spheres.len(), lattice.0) {
             return Err(
                 "not an order of the scene's spheres that keeps clump members in place".into(),
             );
         }
-        Ok(Self::arranged(scene, build, order, every))
+        Ok(Self::arranged(scene, build, order, lattice, every))
     }
 
-    /// `with_order` for an order known to be one.
+    /// `with_order` for an order known to be one, with the scene's `lattice`.
     fn arranged(
         scene: &Scene,
         build: fn(&Scene) -> CpuEngine,
         order: Vec<u32>,
+        (free, spacing): (usize, f64),
         every: u64,
     ) -> Self {
-        let (free, spacing) = Self::lattice(scene);
         Renumbered {
-            inner: build(&scene.renumbered(&order)),
+            inner: build(&scene.clone().renumbered(&order)),
             rank: inverse(&order),
             order,
             free,

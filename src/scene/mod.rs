@@ -341,33 +341,24 @@ impl Scene {
     /// The scene with its spheres stored in another order: sphere k is the one `take[k]` was. Loads and bonds
     /// follow their spheres (a bond keeps i < j, the list its (i, j) order); clump members must stay in place
     /// (`cpu::renumber` moves only free spheres).
-    pub fn renumbered(&self, take: &[u32]) -> Scene {
+    pub fn renumbered(mut self, take: &[u32]) -> Scene {
         let mut rank = vec![0u32; take.len()];
         for (k, &t) in take.iter().enumerate() {
             rank[t as usize] = k as u32;
         }
-        let mut bonds: Vec<_> = self
-            .bonds
-            .iter()
-            .map(|&(i, j, law)| {
-                let (a, b) = (rank[i as usize], rank[j as usize]);
-                (a.min(b), a.max(b), law)
-            })
-            .collect();
-        bonds.sort_by_key(|b| (b.0, b.1));
-        Scene {
-            spheres: take
-                .iter()
-                .map(|&t| self.spheres[t as usize].clone())
-                .collect(),
-            loads: self
-                .loads
-                .iter()
-                .map(|&(i, f, m)| (rank[i] as usize, f, m))
-                .collect(),
-            bonds,
-            ..self.clone()
+        for (i, j, _) in &mut self.bonds {
+            let (a, b) = (rank[*i as usize], rank[*j as usize]);
+            (*i, *j) = (a.min(b), a.max(b));
         }
+        self.bonds.sort_by_key(|b| (b.0, b.1));
+        for (i, _, _) in &mut self.loads {
+            *i = rank[*i] as usize;
+        }
+        self.spheres = take
+            .iter()
+            .map(|&t| self.spheres[t as usize].clone())
+            .collect();
+        self
     }
 
     /// The bonds `rule` makes between spheres at `positions` (radii and materials the scene's), i < j, sorted.
