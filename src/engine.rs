@@ -58,6 +58,11 @@ pub enum EngineError {
     /// The reference engine could not store its spheres in a new order (`cpu::renumber`).
     #[error("step {step}: renumbering the spheres along the Morton curve failed: {message}")]
     Renumber { step: u64, message: String },
+    /// `observe` after a step one that was not announced (`Engine::observe_only_announced`).
+    #[error(
+        "step {step}: its state was not kept for observation (observe_next_step before step one)"
+    )]
+    NotAnnounced { step: u64 },
 }
 
 impl EngineError {
@@ -68,7 +73,9 @@ impl EngineError {
             | EngineError::EnergyRunaway { sphere, .. }
             | EngineError::LeftDomain { sphere, .. }
             | EngineError::TooFast { sphere, .. } => Some(sphere),
-            EngineError::Gpu(_) | EngineError::Renumber { .. } => None,
+            EngineError::Gpu(_)
+            | EngineError::Renumber { .. }
+            | EngineError::NotAnnounced { .. } => None,
         }
     }
 }

@@ -193,52 +193,127 @@ fn step_one_in_forces_matches_the_separate_kernel() {
     }
 }
 
-/// Where the host announces its observations (as `wgdem run` and `bench` do), the steps nobody observes write no
-/// diagnostics: an announced step observes exactly what an engine that keeps them every step observes, and an
-/// unannounced one is refused rather than read stale.
+/// A bed with every feature the CPU's velocity update branches on: friction, rolling resistance, dashpots, local
+/// damping, clumps, a load and a fixed sphere pushed at its prescribed velocity into the bed's side.
+const EVERYTHING: &str = r#"
+[simulation]
+steps = 60
+dt = 2.0e-5
+gravity = [0.0, 0.0, -9.81]
+
+[[materials]]
+name = "glass"
+density = 2500.0
+model = "linear"
+kn = 100.0
+ks = 40.0
+friction = 0.5
+rolling_friction = 0.1
+damping_ratio_normal = 0.2
+damping_ratio_shear = 0.2
+local_damping = 0.3
+
+[[clumps]]
+name = "pair"
+material = "glass"
+spheres = [[0.0, 0.0, 0.0, 0.4e-3], [0.5e-3, 0.0, 0.0, 0.4e-3]]
+
+[[particles.lattice]]
+origin = [0.6e-3, 0.6e-3, 0.52e-3]
+counts = [6, 6, 4]
+spacing = 1.05e-3
+radius = 0.5e-3
+jitter = 0.02e-3
+seed = 5
+velocity = [0.0, 0.0, -0.3]
+material = "glass"
+
+[[particles.sphere]]
+position = [7.425e-3, 1.125e-3, 1.045e-3]
+radius = 0.5e-3
+material = "glass"
+fixed = true
+velocity = [-0.4, 0.0, 0.0]
+
+[[particles.clump_random]]
+template = "pair"
+box_min = [0.001, 0.001, 0.0052]
+box_max = [0.0055, 0.0055, 0.0068]
+count = 6
+seed = 3
+
+[[walls.box]]
+min = [0.0, 0.0, 0.0]
+max = [0.0085, 0.0072, 0.02]
+open = ["+z"]
+material = "glass"
+
+[[loads]]
+spheres = [7]
+force = [0.0, 1.0e-4, 0.0]
+"#;
+
+/// `every` keeps what an observation reads at every step, `quiet` was told that the caller announces the steps it
+/// observes: 40 steps of both, every 20th announced to `quiet` and observed on both (the same bits: rows,
+/// energies, contacts), and step 25 (not announced) refused by `quiet`.
+fn assert_announced_observations(mut every: Box<dyn Engine>, mut quiet: Box<dyn Engine>) {
+    quiet.observe_only_announced().unwrap();
+    let label = quiet.label();
+    let same = |a: f64, b: f64, what: &str| assert_eq!(a.to_bits(), b.to_bits(), "{label}: {what}");
+    for step in 0..40 {
+        let announced = step % 20 == 19;
+        if announced {
+            quiet.observe_next_step();
+        }
+        every.step_one().unwrap();
+        quiet.step_one().unwrap();
+        if announced {
+            let (a, b) = (every.observe(true).unwrap(), quiet.observe(true).unwrap());
+            assert!(a.stats.contacts > 0, "{label}: contacts");
+            assert_eq!(a.stats.contacts, b.stats.contacts, "{label}: contacts");
+            same(a.stats.max_overlap, b.stats.max_overlap, "overlap");
+            let (x, y) = (&a.energies, &b.energies);
+            same(x.strain, y.strain, "strain energy");
+            same(x.kinetic, y.kinetic, "kinetic energy");
+            same(x.rotational, y.rotational, "rotational energy");
+            same(x.viscous, y.viscous, "viscous dissipation");
+            same(x.local_damping, y.local_damping, "local damping");
+            same(x.boundary_work, y.boundary_work, "boundary work");
+            assert!(
+                a.spheres.iter().any(|r| r.velocity.norm() > 0.0),
+                "{label}: at rest"
+            );
+            for (x, y) in a.spheres.iter().zip(&b.spheres) {
+                assert_eq!(x.force, y.force, "{label}: forces");
+                assert_eq!(x.position, y.position, "{label}: positions");
+                assert_eq!(x.velocity, y.velocity, "{label}: velocities at the step");
+                assert_eq!(x.spin, y.spin, "{label}: spins at the step");
+                assert_eq!(x.coordination, y.coordination, "{label}: coordination");
+            }
+        } else if step == 25 {
+            let Err(e) = quiet.observe(false) else {
+                panic!("{label}: an unannounced step is refused")
+            };
+            assert!(e.to_string().contains("observe_next_step"), "{label}: {e}");
+        }
+        every.step_two();
+        quiet.step_two();
+    }
+}
+
+/// Where the host announces its observations (as `wgdem run` and `bench` do), the steps nobody observes keep
+/// nothing only an observation reads (the GPU's diagnostics, the CPU's velocities before the update): an
+/// announced step observes exactly what an engine that keeps them every step observes, and an unannounced one is
+/// refused rather than read stale. The CPU also on a scene with every branch of its velocity update.
 #[test]
 fn announced_observations_are_exact_and_unannounced_ones_refused() {
     let (_d, scene) = frictionless();
-    for kind in common::gpu_kinds() {
-        let Kind::Gpu(b) = kind else { continue };
-        let ctx = || wgdem::gpu::GpuContext::with_backends(b).unwrap();
-        let mut every: Box<dyn Engine> = Box::new(GpuEngine::new(&scene, ctx()).unwrap());
-        let mut quiet: Box<dyn Engine> = Box::new(GpuEngine::new(&scene, ctx()).unwrap());
-        quiet.observe_only_announced().unwrap();
-        let label = quiet.label();
-        for step in 0..40 {
-            let announced = step % 20 == 19;
-            if announced {
-                quiet.observe_next_step();
-            }
-            every.step_one().unwrap();
-            quiet.step_one().unwrap();
-            if announced {
-                let (a, b) = (every.observe(true).unwrap(), quiet.observe(true).unwrap());
-                assert!(a.stats.contacts > 0, "{label}: contacts");
-                assert_eq!(a.stats.contacts, b.stats.contacts, "{label}: contacts");
-                assert_eq!(a.stats.max_overlap, b.stats.max_overlap, "{label}: overlap");
-                assert_eq!(
-                    a.energies.strain, b.energies.strain,
-                    "{label}: strain energy"
-                );
-                assert_eq!(
-                    a.energies.kinetic, b.energies.kinetic,
-                    "{label}: kinetic energy"
-                );
-                for (x, y) in a.spheres.iter().zip(&b.spheres) {
-                    assert_eq!(x.force, y.force, "{label}: forces");
-                    assert_eq!(x.position, y.position, "{label}: positions");
-                    assert_eq!(x.coordination, y.coordination, "{label}: coordination");
-                }
-            } else if step == 25 {
-                let Err(e) = quiet.observe(false) else {
-                    panic!("{label}: an unannounced step is refused")
-                };
-                assert!(e.to_string().contains("observe_next_step"), "{label}: {e}");
-            }
-            every.step_two();
-            quiet.step_two();
-        }
+    for kind in kinds() {
+        let every = common::engine(&scene, kind);
+        assert_announced_observations(every, common::engine(&scene, kind));
     }
+    let (_d, scene) = common::scene_text(EVERYTHING);
+    assert!(scene.has_friction() && scene.has_viscous_damping() && scene.has_local_damping());
+    let cpu = || -> Box<dyn Engine> { Box::new(wgdem::cpu::CpuEngine::new(&scene)) };
+    assert_announced_observations(cpu(), cpu());
 }

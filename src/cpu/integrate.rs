@@ -41,8 +41,12 @@ impl CpuEngine {
     /// the same for spins with moments; F includes gravity (with buoyancy) and applied loads. With fluid drag
     /// F = beta (u - v), beta from `physics::fluid` at v(t - dt/2), is taken at the mean of the two half-step
     /// velocities (trapezoidal: second order, stable for any beta dt / m). Fixed spheres keep their velocity.
-    /// Drag and loads do work from outside, booked as boundary work.
-    pub(crate) fn integrate_velocities(&mut self) -> Result<VelocityTotals, EngineError> {
+    /// Drag and loads do work from outside, booked as boundary work. `keep`: the velocities and spins before the
+    /// update are kept (`Spheres::velocity_before`, `spin_before`) for an observation of this step.
+    pub(crate) fn integrate_velocities(
+        &mut self,
+        keep: bool,
+    ) -> Result<VelocityTotals, EngineError> {
         let dt = self.dt;
         let clumped = if self.clumps.is_empty() {
             VelocityTotals::default()
@@ -88,10 +92,12 @@ impl CpuEngine {
             .enumerate()
             .map(|(c, (((vel, spin), vel0), spin0))| {
                 let first = c * CHUNK;
-                if plain && !inputs.fixed[first..first + vel.len()].contains(&true) {
-                    inputs.chunk::<true>(first, vel, spin, vel0, spin0)
-                } else {
-                    inputs.chunk::<false>(first, vel, spin, vel0, spin0)
+                let plain = plain && !inputs.fixed[first..first + vel.len()].contains(&true);
+                match (plain, keep) {
+                    (true, true) => inputs.chunk::<true, true>(first, vel, spin, vel0, spin0),
+                    (true, false) => inputs.chunk::<true, false>(first, vel, spin, vel0, spin0),
+                    (false, true) => inputs.chunk::<false, true>(first, vel, spin, vel0, spin0),
+                    (false, false) => inputs.chunk::<false, false>(first, vel, spin, vel0, spin0),
                 }
             })
             .collect();
@@ -143,10 +149,11 @@ struct VelocityInputs<'a> {
 
 impl VelocityInputs<'_> {
     /// The spheres `first..first + vel.len()`: their new velocities and spins, the old ones kept in `vel0` and
-    /// `spin0`, and their energies in sphere order; `Err(sphere)` where one is not finite. `PLAIN`: the chunk has
-    /// no fluid, loads, periodic cell, 2D, clumps or fixed spheres (the same arithmetic without their tests).
+    /// `spin0` where `KEEP` (clump members' are the clumps' to keep), and their energies in sphere order;
+    /// `Err(sphere)` where one is not finite. `PLAIN`: the chunk has no fluid, loads, periodic cell, 2D, clumps or
+    /// fixed spheres (the same arithmetic without their tests).
     #[inline(always)]
-    fn chunk<const PLAIN: bool>(
+    fn chunk<const PLAIN: bool, const KEEP: bool>(
         &self,
         first: usize,
         vel: &mut [Vec3],
@@ -193,7 +200,7 @@ impl VelocityInputs<'_> {
             // Clump members moved with their clump (`integrate_clumps`), a fixed sphere as prescribed: both only
             // give their dashpots' dissipation here.
             let moved = !PLAIN && self.clump_of.get(i).is_some_and(|&c| c != u32::MAX);
-            if !moved {
+            if KEEP && !moved {
                 vel0[k] = v0;
                 spin0[k] = w0;
             }
@@ -203,8 +210,9 @@ impl VelocityInputs<'_> {
                     t.boundary_work -= (force[k].dot(&v0) + torque[k].dot(&w0)) * dt;
                 }
                 if viscous {
-                    t.viscous -=
-                        dashpot_work(k, 0.5 * (vel0[k] + vel[k]), 0.5 * (spin0[k] + spin[k]));
+                    // A clump member's velocity before is its clump's; a fixed sphere's has not changed.
+                    let (vb, wb) = if moved { (vel0[k], spin0[k]) } else { (v0, w0) };
+                    t.viscous -= dashpot_work(k, 0.5 * (vb + vel[k]), 0.5 * (wb + spin[k]));
                 }
                 continue;
             }

@@ -68,7 +68,7 @@ pub struct Spheres {
     pub force: Vec<Vec3>,
     pub torque: Vec<Vec3>,
     /// Velocities at t - dt/2, kept during a step for the velocities at t (`velocity_at_step`) that observations
-    /// report.
+    /// report (where the caller announces its observations, only at the steps it announced).
     pub velocity_before: Vec<Vec3>,
     pub spin_before: Vec<Vec3>,
     /// The dashpots' part of `force` and `torque` (for their dissipation, `VelocityTotals::viscous`; empty where
@@ -203,6 +203,13 @@ pub struct CpuEngine {
     pub(crate) wall_faces: Vec<Option<(usize, usize)>>,
     pub(crate) boxes: Vec<crate::scene::BoxWalls>,
     pub(crate) thickness: Option<f64>,
+    /// The caller announces every step it observes (`Engine::observe_only_announced`): the other steps do not
+    /// keep the velocities before the update (`Spheres::velocity_before`, `spin_before`: 48 B a sphere written).
+    announced: bool,
+    /// The next step one is to be observed (`Engine::observe_next_step`).
+    observing: bool,
+    /// The last step whose step one kept what an observation reads.
+    observed_step: Option<u64>,
 }
 
 impl CpuEngine {
@@ -313,6 +320,9 @@ impl CpuEngine {
             wall_faces: scene.walls.iter().map(|w| w.face).collect(),
             boxes: scene.boxes.clone(),
             thickness: scene.thickness,
+            announced: false,
+            observing: false,
+            observed_step: None,
             bonds: {
                 let p: Vec<Vec3> = scene.spheres.iter().map(|b| b.position).collect();
                 scene
@@ -376,7 +386,12 @@ impl CpuEngine {
         let released = self.detect_contacts();
         let forces = self.compute_forces();
         self.servo_walls();
-        let inc = self.integrate_velocities()?;
+        // Where the caller announces its observations, only an announced step keeps the velocities before.
+        let keep = !self.announced || std::mem::take(&mut self.observing);
+        let inc = self.integrate_velocities(keep)?;
+        if keep {
+            self.observed_step = Some(self.step);
+        }
         let viscous = inc.viscous + forces.viscous_moving;
         self.increments = energy::Increments {
             viscous,
@@ -749,6 +764,8 @@ impl CpuEngine {
             m.servo_offset = v[0];
             m.servo_velocity = v[1];
         }
+        // What a step one kept is not the restored state's.
+        self.observed_step = None;
         let s = &mut self.spheres;
         for i in 0..n {
             s.position[i] = Vec3::from(st.position[i]);
@@ -896,6 +913,9 @@ impl Engine for CpuEngine {
     }
 
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
+        if self.announced && self.observed_step != Some(self.step) {
+            return Err(EngineError::NotAnnounced { step: self.step });
+        }
         let clock = crate::engine::Clock {
             step: self.step,
             time: self.time,
@@ -995,6 +1015,20 @@ impl Engine for CpuEngine {
             sliding: c.record.sliding,
         });
         Ok(pairs.chain(walls).collect())
+    }
+
+    /// Contact rows are kept every step; this announces the step's observation.
+    fn record_next_step(&mut self) {
+        self.observing = true;
+    }
+
+    fn observe_only_announced(&mut self) -> Result<(), EngineError> {
+        self.announced = true;
+        Ok(())
+    }
+
+    fn observe_next_step(&mut self) {
+        self.observing = true;
     }
 
     fn label(&self) -> String {
