@@ -254,8 +254,8 @@ force = [0.0, 1.0e-4, 0.0]
 "#;
 
 /// `every` keeps what an observation reads at every step, `quiet` was told that the caller announces the steps it
-/// observes: 40 steps of both, every 20th announced to `quiet` and observed on both (the same bits: rows,
-/// energies, contacts), and step 25 (not announced) refused by `quiet`.
+/// observes: 40 steps of both, every 20th announced to `quiet` and observed on both (the same bits: per-sphere
+/// rows, energies, contact count and largest overlap), and step 25 (not announced) refused by `quiet`.
 fn assert_announced_observations(mut every: Box<dyn Engine>, mut quiet: Box<dyn Engine>) {
     quiet.observe_only_announced().unwrap();
     let label = quiet.label();
