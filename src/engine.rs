@@ -80,6 +80,15 @@ impl EngineError {
     }
 }
 
+/// Where the caller announces the steps it observes (`Engine::observe_only_announced`), an observation of `step`
+/// needs that step's step one to have kept what it reads (`kept`: the last step that did).
+pub fn require_announced(announced: bool, kept: Option<u64>, step: u64) -> Result<(), EngineError> {
+    if announced && kept != Some(step) {
+        return Err(EngineError::NotAnnounced { step });
+    }
+    Ok(())
+}
+
 /// The deepest overlap allowed, as a fraction of a sphere's radius: half a radius (a resolved impact stays far
 /// below it), or 1.5 times what the scene allows initially (`simulation.max_initial_overlap`) if that is more.
 pub fn overlap_limit(scene: &crate::scene::Scene) -> f64 {

@@ -913,9 +913,7 @@ impl Engine for CpuEngine {
     }
 
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
-        if self.announced && self.observed_step != Some(self.step) {
-            return Err(EngineError::NotAnnounced { step: self.step });
-        }
+        crate::engine::require_announced(self.announced, self.observed_step, self.step)?;
         let clock = crate::engine::Clock {
             step: self.step,
             time: self.time,

@@ -928,13 +928,8 @@ impl GpuEngine {
     /// Where the host announces its observations, the current step must have been announced (its diagnostics are
     /// written only then).
     fn require_observed(&self) -> Result<(), GpuError> {
-        if self.announced && self.observed_step != Some(self.step) {
-            return Err(GpuError::Readback(format!(
-                "step {}: its state was not kept for observation (observe_next_step before step one)",
-                self.step
-            )));
-        }
-        Ok(())
+        crate::engine::require_announced(self.announced, self.observed_step, self.step)
+            .map_err(|e| GpuError::Readback(e.to_string()))
     }
 
     /// Which of the two velocity (and spin) buffers the current step's step one reads where fused: `vel` at even
