@@ -55,7 +55,14 @@ fn bench_scene_follows_the_definition() {
     assert_eq!(file.dt, built.dt);
     // The standard scene's Verlet skin is 0.1 d; `--skin` replaces it, and a negative one is refused by name.
     assert!((built.skin - 1.0e-4).abs() < 1e-15);
-    let err = bench::run(1000, false, 0, 1, 1, bench::Model::Full, Some(-1.0)).unwrap_err();
+    let protocol = bench::Protocol {
+        settle: 0,
+        steps: 1,
+        repeats: 1,
+        skin: Some(-1.0),
+        settled: None,
+    };
+    let err = bench::run(1000, false, bench::Model::Full, &protocol).unwrap_err();
     assert!(err.contains("--skin -1"), "{err}");
 }
 
@@ -136,5 +143,95 @@ fn gpu_time_per_kernel_from_timestamps() {
             total < wall,
             "kernels {total} ns against {wall} ns per step"
         );
+    }
+}
+
+/// `bench --settled`: a bed kept part-way and settled on is, to the bit, the bed settled in one go; a bed settled
+/// as far as asked is reused untouched; one of another case, or settled further than asked, is refused by name.
+/// On the CPU and, where there is an adapter, on the GPU.
+#[test]
+fn settled_beds_are_kept_continued_and_checked() {
+    use bench::{Model, Protocol};
+    use wgdem::io::checkpoint;
+    let mut gpus = vec![false];
+    if wgdem::gpu::GpuContext::new().is_ok() {
+        gpus.push(true);
+    }
+    for gpu in gpus {
+        let tmp = tempfile::tempdir().unwrap();
+        let n = 1000;
+        // 600 steps: the bottom layer has met the floor (about 70 steps) and the lower layers each other (0.75
+        // contacts a sphere, each with its shear history).
+        let protocol = |settle: u64, root: &std::path::Path, skin: Option<f64>| Protocol {
+            settle,
+            steps: 2,
+            repeats: 1,
+            skin,
+            settled: Some(root.to_path_buf()),
+        };
+        let (whole, cut) = (tmp.path().join("whole"), tmp.path().join("cut"));
+        let a = bench::run(n, gpu, Model::Full, &protocol(600, &whole, None)).unwrap();
+        bench::run(n, gpu, Model::Full, &protocol(300, &cut, None)).unwrap();
+        let file = |root: &std::path::Path| {
+            checkpoint::path_in(&bench::settled_dir(root, Model::Full, n, gpu))
+        };
+        let read = |root: &std::path::Path| {
+            checkpoint::read(&bench::settled_dir(root, Model::Full, n, gpu)).unwrap()
+        };
+        assert_eq!(read(&cut).state.step(), 300);
+        let b = bench::run(n, gpu, Model::Full, &protocol(600, &cut, None)).unwrap();
+        let (kept_whole, kept_cut) = (read(&whole), read(&cut));
+        assert_eq!(kept_whole.state.step(), 600);
+        // The CPU's state is the same to the bit; the GPU's lists were built at other steps (a restored engine
+        // builds them anew), so its step from each bed is compared: every sphere's row and the energies.
+        if !gpu {
+            assert!(
+                kept_whole.state == kept_cut.state,
+                "settled in two goes differs from settled in one"
+            );
+        }
+        let next = |root: &std::path::Path| {
+            let dir = bench::settled_dir(root, Model::Full, n, gpu);
+            let cp = checkpoint::read(&dir).unwrap();
+            let scene = wgdem::cli::run::checkpoint_scene(&dir, &cp).unwrap();
+            let mut e: Box<dyn wgdem::engine::Engine> = if gpu {
+                let ctx = wgdem::gpu::GpuContext::new().unwrap();
+                Box::new(wgdem::gpu::GpuEngine::new(&scene, ctx).unwrap())
+            } else {
+                wgdem::cpu::renumber::engine_for(&scene, wgdem::cpu::CpuEngine::new)
+            };
+            e.restore_state(&cp.state).unwrap();
+            e.step_one().unwrap();
+            let o = e.observe(true).unwrap();
+            assert_eq!(o.spheres.len(), scene.spheres.len());
+            format!("{:?} {:?}", o.spheres, o.energies)
+        };
+        assert!(
+            next(&whole) == next(&cut),
+            "gpu {gpu}: the step after a bed settled in two goes differs from the one after a bed settled in one"
+        );
+        assert!(a.contacts_per_sphere > 0.5, "{}", a.contacts_per_sphere);
+        assert_eq!(a.contacts_per_sphere, b.contacts_per_sphere);
+        // Linux: the process's peak resident set, read from /proc/self/status (the process itself is megabytes).
+        if cfg!(target_os = "linux") {
+            let peak = a.peak_resident_bytes_per_sphere.unwrap() * a.n as f64;
+            assert!(peak > 1e6, "peak resident set {peak} B");
+        }
+        // Reused as it is: not written again.
+        let written = std::fs::metadata(file(&whole)).unwrap().modified().unwrap();
+        let c = bench::run(n, gpu, Model::Full, &protocol(600, &whole, None)).unwrap();
+        assert_eq!(c.contacts_per_sphere, a.contacts_per_sphere);
+        assert_eq!(
+            std::fs::metadata(file(&whole)).unwrap().modified().unwrap(),
+            written
+        );
+        let err = bench::run(n, gpu, Model::Full, &protocol(100, &whole, None)).unwrap_err();
+        assert!(
+            err.contains("settled 600 steps, more than --settle 100")
+                && err.contains(&file(&whole).display().to_string()),
+            "{err}"
+        );
+        let err = bench::run(n, gpu, Model::Full, &protocol(600, &whole, Some(2e-4))).unwrap_err();
+        assert!(err.contains("another scene"), "{err}");
     }
 }

@@ -77,7 +77,12 @@ fn interrupted_bench_keeps_the_rows_it_measured() {
         .spawn()
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    let first = lines.next().unwrap().unwrap();
+    // The phase notes ("N = 225: settling ...") come before the first row.
+    let first = lines
+        .by_ref()
+        .map(|l| l.unwrap())
+        .find(|l| !l.starts_with("N = 225: "))
+        .unwrap();
     assert!(
         first.starts_with("measured: ") && first.contains("N = 225"),
         "{first}"
@@ -107,4 +112,65 @@ fn interrupted_bench_keeps_the_rows_it_measured() {
         "header and the 225-sphere row:\n{rows}"
     );
     assert!(rows.lines().nth(1).unwrap().contains(",225,"), "{rows}");
+}
+
+/// `wgdem bench --settled` stopped by SIGINT while settling: the bed at that step is kept, the message says so, and
+/// the same command with a longer --settle continues from it.
+#[test]
+fn interrupted_settling_keeps_the_bed_and_goes_on_from_it() {
+    use std::io::{BufRead, BufReader};
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("beds");
+    let bench = |settle: &str| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"));
+        c.args(["bench", "--backend", "cpu", "--n", "20000", "--steps", "1"])
+            .args(["--repeats", "1", "--settle", settle, "--settled"])
+            .arg(&root)
+            .arg("--csv")
+            .arg(tmp.path().join("bench.csv"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped());
+        c
+    };
+    // 19,600 spheres for 100,000 steps take minutes.
+    let mut child = bench("100000").spawn().unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    assert_eq!(first, "N = 19600: settling 100000 steps");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    assert!(!child.wait().unwrap().success());
+    let text = rest.join("\n");
+    let dir = wgdem::cli::bench::settled_dir(&root, wgdem::cli::bench::Model::Full, 20000, false);
+    assert!(
+        text.contains("interrupted while settling N = 19600: the bed at step ")
+            && text.contains(&format!(
+                "is in {}; the same command continues from it",
+                dir.display()
+            )),
+        "{text}"
+    );
+    let kept = wgdem::io::checkpoint::read(&dir).unwrap().state.step();
+    assert!(
+        kept > 0 && text.contains(&format!("the bed at step {kept} is in")),
+        "kept at step {kept}: {text}"
+    );
+    let out = bench(&(kept + 5).to_string()).output().unwrap();
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{said}");
+    assert!(
+        said.starts_with(&format!(
+            "N = 19600: settling 5 steps from the bed kept at step {kept}\n"
+        )),
+        "{said}"
+    );
+    assert_eq!(
+        wgdem::io::checkpoint::read(&dir).unwrap().state.step(),
+        kept + 5
+    );
 }

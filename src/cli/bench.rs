@@ -2,8 +2,10 @@
 use crate::cpu::CpuEngine;
 use crate::engine::Engine;
 use crate::gpu::{GpuContext, GpuEngine};
+use crate::io::checkpoint::{self, EngineState};
 use crate::scene::{self, Scene};
 use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// What one benchmark size measured.
@@ -29,6 +31,9 @@ pub struct BenchResult {
     /// Neighbour-list rebuilds during the timed steps (all repeats).
     pub neighbour_rebuilds: u64,
     pub memory_bytes_per_sphere: f64,
+    /// Linux: the process's peak resident set during this case (from before its scene was built to the end) per
+    /// sphere: what the counted memory leaves out (the scene, transient copies, the allocator's slack).
+    pub peak_resident_bytes_per_sphere: Option<f64>,
     /// GPU only: compute dispatches per step.
     pub dispatches_per_step: Option<u32>,
     /// GPU only: bytes moved per particle-step, counted from every kernel's buffer accesses (`gpu::traffic`),
@@ -146,8 +151,7 @@ formats = []
 
 /// The standard scene for about `n` spheres.
 pub fn scene(n: usize) -> Result<Scene, String> {
-    let text = scene_text(lattice_for(n), 1);
-    scene::parse(&text, std::path::Path::new("bench.toml")).map_err(|e| e.to_string())
+    case_scene(n, Model::Full, None)
 }
 
 /// Which physics a benchmark runs.
@@ -176,8 +180,7 @@ impl Model {
 
 /// The standard scene without friction: the engines then carry no shear history and sum no moments.
 pub fn frictionless_scene(n: usize) -> Result<Scene, String> {
-    let text = scene_text(lattice_for(n), 1).replace("friction = 0.5", "friction = 0.0");
-    scene::parse(&text, std::path::Path::new("bench_frictionless.toml")).map_err(|e| e.to_string())
+    case_scene(n, Model::Frictionless, None)
 }
 
 /// The protocol's timed steps: 2000 (10k), 1000 (100k), 200 (1M); in between by N.
@@ -197,31 +200,155 @@ fn median(v: &[f64]) -> f64 {
     if s.is_empty() { 0.0 } else { s[s.len() / 2] }
 }
 
-/// Settle, warm up, then time `repeats` runs of `steps` steps; `skin` replaces the scene's Verlet skin.
-pub fn run(
-    n: usize,
-    gpu: bool,
-    settle: u64,
-    steps: u64,
-    repeats: usize,
-    model: Model,
-    skin: Option<f64>,
-) -> Result<BenchResult, String> {
-    let mut scene = match model {
-        Model::Full => scene(n)?,
-        Model::Discs => scene::parse(
-            &disc_scene_text(n, 1),
-            std::path::Path::new("bench_discs.toml"),
-        )
-        .map_err(|e| e.to_string())?,
-        _ => frictionless_scene(n)?,
+/// How a size is measured: settled for `settle` steps from the lattice, warmed up, then `repeats` runs of `steps`
+/// timed steps; `skin` replaces the scene's Verlet skin.
+#[derive(Clone, Debug)]
+pub struct Protocol {
+    pub settle: u64,
+    pub steps: u64,
+    pub repeats: usize,
+    pub skin: Option<f64>,
+    /// A folder that keeps the settled beds (`--settled`): each case's bed in a checkpoint of its own
+    /// (`settled_dir`), reused where it is there, continued where it is part-settled, written where it is not.
+    pub settled: Option<PathBuf>,
+}
+
+/// The folder under `root` that keeps the settled bed of one case (model, N as asked for, backend).
+pub fn settled_dir(root: &Path, model: Model, n: usize, gpu: bool) -> PathBuf {
+    root.join(format!(
+        "{}-{n}-{}",
+        model.name(),
+        if gpu { "gpu" } else { "cpu" }
+    ))
+}
+
+/// The scene file text of a case, with the skin where `--skin` replaces the scene's, and the file name it goes by.
+fn case_text(n: usize, model: Model, skin: Option<f64>) -> (String, &'static str) {
+    let (mut text, file) = match model {
+        Model::Full => (scene_text(lattice_for(n), 1), "bench.toml"),
+        Model::Discs => (disc_scene_text(n, 1), "bench_discs.toml"),
+        Model::Frictionless | Model::FrictionlessUnspecialised => (
+            scene_text(lattice_for(n), 1).replace("friction = 0.5", "friction = 0.0"),
+            "bench_frictionless.toml",
+        ),
     };
     if let Some(k) = skin {
-        if !(k.is_finite() && k >= 0.0) {
-            return Err(format!("--skin {k}: must be a length of at least 0 m"));
-        }
-        scene.skin = k;
+        text = text.replacen(
+            "[simulation]\n",
+            &format!("[simulation]\nneighbour_skin = {k:e}\n"),
+            1,
+        );
     }
+    (text, file)
+}
+
+/// The scene of a case.
+fn case_scene(n: usize, model: Model, skin: Option<f64>) -> Result<Scene, String> {
+    let (text, file) = case_text(n, model, skin);
+    scene::parse(&text, Path::new(file)).map_err(|e| e.to_string())
+}
+
+/// What `--settled` found for a case: the step its bed had reached (0 where there was none).
+fn restore_settled(
+    dir: &Path,
+    text: &str,
+    gpu: bool,
+    settle: u64,
+    engine: &mut Box<dyn Engine>,
+) -> Result<u64, String> {
+    if !checkpoint::path_in(dir).exists() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("--settled: cannot create {}: {e}", dir.display()))?;
+        return Ok(0);
+    }
+    let cp = checkpoint::read(dir).map_err(|e| e.to_string())?;
+    let path = checkpoint::path_in(dir);
+    if cp.scene_text != text {
+        return Err(format!(
+            "{}: the bed there is of another scene than this case's (its N, model or skin differ); remove it or \
+             name another --settled folder",
+            path.display()
+        ));
+    }
+    if matches!(cp.state, EngineState::Gpu(_)) != gpu {
+        return Err(format!(
+            "{}: the bed there was written by the {} engine, this case runs on the {}",
+            path.display(),
+            if gpu { "cpu" } else { "gpu" },
+            if gpu { "gpu" } else { "cpu" }
+        ));
+    }
+    let step = cp.state.step();
+    if step > settle {
+        return Err(format!(
+            "{}: the bed there has settled {step} steps, more than --settle {settle}",
+            path.display()
+        ));
+    }
+    engine
+        .restore_state(&cp.state)
+        .map_err(|m| format!("{}: {m}", path.display()))?;
+    Ok(step)
+}
+
+/// Keep a case's bed at the engine's step in its `--settled` folder.
+fn keep_settled(
+    dir: &Path,
+    text: &str,
+    file: &str,
+    engine: &mut Box<dyn Engine>,
+) -> Result<(), String> {
+    let state = engine.save_state().map_err(|e| e.to_string())?;
+    let cp = checkpoint::Checkpoint {
+        format_version: checkpoint::FORMAT_VERSION,
+        scene_file: PathBuf::from(file),
+        scene_text: text.to_string(),
+        engine: engine.label(),
+        state,
+    };
+    checkpoint::write(dir, &cp).map_err(|e| e.to_string())
+}
+
+/// Linux: start the peak resident set (`VmHWM`) again from the present one (`/proc/self/clear_refs`, 5).
+fn reset_peak_resident() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+/// Linux: the peak resident set since the last reset [B] (`VmHWM` of `/proc/self/status`); None elsewhere.
+fn peak_resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .trim()
+        .strip_suffix("kB")?
+        .trim()
+        .parse::<u64>()
+        .ok()?;
+    Some(kb * 1024)
+}
+
+/// While settling with `--settled`, the bed is written again after this much wall time (and at the end).
+const KEEP_EVERY_S: f64 = 600.0;
+
+/// Settle, warm up, then time one case.
+pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<BenchResult, String> {
+    let Protocol {
+        settle,
+        steps,
+        repeats,
+        skin,
+        ref settled,
+    } = *protocol;
+    if let Some(k) = skin
+        && !(k.is_finite() && k >= 0.0)
+    {
+        return Err(format!("--skin {k}: must be a length of at least 0 m"));
+    }
+    let asked = n;
+    reset_peak_resident();
+    let (text, file) = case_text(n, model, skin);
+    let scene = scene::parse(&text, Path::new(file)).map_err(|e| e.to_string())?;
     let general = model == Model::FrictionlessUnspecialised;
     let n = scene.spheres.len();
     let threads = rayon::current_num_threads();
@@ -250,6 +377,9 @@ pub fn run(
             None,
         )
     };
+    // The engine holds what it needs: the scene goes before the bed's contact lists grow.
+    let scene_skin = scene.skin;
+    drop(scene);
     let full = |e: &mut Box<dyn Engine>, k: u64| -> Result<(), String> {
         for _ in 0..k {
             if crate::cli::run::take_stop_request() {
@@ -260,13 +390,66 @@ pub fn run(
         }
         Ok(())
     };
-    // Observations announced: the timed steps keep only what a run keeps between its outputs.
+    // Observations announced: the steps keep only what a run keeps between its outputs.
     engine.observe_only_announced().map_err(|e| e.to_string())?;
-    full(&mut engine, settle)?;
+    let kept = settled.as_ref().map(|r| settled_dir(r, model, asked, gpu));
+    let from = match &kept {
+        Some(dir) => restore_settled(dir, &text, gpu, settle, &mut engine)?,
+        None => 0,
+    };
+    let started = Instant::now();
+    eprintln!(
+        "N = {n}: settling {} steps{}",
+        settle - from,
+        if from > 0 {
+            format!(" from the bed kept at step {from}")
+        } else {
+            String::new()
+        }
+    );
+    match &kept {
+        None => full(&mut engine, settle)?,
+        Some(dir) => {
+            let mut last = Instant::now();
+            for k in from..settle {
+                if crate::cli::run::take_stop_request() {
+                    keep_settled(dir, &text, file, &mut engine)?;
+                    return Err(format!(
+                        "interrupted while settling N = {n}: the bed at step {k} is in {}; the same command \
+                         continues from it",
+                        dir.display()
+                    ));
+                }
+                engine.step_one().map_err(|e| e.to_string())?;
+                engine.step_two();
+                if last.elapsed().as_secs_f64() > KEEP_EVERY_S {
+                    keep_settled(dir, &text, file, &mut engine)?;
+                    last = Instant::now();
+                }
+            }
+            if from < settle {
+                keep_settled(dir, &text, file, &mut engine)?;
+            }
+        }
+    }
+    eprintln!(
+        "N = {n}: settled in {:.0} s; warming up {} steps, then timing {} x {steps}",
+        started.elapsed().as_secs_f64(),
+        (steps / 10).max(1),
+        repeats.max(1)
+    );
     full(&mut engine, (steps / 10).max(1))?;
     engine.observe_next_step();
     engine.step_one().map_err(|e| e.to_string())?;
-    let before = engine.observe(true).map_err(|e| e.to_string())?;
+    // Only the coordination of the rows is kept (they are 104 B a sphere).
+    let coordination = engine
+        .observe(true)
+        .map_err(|e| e.to_string())?
+        .spheres
+        .iter()
+        .map(|s| s.coordination as f64)
+        .sum::<f64>()
+        / n as f64;
     engine.step_two();
     let rebuilds_before = engine.neighbour_builds();
     let mut rates = Vec::new();
@@ -282,14 +465,9 @@ pub fn run(
     }
     let rebuilds = engine.neighbour_builds() - rebuilds_before;
     let builds_per_step = rebuilds as f64 / (repeats.max(1) as u64 * (steps + 1)) as f64;
-    let coordination = before
-        .spheres
-        .iter()
-        .map(|s| s.coordination as f64)
-        .sum::<f64>()
-        / n as f64;
     // After the run, so that grown contact lists count.
     let memory = engine.memory_bytes() as f64 / n as f64;
+    let peak_resident = peak_resident_bytes().map(|b| b as f64 / n as f64);
     let profiled_steps = steps.clamp(1, 100) as u32;
     let kernel_ns_per_step = if gpu {
         engine
@@ -325,12 +503,13 @@ pub fn run(
         settle_steps: settle,
         timed_steps: steps,
         repeats: repeats.max(1),
-        skin: scene.skin,
+        skin: scene_skin,
         particle_steps_per_s: median(&rates),
         repeat_rates: rates,
         contacts_per_sphere: coordination,
         neighbour_rebuilds: rebuilds,
         memory_bytes_per_sphere: memory,
+        peak_resident_bytes_per_sphere: peak_resident,
         dispatches_per_step: dispatches,
         bytes_per_particle_step: traffic.0,
         traffic_floor_per_particle_step: traffic.1,
@@ -347,7 +526,7 @@ pub fn run(
 /// The table `wgdem bench` prints.
 pub fn table(results: &[BenchResult]) -> String {
     let mut out = format!(
-        "{:<44} {:<12} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10} {:>10} {:>10}\n",
+        "{:<44} {:<12} {:>9} {:>7} {:>14} {:>10} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10}\n",
         "backend",
         "model",
         "N",
@@ -356,6 +535,7 @@ pub fn table(results: &[BenchResult]) -> String {
         "contacts",
         "rebuilds",
         "B/sphere",
+        "peak RSS/s",
         "dispatch",
         "B/p-step",
         "floor"
@@ -363,7 +543,7 @@ pub fn table(results: &[BenchResult]) -> String {
     let opt = |x: Option<f64>| x.map(|v| format!("{v:.0}")).unwrap_or_else(|| "-".into());
     for r in results {
         out += &format!(
-            "{:<44} {:<12} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10} {:>10} {:>10}\n",
+            "{:<44} {:<12} {:>9} {:>7} {:>14.4e} {:>10.3} {:>9} {:>10.0} {:>10} {:>10} {:>10} {:>10}\n",
             r.backend,
             r.model,
             r.n,
@@ -372,6 +552,7 @@ pub fn table(results: &[BenchResult]) -> String {
             r.contacts_per_sphere,
             r.neighbour_rebuilds,
             r.memory_bytes_per_sphere,
+            opt(r.peak_resident_bytes_per_sphere),
             r.dispatches_per_step
                 .map(|d| d.to_string())
                 .unwrap_or_else(|| "-".into()),
@@ -404,11 +585,11 @@ pub fn table(results: &[BenchResult]) -> String {
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
     let mut out = String::from(
-        "backend,model,n,threads,settle_steps,timed_steps,repeats,skin,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step\n",
+        "backend,model,n,threads,settle_steps,timed_steps,repeats,skin,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step,peak_resident_bytes_per_sphere\n",
     );
     for r in results {
         out += &format!(
-            "\"{}\",{},{},{},{},{},{},{:e},{:e},{},{},{},{},{},{},\"{}\"\n",
+            "\"{}\",{},{},{},{},{},{},{:e},{:e},{},{},{},{},{},{},\"{}\",{}\n",
             r.backend,
             r.model,
             r.n,
@@ -434,7 +615,10 @@ pub fn csv(results: &[BenchResult]) -> String {
                 .iter()
                 .map(|(k, ns)| format!("{k}={ns:.0}"))
                 .collect::<Vec<_>>()
-                .join(";")
+                .join(";"),
+            r.peak_resident_bytes_per_sphere
+                .map(|d| format!("{d:.0}"))
+                .unwrap_or_default()
         );
     }
     out

@@ -136,6 +136,11 @@ enum Command {
         /// The neighbour lists' Verlet skin [m] instead of the scene's (0.1 d = 1e-4 m); 0 builds them every step.
         #[arg(long)]
         skin: Option<f64>,
+        /// Keep each size's settled bed in a checkpoint under this folder, and start from it the next time:
+        /// reused where it has settled --settle steps, continued where it has settled fewer (an interrupted or
+        /// long settling goes on from where it was written: at the end, on Ctrl-C, every 10 minutes).
+        #[arg(long)]
+        settled: Option<PathBuf>,
     },
 }
 
@@ -294,6 +299,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             model,
             plot,
             skin,
+            settled,
         } => {
             let sizes: Vec<usize> = n
                 .split(',')
@@ -337,8 +343,14 @@ fn dispatch(command: Command) -> Result<(), String> {
             }
             let mut failure = None;
             for (size, gpu, m) in cases {
-                let s = steps.unwrap_or_else(|| bench::default_steps(size));
-                match bench::run(size, gpu, settle, s, repeats, m, skin) {
+                let protocol = bench::Protocol {
+                    settle,
+                    steps: steps.unwrap_or_else(|| bench::default_steps(size)),
+                    repeats,
+                    skin,
+                    settled: settled.clone(),
+                };
+                match bench::run(size, gpu, m, &protocol) {
                     Ok(r) => {
                         eprintln!(
                             "measured: {}, {}, N = {}: {:.4e} particle-steps/s",

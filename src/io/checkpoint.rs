@@ -1,6 +1,6 @@
 //! Checkpoints: the complete state of a run (spheres, contact histories, walls' clock, step, energy books) and the
 //! scene it came from, in `checkpoint.json`, written atomically; `wgdem resume DIR` continues from it.
-use super::output::{OutputError, atomic_write};
+use super::output::{OutputError, atomic_write_with};
 use crate::cpu::Energies;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -124,38 +124,49 @@ pub fn path_in(dir: &Path) -> PathBuf {
     dir.join("checkpoint.json")
 }
 
+/// Written streamed: a checkpoint of 1e7 spheres is gigabytes of text, never held in memory whole.
 pub fn write(dir: &Path, checkpoint: &Checkpoint) -> Result<(), CheckpointError> {
-    let text = serde_json::to_string(checkpoint).map_err(|e| CheckpointError::Parse {
-        path: path_in(dir),
-        message: e.to_string(),
+    atomic_write_with(&path_in(dir), |w| {
+        serde_json::to_writer(w, checkpoint).map_err(std::io::Error::other)
     })?;
-    atomic_write(&path_in(dir), text.as_bytes())?;
     Ok(())
 }
 
+/// Read streamed, twice: the format version first (the rest skipped), so that an incompatible layout is named as
+/// such, then the whole.
 pub fn read(dir: &Path) -> Result<Checkpoint, CheckpointError> {
     let path = path_in(dir);
-    let text = std::fs::read_to_string(&path).map_err(|source| CheckpointError::Read {
-        path: path.clone(),
-        source,
-    })?;
-    // The version first, so that an incompatible layout is named as such.
+    let open = || {
+        std::fs::File::open(&path)
+            .map(|f| std::io::BufReader::with_capacity(1 << 20, f))
+            .map_err(|source| CheckpointError::Read {
+                path: path.clone(),
+                source,
+            })
+    };
+    let parse = |e: serde_json::Error| {
+        if e.is_io() {
+            CheckpointError::Read {
+                path: path.clone(),
+                source: e.into(),
+            }
+        } else {
+            CheckpointError::Parse {
+                path: path.clone(),
+                message: e.to_string(),
+            }
+        }
+    };
     #[derive(Deserialize)]
     struct Version {
         format_version: u32,
     }
-    let v: Version = serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
-        path: path.clone(),
-        message: e.to_string(),
-    })?;
+    let v: Version = serde_json::from_reader(open()?).map_err(parse)?;
     if v.format_version != FORMAT_VERSION {
         return Err(CheckpointError::Version {
             path,
             found: v.format_version,
         });
     }
-    serde_json::from_str(&text).map_err(|e| CheckpointError::Parse {
-        path,
-        message: e.to_string(),
-    })
+    serde_json::from_reader(open()?).map_err(parse)
 }

@@ -23,6 +23,14 @@ pub enum OutputError {
 /// Write `bytes` to `path` through a temporary file in the same directory and a rename, so that readers never
 /// see a half-written file.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    atomic_write_with(path, |w| w.write_all(bytes))
+}
+
+/// `atomic_write` of what `fill` writes into a buffered writer (large files are streamed, never held whole).
+pub fn atomic_write_with(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> Result<(), OutputError> {
     let err = |source| OutputError::Write {
         path: path.to_path_buf(),
         source,
@@ -32,14 +40,17 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
         .and_then(|n| n.to_str())
         .unwrap_or("output");
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(e)
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(e)
-    })
+    let written = std::fs::File::create(&tmp).and_then(|f| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+        fill(&mut w)?;
+        w.into_inner().map(drop).map_err(|e| e.into_error())
+    });
+    written
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            err(e)
+        })
 }
 
 /// Create the output directory; refuse a non-empty existing one unless `force`.
