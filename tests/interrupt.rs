@@ -88,16 +88,8 @@ fn interrupted_bench_keeps_the_rows_it_measured() {
         "{first}"
     );
     let started = std::time::Instant::now();
-    let kill = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
-    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
-    let status = child.wait().unwrap();
+    let text = interrupt(&mut child, lines);
     let waited = started.elapsed().as_secs_f64();
-    assert!(!status.success(), "an interrupted bench exits with failure");
-    let text = rest.join("\n");
     assert!(
         text.contains("interrupted while benchmarking N = ")
             && text.contains("the rows measured before it (1) are in"),
@@ -138,14 +130,7 @@ fn interrupted_settling_keeps_the_bed_and_goes_on_from_it() {
     let first = lines.next().unwrap().unwrap();
     assert_eq!(first, "N = 19600: settling 100000 steps");
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let kill = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
-    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
-    assert!(!child.wait().unwrap().success());
-    let text = rest.join("\n");
+    let text = interrupt(&mut child, lines);
     let dir = wgdem::cli::bench::settled_dir(&root, wgdem::cli::bench::Model::Full, 20000, false);
     assert!(
         text.contains("interrupted while settling N = 19600: the bed at step ")
@@ -173,4 +158,22 @@ fn interrupted_settling_keeps_the_bed_and_goes_on_from_it() {
         wgdem::io::checkpoint::read(&dir).unwrap().state.step(),
         kept + 5
     );
+}
+
+/// SIGINT to a running `wgdem`: the rest of its stderr, once it has exited with failure.
+fn interrupt(
+    child: &mut std::process::Child,
+    lines: impl Iterator<Item = std::io::Result<String>>,
+) -> String {
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    assert!(
+        !child.wait().unwrap().success(),
+        "an interrupted bench exits with failure"
+    );
+    rest.join("\n")
 }
