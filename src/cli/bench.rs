@@ -407,30 +407,33 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
             String::new()
         }
     );
-    match &kept {
-        None => full(&mut engine, settle)?,
-        Some(dir) => {
-            let mut last = Instant::now();
-            for k in from..settle {
-                if crate::cli::run::take_stop_request() {
-                    keep_settled(dir, &text, file, &mut engine)?;
-                    return Err(format!(
-                        "interrupted while settling N = {n}: the bed at step {k} is in {}; the same command \
-                         continues from it",
-                        dir.display()
-                    ));
-                }
-                engine.step_one().map_err(|e| e.to_string())?;
-                engine.step_two();
-                if last.elapsed().as_secs_f64() > KEEP_EVERY_S {
-                    keep_settled(dir, &text, file, &mut engine)?;
-                    last = Instant::now();
-                }
-            }
-            if from < settle {
-                keep_settled(dir, &text, file, &mut engine)?;
-            }
+    // Where the beds are kept, an interrupted settling keeps its bed, and a long one keeps it every KEEP_EVERY_S.
+    let mut last = Instant::now();
+    for k in from..settle {
+        if crate::cli::run::take_stop_request() {
+            let Some(dir) = &kept else {
+                return Err(format!("interrupted while benchmarking N = {n}"));
+            };
+            keep_settled(dir, &text, file, &mut engine)?;
+            return Err(format!(
+                "interrupted while settling N = {n}: the bed at step {k} is in {}; the same command continues \
+                 from it",
+                dir.display()
+            ));
         }
+        engine.step_one().map_err(|e| e.to_string())?;
+        engine.step_two();
+        if let Some(dir) = &kept
+            && last.elapsed().as_secs_f64() > KEEP_EVERY_S
+        {
+            keep_settled(dir, &text, file, &mut engine)?;
+            last = Instant::now();
+        }
+    }
+    if let Some(dir) = &kept
+        && from < settle
+    {
+        keep_settled(dir, &text, file, &mut engine)?;
     }
     eprintln!(
         "N = {n}: settled in {:.0} s; warming up {} steps, then timing {} x {steps}",
