@@ -235,3 +235,161 @@ fn settled_beds_are_kept_continued_and_checked() {
         assert!(err.contains("another scene"), "{err}");
     }
 }
+
+/// A case as `bench` reports it, with the fields the scaling plot does not draw filled in.
+fn result(backend: &str, n: usize, rate: f64) -> bench::BenchResult {
+    bench::BenchResult {
+        backend: backend.into(),
+        model: "full".into(),
+        n,
+        threads: 2,
+        settle_steps: 3000,
+        timed_steps: 200,
+        repeats: 1,
+        skin: 1e-4,
+        particle_steps_per_s: rate,
+        repeat_rates: vec![rate],
+        contacts_per_sphere: 4.7,
+        neighbour_rebuilds: 19,
+        memory_bytes_per_sphere: 1140.0,
+        peak_resident_bytes_per_sphere: Some(1555.0),
+        dispatches_per_step: None,
+        bytes_per_particle_step: None,
+        traffic_floor_per_particle_step: None,
+        traffic_by_kernel: Vec::new(),
+        kernel_ns_per_step: vec![("forces".into(), 1.5e6), ("scan (cells)".into(), 2.0e3)],
+        profiled_steps: 100,
+    }
+}
+
+/// `wgdem plot-scaling` draws sizes measured in runs of their own: the CSVs `bench` writes read back as the
+/// cases they hold (a GPU label with commas and brackets included), the plot is drawn from two of them, and a file
+/// that is not such a CSV is refused with its name, the line, the column and the value.
+#[test]
+fn scaling_plots_are_drawn_from_the_csvs_of_separate_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = [
+        result("cpu (2 threads)", 10_000, 6.66e6),
+        result(
+            "gpu f32 (llvmpipe (LLVM 15.0.6, 256 bits), Vulkan)",
+            100_000,
+            4.0e5,
+        ),
+    ];
+    let large = [result("cpu (2 threads)", 9_985_600, 4.6711e6)];
+    let (a, b) = (dir.path().join("small.csv"), dir.path().join("large.json"));
+    std::fs::write(&a, bench::csv(&small)).unwrap();
+    // The large size as `bench --json` printed it.
+    std::fs::write(&b, serde_json::to_string_pretty(&large).unwrap()).unwrap();
+    let back = bench::read_scaling_points(&a).unwrap();
+    let want: Vec<_> = small.iter().map(bench::ScalingPoint::from).collect();
+    assert_eq!(back, want);
+    assert_eq!(
+        bench::read_scaling_points(&b).unwrap(),
+        vec![bench::ScalingPoint::from(&large[0])]
+    );
+
+    let png = dir.path().join("scaling.png");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"))
+        .args([
+            "plot-scaling",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&png)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("3 measured cases"), "{stderr}");
+    let picture = image::open(&png).unwrap();
+    assert!(picture.width() > 100 && picture.height() > 100);
+
+    let header = bench::csv(&[]);
+    let refusals = [
+        (
+            "backend,model,n\n\"cpu\",full,10\n".to_string(),
+            "no column \"particle_steps_per_s\"",
+        ),
+        (
+            header.clone()
+                + &bench::csv(&large)
+                    .lines()
+                    .nth(1)
+                    .unwrap()
+                    .replacen(",9985600,", ",ten,", 1),
+            "line 2: n = \"ten\": not a positive whole number",
+        ),
+        (
+            header.clone()
+                + &bench::csv(&large)
+                    .lines()
+                    .nth(1)
+                    .unwrap()
+                    .replacen(",4.6711e6,", ",NaN,", 1),
+            "line 2: particle_steps_per_s = \"NaN\": not a positive number",
+        ),
+        (header, "no measured rows"),
+    ];
+    let mut slow = large[0].clone();
+    slow.particle_steps_per_s = 0.0;
+    let json_refusals = [
+        ("[]".to_string(), "no measured cases"),
+        (
+            "{\"n\": 3}".to_string(),
+            "not the JSON `wgdem bench --json` prints",
+        ),
+        (
+            serde_json::to_string(&[slow]).unwrap(),
+            "case 0: particle_steps_per_s = 0: not a positive number",
+        ),
+    ];
+    let cases = refusals
+        .iter()
+        .map(|(t, m)| (t, m, "csv"))
+        .chain(json_refusals.iter().map(|(t, m)| (t, m, "json")));
+    for (k, (text, message, ext)) in cases.enumerate() {
+        let path = dir.path().join(format!("bad{k}.{ext}"));
+        std::fs::write(&path, text).unwrap();
+        let e = bench::read_scaling_points(&path).unwrap_err();
+        assert!(
+            e.starts_with(&path.display().to_string()) && e.contains(message),
+            "{e}"
+        );
+    }
+    let missing = dir.path().join("absent.csv");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"))
+        .args(["plot-scaling", missing.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && stderr.contains("absent.csv: cannot read the bench CSV"),
+        "{stderr}"
+    );
+}
+
+/// `bench` takes the mean coordination from the contact counts (`ContactStats::sphere_contacts`), without the
+/// rows: on each engine the counts give the rows' sum of coordination to the contact, on a falling bed of 900
+/// spheres with sphere–sphere and sphere–wall contacts.
+#[test]
+fn the_coordination_from_the_contact_counts_is_the_rows_sum() {
+    let s = bench::scene(900).unwrap();
+    for kind in common::kinds() {
+        let mut e = common::engine(&s, kind);
+        for _ in 0..600 {
+            e.step_one().unwrap();
+            e.step_two();
+        }
+        e.step_one().unwrap();
+        let o = e.observe(true).unwrap();
+        let rows: u32 = o.spheres.iter().map(|r| r.coordination).sum();
+        let (all, pairs) = (o.stats.contacts, o.stats.sphere_contacts);
+        assert!(
+            pairs > 0 && all > pairs,
+            "{kind:?}: {pairs} of {all} contacts with spheres"
+        );
+        assert_eq!(all + pairs, rows as usize, "{kind:?}");
+    }
+}

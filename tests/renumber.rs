@@ -151,6 +151,10 @@ fn largest(v: impl Iterator<Item = wgdem::Vec3>) -> f64 {
 fn same_observation(a: &Observation, b: &Observation, what: &str) {
     assert_eq!(a.spheres.len(), b.spheres.len());
     assert_eq!(a.stats.contacts, b.stats.contacts, "{what}: contacts");
+    assert_eq!(
+        a.stats.sphere_contacts, b.stats.sphere_contacts,
+        "{what}: sphere contacts"
+    );
     assert_eq!(a.stats.bonds, b.stats.bonds, "{what}: bonds");
     assert_eq!(
         a.stats.broken_bonds, b.stats.broken_bonds,

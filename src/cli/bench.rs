@@ -4,12 +4,12 @@ use crate::engine::Engine;
 use crate::gpu::{GpuContext, GpuEngine};
 use crate::io::checkpoint::{self, EngineState};
 use crate::scene::{self, Scene};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// What one benchmark size measured.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BenchResult {
     pub backend: String,
     /// "full" (the standard scene), "frictionless" (the same with friction 0: the engines carry no shear history
@@ -444,15 +444,9 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
     full(&mut engine, (steps / 10).max(1))?;
     engine.observe_next_step();
     engine.step_one().map_err(|e| e.to_string())?;
-    // Only the coordination of the rows is kept (they are 104 B a sphere).
-    let coordination = engine
-        .observe(true)
-        .map_err(|e| e.to_string())?
-        .spheres
-        .iter()
-        .map(|s| s.coordination as f64)
-        .sum::<f64>()
-        / n as f64;
+    // The mean coordination from the contact counts, without the rows (104 B a sphere).
+    let stats = engine.observe(false).map_err(|e| e.to_string())?.stats;
+    let coordination = (stats.contacts + stats.sphere_contacts) as f64 / n as f64;
     engine.step_two();
     let rebuilds_before = engine.neighbour_builds();
     let mut rates = Vec::new();
@@ -627,13 +621,124 @@ pub fn csv(results: &[BenchResult]) -> String {
     out
 }
 
-/// The scaling plot (`wgdem bench --plot FILE`): wall-clock time per particle-step against N, log-log, one line
-/// per backend and model, with a ±30 % band about each line's median (the flatness target).
-pub fn plot_scaling(results: &[BenchResult], path: &std::path::Path) -> Result<(), String> {
+/// One point of a scaling plot: a measured case, as a `BenchResult` or a row of the bench CSV holds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScalingPoint {
+    pub backend: String,
+    pub model: String,
+    pub n: usize,
+    pub particle_steps_per_s: f64,
+}
+
+impl From<&BenchResult> for ScalingPoint {
+    fn from(r: &BenchResult) -> Self {
+        ScalingPoint {
+            backend: r.backend.clone(),
+            model: r.model.clone(),
+            n: r.n,
+            particle_steps_per_s: r.particle_steps_per_s,
+        }
+    }
+}
+
+/// The cases of a CSV that `wgdem bench` wrote, or of the JSON `bench --json` printed (a `.json` file), as scaling
+/// points (`wgdem plot-scaling`: sizes measured in runs of their own drawn together). A missing column, or a value
+/// that is not a measurement, is named with its line (CSV) or case (JSON).
+pub fn read_scaling_points(path: &Path) -> Result<Vec<ScalingPoint>, String> {
+    let file = path.display();
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        let reader = std::fs::File::open(path)
+            .map(std::io::BufReader::new)
+            .map_err(|e| format!("{file}: cannot read the bench JSON: {e}"))?;
+        let cases: Vec<BenchResult> = serde_json::from_reader(reader)
+            .map_err(|e| format!("{file}: not the JSON `wgdem bench --json` prints: {e}"))?;
+        if cases.is_empty() {
+            return Err(format!("{file}: no measured cases"));
+        }
+        return cases
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                if r.n == 0 || r.threads == 0 {
+                    Err(format!(
+                        "{file}: case {k}: n = {}, threads = {}: not a case `bench` measures",
+                        r.n, r.threads
+                    ))
+                } else if !(r.particle_steps_per_s.is_finite() && r.particle_steps_per_s > 0.0) {
+                    Err(format!(
+                        "{file}: case {k}: particle_steps_per_s = {}: not a positive number",
+                        r.particle_steps_per_s
+                    ))
+                } else {
+                    Ok(ScalingPoint::from(r))
+                }
+            })
+            .collect();
+    }
+    let mut reader = csv::Reader::from_path(path)
+        .map_err(|e| format!("{file}: cannot read the bench CSV: {e}"))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| format!("{file}: cannot read the bench CSV's header: {e}"))?
+        .clone();
+    let column = |name: &str| {
+        headers.iter().position(|h| h == name).ok_or_else(|| {
+            format!("{file}: no column \"{name}\": not a CSV written by `wgdem bench`")
+        })
+    };
+    let [backend, model, n, rate] = ["backend", "model", "n", "particle_steps_per_s"].map(column);
+    let (backend, model, n, rate) = (backend?, model?, n?, rate?);
+    let mut points = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| format!("{file}: {e}"))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let field = |k: usize, name: &str| {
+            record
+                .get(k)
+                .ok_or_else(|| format!("{file}: line {line}: no value in column \"{name}\""))
+        };
+        let whole = |k: usize, name: &str| {
+            let v = field(k, name)?;
+            match v.trim().parse::<usize>() {
+                Ok(x) if x > 0 => Ok(x),
+                _ => Err(format!(
+                    "{file}: line {line}: {name} = \"{v}\": not a positive whole number"
+                )),
+            }
+        };
+        let r = field(rate, "particle_steps_per_s")?;
+        let particle_steps_per_s = match r.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() && x > 0.0 => x,
+            _ => {
+                return Err(format!(
+                    "{file}: line {line}: particle_steps_per_s = \"{r}\": not a positive number"
+                ));
+            }
+        };
+        points.push(ScalingPoint {
+            backend: field(backend, "backend")?.to_string(),
+            model: field(model, "model")?.to_string(),
+            n: whole(n, "n")?,
+            particle_steps_per_s,
+        });
+    }
+    if points.is_empty() {
+        return Err(format!("{file}: no measured rows"));
+    }
+    Ok(points)
+}
+
+/// The scaling plot (`wgdem bench --plot FILE`, `wgdem plot-scaling`): wall-clock time per particle-step against N,
+/// log-log, one line per backend (the CPU's label names its threads) and model, with a ±30 % band about each line's
+/// median (the flatness target).
+pub fn plot_scaling(points: &[ScalingPoint], path: &std::path::Path) -> Result<(), String> {
     use plotters::prelude::*;
     let colours = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN];
     let mut lines: Vec<crate::io::plot::LogLine> = Vec::new();
-    for r in results.iter().filter(|r| r.particle_steps_per_s > 0.0) {
+    for r in points.iter().filter(|r| r.particle_steps_per_s > 0.0) {
         let label = format!("{} {}", r.backend, r.model);
         let point = (r.n as f64, 1e9 / r.particle_steps_per_s);
         match lines.iter_mut().find(|l| l.label == label) {

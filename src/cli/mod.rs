@@ -142,6 +142,16 @@ enum Command {
         #[arg(long)]
         settled: Option<PathBuf>,
     },
+    /// Draw the scaling plot from the CSVs that `wgdem bench` wrote (or the JSON it printed), e.g. sizes measured in
+    /// runs of their own.
+    PlotScaling {
+        /// The bench CSVs (`bench --csv`), or saved `bench --json` output (a `.json` file).
+        #[arg(required = true)]
+        csv: Vec<PathBuf>,
+        /// The PNG to write.
+        #[arg(long, default_value = "scaling.png")]
+        out: PathBuf,
+    },
 }
 
 pub fn main() -> ExitCode {
@@ -381,7 +391,8 @@ fn dispatch(command: Command) -> Result<(), String> {
             }
             written?;
             if let Some(p) = &plot {
-                bench::plot_scaling(&results, p)?;
+                let points: Vec<_> = results.iter().map(bench::ScalingPoint::from).collect();
+                bench::plot_scaling(&points, p)?;
                 eprintln!("scaling plot: {}", p.display());
             }
             if json {
@@ -393,6 +404,19 @@ fn dispatch(command: Command) -> Result<(), String> {
                 print!("{}", bench::table(&results));
                 eprintln!("CSV: {}", csv.display());
             }
+            Ok(())
+        }
+        Command::PlotScaling { csv, out } => {
+            let mut points = Vec::new();
+            for file in &csv {
+                points.extend(bench::read_scaling_points(file)?);
+            }
+            bench::plot_scaling(&points, &out)?;
+            eprintln!(
+                "scaling plot of {} measured cases: {}",
+                points.len(),
+                out.display()
+            );
             Ok(())
         }
         Command::Tradeoff { scene, out, no_gpu } => {

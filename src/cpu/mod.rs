@@ -30,6 +30,8 @@ pub const CHUNK: usize = 512;
 pub struct ContactStats {
     /// Sphere–sphere plus sphere–wall contacts.
     pub contacts: usize,
+    /// The sphere–sphere ones among them (so the mean coordination is (contacts + sphere_contacts) / N).
+    pub sphere_contacts: usize,
     pub max_overlap: f64,
     pub max_normal_force: f64,
     /// Parallel bonds intact and broken so far, and the elastic energy in the intact ones [J].
@@ -404,7 +406,10 @@ impl CpuEngine {
         c.boundary_work += self.increments.boundary_work;
         // Energy a breaking bond releases is booked with the friction losses.
         c.friction += forces.slip_energy + released + forces.bond_released;
-        self.stats = forces.stats;
+        self.stats = ContactStats {
+            sphere_contacts: self.contacts.len(),
+            ..forces.stats
+        };
         self.report = Energies {
             kinetic: inc.kinetic,
             rotational: inc.rotational,
@@ -775,37 +780,39 @@ impl CpuEngine {
         let state = |f: [f64; 3]| crate::physics::ContactState {
             shear: Vec3::from(f),
         };
-        self.contacts = st
-            .contacts
-            .iter()
-            .map(|c| Contact {
-                i: c.0,
-                j: c.1,
-                state: state(c.2),
-                shear_strain_energy: c.3,
-            })
-            .collect();
-        self.contact_records = vec![Default::default(); self.contacts.len()];
-        self.wall_contacts = st
-            .wall_contacts
-            .iter()
-            .map(|c| WallContact {
-                sphere: c.0,
-                wall: c.1,
-                mesh: contacts::NO_MESH,
-                state: state(c.2),
-                shear_strain_energy: c.3,
-                ..WallContact::default()
-            })
-            .chain(st.mesh_contacts.iter().map(|c| WallContact {
-                sphere: c.0,
-                mesh: c.1,
-                triangle: c.2,
-                state: state(c.3),
-                shear_strain_energy: c.4,
-                ..WallContact::default()
-            }))
-            .collect();
+        // Into the lists there are (a re-ordering every `renumber::RESORT_EVERY` steps restores a state; the old
+        // lists are not held beside new ones).
+        self.contacts.clear();
+        self.contacts.extend(st.contacts.iter().map(|c| Contact {
+            i: c.0,
+            j: c.1,
+            state: state(c.2),
+            shear_strain_energy: c.3,
+        }));
+        self.contact_records.clear();
+        self.contact_records
+            .resize(self.contacts.len(), Default::default());
+        self.wall_contacts.clear();
+        self.wall_contacts.extend(
+            st.wall_contacts
+                .iter()
+                .map(|c| WallContact {
+                    sphere: c.0,
+                    wall: c.1,
+                    mesh: contacts::NO_MESH,
+                    state: state(c.2),
+                    shear_strain_energy: c.3,
+                    ..WallContact::default()
+                })
+                .chain(st.mesh_contacts.iter().map(|c| WallContact {
+                    sphere: c.0,
+                    mesh: c.1,
+                    triangle: c.2,
+                    state: state(c.3),
+                    shear_strain_energy: c.4,
+                    ..WallContact::default()
+                })),
+        );
         if let Some(c) = self.cell0 {
             let cell = c.at(st.step as f64 * self.dt);
             self.periodic = Some(cell);

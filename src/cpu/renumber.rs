@@ -7,7 +7,7 @@
 //! flowing scenes. Clump members keep their places (a clump's members are contiguous at the end).
 use crate::Vec3;
 use crate::cpu::CpuEngine;
-use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner, SphereRow};
+use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner};
 use crate::io::checkpoint::{CpuState, EngineState};
 use crate::scene::Scene;
 
@@ -114,88 +114,131 @@ fn scatter<T: Copy + Default>(v: &[T], map: &[u32]) -> Vec<T> {
     out
 }
 
-/// A state with sphere i renamed `map[i]`. A contact or bond whose bodies change order (i < j is kept) has its
-/// shear force, rolling moment and bond moment on the other body, so they change sign; lists are re-sorted as the
-/// engine keeps them: contacts and bonds by (i, j), wall and mesh contacts by sphere (stable: a sphere's mesh
-/// contacts keep their order), the rolling moments beside their contacts.
-pub fn relabel(st: &CpuState, map: &[u32]) -> CpuState {
-    let m = |i: u32| map[i as usize];
-    let neg = |v: [f64; 3]| v.map(|x| -x);
-    let rolling = !st.rolling.is_empty();
-    let roll = |k: usize| if rolling { st.rolling[k] } else { [0.0; 3] };
-    let (np, nw) = (st.contacts.len(), st.wall_contacts.len());
+/// Sphere k's row moved to `map[k]` in place, cycle by cycle (`rows` empty, or one per sphere): no second copy of
+/// the rows (104 B a sphere).
+fn scatter_in_place<T: Copy>(rows: &mut [T], map: &[u32]) {
+    let mut placed = vec![false; rows.len()];
+    for start in 0..rows.len() {
+        if placed[start] {
+            continue;
+        }
+        // Carry the row that belongs at `to` there, picking up the one it displaces, until the cycle closes.
+        let mut carried = rows[start];
+        let mut to = map[start] as usize;
+        placed[start] = true;
+        while to != start {
+            std::mem::swap(&mut carried, &mut rows[to]);
+            placed[to] = true;
+            to = map[to] as usize;
+        }
+        rows[start] = carried;
+    }
+}
 
-    let mut pairs: Vec<_> = st
-        .contacts
-        .iter()
-        .enumerate()
-        .map(|(k, &(i, j, shear, energy))| {
-            let (a, b) = (m(i), m(j));
-            if a < b {
-                ((a, b, shear, energy), roll(k))
-            } else {
-                ((b, a, neg(shear), energy), neg(roll(k)))
+/// A state with sphere i renamed `map[i]` (`relabel_in_place` on a copy).
+pub fn relabel(st: &CpuState, map: &[u32]) -> CpuState {
+    let mut out = st.clone();
+    relabel_in_place(&mut out, map);
+    out
+}
+
+/// Sphere i of `st` renamed `map[i]`, in place: no second copy of the contacts is held (the state of 1e7 spheres is
+/// gigabytes, and the order is remade every `RESORT_EVERY` steps). A contact or bond whose bodies change order
+/// (i < j is kept) has its shear force, rolling moment and bond moment on the other body, so they change sign;
+/// lists are re-sorted as the engine keeps them: contacts and bonds by (i, j), wall and mesh contacts by sphere
+/// (stable: a sphere's mesh contacts keep their order), the rolling moments beside their contacts (left as they
+/// are where their count does not match the contacts', which `CpuEngine::restore_state` refuses).
+pub fn relabel_in_place(st: &mut CpuState, map: &[u32]) {
+    let m = |i: u32| map[i as usize];
+    let neg = |v: &mut [f64; 3]| v.iter_mut().for_each(|x| *x = -*x);
+    let (np, nw, nm) = (
+        st.contacts.len(),
+        st.wall_contacts.len(),
+        st.mesh_contacts.len(),
+    );
+    let mut rolling: &mut [[f64; 3]] = if st.rolling.len() == np + nw + nm {
+        &mut st.rolling
+    } else {
+        &mut []
+    };
+    for (k, c) in st.contacts.iter_mut().enumerate() {
+        let (a, b) = (m(c.0), m(c.1));
+        (c.0, c.1) = (a.min(b), a.max(b));
+        if a > b {
+            neg(&mut c.2);
+            if let Some(r) = rolling.get_mut(k) {
+                neg(r);
             }
-        })
-        .collect();
-    // Pair keys are unique; a sphere's wall and mesh contacts keep their order (stable sorts).
-    pairs.sort_unstable_by_key(|(c, _)| (c.0, c.1));
-    let mut walls: Vec<_> = st
-        .wall_contacts
-        .iter()
-        .enumerate()
-        .map(|(k, &(i, w, shear, energy))| ((m(i), w, shear, energy), roll(np + k)))
-        .collect();
-    walls.sort_by_key(|(c, _)| c.0);
-    let mut meshes: Vec<_> = st
-        .mesh_contacts
-        .iter()
-        .enumerate()
-        .map(|(k, &(i, mesh, t, shear, energy))| {
-            ((m(i), mesh, t, shear, energy), roll(np + nw + k))
-        })
-        .collect();
-    meshes.sort_by_key(|(c, _)| c.0);
-    let mut bonds: Vec<[f64; 17]> = st
-        .bonds
-        .iter()
-        .map(|r| {
-            let (a, b) = (m(r[0] as u32), m(r[1] as u32));
-            let mut r = *r;
-            if a > b {
-                // Shear force and moment (3..9) on the other body.
-                r[3..9].iter_mut().for_each(|x| *x = -*x);
-            }
-            (r[0], r[1]) = (a.min(b) as f64, a.max(b) as f64);
-            r
-        })
-        .collect();
-    bonds.sort_unstable_by(|x, y| {
+        }
+    }
+    st.wall_contacts.iter_mut().for_each(|c| c.0 = m(c.0));
+    st.mesh_contacts.iter_mut().for_each(|c| c.0 = m(c.0));
+    // Pair keys are unique, so an unstable sort gives the one order.
+    sort_beside(
+        &mut st.contacts,
+        take_front(&mut rolling, np),
+        |c| (c.0, c.1),
+        true,
+    );
+    sort_beside(
+        &mut st.wall_contacts,
+        take_front(&mut rolling, nw),
+        |c| c.0,
+        false,
+    );
+    sort_beside(&mut st.mesh_contacts, rolling, |c| c.0, false);
+    for r in &mut st.bonds {
+        let (a, b) = (m(r[0] as u32), m(r[1] as u32));
+        if a > b {
+            // Shear force and moment (3..9) on the other body.
+            r[3..9].iter_mut().for_each(|x| *x = -*x);
+        }
+        (r[0], r[1]) = (a.min(b) as f64, a.max(b) as f64);
+    }
+    st.bonds.sort_unstable_by(|x, y| {
         (x[0], x[1])
             .partial_cmp(&(y[0], y[1]))
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    CpuState {
-        position: scatter(&st.position, map),
-        velocity: scatter(&st.velocity, map),
-        spin: scatter(&st.spin, map),
-        image: scatter(&st.image, map),
-        rolling: if rolling {
-            pairs
-                .iter()
-                .map(|p| p.1)
-                .chain(walls.iter().map(|w| w.1))
-                .chain(meshes.iter().map(|w| w.1))
-                .collect()
+    st.position = scatter(&st.position, map);
+    st.velocity = scatter(&st.velocity, map);
+    st.spin = scatter(&st.spin, map);
+    st.image = scatter(&st.image, map);
+}
+
+/// The first `len` of `rest` (none where `rest` is empty), `rest` left with the others.
+fn take_front<'a>(rest: &mut &'a mut [[f64; 3]], len: usize) -> &'a mut [[f64; 3]] {
+    let all = std::mem::take(rest);
+    let (head, tail) = all.split_at_mut(if all.is_empty() { 0 } else { len });
+    *rest = tail;
+    head
+}
+
+/// Sort `items` by `key` (stably unless the keys are `unique`), and `beside` (their rolling moments: as many, or
+/// none) into the same order.
+fn sort_beside<T: Copy, K: Ord>(
+    items: &mut Vec<T>,
+    beside: &mut [[f64; 3]],
+    key: impl Fn(&T) -> K,
+    unique: bool,
+) {
+    if beside.is_empty() {
+        if unique {
+            items.sort_unstable_by_key(key);
         } else {
-            Vec::new()
-        },
-        contacts: pairs.into_iter().map(|p| p.0).collect(),
-        wall_contacts: walls.into_iter().map(|w| w.0).collect(),
-        mesh_contacts: meshes.into_iter().map(|w| w.0).collect(),
-        bonds,
-        ..st.clone()
+            items.sort_by_key(key);
+        }
+        return;
     }
+    let mut by: Vec<u32> = (0..items.len() as u32).collect();
+    if unique {
+        by.sort_unstable_by_key(|&k| key(&items[k as usize]));
+    } else {
+        by.sort_by_key(|&k| key(&items[k as usize]));
+    }
+    *items = by.iter().map(|&k| items[k as usize]).collect();
+    let moved: Vec<[f64; 3]> = by.iter().map(|&k| beside[k as usize]).collect();
+    beside.copy_from_slice(&moved);
 }
 
 /// The sphere of an engine error in the scene's numbering (`order[k]`: the scene index of stored sphere k).
@@ -297,10 +340,10 @@ impl Renumbered {
 
     /// The engine's state in the scene's numbering.
     fn scene_state(&self) -> CpuState {
-        CpuState {
-            numbering: self.order.clone(),
-            ..relabel(&self.inner.save_state(), &self.order)
-        }
+        let mut st = self.inner.save_state();
+        relabel_in_place(&mut st, &self.order);
+        st.numbering.clone_from(&self.order);
+        st
     }
 
     /// Store the spheres in `order` (scene indices) and continue from `st` (in the scene's numbering).
@@ -318,12 +361,13 @@ impl Renumbered {
 
     /// Remake the order from the current positions (ties by the current order), relabelling the state once.
     fn resort(&mut self) -> Result<(), String> {
-        let st = self.inner.save_state();
+        let mut st = self.inner.save_state();
         let take = morton_order(&st.position, self.free, self.spacing);
         self.inner.permute_spheres(&take);
         self.order = take.iter().map(|&k| self.order[k as usize]).collect();
         self.rank = inverse(&self.order);
-        self.inner.restore_state(&relabel(&st, &inverse(&take)))
+        relabel_in_place(&mut st, &inverse(&take));
+        self.inner.restore_state(&st)
     }
 }
 
@@ -350,13 +394,7 @@ impl Engine for Renumbered {
     fn observe(&mut self, spheres: bool) -> Result<Observation, EngineError> {
         let mut o =
             Engine::observe(&mut self.inner, spheres).map_err(|e| scene_error(e, &self.order))?;
-        if !o.spheres.is_empty() {
-            let mut rows = vec![SphereRow::default(); o.spheres.len()];
-            for (k, r) in o.spheres.iter().enumerate() {
-                rows[self.order[k] as usize] = *r;
-            }
-            o.spheres = rows;
-        }
+        scatter_in_place(&mut o.spheres, &self.order);
         Ok(o)
     }
 

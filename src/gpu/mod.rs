@@ -2478,6 +2478,7 @@ impl Engine for GpuEngine {
         }
         // Sphere–sphere contacts are seen from both partners, wall and mesh contacts once.
         stats.contacts = (0.5 * directed + boundary).round() as usize;
+        stats.sphere_contacts = (0.5 * directed).round() as usize;
         Ok(Observation {
             step: self.step,
             time,
