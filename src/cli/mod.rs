@@ -147,7 +147,7 @@ enum Command {
     PlotScaling {
         /// The bench CSVs (`bench --csv`), or saved `bench --json` output (a `.json` file).
         #[arg(required = true)]
-        csv: Vec<PathBuf>,
+        files: Vec<PathBuf>,
         /// The PNG to write.
         #[arg(long, default_value = "scaling.png")]
         out: PathBuf,
@@ -406,9 +406,9 @@ fn dispatch(command: Command) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::PlotScaling { csv, out } => {
+        Command::PlotScaling { files, out } => {
             let mut points = Vec::new();
-            for file in &csv {
+            for file in &files {
                 points.extend(bench::read_scaling_points(file)?);
             }
             bench::plot_scaling(&points, &out)?;

@@ -7,8 +7,10 @@ use std::path::{Path, PathBuf};
 
 /// Checkpoints of another format version are refused. Version 2 (2026-12-17): spheres carry no orientation and the
 /// GPU contact histories are three words an entry. Version 3 (2026-12-17): a GPU list entry's partner word flags
-/// the entries whose history may be nonzero (`gpu::HELD`).
-pub const FORMAT_VERSION: u32 = 3;
+/// the entries whose history may be nonzero (`gpu::HELD`). Version 4 (2026-12-23): the engine's state sits under
+/// `state.state` beside its `kind` (it was inside the object holding `kind`, which serde can read only through a
+/// copy of the whole state as a generic tree: about 500 B a sphere more while reading a bed).
+pub const FORMAT_VERSION: u32 = 4;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -21,9 +23,10 @@ pub struct Checkpoint {
     pub state: EngineState,
 }
 
-/// An engine's state; a checkpoint resumes on the same kind of engine.
+/// An engine's state; a checkpoint resumes on the same kind of engine. Adjacently tagged, the tag written first, so
+/// that reading goes straight into the state's vectors.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase")]
+#[serde(tag = "kind", content = "state", rename_all = "lowercase")]
 pub enum EngineState {
     // Boxed: the CPU state's fields make it far larger than the GPU's (a table of buffers).
     Cpu(Box<CpuState>),
