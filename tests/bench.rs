@@ -262,9 +262,9 @@ fn result(backend: &str, n: usize, rate: f64) -> bench::BenchResult {
     }
 }
 
-/// `wgdem plot-scaling` draws sizes measured in runs of their own: the CSVs `bench` writes read back as the
-/// cases they hold (a GPU label with commas and brackets included), the plot is drawn from two of them, and a file
-/// that is not such a CSV is refused with its name, the line, the column and the value.
+/// `wgdem plot-scaling` draws sizes measured in runs of their own: the CSV `bench` writes and the JSON it prints
+/// read back as the cases they hold (a GPU label with commas and brackets included), the plot is drawn from one of
+/// each, and a file that is neither is refused with its name, the line (or case), the column and the value.
 #[test]
 fn scaling_plots_are_drawn_from_the_csvs_of_separate_runs() {
     let dir = tempfile::tempdir().unwrap();
