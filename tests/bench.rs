@@ -307,27 +307,26 @@ fn scaling_plots_are_drawn_from_the_csvs_of_separate_runs() {
     assert!(picture.width() > 100 && picture.height() > 100);
 
     let header = bench::csv(&[]);
+    // The large case's row with one value replaced, under the header.
+    let large_with = |from: &str, to: &str| {
+        header.clone()
+            + &bench::csv(&large)
+                .lines()
+                .nth(1)
+                .unwrap()
+                .replacen(from, to, 1)
+    };
     let refusals = [
         (
             "backend,model,n\n\"cpu\",full,10\n".to_string(),
             "no column \"particle_steps_per_s\"",
         ),
         (
-            header.clone()
-                + &bench::csv(&large)
-                    .lines()
-                    .nth(1)
-                    .unwrap()
-                    .replacen(",9985600,", ",ten,", 1),
+            large_with(",9985600,", ",ten,"),
             "line 2: n = \"ten\": not a positive whole number",
         ),
         (
-            header.clone()
-                + &bench::csv(&large)
-                    .lines()
-                    .nth(1)
-                    .unwrap()
-                    .replacen(",4.6711e6,", ",NaN,", 1),
+            large_with(",4.6711e6,", ",NaN,"),
             "line 2: particle_steps_per_s = \"NaN\": not a positive number",
         ),
         (header, "no measured rows"),

@@ -105,17 +105,8 @@ fn is_order(order: &[u32], n: usize, free: usize) -> bool {
         })
 }
 
-/// Per-sphere values with sphere i's moved to `map[i]` (empty stays empty: no periodic images).
-fn scatter<T: Copy + Default>(v: &[T], map: &[u32]) -> Vec<T> {
-    let mut out = vec![T::default(); v.len()];
-    for (x, &to) in v.iter().zip(map) {
-        out[to as usize] = *x;
-    }
-    out
-}
-
-/// Sphere k's row moved to `map[k]` in place, cycle by cycle (`rows` empty, or one per sphere): no second copy of
-/// the rows (104 B a sphere).
+/// Sphere k's value moved to `map[k]` in place, cycle by cycle (`rows` empty, as the periodic images without a
+/// periodic cell, or one per sphere): no second copy (an observation's rows are 104 B a sphere).
 fn scatter_in_place<T: Copy>(rows: &mut [T], map: &[u32]) {
     let mut placed = vec![false; rows.len()];
     for start in 0..rows.len() {
@@ -200,10 +191,10 @@ pub fn relabel_in_place(st: &mut CpuState, map: &[u32]) {
             .partial_cmp(&(y[0], y[1]))
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    st.position = scatter(&st.position, map);
-    st.velocity = scatter(&st.velocity, map);
-    st.spin = scatter(&st.spin, map);
-    st.image = scatter(&st.image, map);
+    scatter_in_place(&mut st.position, map);
+    scatter_in_place(&mut st.velocity, map);
+    scatter_in_place(&mut st.spin, map);
+    scatter_in_place(&mut st.image, map);
 }
 
 /// The first `len` of `rest` (none where `rest` is empty), `rest` left with the others.
