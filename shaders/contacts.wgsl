@@ -1,13 +1,17 @@
-// Stage `contacts`: per-sphere Verlet lists of variable length (count, prefix sum, fill): every pair closer than
+// Stage `contacts`: per-sphere Verlet lists of variable length, found in one pass: every pair closer than
 // r_i + r_j + skin, each list sorted by partner id, the tangential history carried over from the previous list by
-// partner id. When some sphere has moved more than half the skin (less a rounding margin) since the last build
-// (`check_lists` in `shaders/integrate.wgsl`, at the end of the step before), this step builds
-// (`status.rebuild_at`) new lists beside the lists in use (`old_*`: the ones `forces` reads), carrying their
-// history, and `contacts_commit` copies them over; otherwise every kernel of the build returns at once. `forces`
-// skips the entries not touching, so results do not depend on when the lists were built. A list that would
-// exceed the capacity raises the overflow flag and writes nothing; the device then stays frozen until the host
-// has grown the lists and redone the steps from the one that overflowed (`shared/status.wgsl`). Rust:
-// `gpu::contacts` (dispatch; CPU twin: `cpu::broad_phase`).
+// partner id. Each thread keeps the first `STAGED` partners it finds in registers while it counts them all; the
+// workgroup adds up its counts and takes one block of entries (`status.list_fill`, an atomic), so a list is found
+// once, and only a list longer than `STAGED` is searched again to write it. Each sphere's list is then its range
+// (first entry, length) into the entries: the workgroups' blocks lie in the order they took them. When some sphere
+// has moved more than half the skin (less a rounding margin) since the last build (`check_lists` in
+// `shaders/integrate.wgsl`, at the end of the step before), this step builds (`status.rebuild_at`) new lists beside
+// the lists in use (`old_*`: the ones `forces` reads), carrying their history, and `contacts_commit` copies them
+// over; otherwise every kernel of the build returns at once. `forces` skips the entries not touching, so results
+// do not depend on when the lists were built. A block past the capacity is not written, and `contacts_commit`
+// raises the overflow flag; the device then stays frozen until the host has grown the lists and redone the steps
+// from the one that overflowed (`shared/status.wgsl`). Rust: `gpu::contacts` (dispatch; CPU twin:
+// `cpu::broad_phase`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/grid.wgsl
@@ -16,13 +20,13 @@
 @group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
 @group(0) @binding(2) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read> sorted: array<u32>;
-// The lists being built. n + 1 entries: counts, scanned in place into offsets (entry n = total).
-@group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
+// The lists being built: each sphere's range (first entry, length) into `partners` and `history`.
+@group(0) @binding(4) var<storage, read_write> ranges: array<vec2<u32>>;
 @group(0) @binding(5) var<storage, read_write> partners: array<u32>;
 // Three words of shear history per entry, six with ROLLING (Rust `Features::pair_history_bytes`).
 @group(0) @binding(6) var<storage, read_write> history: array<real>;
 // The lists in use, which a build replaces (`contacts_commit`).
-@group(0) @binding(7) var<storage, read_write> old_offsets: array<u32>;
+@group(0) @binding(7) var<storage, read_write> old_ranges: array<vec2<u32>>;
 @group(0) @binding(8) var<storage, read_write> old_partners: array<u32>;
 @group(0) @binding(9) var<storage, read_write> old_history: array<real>;
 @group(0) @binding(10) var<storage, read_write> status: Status;
@@ -80,15 +84,23 @@ fn listed(i: u32, a: vec4<real>, a_lo: vec3<real>, j: u32) -> bool {
     return dot(d, d) < reach * reach && !(CONTACT_BONDS && glued(i, j));
 }
 
-// Appends to the list of i the partners among the spheres `sorted[start..end]` (writing them from `write_at + count`
-// when `write` is set); returns the new count.
-fn visit_range(i: u32, own: vec4<real>, own_lo: vec3<real>, start: u32, end: u32, write: bool, write_at: u32, count_in: u32) -> u32 {
+// Partners a thread keeps in registers while it searches (Rust `gpu::traffic::STAGED`): a list no longer than
+// this is written from here, a longer one searched again straight into the entries.
+const STAGED: u32 = 16u;
+// A thread's staged partners, in the order found: a function variable of `contacts_fill`, passed down.
+alias Staged = array<u32, STAGED>;
+
+// Appends to the list of i the partners among the spheres `sorted[start..end]`: into `partners` from
+// `write_at + count` when `write` is set, else the first `STAGED` into `found`; returns the new count.
+fn visit_range(i: u32, own: vec4<real>, own_lo: vec3<real>, start: u32, end: u32, write: bool, write_at: u32, count_in: u32, found: ptr<function, Staged>) -> u32 {
     var count = count_in;
     for (var k = start; k < end; k = k + 1u) {
         let j = sorted[k];
         if (j != i && listed(i, own, own_lo, j)) {
             if (write) {
                 partners[write_at + count] = j;
+            } else if (count < STAGED) {
+                (*found)[count] = j;
             }
             count = count + 1u;
         }
@@ -102,11 +114,10 @@ fn visited_before(o: vec3<i32>, dims: vec3<i32>, wraps: vec3<bool>) -> vec3<bool
     return wraps & ((dims == vec3<i32>(1) & o != vec3<i32>(0)) | (dims == vec3<i32>(2) & o == vec3<i32>(1)));
 }
 
-// Visits the partners of sphere i cell by cell, in the order dz, dy, dx (each from -1 to 1); writes them from
-// `write_at` when `write` is set. The three cells of a row along x are adjacent in `sorted` (`cell_linear`), so a
+// Visits the partners of sphere i (position `own`) cell by cell, in the order dz, dy, dx (each from -1 to 1);
+// writes them from `write_at` when `write` is set, else keeps the first `STAGED` in `found`. The three cells of a row along x are adjacent in `sorted` (`cell_linear`), so a
 // row is one range of it, its two ends read from `cell_start`, unless x wraps around a period.
-fn visit(i: u32, write: bool, write_at: u32) -> u32 {
-    let own = pos[i];
+fn visit(i: u32, own: vec4<real>, write: bool, write_at: u32, found: ptr<function, Staged>) -> u32 {
     let own_lo = pos_lo[i].xyz;
     let c = vec3<i32>(cell_coords(own.xyz));
     let dims = vec3<i32>(params.grid_dims.xyz);
@@ -129,7 +140,7 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
             if (!wraps.x) {
                 let first = cell_linear(vec3<u32>(vec3<i32>(max(c.x - 1, 0), q.y, q.z)));
                 let last = cell_linear(vec3<u32>(vec3<i32>(min(c.x + 1, dims.x - 1), q.y, q.z)));
-                count = visit_range(i, own, own_lo, cell_start[first], cell_start[last + 1u], write, write_at, count);
+                count = visit_range(i, own, own_lo, cell_start[first], cell_start[last + 1u], write, write_at, count, found);
                 continue;
             }
             for (var dx = -1; dx <= 1; dx = dx + 1) {
@@ -138,7 +149,7 @@ fn visit(i: u32, write: bool, write_at: u32) -> u32 {
                 }
                 let x = (c.x + dx + dims.x) % dims.x;
                 let cell = cell_linear(vec3<u32>(vec3<i32>(x, q.y, q.z)));
-                count = visit_range(i, own, own_lo, cell_start[cell], cell_start[cell + 1u], write, write_at, count);
+                count = visit_range(i, own, own_lo, cell_start[cell], cell_start[cell + 1u], write, write_at, count, found);
             }
         }
     }
@@ -150,32 +161,126 @@ fn builds_now() -> bool {
     return atomicLoad(&status.overflow) == 0u && atomicLoad(&status.rebuild_at) == atomicLoad(&status.step);
 }
 
-@compute @workgroup_size(64)
-fn contacts_count(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = thread_index(gid);
-    if (!builds_now()) {
-        return;
-    }
-    if (i == 0u) {
-        offsets[params.n] = 0u;
-    }
-    if (i >= params.n) {
-        return;
-    }
-    offsets[i] = visit(i, false, 0u);
-}
+// Each workgroup's counts, scanned by its first thread into the threads' places in its block; the block's first
+// entry (`NO_BLOCK` where it would not fit); whether this step builds.
+var<workgroup> block_counts: array<u32, 64>;
+var<workgroup> block_base: u32;
+var<workgroup> building: u32;
+const NO_BLOCK: u32 = 0xffffffffu;
+
 
 @compute @workgroup_size(64)
-fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    // Whether this step builds, read by one thread: the barriers below need the whole workgroup to agree.
+    if (lid == 0u) {
+        building = select(0u, 1u, builds_now());
+    }
+    if (workgroupUniformLoad(&building) == 0u) {
+        return;
+    }
+    let i = thread_index(gid);
+    var own = vec4<real>(0.0);
+    var count = 0u;
+    var found: Staged;
+    if (i < params.n) {
+        own = pos[i];
+        count = visit(i, own, false, 0u, &found);
+    }
+    block_counts[lid] = count;
+    workgroupBarrier();
+    if (lid == 0u) {
+        var sum = 0u;
+        for (var l = 0u; l < 64u; l = l + 1u) {
+            let c = block_counts[l];
+            block_counts[l] = sum;
+            sum = sum + c;
+        }
+        // The blocks are taken whether or not they fit, so that `list_fill` ends at the entries needed.
+        let base = atomicAdd(&status.list_fill, sum);
+        atomicMax(&status.max_contacts, base + sum);
+        block_base = select(base, NO_BLOCK, base + sum > params.capacity);
+    }
+    let base = workgroupUniformLoad(&block_base);
+    if (base == NO_BLOCK || i >= params.n) {
+        return;
+    }
+    let s = base + block_counts[lid];
+    ranges[i] = vec2<u32>(s, count);
+    built[i] = own;
+    let staged = count <= STAGED;
+    if (!staged) {
+        // Searched again straight into the entries, then sorted there by partner id (insertion sort).
+        let e = s + visit(i, own, true, s, &found);
+        for (var a = s + 1u; a < e; a = a + 1u) {
+            let v = partners[a];
+            var b = a;
+            loop {
+                if (b <= s || partners[b - 1u] <= v) {
+                    break;
+                }
+                partners[b] = partners[b - 1u];
+                b = b - 1u;
+            }
+            partners[b] = v;
+        }
+    }
+    var old = vec2<u32>(0u);
+    if (HISTORY) {
+        old = old_ranges[i];
+    }
+    for (var k = 0u; k < count; k = k + 1u) {
+        // The partner and its entry in the list sorted by partner id: a staged partner goes after the staged
+        // ones below it (partners are distinct; placed by rank, as llvmpipe's GL compiler lost entries of an
+        // insertion sort in registers).
+        var j: u32;
+        var at = s + k;
+        if (staged) {
+            j = found[k];
+            var rank = 0u;
+            for (var m = 0u; m < count; m = m + 1u) {
+                rank = rank + select(0u, 1u, found[m] < j);
+            }
+            at = s + rank;
+        } else {
+            j = partners[at];
+        }
+        var entry = j;
+        if (HISTORY) {
+            // Carry the history of a surviving contact: binary search of the old list of i. Only a HELD entry
+            // has history (`shared/params.wgsl`): the new entry takes it and the flag.
+            var lo = old.x;
+            var hi = old.x + old.y;
+            while (lo < hi) {
+                let mid = (lo + hi) / 2u;
+                if ((old_partners[mid] & PARTNER_BITS) < j) {
+                    lo = mid + 1u;
+                } else {
+                    hi = mid;
+                }
+            }
+            if (lo < old.x + old.y && old_partners[lo] == (j | HELD)) {
+                let hw = history_words();
+                for (var w = 0u; w < hw; w = w + 1u) {
+                    history[hw * at + w] = old_history[hw * lo + w];
+                }
+                entry = j | HELD;
+            }
+        }
+        if (staged || entry != j) {
+            partners[at] = entry;
+        }
+    }
+}
+
+// The lists built replace the lists in use (after every fill has read the old ones' history), where they fitted;
+// where they did not, the device freezes here (`shared/status.wgsl`).
+@compute @workgroup_size(64)
+fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = thread_index(gid);
     if (!builds_now()) {
         return;
     }
-    let total = offsets[params.n];
-    if (i == 0u) {
-        atomicStore(&status.contacts, total);
-        atomicMax(&status.max_contacts, total);
-    }
+    let total = atomicLoad(&status.list_fill);
     if (total > params.capacity) {
         if (i == 0u) {
             atomicStore(&status.overflow, 1u);
@@ -183,72 +288,16 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     if (i == 0u) {
+        atomicStore(&status.contacts, total);
         atomicAdd(&status.rebuilds, 1u);
     }
     if (i >= params.n) {
         return;
     }
-    let s = offsets[i];
-    let e = s + visit(i, true, s);
-    // Sort by partner id (insertion sort: lists are short).
-    for (var a = s + 1u; a < e; a = a + 1u) {
-        let v = partners[a];
-        var b = a;
-        loop {
-            if (b <= s || partners[b - 1u] <= v) {
-                break;
-            }
-            partners[b] = partners[b - 1u];
-            b = b - 1u;
-        }
-        partners[b] = v;
-    }
-    built[i] = pos[i];
-    if (!HISTORY) {
-        return;
-    }
-    // Carry the history of surviving contacts: binary search of the old list of i.
-    let os = old_offsets[i];
-    let oe = old_offsets[i + 1u];
-    for (var k = s; k < e; k = k + 1u) {
-        let j = partners[k];
-        var lo = os;
-        var hi = oe;
-        while (lo < hi) {
-            let mid = (lo + hi) / 2u;
-            if ((old_partners[mid] & PARTNER_BITS) < j) {
-                lo = mid + 1u;
-            } else {
-                hi = mid;
-            }
-        }
-        // Only a HELD entry has history (`shared/params.wgsl`): the new entry takes it and the flag.
-        if (lo < oe && old_partners[lo] == (j | HELD)) {
-            let hw = history_words();
-            for (var w = 0u; w < hw; w = w + 1u) {
-                history[hw * k + w] = old_history[hw * lo + w];
-            }
-            partners[k] = j | HELD;
-        }
-    }
-}
-
-// The lists built replace the lists in use (after every fill has read the old ones' history).
-@compute @workgroup_size(64)
-fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = thread_index(gid);
-    if (!builds_now()) {
-        return;
-    }
-    if (i == 0u) {
-        old_offsets[params.n] = offsets[params.n];
-    }
-    if (i >= params.n) {
-        return;
-    }
-    old_offsets[i] = offsets[i];
-    let list_end = offsets[i + 1u];
-    for (var k = offsets[i]; k < list_end; k = k + 1u) {
+    let range = ranges[i];
+    old_ranges[i] = range;
+    let list_end = range.x + range.y;
+    for (var k = range.x; k < list_end; k = k + 1u) {
         let entry = partners[k];
         old_partners[k] = entry;
         if (HISTORY && (entry & HELD) != 0u) {

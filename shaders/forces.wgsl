@@ -34,7 +34,8 @@ fn table_row(k: u32) -> vec4<real> {
 // with RECORD_WALLS, after them,
 // one row per sphere and wall slot (xyz = force on the sphere, w = 0 empty, else 1 + sliding + 2 wall).
 @group(0) @binding(7) var<storage, read_write> record: array<vec4<real>>;
-@group(0) @binding(8) var<storage, read> offsets: array<u32>;
+// Each sphere's list: its range (first entry, length) into the entries below (`contacts.wgsl`).
+@group(0) @binding(8) var<storage, read> ranges: array<vec2<u32>>;
 // The partner of each entry, with its HELD flag (`shared/params.wgsl`), which `forces` sets and clears.
 @group(0) @binding(9) var<storage, read_write> partners: array<u32>;
 // Per list entry its shear history (three words; six with ROLLING: shear, then rolling moment). Rust
@@ -249,9 +250,10 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     let own_spin = spin[me];
     let own_w = own_spin.xyz;
     let own_c = material_of(me);
-    // The list's end read once (the loop's test would read it again at every entry).
-    let list_end = offsets[me + 1u];
-    for (var k = offsets[me]; k < list_end; k = k + 1u) {
+    // The list's range (first entry, length; `contacts.wgsl`).
+    let range = ranges[me];
+    let list_end = range.x + range.y;
+    for (var k = range.x; k < list_end; k = k + 1u) {
         let entry = partners[k];
         let other = entry & PARTNER_BITS;
         let held = (entry & HELD) != 0u;

@@ -176,6 +176,8 @@ fn advance_positions(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(loc
 // so that the host grows the slots and redoes it (`shared/status.wgsl`).
 @compute @workgroup_size(1)
 fn step_end() {
+    // The next build takes its blocks from the first entry (`contacts_fill`).
+    atomicStore(&status.list_fill, 0u);
     if (atomicLoad(&status.overflow) != 0u) {
         return;
     }

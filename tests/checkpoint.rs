@@ -37,7 +37,59 @@ fn resumed_run_is_bitwise_identical() {
                 ("materials[0].restitution", toml::Value::Float(0.7)),
             ],
         );
-        resumes_identically(&scene, 1800, kind, tmp.path());
+        resumes_identically(&scene, 1800, kind, tmp.path(), &|_| {});
+    }
+}
+
+/// A GPU checkpoint written before the contact lists were kept as ranges (first entry, length) held them as n + 1
+/// offsets with the entries in sphere order, and a status of eight words: such a checkpoint resumes bitwise too
+/// (the lists carried into the first build's history).
+#[test]
+fn a_checkpoint_with_the_lists_as_offsets_resumes_bitwise() {
+    let tmp = tempfile::tempdir().unwrap();
+    for kind in common::gpu_kinds() {
+        let scene = load(
+            tmp.path(),
+            "scenes/checks/cloud_elastic.toml",
+            &[
+                ("simulation.duration", toml::Value::Float(0.0025)),
+                ("output.every", toml::Value::Integer(100)),
+                ("materials[0].restitution", toml::Value::Float(0.7)),
+            ],
+        );
+        resumes_identically(&scene, 1800, kind, tmp.path(), &|state| {
+            let EngineState::Gpu(g) = state else {
+                panic!("a GPU checkpoint")
+            };
+            let take = |g: &mut wgdem::io::checkpoint::GpuState, name: &str| {
+                let k = g.buffers.iter().position(|(n, _)| n == name).unwrap();
+                (k, std::mem::take(&mut g.buffers[k].1))
+            };
+            let (r, ranges) = take(g, "ranges");
+            let (p, partners) = take(g, "partners");
+            let (h, history) = take(g, "history");
+            // Friction without rolling resistance, f32: three words of history an entry.
+            let hw = 3;
+            let (mut offsets, mut in_order, mut history_in_order) =
+                (vec![0], Vec::new(), Vec::new());
+            for range in ranges.chunks_exact(2) {
+                let (first, len) = (range[0] as usize, range[1] as usize);
+                in_order.extend_from_slice(&partners[first..first + len]);
+                history_in_order.extend_from_slice(&history[hw * first..hw * (first + len)]);
+                offsets.push(in_order.len() as u32);
+            }
+            assert!(
+                in_order.iter().any(|e| e & wgdem::gpu::HELD != 0),
+                "contacts with history"
+            );
+            in_order.resize(partners.len(), 0);
+            history_in_order.resize(history.len(), 0);
+            g.buffers[r] = ("offsets".into(), offsets);
+            g.buffers[p].1 = in_order;
+            g.buffers[h].1 = history_in_order;
+            let (st, status) = take(g, "status");
+            g.buffers[st].1 = status[..8].to_vec();
+        });
     }
 }
 
@@ -106,17 +158,18 @@ every = 100
         scene.bonds.len()
     );
     for kind in kinds() {
-        resumes_identically(&scene, 1500, kind, tmp.path());
+        resumes_identically(&scene, 1500, kind, tmp.path(), &|_| {});
     }
 }
 
-/// Run `scene` whole, then checkpointing every `every` steps and resumed from the last checkpoint: the series and
-/// the final snapshot are byte for byte the same.
+/// Run `scene` whole, then checkpointing every `every` steps and resumed from the last checkpoint (its state first
+/// passed through `edit`): the series and the final snapshot are byte for byte the same.
 fn resumes_identically(
     scene: &wgdem::scene::Scene,
     every: u64,
     kind: common::Kind,
     tmp: &std::path::Path,
+    edit: &dyn Fn(&mut EngineState),
 ) {
     let name =
         format!("{kind:?}{}", scene.spheres.len()).replace(|c: char| !c.is_alphanumeric(), "");
@@ -144,7 +197,8 @@ fn resumes_identically(
         None,
     )
     .unwrap();
-    let cp = wgdem::io::checkpoint::read(&parted).unwrap();
+    let mut cp = wgdem::io::checkpoint::read(&parted).unwrap();
+    edit(&mut cp.state);
     let step = cp.state.step();
     assert!(step > 0 && step < scene.steps, "checkpoint mid-run");
     if let EngineState::Cpu(s) = &cp.state {

@@ -77,7 +77,8 @@ fn dense_packing(n_side: [usize; 3], ratio: f64, friction: f64, offset: f64) -> 
 }
 
 /// Hash (cell of each sphere, cell starts, sorted order) equals its CPU twin exactly; each sphere's contact list
-/// equals the reference broad phase (pairs within r_i + r_j + skin) as a set, on packings with size ratios 1:1, 1:10 and 1:50. Pairs within f32 rounding
+/// equals the reference broad phase (pairs within r_i + r_j + skin) as a set, on packings with size ratios 1:1, 1:10
+/// and 1:50 (the wide ones with lists longer than `contacts_fill` stages in registers). Pairs within f32 rounding
 /// of touching (|gap| < 1e-6 of the reach) may differ and are counted.
 #[test]
 fn stage_twins_match_exactly() {
@@ -120,8 +121,10 @@ fn stage_twins_match_exactly() {
             let twin = wgdem::gpu::contacts::twin(&positions, &radii, skin);
             let mut borderline = 0;
             let mut total = 0;
+            let mut longest = 0;
             for i in 0..positions.len() {
                 let gpu_list = &partners[offsets[i] as usize..offsets[i + 1] as usize];
+                longest = longest.max(gpu_list.len());
                 assert!(
                     gpu_list.windows(2).all(|w| w[0] < w[1]),
                     "list of {i} sorted by partner"
@@ -144,10 +147,15 @@ fn stage_twins_match_exactly() {
                 }
             }
             eprintln!(
-                "ratio 1:{ratio}: {} spheres, {total} list entries, {borderline} borderline",
+                "ratio 1:{ratio}: {} spheres, {total} list entries, {borderline} borderline, longest list \
+                 {longest}",
                 positions.len()
             );
             assert!(total > 4 * positions.len(), "a dense packing");
+            // Lists longer than a thread keeps in registers are searched again into the entries: the wide
+            // ratios have them, the monodisperse packing not.
+            let staged = wgdem::gpu::traffic::STAGED as usize;
+            assert_eq!(longest > staged, ratio > 1.0, "longest list {longest}");
         }
     }
 }

@@ -1,10 +1,11 @@
-//! Stage `contacts` (`shaders/contacts.wgsl`): per-sphere Verlet lists sized by a prefix sum, sorted by partner,
-//! with history carried by partner id, built when a sphere has moved half the skin. CPU twin: the reference
+//! Stage `contacts` (`shaders/contacts.wgsl`): per-sphere Verlet lists found in one pass (each workgroup takes one
+//! block of entries), sorted by partner, with history carried by partner id, built when a sphere has moved half the
+//! skin. CPU twin: the reference
 //! engine's `cpu::broad_phase` (pairs within the skin).
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-/// params, pos, cell_start, sorted, the lists being built (offsets, partners, history), the lists in use (the
+/// params, pos, cell_start, sorted, the lists being built (ranges, partners, history), the lists in use (the
 /// same), status, pos_lo, clump_of, the bond lists (offsets, partners, state), built (`shaders/contacts.wgsl`).
 pub const SLOTS: [Slot; 17] = [
     Slot::Uniform,
@@ -25,7 +26,7 @@ pub const SLOTS: [Slot; 17] = [
     Slot::Read,
     Slot::ReadWrite,
 ];
-pub const ENTRIES: [&str; 3] = ["contacts_count", "contacts_fill", "contacts_commit"];
+pub const ENTRIES: [&str; 2] = ["contacts_fill", "contacts_commit"];
 
 /// The contacts stage; without friction it carries no history (HISTORY = false); with clumps it skips pairs
 /// within a clump (CLUMPS), with contact bonds pairs glued by an intact one (CONTACT_BONDS).

@@ -5,7 +5,7 @@ use super::GpuError;
 use super::kernel::{Slot, Stage};
 use super::shader::Features;
 
-/// Bindings: params, pos, vel, spin, props, material, tables, record, offsets, partners (their `HELD` flags
+/// Bindings: params, pos, vel, spin, props, material, tables, record, ranges, partners (their `HELD` flags
 /// written), history, wall_history, force or the next velocities, torque or the next spins, diag (with the forces
 /// where fused), status (written only when a wall contact finds no slot), pos_lo (see `shaders/forces.wgsl`).
 pub const SLOTS: [Slot; 17] = [

@@ -67,7 +67,7 @@ const _: () = assert!(std::mem::size_of::<GpuParams>() == 288);
 pub struct GpuStatus {
     /// Steps completed on the device.
     pub step: u32,
-    /// Set when a contact list did not fit its capacity.
+    /// Set when the contact lists did not fit their capacity (`contacts_commit`), or a sphere needs more wall slots.
     pub overflow: u32,
     /// Directed contact entries (each sphere–sphere contact twice) at the last detection.
     pub contacts: u32,
@@ -83,8 +83,11 @@ pub struct GpuStatus {
     pub wall_slots_needed: u32,
     /// Nonzero when a touching wall found no slot in `forces` (the guard failed; the run cannot be trusted).
     pub wall_slots_lost: u32,
+    /// The entries this step's list build has taken so far (each workgroup of `contacts_fill` takes one block);
+    /// cleared by `step_end`. Where the build needed more than the capacity, the entries it needed.
+    pub list_fill: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuStatus>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuStatus>() == 36);
 
 /// WGSL twin: `Law` in `shaders/shared/contact.wgsl` (a resolved `physics::PairLaw`).
 #[repr(C)]
@@ -408,6 +411,7 @@ pub fn offsets() -> Vec<(&'static str, Vec<(&'static str, usize)>)> {
                     offset_of!(GpuStatus, wall_slots_needed),
                 ),
                 ("wall_slots_lost", offset_of!(GpuStatus, wall_slots_lost)),
+                ("list_fill", offset_of!(GpuStatus, list_fill)),
             ],
         ),
         (

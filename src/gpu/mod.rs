@@ -72,9 +72,48 @@ pub struct StageOutputs {
     pub cell_of: Vec<u32>,
     pub cell_start: Vec<u32>,
     pub sorted: Vec<u32>,
-    /// n + 1 list offsets (CSR) and the partners.
+    /// n + 1 list offsets (CSR: each sphere's list in turn, from the ranges the device keeps) and the partners.
     pub offsets: Vec<u32>,
     pub partners: Vec<u32>,
+}
+
+/// Each sphere's list of entries from the lists' ranges buffer (`Lists::ranges`, read back), checked to lie within
+/// the `entries` the partners buffer holds.
+fn list_ranges(
+    raw: &[u8],
+    n: usize,
+    entries: usize,
+) -> Result<Vec<std::ops::Range<usize>>, GpuError> {
+    let words = bytemuck::cast_slice::<u8, u32>(raw);
+    if words.len() < 2 * n {
+        return Err(GpuError::Readback(format!(
+            "the contact lists' ranges hold {} words for {n} spheres",
+            words.len()
+        )));
+    }
+    words
+        .chunks_exact(2)
+        .take(n)
+        .enumerate()
+        .map(|(i, r)| {
+            let (first, len) = (r[0] as usize, r[1] as usize);
+            if first + len > entries {
+                return Err(GpuError::Readback(format!(
+                    "sphere {i}'s contact list (entries {first} to {}) runs past the {entries} entries",
+                    first + len
+                )));
+            }
+            Ok(first..first + len)
+        })
+        .collect()
+}
+
+/// The ranges (first entry, length) of lists laid out one after the other by n + 1 offsets.
+fn ranges_from_offsets(offsets: &[u32]) -> Vec<u32> {
+    offsets
+        .windows(2)
+        .flat_map(|w| [w[0], w[1].saturating_sub(w[0])])
+        .collect()
 }
 
 /// Contact lists: the ones in use (`lists[IN_USE]`, which `forces` reads and a checkpoint holds) or the ones a build
@@ -84,7 +123,8 @@ pub struct StageOutputs {
 /// (`shaders/forces.wgsl`), its partners buffer the velocities and spins before step one (`shaders/integrate.wgsl`)
 /// or, where `forces` does step one (`Features::fused`), each sphere's diagnostics, force and torque.
 struct Lists {
-    offsets: wgpu::Buffer,
+    /// Each sphere's list as its range (first entry, length; `vec2<u32>`) into `partners` and `history`.
+    ranges: wgpu::Buffer,
     partners: wgpu::Buffer,
     history: wgpu::Buffer,
 }
@@ -159,7 +199,6 @@ struct Groups {
     hash: wgpu::BindGroup,
     cell_scan: ScanPlan,
     contacts: wgpu::BindGroup,
-    list_scan: ScanPlan,
     /// By parity (`GpuEngine::parity`; the same group twice unless fused).
     forces: [wgpu::BindGroup; 2],
     integrate: [wgpu::BindGroup; 2],
@@ -776,7 +815,6 @@ impl GpuEngine {
                 &wall_history,
                 &tables,
                 [&bond_standin; 3],
-                n,
                 cells,
                 features,
             ),
@@ -999,7 +1037,7 @@ impl GpuEngine {
         [record_bytes, step_one_bytes]: [u64; 2],
     ) -> Lists {
         Lists {
-            offsets: buffer(device, "offsets", 4 * (n as u64 + 1)),
+            ranges: buffer(device, "ranges", (8 * n as u64).max(MIN_BUFFER)),
             partners: buffer(
                 device,
                 "partners",
@@ -1036,7 +1074,6 @@ impl GpuEngine {
         wall_history: &wgpu::Buffer,
         tables: &wgpu::Buffer,
         [bond_offsets, bond_partners, bond_state]: [&wgpu::Buffer; 3],
-        n: usize,
         cells: u32,
         features: shader::Features,
     ) -> Groups {
@@ -1049,10 +1086,10 @@ impl GpuEngine {
                     &s.pos,
                     cell_start,
                     &s.sorted,
-                    &new.offsets,
+                    &new.ranges,
                     &new.partners,
                     &new.history,
-                    &old.offsets,
+                    &old.ranges,
                     &old.partners,
                     &old.history,
                     status,
@@ -1092,7 +1129,7 @@ impl GpuEngine {
                     &s.material,
                     tables,
                     &lists[BUILDING].history,
-                    &l.offsets,
+                    &l.ranges,
                     &l.partners,
                     &l.history,
                     wall_history,
@@ -1137,14 +1174,6 @@ impl GpuEngine {
             ),
             cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1, status, true),
             contacts,
-            list_scan: ScanPlan::new(
-                device,
-                &st.scan,
-                &lists[BUILDING].offsets,
-                n as u32 + 1,
-                status,
-                true,
-            ),
             forces: [forces(0), forces(1)],
             integrate: [integrate(0), integrate(1)],
         }
@@ -1187,7 +1216,6 @@ impl GpuEngine {
             &self.wall_history,
             &self.tables,
             bond_lists,
-            self.n as usize,
             self.cells,
             self.features,
         );
@@ -1510,7 +1538,7 @@ impl GpuEngine {
                 })
         });
         let (st, g) = (&self.stages, &self.groups);
-        // Every kernel of the list build (hash, scans, count, fill) is dispatched every step and does its work
+        // Every kernel of the list build (hash, cell scan, fill, commit) is dispatched every step and does its work
         // only at the steps the step before (`advance_positions`), the host or a breaking contact bond marks for
         // a rebuild.
         let hash_count = |pass: &mut wgpu::ComputePass<'_>| {
@@ -1534,11 +1562,6 @@ impl GpuEngine {
             st.hash
                 .dispatch(pass, "hash_sort_cells", &g.hash, cells, 64);
         };
-        let count = |pass: &mut wgpu::ComputePass<'_>| {
-            st.contacts
-                .dispatch(pass, "contacts_count", &g.contacts, n.max(1), 64);
-        };
-        let list_scan = |pass: &mut wgpu::ComputePass<'_>| g.list_scan.encode(&st.scan, pass);
         let fill = |pass: &mut wgpu::ComputePass<'_>| {
             st.contacts
                 .dispatch(pass, "contacts_fill", &g.contacts, n.max(1), 64);
@@ -1557,8 +1580,6 @@ impl GpuEngine {
             ("scan (cells)", &cell_scan),
             ("hash_scatter", &scatter),
             ("hash_sort_cells", &sort),
-            ("contacts_count", &count),
-            ("scan (lists)", &list_scan),
             ("contacts_fill", &fill),
             ("contacts_commit", &commit),
             ("forces", &forces),
@@ -1751,6 +1772,7 @@ impl GpuEngine {
                 overflow: 0,
                 rebuild_at: status.step,
                 wall_slots_needed: 0,
+                list_fill: 0,
                 ..status
             };
             self.submit();
@@ -1879,7 +1901,7 @@ impl GpuEngine {
         });
         let (from, to) = (&old[IN_USE], &self.lists[IN_USE]);
         for (a, b) in [
-            (&from.offsets, &to.offsets),
+            (&from.ranges, &to.ranges),
             (&from.partners, &to.partners),
             (&from.history, &to.history),
         ] {
@@ -1895,19 +1917,18 @@ impl GpuEngine {
         let old = &self.lists[IN_USE];
         let mut named = self.core_state();
         named.extend([
-            ("offsets", old.offsets.clone()),
+            ("ranges", old.ranges.clone()),
             ("partners", old.partners.clone()),
             ("history", old.history.clone()),
         ]);
         named.into_iter().unzip()
     }
 
-    /// Compute dispatches per step: eleven kernels (ten where `forces` does step one) plus the two prefix sums (the
+    /// Compute dispatches per step: ten kernels (nine where `forces` does step one) plus the cells' prefix sum (the
     /// list build's dispatched every step).
     pub fn dispatches_per_step(&self) -> u32 {
-        11 - u32::from(self.features.fused)
+        10 - u32::from(self.features.fused)
             + self.groups.cell_scan.dispatches()
-            + self.groups.list_scan.dispatches()
             + u32::from(self.bonds.is_some())
             + 2 * u32::from(self.clumps.is_some())
             + 2 * u32::from(self.servo.is_some())
@@ -1942,7 +1963,7 @@ impl GpuEngine {
             + self.wall_history.size()
             + self.tables.size();
         for l in &self.lists {
-            total += l.offsets.size() + l.partners.size() + l.history.size();
+            total += l.ranges.size() + l.partners.size() + l.history.size();
         }
         if let Some(b) = &self.bonds {
             total +=
@@ -1964,7 +1985,7 @@ impl GpuEngine {
             self.spheres.cell_of.clone(),
             self.cell_start.clone(),
             self.spheres.sorted.clone(),
-            l.offsets.clone(),
+            l.ranges.clone(),
             l.partners.clone(),
         ];
         let refs: Vec<&wgpu::Buffer> = bufs.iter().collect();
@@ -1977,13 +1998,18 @@ impl GpuEngine {
                 .collect()
         };
         let n = self.n as usize;
-        let offsets = u(&raw[3], n + 1);
-        let total = offsets.last().copied().unwrap_or(0) as usize;
+        let all = bytemuck::cast_slice::<u8, u32>(&raw[4]);
+        let mut offsets = vec![0];
+        let mut partners = Vec::new();
+        for r in list_ranges(&raw[3], n, all.len())? {
+            partners.extend(all[r].iter().map(|p| p & !HELD));
+            offsets.push(partners.len() as u32);
+        }
         Ok(StageOutputs {
             cell_of: u(&raw[0], n),
             cell_start: u(&raw[1], self.cells as usize + 1),
             sorted: u(&raw[2], n),
-            partners: u(&raw[4], total).iter().map(|p| p & !HELD).collect(),
+            partners,
             offsets,
         })
     }
@@ -2054,7 +2080,7 @@ impl GpuEngine {
         let bufs = [
             self.spheres.pos.clone(),
             self.spheres.pos_lo.clone(),
-            l.offsets.clone(),
+            l.ranges.clone(),
             l.partners.clone(),
             self.record_buffer().clone(),
             self.servo
@@ -2065,7 +2091,8 @@ impl GpuEngine {
         let raw = self.read(&refs)?;
         let q = |k: usize| self.features.precision.unpack(&raw[k]);
         let u = |k: usize| -> &[u32] { bytemuck::cast_slice::<u8, u32>(&raw[k]) };
-        let (pos, pos_lo, offsets, partners, record) = (q(0), q(1), u(2), u(3), q(4));
+        let (pos, pos_lo, partners, record) = (q(0), q(1), u(3), q(4));
+        let ranges = list_ranges(&raw[2], self.n as usize, partners.len())?;
         let wall_base = if self.record.pairs {
             self.params.capacity as usize
         } else {
@@ -2077,8 +2104,8 @@ impl GpuEngine {
         let radius = |i: usize| pos[i][3];
         let mut rows = Vec::new();
         if self.record.pairs {
-            for i in 0..n {
-                for k in offsets[i] as usize..offsets[i + 1] as usize {
+            for (i, range) in ranges.iter().enumerate() {
+                for k in range.clone() {
                     let j = (partners[k] & !HELD) as usize;
                     // Each pair once; entries within the skin but not touching are marked w = -1.
                     if j <= i || record[k][3] < 0.0 {
@@ -2216,15 +2243,23 @@ impl GpuEngine {
             (out.cell_start[c + 1] - out.cell_start[c]) as u64
         };
         let mut candidates = 0;
-        for &c in &out.cell_of {
+        // The lists longer than `contacts_fill` keeps in registers: spheres, candidates, entries.
+        let mut restaged = [0; 3];
+        for (i, &c) in out.cell_of.iter().enumerate() {
             let c = c as i64;
             let (x, y, z) = (
                 c % dx as i64,
                 c / dx as i64 % dy as i64,
                 c / (dx as i64 * dy as i64),
             );
+            let mut visited = 0;
             for k in 0..27 {
-                candidates += pop(x + k % 3 - 1, y + k / 3 % 3 - 1, z + k / 9 - 1);
+                visited += pop(x + k % 3 - 1, y + k / 3 % 3 - 1, z + k / 9 - 1);
+            }
+            candidates += visited;
+            let len = (out.offsets[i + 1] - out.offsets[i]) as u64;
+            if len > traffic::STAGED {
+                restaged = [restaged[0] + 1, restaged[1] + visited, restaged[2] + len];
             }
         }
         let shape = traffic::StepShape {
@@ -2239,6 +2274,7 @@ impl GpuEngine {
             table_rows: self.tables.size() / self.features.precision.row(),
             first_wall_row: self.params.wall_rows as u64,
             candidates,
+            restaged,
             builds_per_step,
             // Where observations are announced, the count is an unobserved step's.
             observed_per_step: if self.announced { 0.0 } else { 1.0 },
@@ -2620,8 +2656,16 @@ impl Engine for GpuEngine {
             ));
         }
         for ((name, buf), (saved_name, words)) in names.iter().zip(&buffers).zip(&st.buffers) {
+            // Checkpoints written before the lists were kept as ranges hold n + 1 offsets (CSR) instead.
+            let ranges;
+            let (saved_name, words) = if *name == "ranges" && saved_name == "offsets" {
+                ranges = ranges_from_offsets(words);
+                ("ranges", &ranges)
+            } else {
+                (saved_name.as_str(), words)
+            };
             let bytes: &[u8] = bytemuck::cast_slice(words);
-            if *name != saved_name.as_str() || bytes.len() as u64 > buf.size() {
+            if *name != saved_name || bytes.len() as u64 > buf.size() {
                 return Err(format!(
                     "device buffer {saved_name} ({} B) does not fit this scene's {name} ({} B)",
                     bytes.len(),
@@ -2631,6 +2675,12 @@ impl Engine for GpuEngine {
             self.ctx.queue.write_buffer(buf, 0, bytes);
         }
         self.step = st.step;
+        // A status saved before it had the build's fill counter is shorter; at a step boundary the counter is zero.
+        self.ctx.queue.write_buffer(
+            &self.status,
+            std::mem::offset_of!(GpuStatus, list_fill) as u64,
+            bytemuck::bytes_of(&0u32),
+        );
         // The positions of the last build are not in a checkpoint.
         self.build_lists_now();
         if let Some((scene, pending)) = &mut self.changes {

@@ -28,6 +28,9 @@ pub struct StepShape {
     pub first_wall_row: u64,
     /// Spheres visited by the contact search: the sum over spheres of the population of their 27 cells.
     pub candidates: u64,
+    /// The spheres whose lists are longer than `STAGED` (searched a second time, straight into the entries), their
+    /// candidates and their list entries.
+    pub restaged: [u64; 3],
     /// List builds per step (1 without a skin): the build's kernels do their work at that share of the steps and
     /// return at once at the others.
     pub builds_per_step: f64,
@@ -68,6 +71,10 @@ fn scan(count: u64) -> (u64, u64) {
 const TILE_ROWS: u64 = 128;
 const POSE_WALLS: u64 = 16;
 
+/// Partners a thread of `contacts_fill` keeps in registers (WGSL `STAGED` in `shaders/contacts.wgsl`): a longer
+/// list is searched again.
+pub const STAGED: u64 = 16;
+
 /// The status words a gated kernel's workgroup reads (step, overflow, rebuild_at: one read per workgroup of 64,
 /// all its threads reading the same address) for `threads` threads.
 fn gate(threads: u64) -> u64 {
@@ -98,7 +105,6 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         write,
     };
     let (cell_scan_r, cell_scan_w) = scan(c);
-    let (list_scan_r, list_scan_w) = scan(n + 1);
     // One vec4<real> row: 16 B in the f32 kernels, 32 B in the f64 ones.
     let v = f.precision.row();
     // One real (a component loaded alone).
@@ -110,6 +116,15 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     // 2^-12 of the reach, not counted).
     let ranges = if f.periodic { 27 } else { 9 };
     let visit = n * (2 * v + ranges * 8) + cand * (4 + v) + e * v;
+    // A list longer than `STAGED`, searched again (the own position kept), sorted in the entries (each read and
+    // written about twice) and read back for the history's carry.
+    let [rs, rc, re] = s.restaged;
+    let revisit = (
+        rs * ranges * 8 + rc * (4 + v) + re * v + 8 * re + 4 * re,
+        4 * re + 8 * re,
+    );
+    // Each workgroup's block taken (`status.list_fill`) and the most entries needed (`status.max_contacts`).
+    let blocks = 8 * n.div_ceil(64);
     // A list entry's history (three or six words), a wall contact's (one or two rows): read, written.
     let h = f.pair_history_bytes();
     let hw = if f.friction { v * rows } else { 0 };
@@ -188,33 +203,34 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         // Each cell's range of `sorted` read and written about twice by the insertion sort of a few entries, its
         // fill counter cleared.
         mix("hash_sort_cells", c, (8 * c + 8 * n, 8 * n + 4 * c), (0, 0)),
-        mix("contacts_count", n, (visit, 4 * n), (0, 0)),
-        mix("scan (lists)", n + 1, (list_scan_r, list_scan_w), (0, 0)),
-        // The search again, the sort, the binary search of the lists in use and the history of their HELD entries
-        // (the touching ones), which the new entries take with their flags, the positions kept.
+        // The search (the partners sorted in registers), the blocks, the binary search of the lists in use and
+        // the history of their HELD entries (the touching ones), which the new entries take with their flags; each
+        // sphere's range, entries and position written once.
         mix(
             "contacts_fill",
             n,
             (
                 visit
-                    + 4
-                    + 8 * n
-                    + 8 * e
+                    + blocks
+                    + revisit.0
                     + if f.friction {
                         8 * n + e * 12 + t * h
                     } else {
                         0
-                    }
-                    + v * n,
-                4 * e + 8 * e + if f.friction { (4 + h) * t } else { 0 } + v * n,
+                    },
+                blocks + 8 * n + 4 * e + revisit.1 + if f.friction { h * t } else { 0 } + v * n,
             ),
             (0, 0),
         ),
-        // The new lists copied over the ones in use, the history of their HELD entries only.
+        // The entries taken (`status.list_fill`, once per workgroup), the new lists copied over the ones in use
+        // (ranges, entries, the history of their HELD entries only).
         mix(
             "contacts_commit",
             n,
-            (4 * n + 8 * n + 4 * e + h * t, 4 * n + 4 * e + h * t),
+            (
+                4 * n.div_ceil(64) + 8 * n + 4 * e + h * t,
+                4 + 8 * n + 4 * e + h * t,
+            ),
             (0, 0),
         ),
         k("forces", forces_read, forces_write),
@@ -236,8 +252,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
             n * (4 * v + if f.clumps { 4 } else { 0 }) + gate(n) + guard,
             n * 2 * v,
         ),
-        // One thread: the step counter, the overflow flag and the wall slots needed.
-        k("step_end", 12, 4),
+        // One thread: the step counter, the overflow flag and the wall slots needed; the fill counter cleared.
+        k("step_end", 12, 8),
     ]);
     kernels
 }
@@ -276,6 +292,7 @@ mod tests {
             table_rows: 40,
             first_wall_row: 10,
             candidates: 10_000 * 31,
+            restaged: [0; 3],
             builds_per_step: 1.0,
             observed_per_step: 1.0,
         };
@@ -319,10 +336,12 @@ mod tests {
     }
 
     #[test]
-    fn the_tiles_are_the_ones_the_kernels_keep() {
+    fn the_tiles_and_stages_are_the_ones_the_kernels_keep() {
         let wgsl = include_str!("../../shaders/forces.wgsl");
         assert!(wgsl.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
         let wgsl = include_str!("../../shaders/shared/wall.wgsl");
         assert!(wgsl.contains(&format!("const POSE_WALLS: u32 = {POSE_WALLS}u;")));
+        let wgsl = include_str!("../../shaders/contacts.wgsl");
+        assert!(wgsl.contains(&format!("const STAGED: u32 = {STAGED}u;")));
     }
 }
