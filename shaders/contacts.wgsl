@@ -2,7 +2,8 @@
 // r_i + r_j + skin, each list sorted by partner id, the tangential history carried over from the previous list by
 // partner id. Each thread keeps the first `STAGED` partners it finds in registers while it counts them all; the
 // workgroup adds up its counts and takes one block of entries (`status.list_fill`, an atomic), so a list is found
-// once, and only a list longer than `STAGED` is searched again to write it. Each sphere's list is then its range
+// once and written from registers, each partner at its rank; only a list longer than `STAGED` is searched again to
+// write it. Each sphere's list is then its range
 // (first entry, length) into the entries: the workgroups' blocks lie in the order they took them. When some sphere
 // has moved more than half the skin (less a rounding margin) since the last build (`check_lists` in
 // `shaders/integrate.wgsl`, at the end of the step before), this step builds (`status.rebuild_at`) new lists beside
@@ -115,8 +116,9 @@ fn visited_before(o: vec3<i32>, dims: vec3<i32>, wraps: vec3<bool>) -> vec3<bool
 }
 
 // Visits the partners of sphere i (position `own`) cell by cell, in the order dz, dy, dx (each from -1 to 1);
-// writes them from `write_at` when `write` is set, else keeps the first `STAGED` in `found`. The three cells of a row along x are adjacent in `sorted` (`cell_linear`), so a
-// row is one range of it, its two ends read from `cell_start`, unless x wraps around a period.
+// writes them from `write_at` when `write` is set, else keeps the first `STAGED` in `found`. The three cells of a
+// row along x are adjacent in `sorted` (`cell_linear`), so a row is one range of it, its two ends read from
+// `cell_start`, unless x wraps around a period.
 fn visit(i: u32, own: vec4<real>, write: bool, write_at: u32, found: ptr<function, Staged>) -> u32 {
     let own_lo = pos_lo[i].xyz;
     let c = vec3<i32>(cell_coords(own.xyz));
@@ -167,7 +169,6 @@ var<workgroup> block_counts: array<u32, 64>;
 var<workgroup> block_base: u32;
 var<workgroup> building: u32;
 const NO_BLOCK: u32 = 0xffffffffu;
-
 
 @compute @workgroup_size(64)
 fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {

@@ -22,21 +22,25 @@ fn files(dir: &std::path::Path) -> (String, String) {
     )
 }
 
+/// The two blocks of the elastic cloud, colliding at the checkpoint (contacts with sliding history); the run is short
+/// enough for the software GPU.
+fn colliding_cloud(dir: &std::path::Path) -> wgdem::scene::Scene {
+    load(
+        dir,
+        "scenes/checks/cloud_elastic.toml",
+        &[
+            ("simulation.duration", toml::Value::Float(0.0025)),
+            ("output.every", toml::Value::Integer(100)),
+            ("materials[0].restitution", toml::Value::Float(0.7)),
+        ],
+    )
+}
+
 #[test]
 fn resumed_run_is_bitwise_identical() {
     let tmp = tempfile::tempdir().unwrap();
     for kind in kinds() {
-        // The two blocks of the elastic cloud are colliding at the checkpoint (contacts with sliding history), and
-        // the run is short enough for the software GPU.
-        let scene = load(
-            tmp.path(),
-            "scenes/checks/cloud_elastic.toml",
-            &[
-                ("simulation.duration", toml::Value::Float(0.0025)),
-                ("output.every", toml::Value::Integer(100)),
-                ("materials[0].restitution", toml::Value::Float(0.7)),
-            ],
-        );
+        let scene = colliding_cloud(tmp.path());
         resumes_identically(&scene, 1800, kind, tmp.path(), &|_| {});
     }
 }
@@ -48,15 +52,7 @@ fn resumed_run_is_bitwise_identical() {
 fn a_checkpoint_with_the_lists_as_offsets_resumes_bitwise() {
     let tmp = tempfile::tempdir().unwrap();
     for kind in common::gpu_kinds() {
-        let scene = load(
-            tmp.path(),
-            "scenes/checks/cloud_elastic.toml",
-            &[
-                ("simulation.duration", toml::Value::Float(0.0025)),
-                ("output.every", toml::Value::Integer(100)),
-                ("materials[0].restitution", toml::Value::Float(0.7)),
-            ],
-        );
+        let scene = colliding_cloud(tmp.path());
         resumes_identically(&scene, 1800, kind, tmp.path(), &|state| {
             let EngineState::Gpu(g) = state else {
                 panic!("a GPU checkpoint")

@@ -1,7 +1,6 @@
 //! Stage `contacts` (`shaders/contacts.wgsl`): per-sphere Verlet lists found in one pass (each workgroup takes one
 //! block of entries), sorted by partner, with history carried by partner id, built when a sphere has moved half the
-//! skin. CPU twin: the reference
-//! engine's `cpu::broad_phase` (pairs within the skin).
+//! skin. CPU twin: the reference engine's `cpu::broad_phase` (pairs within the skin).
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 

@@ -203,9 +203,9 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         // Each cell's range of `sorted` read and written about twice by the insertion sort of a few entries, its
         // fill counter cleared.
         mix("hash_sort_cells", c, (8 * c + 8 * n, 8 * n + 4 * c), (0, 0)),
-        // The search (the partners sorted in registers), the blocks, the binary search of the lists in use and
-        // the history of their HELD entries (the touching ones), which the new entries take with their flags; each
-        // sphere's range, entries and position written once.
+        // The search (each partner placed by its rank from registers), the blocks, the binary search of the lists
+        // in use and the history of their HELD entries (the touching ones), which the new entries take with their
+        // flags; each sphere's range, entries and position written once.
         mix(
             "contacts_fill",
             n,
