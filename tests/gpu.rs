@@ -559,8 +559,8 @@ fn gpu_runs_are_deterministic_and_survive_overflow() {
 /// An overflow after a resume at an odd step, when the list half a step writes is the other one: a settling bed
 /// checkpointed at step 501 (its lists sized for the contacts so far) is resumed, overflows as more contacts form
 /// (the device freezes there), is caught by an observation 401 steps later, is redone from the frozen step with
-/// larger lists, and ends bitwise identical to an uninterrupted run with ample lists. (Fails if the lists' scan is
-/// not frozen too: it would scan the list half the frozen step carries its history from.)
+/// larger lists, and ends bitwise identical to an uninterrupted run with ample lists. (The list build is frozen too,
+/// so the redone step carries its history from the lists it started with.)
 #[test]
 fn gpu_overflow_replays_from_an_odd_step() {
     let scene = wgdem::cli::bench::scene(2000).unwrap();

@@ -337,7 +337,8 @@ fn servo_law_rows(
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct GpuScanParams {
     pub count: u32,
-    /// 1 for the lists' scan, which a frozen device skips (an overflow, `GpuEngine::check`).
+    /// 1 for the cells' scan of the list build, which returns at once at the steps that do not build and on a frozen
+    /// device (an overflow, `GpuEngine::check`).
     pub gated: u32,
     pub _pad1: u32,
     pub _pad2: u32,

@@ -25,7 +25,8 @@ pub struct ScanPlan {
 }
 
 impl ScanPlan {
-    /// `gated`: skipped while the device is frozen by an overflow (`status`), as the lists' scan must be.
+    /// `gated`: skipped at the steps that do not build the lists and while the device is frozen by an overflow
+    /// (`status`), as the cells' scan of the list build is.
     pub fn new(
         device: &wgpu::Device,
         stage: &Stage,
