@@ -196,9 +196,9 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_i
             block_counts[l] = sum;
             sum = sum + c;
         }
-        // The blocks are taken whether or not they fit, so that `list_fill` ends at the entries needed.
+        // The blocks are taken whether or not they fit, so that `list_fill` ends at the entries needed
+        // (`contacts_commit`).
         let base = atomicAdd(&status.list_fill, sum);
-        atomicMax(&status.max_contacts, base + sum);
         block_base = select(base, NO_BLOCK, base + sum > params.capacity);
     }
     let base = workgroupUniformLoad(&block_base);
@@ -281,7 +281,11 @@ fn contacts_commit(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (!builds_now()) {
         return;
     }
+    // The entries this build needed, whether or not they fitted (the host grows the lists to the most needed).
     let total = atomicLoad(&status.list_fill);
+    if (i == 0u) {
+        atomicMax(&status.max_contacts, total);
+    }
     if (total > params.capacity) {
         if (i == 0u) {
             atomicStore(&status.overflow, 1u);

@@ -123,8 +123,8 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
         rs * ranges * 8 + rc * (4 + v) + re * v + 8 * re + 4 * re,
         4 * re + 8 * re,
     );
-    // Each workgroup's block taken (`status.list_fill`) and the most entries needed (`status.max_contacts`).
-    let blocks = 8 * n.div_ceil(64);
+    // Each workgroup's block taken (`status.list_fill`).
+    let blocks = 4 * n.div_ceil(64);
     // A list entry's history (three or six words), a wall contact's (one or two rows): read, written.
     let h = f.pair_history_bytes();
     let hw = if f.friction { v * rows } else { 0 };
@@ -222,14 +222,14 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
             ),
             (0, 0),
         ),
-        // The entries taken (`status.list_fill`, once per workgroup), the new lists copied over the ones in use
-        // (ranges, entries, the history of their HELD entries only).
+        // The entries taken (`status.list_fill`, once per workgroup) and the most needed kept (`max_contacts`), the
+        // new lists copied over the ones in use (ranges, entries, the history of their HELD entries only).
         mix(
             "contacts_commit",
             n,
             (
-                4 * n.div_ceil(64) + 8 * n + 4 * e + h * t,
-                4 + 8 * n + 4 * e + h * t,
+                4 * n.div_ceil(64) + 4 + 8 * n + 4 * e + h * t,
+                8 + 8 * n + 4 * e + h * t,
             ),
             (0, 0),
         ),

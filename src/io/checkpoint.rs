@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 /// GPU contact histories are three words an entry. Version 3 (2026-12-17): a GPU list entry's partner word flags
 /// the entries whose history may be nonzero (`gpu::HELD`). Version 4 (2026-12-23): the engine's state sits under
 /// `state.state` beside its `kind` (it was inside the object holding `kind`, which serde can read only through a
-/// copy of the whole state as a generic tree: 300 to 630 B a sphere more while reading a 1e6 bed).
+/// copy of the whole state as a generic tree: 300 to 630 B a sphere more while reading a 1e6 bed). Within version 4
+/// the GPU lists in use became ranges (`"ranges"`: first entry, length) and the status nine words; a GPU state with
+/// `"offsets"` (n + 1, as written before) and eight is still read (`GpuEngine::restore_state` converts it).
 pub const FORMAT_VERSION: u32 = 4;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
