@@ -1,18 +1,19 @@
 // Stage `contacts`: per-sphere Verlet lists of variable length, found in one pass: every pair closer than
 // r_i + r_j + skin, each list sorted by partner id, the tangential history carried over from the previous list by
-// partner id. Each thread keeps the first `STAGED` partners it finds in registers while it counts them all; the
-// workgroup adds up its counts and takes one block of entries (`status.list_fill`, an atomic), so a list is found
-// once and written from registers, each partner at its rank; only a list longer than `STAGED` is searched again to
-// write it. Each sphere's list is then its range
-// (first entry, length) into the entries: the workgroups' blocks lie in the order they took them. When some sphere
-// has moved more than half the skin (less a rounding margin) since the last build (`check_lists` in
+// partner id. A candidate's search key (`shared/grid.wgsl`) is read before its index and position, which are read
+// only where the key cannot rule it out (`key_near`). Each thread keeps the first `STAGED` partners it finds in
+// registers while it counts them all; the workgroup adds up its counts and takes one block of entries
+// (`status.list_fill`, an atomic), so a list is found once and written from registers, each partner at its rank;
+// only a list longer than `STAGED` is searched again to write it. Each sphere's list is then its range (first
+// entry, length) into the entries: the workgroups' blocks lie in the order they took them. When some sphere has
+// moved more than half the skin (less a rounding margin) since the last build (`check_lists` in
 // `shaders/integrate.wgsl`, at the end of the step before), this step builds (`status.rebuild_at`) new lists beside
 // the lists in use (`old_*`: the ones `forces` reads), carrying their history, and `contacts_commit` copies them
 // over; otherwise every kernel of the build returns at once. `forces` skips the entries not touching, so results
 // do not depend on when the lists were built. A block past the capacity is not written, and `contacts_commit`
 // raises the overflow flag; the device then stays frozen until the host has grown the lists and redone the steps
 // from the one that overflowed (`shared/status.wgsl`). Rust: `gpu::contacts` (dispatch; CPU twin:
-// `cpu::broad_phase`).
+// `cpu::broad_phase`; the keys' test: `gpu::contacts::key_near`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/grid.wgsl
@@ -20,6 +21,7 @@
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> pos: array<vec4<real>>;
 @group(0) @binding(2) var<storage, read> cell_start: array<u32>;
+// The sphere ids sorted by cell, then their search keys in the same order (`shaders/hash.wgsl`, `key_at`).
 @group(0) @binding(3) var<storage, read> sorted: array<u32>;
 // The lists being built: each sphere's range (first entry, length) into `partners` and `history`.
 @group(0) @binding(4) var<storage, read_write> ranges: array<vec2<u32>>;
@@ -91,11 +93,60 @@ const STAGED: u32 = 16u;
 // A thread's staged partners, in the order found: a function variable of `contacts_fill`, passed down.
 alias Staged = array<u32, STAGED>;
 
-// Appends to the list of i the partners among the spheres `sorted[start..end]`: into `partners` from
-// `write_at + count` when `write` is set, else the first `STAGED` into `found`; returns the new count.
-fn visit_range(i: u32, own: vec4<real>, own_lo: vec3<real>, start: u32, end: u32, write: bool, write_at: u32, count_in: u32, found: ptr<function, Staged>) -> u32 {
+// What the search of one sphere tests the candidates' keys against (`key_near`): its own key, the slack per axis
+// in cells, the cells' edges and the reach bound. Rust `gpu::contacts::Near`.
+struct Near {
+    key: u32,
+    slack: vec3<real>,
+    edge: vec3<real>,
+    reach: real,
+}
+
+// The search key of the sphere `sorted[k]` (`shared/grid.wgsl`).
+fn key_at(k: u32) -> u32 {
+    return sorted[params.n + k];
+}
+
+// `o.x` of a row of three cells visited as one range: each candidate's cell told apart by its key.
+const KEY_ROW: i32 = 2;
+
+// The keys' test for the sphere at `own` (hi part, radius) on the grid's `dims` with the periodic axes `wraps`.
+// The slack allows for the floors of both keys (a step each), the positions' low parts, which `apart` allows for
+// (about 2^-20 of |hi| per sphere), and the rounding of the scaled positions (2^-23 of them); the reach bound is
+// r_i + the largest radius + the skin (`params.grid_inv.w`), a thousandth over. A periodic axis of fewer than four
+// cells is not tested (a cell's image is not told by its offset there).
+fn near_of(own: vec4<real>, dims: vec3<i32>, wraps: vec3<bool>) -> Near {
+    let inv = vec3<real>(params.grid_inv.xyz);
+    var slack = 2.0 / key_steps() + 4e-6 * (abs(own.xyz) * inv + 2.0) + 5e-7 * (grid_scaled(own.xyz) + 4.0);
+    slack = select(slack, vec3<real>(4.0), wraps & (dims < vec3<i32>(4)));
+    return Near(search_key(own.xyz), slack, 1.0 / inv, (own.w + real(params.grid_inv.w)) * 1.001);
+}
+
+// Whether the candidate with key `key`, in the cell `o` away from the own sphere's, may lie within reach: false
+// only where it cannot, so that `listed` decides every pair the keys pass and the lists are those a test of every
+// candidate's position gives. Rust `gpu::contacts::key_near`.
+fn key_near(near: Near, key: u32, o: vec3<i32>) -> bool {
+    if (((near.key | key) & KEY_EXACT) != 0u) {
+        return true;
+    }
+    var cells = o;
+    if (o.x == KEY_ROW) {
+        cells.x = i32(((key >> 29u) + 5u - (near.key >> 29u)) & 3u) - 1;
+    }
+    let d = vec3<real>(cells) + vec3<real>(key_fraction(key) - key_fraction(near.key)) / key_steps();
+    let least = max(abs(d) - near.slack, vec3<real>(0.0)) * near.edge;
+    return dot(least, least) <= near.reach * near.reach;
+}
+
+// Appends to the list of i the partners among the spheres `sorted[start..end]` (in the cells `o` away, `key_near`):
+// into `partners` from `write_at + count` when `write` is set, else the first `STAGED` into `found`; returns the
+// new count. A candidate's key is read first, its index and position only where the key cannot rule it out.
+fn visit_range(i: u32, own: vec4<real>, own_lo: vec3<real>, near: Near, o: vec3<i32>, start: u32, end: u32, write: bool, write_at: u32, count_in: u32, found: ptr<function, Staged>) -> u32 {
     var count = count_in;
     for (var k = start; k < end; k = k + 1u) {
+        if (!key_near(near, key_at(k), o)) {
+            continue;
+        }
         let j = sorted[k];
         if (j != i && listed(i, own, own_lo, j)) {
             if (write) {
@@ -126,6 +177,7 @@ fn visit(i: u32, own: vec4<real>, write: bool, write_at: u32, found: ptr<functio
     var count = 0u;
     // Periodic axes wrap (`visited_before`).
     let wraps = vec3<bool>(params.period.x > 0.0, params.period.y > 0.0, params.period.z > 0.0) & vec3<bool>(PERIODIC);
+    let near = near_of(own, dims, wraps);
     for (var dz = -1; dz <= 1; dz = dz + 1) {
         for (var dy = -1; dy <= 1; dy = dy + 1) {
             let o = vec3<i32>(0, dy, dz);
@@ -142,7 +194,7 @@ fn visit(i: u32, own: vec4<real>, write: bool, write_at: u32, found: ptr<functio
             if (!wraps.x) {
                 let first = cell_linear(vec3<u32>(vec3<i32>(max(c.x - 1, 0), q.y, q.z)));
                 let last = cell_linear(vec3<u32>(vec3<i32>(min(c.x + 1, dims.x - 1), q.y, q.z)));
-                count = visit_range(i, own, own_lo, cell_start[first], cell_start[last + 1u], write, write_at, count, found);
+                count = visit_range(i, own, own_lo, near, vec3<i32>(KEY_ROW, dy, dz), cell_start[first], cell_start[last + 1u], write, write_at, count, found);
                 continue;
             }
             for (var dx = -1; dx <= 1; dx = dx + 1) {
@@ -151,7 +203,7 @@ fn visit(i: u32, own: vec4<real>, write: bool, write_at: u32, found: ptr<functio
                 }
                 let x = (c.x + dx + dims.x) % dims.x;
                 let cell = cell_linear(vec3<u32>(vec3<i32>(x, q.y, q.z)));
-                count = visit_range(i, own, own_lo, cell_start[cell], cell_start[cell + 1u], write, write_at, count, found);
+                count = visit_range(i, own, own_lo, near, vec3<i32>(dx, dy, dz), cell_start[cell], cell_start[cell + 1u], write, write_at, count, found);
             }
         }
     }
@@ -169,6 +221,8 @@ var<workgroup> block_counts: array<u32, 64>;
 var<workgroup> block_base: u32;
 var<workgroup> building: u32;
 const NO_BLOCK: u32 = 0xffffffffu;
+// No entry in the old list to carry the history from.
+const NO_ENTRY: u32 = 0xffffffffu;
 
 @compute @workgroup_size(64)
 fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
@@ -225,9 +279,17 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_i
             partners[b] = v;
         }
     }
+    // The old list of i (the lists in use), for the history's carry: read once into registers where it is no
+    // longer than `STAGED`, else searched in memory.
     var old = vec2<u32>(0u);
+    var old_entries: Staged;
     if (HISTORY) {
         old = old_ranges[i];
+        if (old.y <= STAGED) {
+            for (var m = 0u; m < old.y; m = m + 1u) {
+                old_entries[m] = old_partners[old.x + m];
+            }
+        }
     }
     for (var k = 0u; k < count; k = k + 1u) {
         // The partner and its entry in the list sorted by partner id: a staged partner goes after the staged
@@ -247,22 +309,33 @@ fn contacts_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_i
         }
         var entry = j;
         if (HISTORY) {
-            // Carry the history of a surviving contact: binary search of the old list of i. Only a HELD entry
-            // has history (`shared/params.wgsl`): the new entry takes it and the flag.
-            var lo = old.x;
-            var hi = old.x + old.y;
-            while (lo < hi) {
-                let mid = (lo + hi) / 2u;
-                if ((old_partners[mid] & PARTNER_BITS) < j) {
-                    lo = mid + 1u;
-                } else {
-                    hi = mid;
+            // Carry the history of a surviving contact: its entry in the old list of i (in registers, or by a
+            // binary search of a long one). Only a HELD entry has history (`shared/params.wgsl`): the new entry
+            // takes it and the flag.
+            var carried = NO_ENTRY;
+            if (old.y <= STAGED) {
+                for (var m = 0u; m < old.y; m = m + 1u) {
+                    carried = select(carried, old.x + m, old_entries[m] == (j | HELD));
+                }
+            } else {
+                var lo = old.x;
+                var hi = old.x + old.y;
+                while (lo < hi) {
+                    let mid = (lo + hi) / 2u;
+                    if ((old_partners[mid] & PARTNER_BITS) < j) {
+                        lo = mid + 1u;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                if (lo < old.x + old.y && old_partners[lo] == (j | HELD)) {
+                    carried = lo;
                 }
             }
-            if (lo < old.x + old.y && old_partners[lo] == (j | HELD)) {
+            if (carried != NO_ENTRY) {
                 let hw = history_words();
                 for (var w = 0u; w < hw; w = w + 1u) {
-                    history[hw * at + w] = old_history[hw * lo + w];
+                    history[hw * at + w] = old_history[hw * carried + w];
                 }
                 entry = j | HELD;
             }

@@ -1,12 +1,14 @@
-// Stage `scan`: exclusive prefix sum of u32 counts in blocks of 256, with block sums scanned level by level.
-// Rust: `gpu::scan` (dispatch and CPU twin `gpu::scan::twin`).
+// Stage `scan`: exclusive prefix sum of u32 counts in blocks of 256, with block sums scanned level by level; the
+// first level reads the counts from `counts` (the cells' counters, which stay as they are) and writes the sums to
+// `data`, a higher level scans its block sums in place (`counts` and `data` the same buffer). Rust: `gpu::scan`
+// (dispatch and CPU twin `gpu::scan::twin`).
 //! include shared/status.wgsl
 
 // Twin of Rust `gpu::layout::GpuScanParams`.
 struct ScanParams {
     count: u32,
-    // 1: a scan of the list build (the cells' or the lists'), which runs only at the steps that rebuild the lists
-    // and not on a frozen device (`shared/status.wgsl`).
+    // 1: the cells' scan of the list build, which runs only at the steps that rebuild the lists and not on a frozen
+    // device (`shared/status.wgsl`).
     gated: u32,
     _pad1: u32,
     _pad2: u32,
@@ -16,6 +18,8 @@ struct ScanParams {
 @group(0) @binding(1) var<storage, read_write> data: array<u32>;
 @group(0) @binding(2) var<storage, read_write> block_sums: array<u32>;
 @group(0) @binding(3) var<storage, read> status: StatusView;
+// The values scanned: read by the thread that writes their sums to `data` at the same index.
+@group(0) @binding(4) var<storage, read_write> counts: array<u32>;
 
 var<workgroup> tile: array<u32, 256>;
 // Whether the workgroup scans at all, made uniform across it (`workgroupUniformLoad`).
@@ -39,7 +43,7 @@ fn scan_blocks(
     let live = i < sp.count;
     var v = 0u;
     if (live) {
-        v = data[i];
+        v = counts[i];
     }
     tile[lid.x] = v;
     workgroupBarrier();

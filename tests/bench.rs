@@ -67,7 +67,7 @@ fn bench_scene_follows_the_definition() {
 }
 
 /// `wgdem bench`'s GPU time per kernel: on an adapter with timestamp queries every kernel of a step is timed (the
-/// ten the standard scene dispatches, in order, `forces` doing step one; each above zero, their sum below the
+/// nine the standard scene dispatches, in order, `forces` doing step one; each above zero, their sum below the
 /// wall-clock time the profiled steps took; the traffic count names the same kernels), and a profiled step — each
 /// kernel in a compute pass of its own — computes exactly what an unprofiled one does (positions equal to the bit
 /// after 30 steps). Without timestamps there are no times.
@@ -119,7 +119,6 @@ fn gpu_time_per_kernel_from_timestamps() {
             names,
             [
                 "hash_count",
-                "hash_copy",
                 "scan (cells)",
                 "hash_scatter",
                 "hash_sort_cells",

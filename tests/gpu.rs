@@ -92,10 +92,11 @@ fn stage_twins_match_exactly() {
             let mut gpu = GpuEngine::new(&scene, context(kind)).unwrap();
             gpu.step_one().unwrap();
             let out = gpu.read_lists().unwrap();
-            let (cell_of, start, sorted, offsets, partners) = (
+            let (cell_of, start, sorted, keys, offsets, partners) = (
                 out.cell_of,
                 out.cell_start,
                 out.sorted,
+                out.keys,
                 out.offsets,
                 out.partners,
             );
@@ -104,10 +105,13 @@ fn stage_twins_match_exactly() {
                 .iter()
                 .map(|s| [0, 1, 2].map(|k| s.position[k] as f32))
                 .collect();
-            let (cell_twin, start_twin, sorted_twin) = wgdem::gpu::hash::twin(&hi, gpu.params());
-            assert_eq!(cell_of, cell_twin, "cell of each sphere");
-            assert_eq!(start, start_twin, "cell starts");
-            assert_eq!(sorted, sorted_twin, "sorted order");
+            let hashed = wgdem::gpu::hash::twin(&hi, gpu.params());
+            // The device keeps no cell per sphere after the hash (its words hold the keys): the cells read back
+            // are those the host derives from the order and the starts (`hash::cells_from_sorted`).
+            assert_eq!(cell_of, hashed.cell_of, "cell of each sphere");
+            assert_eq!(start, hashed.cell_start, "cell starts");
+            assert_eq!(sorted, hashed.sorted, "sorted order");
+            assert_eq!(keys, hashed.keys, "search keys");
 
             let positions: Vec<Vec3> = scene.spheres.iter().map(|s| s.position).collect();
             let radii: Vec<f64> = scene

@@ -25,7 +25,8 @@ struct Params {
     n_clumps: u32,
     // xyz = the fluid's velocity, w = its viscosity.
     fluid: vec4<f32>,
-    // Cells per metre along each axis (the grid tiles a periodic axis exactly).
+    // Cells per metre along each axis (the grid tiles a periodic axis exactly); w = the largest radius plus the
+    // skin (the search keys' reach bound, `contacts.wgsl`).
     grid_inv: vec4<f32>,
     // The periodic cell (Rust `scene::Periodic`): xyz = period (0 on open axes) as hi + lo, and its lower corner.
     period: vec4<f32>,

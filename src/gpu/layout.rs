@@ -27,7 +27,8 @@ pub struct GpuParams {
     pub n_clumps: u32,
     /// xyz = the fluid's velocity, w = its viscosity.
     pub fluid: [f32; 4],
-    /// Cells per metre along each axis.
+    /// Cells per metre along each axis; w = the largest radius plus the skin (the search keys' reach bound,
+    /// `shaders/contacts.wgsl`).
     pub grid_inv: [f32; 4],
     /// The periodic cell: periods (0 on open axes) and lower corner, each as hi + lo.
     pub period: [f32; 4],

@@ -69,9 +69,12 @@ const STORAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
 /// What the hash and contacts stages produced (read back for the stage-twin tests).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StageOutputs {
+    /// Each sphere's cell, from `sorted` and `cell_start` (the stage's buffer of cells holds the keys after it).
     pub cell_of: Vec<u32>,
     pub cell_start: Vec<u32>,
     pub sorted: Vec<u32>,
+    /// The search keys in `sorted` order (`hash::search_key`).
+    pub keys: Vec<u32>,
     /// n + 1 list offsets (CSR: each sphere's list in turn, from the ranges the device keeps) and the partners.
     pub offsets: Vec<u32>,
     pub partners: Vec<u32>,
@@ -154,7 +157,8 @@ struct SphereBuffers {
     /// contacts, largest overlap, largest normal force, strain energy share (a stand-in where fused: the lists
     /// being built hold them, `GpuEngine::diag_buffer`).
     diag: wgpu::Buffer,
-    cell_of: wgpu::Buffer,
+    /// 2n words: the sphere ids sorted by cell, then each sphere's cell or (after the hash) the search keys in
+    /// sorted order (`shaders/hash.wgsl`).
     sorted: wgpu::Buffer,
     /// Applied force and moment per sphere (a one-row stand-in without loads).
     applied: wgpu::Buffer,
@@ -165,7 +169,7 @@ struct SphereBuffers {
 }
 
 impl SphereBuffers {
-    fn all(&self) -> [&wgpu::Buffer; 16] {
+    fn all(&self) -> [&wgpu::Buffer; 15] {
         [
             &self.pos,
             &self.pos_lo,
@@ -178,7 +182,6 @@ impl SphereBuffers {
             &self.props,
             &self.material,
             &self.diag,
-            &self.cell_of,
             &self.sorted,
             &self.applied,
             &self.image,
@@ -629,7 +632,7 @@ impl GpuEngine {
             fluid: scene
                 .fluid
                 .map_or([0.0; 4], |f| v4(f.velocity, f.viscosity)),
-            grid_inv: [grid_inv[0], grid_inv[1], grid_inv[2], 0.0],
+            grid_inv: [grid_inv[0], grid_inv[1], grid_inv[2], (r_max + skin) as f32],
             period,
             period_lo,
             cell_min,
@@ -719,8 +722,7 @@ impl GpuEngine {
             props: buffer_init(device, "props", &props),
             material: buffer_init(device, "material", bytemuck::cast_slice(&material)),
             diag: buffer(device, "diag", unfused),
-            cell_of: buffer(device, "cell_of", 4 * n as u64),
-            sorted: buffer(device, "sorted", 4 * n as u64),
+            sorted: buffer(device, "sorted", 8 * n as u64),
             applied: buffer_init(device, "applied", &applied),
             clump_of: buffer_init(device, "clump_of", bytemuck::cast_slice(&clump_of)),
             image: buffer(
@@ -1168,11 +1170,17 @@ impl GpuEngine {
         Groups {
             hash: st.hash.bind(
                 device,
-                &[
-                    params, &s.pos, &s.cell_of, cell_count, cell_start, &s.sorted, status,
-                ],
+                &[params, &s.pos, cell_count, cell_start, &s.sorted, status],
             ),
-            cell_scan: ScanPlan::new(device, &st.scan, cell_start, cells + 1, status, true),
+            cell_scan: ScanPlan::new(
+                device,
+                &st.scan,
+                cell_count,
+                cell_start,
+                cells + 1,
+                status,
+                true,
+            ),
             contacts,
             forces: [forces(0), forces(1)],
             integrate: [integrate(0), integrate(1)],
@@ -1544,9 +1552,6 @@ impl GpuEngine {
         let hash_count = |pass: &mut wgpu::ComputePass<'_>| {
             st.hash.dispatch(pass, "hash_count", &g.hash, n, 64);
         };
-        let hash_copy = |pass: &mut wgpu::ComputePass<'_>| {
-            st.hash.dispatch(pass, "hash_copy", &g.hash, cells + 1, 64);
-        };
         let variant = if self.recording && forces::recording_variant(self.features, self.record) {
             1
         } else if observed {
@@ -1576,7 +1581,6 @@ impl GpuEngine {
         };
         let mut kernels: Vec<profile::Kernel<'_>> = vec![
             ("hash_count", &hash_count),
-            ("hash_copy", &hash_copy),
             ("scan (cells)", &cell_scan),
             ("hash_scatter", &scatter),
             ("hash_sort_cells", &sort),
@@ -1924,10 +1928,10 @@ impl GpuEngine {
         named.into_iter().unzip()
     }
 
-    /// Compute dispatches per step: ten kernels (nine where `forces` does step one) plus the cells' prefix sum (the
+    /// Compute dispatches per step: nine kernels (eight where `forces` does step one) plus the cells' prefix sum (the
     /// list build's dispatched every step).
     pub fn dispatches_per_step(&self) -> u32 {
-        10 - u32::from(self.features.fused)
+        9 - u32::from(self.features.fused)
             + self.groups.cell_scan.dispatches()
             + u32::from(self.bonds.is_some())
             + 2 * u32::from(self.clumps.is_some())
@@ -1982,7 +1986,6 @@ impl GpuEngine {
     pub fn read_lists(&mut self) -> Result<StageOutputs, GpuError> {
         let l = &self.lists[IN_USE];
         let bufs = [
-            self.spheres.cell_of.clone(),
             self.cell_start.clone(),
             self.spheres.sorted.clone(),
             l.ranges.clone(),
@@ -1998,17 +2001,20 @@ impl GpuEngine {
                 .collect()
         };
         let n = self.n as usize;
-        let all = bytemuck::cast_slice::<u8, u32>(&raw[4]);
+        let all = bytemuck::cast_slice::<u8, u32>(&raw[3]);
         let mut offsets = vec![0];
         let mut partners = Vec::new();
-        for r in list_ranges(&raw[3], n, all.len())? {
+        for r in list_ranges(&raw[2], n, all.len())? {
             partners.extend(all[r].iter().map(|p| p & !HELD));
             offsets.push(partners.len() as u32);
         }
+        let (cell_start, mut sorted) = (u(&raw[0], self.cells as usize + 1), u(&raw[1], 2 * n));
+        let keys = sorted.split_off(n.min(sorted.len()));
         Ok(StageOutputs {
-            cell_of: u(&raw[0], n),
-            cell_start: u(&raw[1], self.cells as usize + 1),
-            sorted: u(&raw[2], n),
+            cell_of: hash::cells_from_sorted(&cell_start, &sorted),
+            cell_start,
+            sorted,
+            keys,
             partners,
             offsets,
         })
@@ -2234,32 +2240,49 @@ impl GpuEngine {
             .fold((0.0, 0.0, 0u64), |(a, b, c), (x, y)| {
                 (a + x, b + y, c + u64::from(y == 0.0))
             });
-        let [dx, dy, dz, _] = self.params.grid_dims;
-        let pop = |x: i64, y: i64, z: i64| -> u64 {
-            if x < 0 || y < 0 || z < 0 || x >= dx as i64 || y >= dy as i64 || z >= dz as i64 {
-                return 0;
-            }
-            let c = (x + dx as i64 * (y + dy as i64 * z)) as usize;
-            (out.cell_start[c + 1] - out.cell_start[c]) as u64
-        };
+        // Each sphere's position and radius at the last build, which its search tested the keys from.
+        let built = self.built.clone();
+        let built = self.features.precision.unpack(&self.read(&[&built])?[0]);
+        let [dx, dy, dz, _] = self.params.grid_dims.map(|d| d as i64);
+        let wraps = [0, 1, 2].map(|k| self.features.periodic && self.params.period[k] > 0.0);
         let mut candidates = 0;
-        // The lists longer than `contacts_fill` keeps in registers: spheres, candidates, entries.
-        let mut restaged = [0; 3];
+        let mut passed = 0;
+        // The lists longer than `contacts_fill` keeps in registers: spheres, candidates, those the keys passed,
+        // entries.
+        let mut restaged = [0; 4];
         for (i, &c) in out.cell_of.iter().enumerate() {
             let c = c as i64;
-            let (x, y, z) = (
-                c % dx as i64,
-                c / dx as i64 % dy as i64,
-                c / (dx as i64 * dy as i64),
-            );
-            let mut visited = 0;
+            let (x, y, z) = (c % dx, c / dx % dy, c / (dx * dy));
+            let own = built.get(i).map_or([0.0; 4], |b| b.map(|v| v as f32));
+            let near = contacts::Near::of(own, &self.params, wraps);
+            let (mut visited, mut near_ones) = (0, 0);
             for k in 0..27 {
-                visited += pop(x + k % 3 - 1, y + k / 3 % 3 - 1, z + k / 9 - 1);
+                let o = [k % 3 - 1, k / 3 % 3 - 1, k / 9 - 1];
+                let (cx, cy, cz) = (x + o[0] as i64, y + o[1] as i64, z + o[2] as i64);
+                if cx < 0 || cy < 0 || cz < 0 || cx >= dx || cy >= dy || cz >= dz {
+                    continue;
+                }
+                let cell = (cx + dx * (cy + dy * cz)) as usize;
+                let range = out.cell_start[cell] as usize..out.cell_start[cell + 1] as usize;
+                visited += range.len() as u64;
+                near_ones += out
+                    .keys
+                    .get(range)
+                    .unwrap_or_default()
+                    .iter()
+                    .filter(|&&key| contacts::key_near(&near, key, o))
+                    .count() as u64;
             }
             candidates += visited;
+            passed += near_ones;
             let len = (out.offsets[i + 1] - out.offsets[i]) as u64;
             if len > traffic::STAGED {
-                restaged = [restaged[0] + 1, restaged[1] + visited, restaged[2] + len];
+                restaged = [
+                    restaged[0] + 1,
+                    restaged[1] + visited,
+                    restaged[2] + near_ones,
+                    restaged[3] + len,
+                ];
             }
         }
         let shape = traffic::StepShape {
@@ -2274,6 +2297,7 @@ impl GpuEngine {
             table_rows: self.tables.size() / self.features.precision.row(),
             first_wall_row: self.params.wall_rows as u64,
             candidates,
+            passed,
             restaged,
             builds_per_step,
             // Where observations are announced, the count is an unobserved step's.

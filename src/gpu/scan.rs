@@ -1,11 +1,18 @@
-//! Stage `scan` (`shaders/scan.wgsl`): exclusive prefix sum in place, in blocks of 256 with the block sums scanned
-//! level by level. CPU twin: `twin`.
+//! Stage `scan` (`shaders/scan.wgsl`): exclusive prefix sum of one buffer into another, in blocks of 256 with the
+//! block sums scanned level by level in place. CPU twin: `twin`.
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 use super::layout::GpuScanParams;
 use wgpu::util::DeviceExt;
 
-pub const SLOTS: [Slot; 4] = [Slot::Uniform, Slot::ReadWrite, Slot::ReadWrite, Slot::Read];
+/// params, data (the sums), block sums, status, counts (see `shaders/scan.wgsl`).
+pub const SLOTS: [Slot; 5] = [
+    Slot::Uniform,
+    Slot::ReadWrite,
+    Slot::ReadWrite,
+    Slot::Read,
+    Slot::ReadWrite,
+];
 pub const ENTRIES: [&str; 2] = ["scan_blocks", "scan_add"];
 
 pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
@@ -25,11 +32,13 @@ pub struct ScanPlan {
 }
 
 impl ScanPlan {
-    /// `gated`: skipped at the steps that do not build the lists and while the device is frozen by an overflow
-    /// (`status`), as the cells' scan of the list build is.
+    /// The sums of `counts` (left as they are) into `data`, `count` u32 each. `gated`: skipped at the steps that do
+    /// not build the lists and while the device is frozen by an overflow (`status`), as the cells' scan of the list
+    /// build is.
     pub fn new(
         device: &wgpu::Device,
         stage: &Stage,
+        counts: &wgpu::Buffer,
         data: &wgpu::Buffer,
         count: u32,
         status: &wgpu::Buffer,
@@ -55,8 +64,12 @@ impl ScanPlan {
                 usage: wgpu::BufferUsages::STORAGE,
                 mapped_at_creation: false,
             });
-            let target = sums_of.as_ref().unwrap_or(data);
-            let group = stage.bind(device, &[&params, target, &sums, status]);
+            // The first level from `counts` into `data`, a higher one its block sums in place.
+            let (from, target) = match &sums_of {
+                Some(s) => (s, s),
+                None => (counts, data),
+            };
+            let group = stage.bind(device, &[&params, target, &sums, status, from]);
             let next = sums.clone();
             levels.push(Level {
                 group,

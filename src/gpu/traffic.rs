@@ -28,9 +28,12 @@ pub struct StepShape {
     pub first_wall_row: u64,
     /// Spheres visited by the contact search: the sum over spheres of the population of their 27 cells.
     pub candidates: u64,
+    /// The candidates whose search keys do not rule them out (`shaders/contacts.wgsl`'s `key_near`: those within
+    /// the reach bound, a few more), whose index and position the search reads.
+    pub passed: u64,
     /// The spheres whose lists are longer than `STAGED` (searched a second time, straight into the entries), their
-    /// candidates and their list entries.
-    pub restaged: [u64; 3],
+    /// candidates, those of them the keys passed and their list entries.
+    pub restaged: [u64; 4],
     /// List builds per step (1 without a skin): the build's kernels do their work at that share of the steps and
     /// return at once at the others.
     pub builds_per_step: f64,
@@ -84,13 +87,14 @@ fn gate(threads: u64) -> u64 {
 /// The traffic of every kernel of a step, in dispatch order: the list build's kernels as the average over steps
 /// that build (at `builds_per_step`) and steps that reuse the lists.
 pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
-    let (n, e, t, c, w, cand) = (
+    let (n, e, t, c, w, cand, pass) = (
         s.spheres,
         s.entries,
         s.touching,
         s.cells + 1,
         s.walls,
         s.candidates,
+        s.passed,
     );
     let b = s.builds_per_step.clamp(0.0, 1.0);
     // Built at a share b of the steps, `reuse` at the others; the gate always.
@@ -111,16 +115,16 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     let scalar = f.precision.bytes();
     let rows = f.history_rows();
     // The contact search of one sphere: its own position (hi, lo), the ends of 9 rows of three cells (27 cells
-    // where x wraps around a period), then for every candidate its index in `sorted` and its position's high part,
-    // and the low part of those listed (read where the high parts cannot tell: the listed ones and the few within
-    // 2^-12 of the reach, not counted).
+    // where x wraps around a period), then for every candidate its search key, for those the keys pass its index
+    // in `sorted` and its position's high part, and the low part of those listed (read where the high parts
+    // cannot tell: the listed ones and the few within 2^-12 of the reach, not counted).
     let ranges = if f.periodic { 27 } else { 9 };
-    let visit = n * (2 * v + ranges * 8) + cand * (4 + v) + e * v;
+    let visit = n * (2 * v + ranges * 8) + cand * 4 + pass * (4 + v) + e * v;
     // A list longer than `STAGED`, searched again (the own position kept), sorted in the entries (each read and
     // written about twice) and read back for the history's carry.
-    let [rs, rc, re] = s.restaged;
+    let [rs, rc, rp, re] = s.restaged;
     let revisit = (
-        rs * ranges * 8 + rc * (4 + v) + re * v + 8 * re + 4 * re,
+        rs * ranges * 8 + rc * 4 + rp * (4 + v) + re * v + 8 * re + 4 * re,
         4 * re + 8 * re,
     );
     // Each workgroup's block taken (`status.list_fill`).
@@ -191,8 +195,7 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
     };
     let mut kernels = vec![
         mix("hash_count", n, (v * n, 4 * n + 8 * n), (0, 0)),
-        // Each count copied into cell_start and cleared.
-        mix("hash_copy", c, (4 * c, 8 * c), (0, 0)),
+        // The counts' sums into cell_start (the scatter counts the counts down to zero again).
         mix("scan (cells)", c, (cell_scan_r, cell_scan_w), (0, 0)),
         mix(
             "hash_scatter",
@@ -200,12 +203,19 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
             (4 * n + 4 * n + 8 * n, 4 * n + 4 * n),
             (0, 0),
         ),
-        // Each cell's range of `sorted` read and written about twice by the insertion sort of a few entries, its
-        // fill counter cleared.
-        mix("hash_sort_cells", c, (8 * c + 8 * n, 8 * n + 4 * c), (0, 0)),
-        // The search (each partner placed by its rank from registers), the blocks, the binary search of the lists
-        // in use and the history of their HELD entries (the touching ones), which the new entries take with their
-        // flags; each sphere's range, entries and position written once.
+        // Each cell's range of `sorted` read and written about twice by the insertion sort of a few entries; each
+        // sphere's index read again with its position, its search key written.
+        mix(
+            "hash_sort_cells",
+            c,
+            (8 * c + 8 * n + (4 + v) * n, 8 * n + 4 * n),
+            (0, 0),
+        ),
+        // The search (each partner placed by its rank from registers), the blocks, the lists in use (read once
+        // into registers, or a binary search of about three entries for each new one where longer than `STAGED`;
+        // the lists in use counted as long as the new ones) and the history of their HELD entries (the touching
+        // ones), which the new entries take with their flags; each sphere's range, entries and position written
+        // once.
         mix(
             "contacts_fill",
             n,
@@ -214,7 +224,7 @@ pub fn per_step(s: StepShape, f: Features) -> Vec<KernelTraffic> {
                     + blocks
                     + revisit.0
                     + if f.friction {
-                        8 * n + e * 12 + t * h
+                        8 * n + 4 * (e - re.min(e)) + 12 * re + t * h
                     } else {
                         0
                     },
@@ -292,7 +302,8 @@ mod tests {
             table_rows: 40,
             first_wall_row: 10,
             candidates: 10_000 * 31,
-            restaged: [0; 3],
+            passed: 10_000 * 9,
+            restaged: [0; 4],
             builds_per_step: 1.0,
             observed_per_step: 1.0,
         };
