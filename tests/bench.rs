@@ -61,6 +61,7 @@ fn bench_scene_follows_the_definition() {
         repeats: 1,
         skin: Some(-1.0),
         settled: None,
+        settle_on_cpu: false,
     };
     let err = bench::run(1000, false, bench::Model::Full, &protocol).unwrap_err();
     assert!(err.contains("--skin -1"), "{err}");
@@ -165,6 +166,7 @@ fn settled_beds_are_kept_continued_and_checked() {
             repeats: 1,
             skin,
             settled: Some(root.to_path_buf()),
+            settle_on_cpu: false,
         };
         let (whole, cut) = (tmp.path().join("whole"), tmp.path().join("cut"));
         let a = bench::run(n, gpu, Model::Full, &protocol(600, &whole, None)).unwrap();
@@ -233,6 +235,50 @@ fn settled_beds_are_kept_continued_and_checked() {
     }
 }
 
+/// `bench --settle-on cpu`: a GPU case's bed is settled on the CPU reference and kept as the CPU case's (reused as
+/// the CPU case left it, no GPU bed written); the GPU engine resumed from it counts the contacts a sphere the CPU
+/// engine counts on that bed (to 0.01: f32 against f64, after the warm-up step), and each case says where its bed
+/// was settled.
+#[test]
+fn a_gpu_case_settled_on_the_cpu_times_the_cpus_bed() {
+    use bench::{Model, Protocol};
+    use wgdem::io::checkpoint;
+    if wgdem::gpu::GpuContext::new().is_err() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let n = 1000;
+    let protocol = |settle_on_cpu: bool| Protocol {
+        settle: 600,
+        steps: 2,
+        repeats: 1,
+        skin: None,
+        settled: Some(tmp.path().to_path_buf()),
+        settle_on_cpu,
+    };
+    let cpu = bench::run(n, false, Model::Full, &protocol(false)).unwrap();
+    let bed = checkpoint::path_in(&bench::settled_dir(tmp.path(), Model::Full, n, false));
+    let written = std::fs::metadata(&bed).unwrap().modified().unwrap();
+    let gpu = bench::run(n, true, Model::Full, &protocol(true)).unwrap();
+    assert_eq!(
+        (cpu.settled_on.as_str(), gpu.settled_on.as_str()),
+        ("cpu", "cpu")
+    );
+    assert_eq!(
+        std::fs::metadata(&bed).unwrap().modified().unwrap(),
+        written
+    );
+    assert!(!bench::settled_dir(tmp.path(), Model::Full, n, true).exists());
+    assert!(cpu.contacts_per_sphere > 0.5, "{}", cpu.contacts_per_sphere);
+    assert!(
+        (gpu.contacts_per_sphere - cpu.contacts_per_sphere).abs() < 0.01,
+        "gpu {} against cpu {} contacts a sphere",
+        gpu.contacts_per_sphere,
+        cpu.contacts_per_sphere
+    );
+    assert!(bench::csv(&[gpu]).lines().nth(1).unwrap().ends_with(",cpu"));
+}
+
 /// A case as `bench` reports it, with the fields the scaling plot does not draw filled in.
 fn result(backend: &str, n: usize, rate: f64) -> bench::BenchResult {
     bench::BenchResult {
@@ -241,6 +287,7 @@ fn result(backend: &str, n: usize, rate: f64) -> bench::BenchResult {
         n,
         threads: 2,
         settle_steps: 3000,
+        settled_on: "cpu".into(),
         timed_steps: 200,
         repeats: 1,
         skin: 1e-4,

@@ -287,3 +287,84 @@ fn an_incompatible_checkpoint_is_refused() {
         .to_string();
     assert!(err.contains("not a wgdem checkpoint"), "{err}");
 }
+
+/// A CPU checkpoint resumed on the GPU (what `bench --settle-on cpu` does): the GPU engine takes the reference's
+/// state at step 600 of the standard scene's 1000-sphere bed (about 0.6 contacts a sphere and 63 on the floor, each
+/// with its shear), and 20 steps on its forces and torques match the reference's, continued from the same state, to
+/// 1e-3 of the largest (f32 kernels; 1e-9 with the f64 kernels where the adapter has them). Resumed with the shear
+/// histories zeroed, its torques are off by more than 10 % of the largest: the histories are carried. A scene with
+/// bonds is refused by name.
+#[test]
+fn a_cpu_checkpoint_resumes_on_the_gpu_with_its_histories() {
+    use wgdem::cli::bench;
+    use wgdem::cpu::CpuEngine;
+    use wgdem::engine::Engine;
+    use wgdem::gpu::shader::Precision;
+    use wgdem::gpu::{GpuContext, GpuEngine};
+    let text = bench::scene_text(bench::lattice_for(1000), 1);
+    let scene = wgdem::scene::parse(&text, std::path::Path::new("bench.toml")).unwrap();
+    let mut settling = CpuEngine::new(&scene);
+    for _ in 0..600 {
+        settling.advance().unwrap();
+    }
+    let state = Engine::save_state(&mut settling).unwrap();
+    let EngineState::Cpu(st) = &state else {
+        panic!("the CPU engine wrote a GPU state")
+    };
+    assert!(
+        st.contacts.len() > 250 && st.wall_contacts.len() > 50,
+        "{} contacts, {} wall contacts",
+        st.contacts.len(),
+        st.wall_contacts.len()
+    );
+    let mut forgotten = st.clone();
+    forgotten.contacts.iter_mut().for_each(|c| c.2 = [0.0; 3]);
+    forgotten
+        .wall_contacts
+        .iter_mut()
+        .for_each(|c| c.2 = [0.0; 3]);
+    let forgotten = EngineState::Cpu(forgotten);
+    for kind in common::gpu_kinds() {
+        let common::Kind::Gpu(backends) = kind else {
+            continue;
+        };
+        let errors = |from: &EngineState, precision: Precision| {
+            let mut reference = CpuEngine::new(&scene);
+            Engine::restore_state(&mut reference, &state).unwrap();
+            let ctx = GpuContext::with_backends(backends).unwrap();
+            let mut gpu = GpuEngine::with_precision(&scene, ctx, precision).unwrap();
+            Engine::restore_state(&mut gpu, from).unwrap();
+            common::forces_after(&mut reference, &mut gpu, 20)
+        };
+        let (f, t) = errors(&state, Precision::F32);
+        let (_, t_forgotten) = errors(&forgotten, Precision::F32);
+        // The f64 kernels, where the adapter has them: the positions whole in the high part, the history in f64.
+        if GpuContext::with_backends(backends).is_ok_and(|c| c.has_f64()) {
+            let (f, t) = errors(&state, Precision::F64);
+            eprintln!("{kind:?} f64: force error {f:.2e}, torque {t:.2e} of the largest");
+            assert!(f < 1e-9 && t < 1e-9, "f64: force {f:e}, torque {t:e}");
+        }
+        eprintln!(
+            "{kind:?}: resumed from the CPU, force error {f:.2e}, torque {t:.2e} of the largest; without the \
+             histories the torques are off by {t_forgotten:.2e}"
+        );
+        assert!(f < 1e-3 && t < 1e-3, "force {f:e}, torque {t:e}");
+        assert!(t_forgotten > 0.1, "the histories matter: {t_forgotten:e}");
+    }
+
+    let bonded = common::BONDED_LATTICE.replace(
+        "LAW",
+        "normal_stiffness = 1.0e12\nshear_stiffness = 4.0e11\ntensile_strength = 3.0e5\nshear_strength = 6.0e5",
+    );
+    let (_dir, bonded) = common::scene_text(&bonded);
+    let mut cpu = CpuEngine::new(&bonded);
+    let state = Engine::save_state(&mut cpu).unwrap();
+    for kind in common::gpu_kinds() {
+        let mut gpu = common::engine(&bonded, kind);
+        let err = gpu.restore_state(&state).unwrap_err();
+        assert!(
+            err.contains("bonds") && err.contains("--backend cpu"),
+            "{err}"
+        );
+    }
+}

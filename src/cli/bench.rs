@@ -19,6 +19,9 @@ pub struct BenchResult {
     pub n: usize,
     pub threads: usize,
     pub settle_steps: u64,
+    /// The engine the bed was settled on, "cpu" or "gpu" (`--settle-on`; absent in older output: the case's own).
+    #[serde(default)]
+    pub settled_on: String,
     pub timed_steps: u64,
     pub repeats: usize,
     /// The Verlet skin of the neighbour lists [m] (the scene's 0.1 d unless `--skin` says otherwise).
@@ -211,6 +214,10 @@ pub struct Protocol {
     /// A folder that keeps the settled beds (`--settled`): each case's bed in a checkpoint of its own
     /// (`settled_dir`), reused where it is there, continued where it is part-settled, written where it is not.
     pub settled: Option<PathBuf>,
+    /// Settle a GPU case's bed on the CPU reference (its bed kept as the CPU case's), then time the GPU engine
+    /// resumed from it (`--settle-on cpu`): both backends timed on the same bed, and a large bed settled at the
+    /// CPU's speed.
+    pub settle_on_cpu: bool,
 }
 
 /// The folder under `root` that keeps the settled bed of one case (model, N as asked for, backend).
@@ -331,6 +338,61 @@ fn peak_resident_bytes() -> Option<u64> {
 /// While settling with `--settled`, the bed is written again after this much wall time (and at the end).
 const KEEP_EVERY_S: f64 = 600.0;
 
+/// Settle a case's bed for `settle` steps on `engine`: from the lattice, or on from the bed kept in `kept`
+/// (`--settled`), which is written at the end, every KEEP_EVERY_S and when interrupted.
+fn settle_bed(
+    engine: &mut Box<dyn Engine>,
+    kept: Option<&Path>,
+    text: &str,
+    file: &str,
+    gpu: bool,
+    settle: u64,
+    n: usize,
+) -> Result<(), String> {
+    let from = match kept {
+        Some(dir) => restore_settled(dir, text, gpu, settle, engine)?,
+        None => 0,
+    };
+    eprintln!(
+        "N = {n}: settling {} steps{}",
+        settle - from,
+        if from > 0 {
+            format!(" from the bed kept at step {from}")
+        } else {
+            String::new()
+        }
+    );
+    // Where the beds are kept, an interrupted settling keeps its bed, and a long one keeps it every KEEP_EVERY_S.
+    let mut last = Instant::now();
+    for k in from..settle {
+        if crate::cli::run::take_stop_request() {
+            let Some(dir) = kept else {
+                return Err(format!("interrupted while benchmarking N = {n}"));
+            };
+            keep_settled(dir, text, file, engine)?;
+            return Err(format!(
+                "interrupted while settling N = {n}: the bed at step {k} is in {}; the same command continues \
+                 from it",
+                dir.display()
+            ));
+        }
+        engine.step_one().map_err(|e| e.to_string())?;
+        engine.step_two();
+        if let Some(dir) = kept
+            && last.elapsed().as_secs_f64() > KEEP_EVERY_S
+        {
+            keep_settled(dir, text, file, engine)?;
+            last = Instant::now();
+        }
+    }
+    if let Some(dir) = kept
+        && from < settle
+    {
+        keep_settled(dir, text, file, engine)?;
+    }
+    Ok(())
+}
+
 /// Settle, warm up, then time one case.
 pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<BenchResult, String> {
     let Protocol {
@@ -339,6 +401,7 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
         repeats,
         skin,
         ref settled,
+        settle_on_cpu,
     } = *protocol;
     if let Some(k) = skin
         && !(k.is_finite() && k >= 0.0)
@@ -377,7 +440,19 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
             None,
         )
     };
-    // The engine holds what it needs: the scene goes before the bed's contact lists grow.
+    // A GPU case settled on the CPU: the reference engine that settles its bed.
+    let on_cpu = gpu && settle_on_cpu;
+    let mut settler = on_cpu.then(|| {
+        crate::cpu::renumber::engine_for(
+            &scene,
+            if general {
+                CpuEngine::unspecialised
+            } else {
+                CpuEngine::new
+            },
+        )
+    });
+    // The engines hold what they need: the scene goes before the bed's contact lists grow.
     let scene_skin = scene.skin;
     drop(scene);
     let full = |e: &mut Box<dyn Engine>, k: u64| -> Result<(), String> {
@@ -392,49 +467,26 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
     };
     // Observations announced: the steps keep only what a run keeps between its outputs.
     engine.observe_only_announced().map_err(|e| e.to_string())?;
-    let kept = settled.as_ref().map(|r| settled_dir(r, model, asked, gpu));
-    let from = match &kept {
-        Some(dir) => restore_settled(dir, &text, gpu, settle, &mut engine)?,
-        None => 0,
-    };
     let started = Instant::now();
-    eprintln!(
-        "N = {n}: settling {} steps{}",
-        settle - from,
-        if from > 0 {
-            format!(" from the bed kept at step {from}")
-        } else {
-            String::new()
+    match settler.as_mut() {
+        Some(cpu) => {
+            cpu.observe_only_announced().map_err(|e| e.to_string())?;
+            let kept = settled
+                .as_ref()
+                .map(|r| settled_dir(r, model, asked, false));
+            settle_bed(cpu, kept.as_deref(), &text, file, false, settle, n)?;
+            let state = cpu.save_state().map_err(|e| e.to_string())?;
+            settler = None;
+            engine
+                .restore_state(&state)
+                .map_err(|m| format!("N = {n}: the GPU engine cannot resume the CPU's bed: {m}"))?;
         }
-    );
-    // Where the beds are kept, an interrupted settling keeps its bed, and a long one keeps it every KEEP_EVERY_S.
-    let mut last = Instant::now();
-    for k in from..settle {
-        if crate::cli::run::take_stop_request() {
-            let Some(dir) = &kept else {
-                return Err(format!("interrupted while benchmarking N = {n}"));
-            };
-            keep_settled(dir, &text, file, &mut engine)?;
-            return Err(format!(
-                "interrupted while settling N = {n}: the bed at step {k} is in {}; the same command continues \
-                 from it",
-                dir.display()
-            ));
-        }
-        engine.step_one().map_err(|e| e.to_string())?;
-        engine.step_two();
-        if let Some(dir) = &kept
-            && last.elapsed().as_secs_f64() > KEEP_EVERY_S
-        {
-            keep_settled(dir, &text, file, &mut engine)?;
-            last = Instant::now();
+        None => {
+            let kept = settled.as_ref().map(|r| settled_dir(r, model, asked, gpu));
+            settle_bed(&mut engine, kept.as_deref(), &text, file, gpu, settle, n)?;
         }
     }
-    if let Some(dir) = &kept
-        && from < settle
-    {
-        keep_settled(dir, &text, file, &mut engine)?;
-    }
+    drop(settler);
     eprintln!(
         "N = {n}: settled in {:.0} s; warming up {} steps, then timing {} x {steps}",
         started.elapsed().as_secs_f64(),
@@ -498,6 +550,7 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
         n,
         threads,
         settle_steps: settle,
+        settled_on: if gpu && !on_cpu { "gpu" } else { "cpu" }.into(),
         timed_steps: steps,
         repeats: repeats.max(1),
         skin: scene_skin,
@@ -582,11 +635,11 @@ pub fn table(results: &[BenchResult]) -> String {
 /// The CSV `wgdem bench` writes.
 pub fn csv(results: &[BenchResult]) -> String {
     let mut out = String::from(
-        "backend,model,n,threads,settle_steps,timed_steps,repeats,skin,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step,peak_resident_bytes_per_sphere\n",
+        "backend,model,n,threads,settle_steps,timed_steps,repeats,skin,particle_steps_per_s,contacts_per_sphere,neighbour_rebuilds,memory_bytes_per_sphere,dispatches_per_step,bytes_per_particle_step,traffic_floor_per_particle_step,kernel_ns_per_step,peak_resident_bytes_per_sphere,settled_on\n",
     );
     for r in results {
         out += &format!(
-            "\"{}\",{},{},{},{},{},{},{:e},{:e},{},{},{},{},{},{},\"{}\",{}\n",
+            "\"{}\",{},{},{},{},{},{},{:e},{:e},{},{},{},{},{},{},\"{}\",{},{}\n",
             r.backend,
             r.model,
             r.n,
@@ -615,7 +668,8 @@ pub fn csv(results: &[BenchResult]) -> String {
                 .join(";"),
             r.peak_resident_bytes_per_sphere
                 .map(|d| format!("{d:.0}"))
-                .unwrap_or_default()
+                .unwrap_or_default(),
+            r.settled_on
         );
     }
     out

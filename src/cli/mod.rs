@@ -141,6 +141,11 @@ enum Command {
         /// long settling goes on from where it was written: at the end, on Ctrl-C, every 10 minutes).
         #[arg(long)]
         settled: Option<PathBuf>,
+        /// Settle each bed on this backend: cpu settles a GPU case's bed on the CPU reference (kept with --settled
+        /// as the CPU case's bed) and times the GPU engine resumed from it; own (the default) settles each case on
+        /// its own backend.
+        #[arg(long, default_value = "own")]
+        settle_on: String,
     },
     /// Draw the scaling plot from the CSVs that `wgdem bench` wrote (or the JSON it printed), e.g. sizes measured in
     /// runs of their own.
@@ -310,6 +315,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             plot,
             skin,
             settled,
+            settle_on,
         } => {
             let sizes: Vec<usize> = n
                 .split(',')
@@ -325,6 +331,11 @@ fn dispatch(command: Command) -> Result<(), String> {
                 "gpu" => vec![true],
                 "both" => vec![false, true],
                 other => return Err(format!("--backend {other}: must be cpu, gpu or both")),
+            };
+            let settle_on_cpu = match settle_on.as_str() {
+                "cpu" => true,
+                "own" => false,
+                other => return Err(format!("--settle-on {other}: must be cpu or own")),
             };
             use bench::Model;
             let models: Vec<Model> = match model.as_str() {
@@ -359,6 +370,7 @@ fn dispatch(command: Command) -> Result<(), String> {
                     repeats,
                     skin,
                     settled: settled.clone(),
+                    settle_on_cpu,
                 };
                 match bench::run(size, gpu, m, &protocol) {
                     Ok(r) => {

@@ -1304,6 +1304,197 @@ impl GpuEngine {
         Ok(())
     }
 
+    /// Continue from a checkpoint of the CPU reference (its state at the start of step `st.step`, in the scene's
+    /// numbering): the positions (split into hi + lo), the velocities and spins at t - dt/2, the periods crossed,
+    /// and with friction each contact's shear (and rolling moment) as a HELD entry of the lists in use and each
+    /// wall contact's in a wall slot, which the build at this step carries as it carries its own. Scenes with
+    /// clumps, bonds, servo walls or mesh contacts are refused (their device state has no CPU counterpart here).
+    fn restore_cpu_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
+        let n = self.n as usize;
+        let unsupported = [
+            (self.clumps.is_some() || !st.clumps.is_empty(), "clumps"),
+            (
+                self.bonds.is_some() || self.later_bonds.is_some() || !st.bonds.is_empty(),
+                "bonds",
+            ),
+            (self.servo.is_some(), "servo walls"),
+            (!st.mesh_contacts.is_empty(), "mesh contacts"),
+        ];
+        if let Some((_, what)) = unsupported.iter().find(|(has, _)| *has) {
+            return Err(format!(
+                "the checkpoint was written by the CPU engine, and the GPU engine resumes a CPU checkpoint only \
+                 for scenes without clumps, bonds, servo walls or mesh contacts (this one has {what}); resume it \
+                 with --backend cpu"
+            ));
+        }
+        if [st.position.len(), st.velocity.len(), st.spin.len()]
+            .iter()
+            .any(|&l| l != n)
+        {
+            return Err(format!(
+                "the checkpoint holds {} spheres, the scene {n}",
+                st.position.len()
+            ));
+        }
+        if !st.image.is_empty() && st.image.len() != n {
+            return Err(format!(
+                "the checkpoint holds the periods crossed of {} spheres, the scene has {n}",
+                st.image.len()
+            ));
+        }
+        let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
+        if st.contacts.iter().any(|c| bad(c.0, c.1, n) || c.0 >= c.1)
+            || st.wall_contacts.iter().any(|c| bad(c.0, c.1, self.n_walls))
+        {
+            return Err(
+                "a contact names a sphere or wall the scene does not have (or a pair out of order)"
+                    .into(),
+            );
+        }
+        let rolling = self.features.rolling;
+        let moments = st.contacts.len() + st.wall_contacts.len();
+        if rolling && !st.rolling.is_empty() && st.rolling.len() != moments {
+            return Err(format!(
+                "the checkpoint holds {} rolling moments for {moments} contacts",
+                st.rolling.len()
+            ));
+        }
+        let moment = |k: usize| st.rolling.get(k).copied().unwrap_or([0.0; 3]);
+        self.submit();
+        self.step = st.step;
+        let precision = self.features.precision;
+        let gpu = |e: GpuError| e.to_string();
+
+        // The sphere state, keeping each row's w (radius, inverse mass, inverse inertia) as the scene gave it.
+        let ([vel, spin], _) = self.velocities();
+        let (vel, spin, pos) = (vel.clone(), spin.clone(), self.spheres.pos.clone());
+        let raw = self.read(&[&pos, &vel, &spin]).map_err(gpu)?;
+        let rows = |k: usize, values: &[[f64; 3]]| -> Vec<[f64; 4]> {
+            precision
+                .unpack(&raw[k])
+                .iter()
+                .zip(values)
+                .map(|(r, v)| [v[0], v[1], v[2], r[3]])
+                .collect()
+        };
+        let hi = |x: f64| match precision {
+            shader::Precision::F32 => x as f32 as f64,
+            shader::Precision::F64 => x,
+        };
+        let pos_rows = rows(0, &st.position);
+        let hi_rows: Vec<[f64; 4]> = pos_rows
+            .iter()
+            .map(|r| [hi(r[0]), hi(r[1]), hi(r[2]), r[3]])
+            .collect();
+        let lo_rows: Vec<[f64; 4]> = pos_rows
+            .iter()
+            .map(|r| [r[0] - hi(r[0]), r[1] - hi(r[1]), r[2] - hi(r[2]), 0.0])
+            .collect();
+        let queue = &self.ctx.queue;
+        queue.write_buffer(&pos, 0, &precision.pack(&hi_rows));
+        queue.write_buffer(&self.spheres.pos_lo, 0, &precision.pack(&lo_rows));
+        queue.write_buffer(&vel, 0, &precision.pack(&rows(1, &st.velocity)));
+        queue.write_buffer(&spin, 0, &precision.pack(&rows(2, &st.spin)));
+        if self.periodic.is_some() {
+            let image: Vec<[i32; 4]> = (0..n)
+                .map(|i| st.image.get(i).map_or([0; 4], |m| [m[0], m[1], m[2], 0]))
+                .collect();
+            queue.write_buffer(&self.spheres.image, 0, bytemuck::cast_slice(&image));
+        }
+
+        // The contacts' history: the lists in use hold each contact twice (once in each sphere's list, sorted by
+        // partner), HELD, with the pair's shear (body i the lower id, as `forces` keeps it).
+        let mut ranges = vec![0u32; 2 * n];
+        if self.features.friction {
+            let mut lists: Vec<Vec<(u32, usize)>> = vec![Vec::new(); n];
+            for (k, c) in st.contacts.iter().enumerate() {
+                lists[c.0 as usize].push((c.1, k));
+                lists[c.1 as usize].push((c.0, k));
+            }
+            let entries = 2 * st.contacts.len();
+            if entries as u64 > self.params.capacity as u64 {
+                let entries = u32::try_from(entries).map_err(|_| {
+                    format!("the checkpoint's {entries} list entries exceed the GPU's lists")
+                })?;
+                self.grow(entries);
+            }
+            let words = 3 * self.features.history_rows() as usize;
+            let mut partners = Vec::with_capacity(entries);
+            let mut history = Vec::with_capacity(words * entries);
+            for (i, list) in lists.iter_mut().enumerate() {
+                list.sort_unstable();
+                ranges[2 * i] = partners.len() as u32;
+                ranges[2 * i + 1] = list.len() as u32;
+                for &(j, k) in list.iter() {
+                    partners.push(j | HELD);
+                    history.extend(st.contacts[k].2);
+                    if rolling {
+                        history.extend(moment(k));
+                    }
+                }
+            }
+            let l = &self.lists[IN_USE];
+            if !partners.is_empty() {
+                self.ctx
+                    .queue
+                    .write_buffer(&l.partners, 0, bytemuck::cast_slice(&partners));
+                self.ctx
+                    .queue
+                    .write_buffer(&l.history, 0, &precision.pack_scalars(&history));
+            }
+            // The wall contacts in each sphere's first slots, in the order the checkpoint lists them.
+            let mut slots = vec![0usize; n];
+            for c in &st.wall_contacts {
+                slots[c.0 as usize] += 1;
+            }
+            let most = slots.iter().copied().max().unwrap_or(0);
+            if most > self.params.wall_slots as usize {
+                if most > MAX_WALL_SLOTS.min(self.n_walls) {
+                    return Err(format!(
+                        "a sphere of the checkpoint touches {most} plane walls, more than the GPU's {} slots",
+                        MAX_WALL_SLOTS.min(self.n_walls)
+                    ));
+                }
+                self.set_wall_slots(most).map_err(gpu)?;
+            }
+            let per = self.params.wall_slots as usize;
+            let history_rows = self.features.history_rows() as usize;
+            let total = (self.wall_history.size() / precision.row()) as usize;
+            let mut wall_rows = vec![[0.0; 4]; total];
+            slots.fill(0);
+            for (m, c) in st.wall_contacts.iter().enumerate() {
+                let i = c.0 as usize;
+                let row = history_rows * (i * per + slots[i]);
+                slots[i] += 1;
+                wall_rows[row] = [c.2[0], c.2[1], c.2[2], (c.1 + 1) as f64];
+                if rolling {
+                    let r = moment(st.contacts.len() + m);
+                    wall_rows[row + 1] = [r[0], r[1], r[2], 0.0];
+                }
+            }
+            self.ctx
+                .queue
+                .write_buffer(&self.wall_history, 0, &precision.pack(&wall_rows));
+        }
+        self.ctx
+            .queue
+            .write_buffer(&self.lists[IN_USE].ranges, 0, bytemuck::cast_slice(&ranges));
+        let status = GpuStatus {
+            step: st.step as u32,
+            ..GpuStatus::default()
+        };
+        self.ctx
+            .queue
+            .write_buffer(&self.status, 0, bytemuck::bytes_of(&status));
+        self.build_lists_now();
+        if let Some((scene, pending)) = &mut self.changes {
+            *pending = scene.changes.clone();
+            self.apply_changes().map_err(|e| e.to_string())?;
+        }
+        self.checked = self.step;
+        Ok(())
+    }
+
     /// Mark the current step for a list build, after the host changed what the lists depend on (the bonds, a
     /// restored state). Builds never change results (`shaders/contacts.wgsl`), only what a step costs.
     fn build_lists_now(&mut self) {
@@ -2623,10 +2814,9 @@ impl Engine for GpuEngine {
     }
 
     fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {
-        let crate::io::checkpoint::EngineState::Gpu(st) = state else {
-            return Err(
-                "the checkpoint was written by the CPU engine; resume it with --backend cpu".into(),
-            );
+        let st = match state {
+            crate::io::checkpoint::EngineState::Gpu(st) => st,
+            crate::io::checkpoint::EngineState::Cpu(cpu) => return self.restore_cpu_state(cpu),
         };
         let saved = st.precision.as_deref().unwrap_or("f32");
         if saved != self.features.precision.name() {

@@ -89,6 +89,17 @@ impl Precision {
         }
     }
 
+    /// Single f64 values as this precision's bytes (a `array<real>` the kernels read).
+    pub fn pack_scalars(self, values: &[f64]) -> Vec<u8> {
+        match self {
+            Precision::F32 => {
+                let v: Vec<f32> = values.iter().map(|&x| x as f32).collect();
+                bytemuck::cast_slice(&v).to_vec()
+            }
+            Precision::F64 => bytemuck::cast_slice(values).to_vec(),
+        }
+    }
+
     /// Bytes the kernels wrote as rows of f64 values (f32 widened exactly).
     pub fn unpack(self, bytes: &[u8]) -> Vec<[f64; 4]> {
         match self {
