@@ -415,6 +415,16 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
     let general = model == Model::FrictionlessUnspecialised;
     let n = scene.spheres.len();
     let threads = rayon::current_num_threads();
+    let reference = || {
+        crate::cpu::renumber::engine_for(
+            &scene,
+            if general {
+                CpuEngine::unspecialised
+            } else {
+                CpuEngine::new
+            },
+        )
+    };
     let (mut engine, backend, dispatches): (Box<dyn Engine>, String, Option<u32>) = if gpu {
         let ctx = GpuContext::new().map_err(|e| e.to_string())?;
         let features = if general {
@@ -427,31 +437,11 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
         let label = e.label();
         (Box::new(e), label, Some(d))
     } else {
-        (
-            crate::cpu::renumber::engine_for(
-                &scene,
-                if general {
-                    CpuEngine::unspecialised
-                } else {
-                    CpuEngine::new
-                },
-            ),
-            format!("cpu ({threads} threads)"),
-            None,
-        )
+        (reference(), format!("cpu ({threads} threads)"), None)
     };
     // A GPU case settled on the CPU: the reference engine that settles its bed.
     let on_cpu = gpu && settle_on_cpu;
-    let mut settler = on_cpu.then(|| {
-        crate::cpu::renumber::engine_for(
-            &scene,
-            if general {
-                CpuEngine::unspecialised
-            } else {
-                CpuEngine::new
-            },
-        )
-    });
+    let mut settler = on_cpu.then(reference);
     // The engines hold what they need: the scene goes before the bed's contact lists grow.
     let scene_skin = scene.skin;
     drop(scene);

@@ -733,25 +733,7 @@ impl CpuEngine {
     /// Continue from a saved state of the same scene; the neighbour list is rebuilt (results do not depend on when).
     pub fn restore_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
         let n = self.spheres.len();
-        if [st.position.len(), st.velocity.len(), st.spin.len()]
-            .iter()
-            .any(|&l| l != n)
-        {
-            return Err(format!(
-                "the checkpoint holds {} spheres, the scene {n}",
-                st.position.len()
-            ));
-        }
-        let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
-        if st.contacts.iter().any(|c| bad(c.0, c.1, n))
-            || st.wall_contacts.iter().any(|c| bad(c.0, c.1, self.n_walls))
-            || st
-                .mesh_contacts
-                .iter()
-                .any(|c| bad(c.0, c.1, self.meshes.len()))
-        {
-            return Err("a contact names a sphere or wall the scene does not have".into());
-        }
+        st.check_against(n, self.n_walls, self.meshes.len())?;
         // Servo states: per wall, then per mesh (older checkpoints: none, all at rest).
         if !st.servo.is_empty() && st.servo.len() != self.n_walls + self.meshes.len() {
             return Err(format!(

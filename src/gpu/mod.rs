@@ -1327,29 +1327,15 @@ impl GpuEngine {
                  with --backend cpu"
             ));
         }
-        if [st.position.len(), st.velocity.len(), st.spin.len()]
-            .iter()
-            .any(|&l| l != n)
-        {
-            return Err(format!(
-                "the checkpoint holds {} spheres, the scene {n}",
-                st.position.len()
-            ));
-        }
+        st.check_against(n, self.n_walls, 0)?;
         if !st.image.is_empty() && st.image.len() != n {
             return Err(format!(
                 "the checkpoint holds the periods crossed of {} spheres, the scene has {n}",
                 st.image.len()
             ));
         }
-        let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
-        if st.contacts.iter().any(|c| bad(c.0, c.1, n) || c.0 >= c.1)
-            || st.wall_contacts.iter().any(|c| bad(c.0, c.1, self.n_walls))
-        {
-            return Err(
-                "a contact names a sphere or wall the scene does not have (or a pair out of order)"
-                    .into(),
-            );
+        if st.contacts.iter().any(|c| c.0 >= c.1) {
+            return Err("a contact's pair is not in order (the lower id first)".into());
         }
         let rolling = self.features.rolling;
         let moments = st.contacts.len() + st.wall_contacts.len();

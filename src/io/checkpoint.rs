@@ -107,6 +107,30 @@ pub struct CpuState {
     pub max_scale: f64,
 }
 
+impl CpuState {
+    /// Whether the state fits a scene of `n` spheres, `walls` plane walls and `meshes` meshes: one position,
+    /// velocity and spin per sphere, every contact naming a sphere and wall (or mesh) the scene has.
+    pub fn check_against(&self, n: usize, walls: usize, meshes: usize) -> Result<(), String> {
+        if [self.position.len(), self.velocity.len(), self.spin.len()]
+            .iter()
+            .any(|&l| l != n)
+        {
+            return Err(format!(
+                "the checkpoint holds {} spheres, the scene {n}",
+                self.position.len()
+            ));
+        }
+        let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
+        if self.contacts.iter().any(|c| bad(c.0, c.1, n))
+            || self.wall_contacts.iter().any(|c| bad(c.0, c.1, walls))
+            || self.mesh_contacts.iter().any(|c| bad(c.0, c.1, meshes))
+        {
+            return Err("a contact names a sphere or wall the scene does not have".into());
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{path}: cannot read the checkpoint: {source}")]
