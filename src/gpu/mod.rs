@@ -1346,6 +1346,18 @@ impl GpuEngine {
             ));
         }
         let moment = |k: usize| st.rolling.get(k).copied().unwrap_or([0.0; 3]);
+        // Each sphere's wall contacts, which take its first slots (grown below where a sphere has more).
+        let mut slots = vec![0usize; n];
+        for c in &st.wall_contacts {
+            slots[c.0 as usize] += 1;
+        }
+        let most = slots.iter().copied().max().unwrap_or(0);
+        if self.features.friction && most > MAX_WALL_SLOTS.min(self.n_walls) {
+            return Err(format!(
+                "a sphere of the checkpoint touches {most} plane walls, more than the GPU's {} slots",
+                MAX_WALL_SLOTS.min(self.n_walls)
+            ));
+        }
         self.submit();
         self.step = st.step;
         let precision = self.features.precision;
@@ -1429,18 +1441,7 @@ impl GpuEngine {
                     .write_buffer(&l.history, 0, &precision.pack_scalars(&history));
             }
             // The wall contacts in each sphere's first slots, in the order the checkpoint lists them.
-            let mut slots = vec![0usize; n];
-            for c in &st.wall_contacts {
-                slots[c.0 as usize] += 1;
-            }
-            let most = slots.iter().copied().max().unwrap_or(0);
             if most > self.params.wall_slots as usize {
-                if most > MAX_WALL_SLOTS.min(self.n_walls) {
-                    return Err(format!(
-                        "a sphere of the checkpoint touches {most} plane walls, more than the GPU's {} slots",
-                        MAX_WALL_SLOTS.min(self.n_walls)
-                    ));
-                }
                 self.set_wall_slots(most).map_err(gpu)?;
             }
             let per = self.params.wall_slots as usize;
