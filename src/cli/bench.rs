@@ -441,7 +441,7 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
     };
     // A GPU case settled on the CPU: the reference engine that settles its bed.
     let on_cpu = gpu && settle_on_cpu;
-    let mut settler = on_cpu.then(reference);
+    let settler = on_cpu.then(reference);
     // The engines hold what they need: the scene goes before the bed's contact lists grow.
     let scene_skin = scene.skin;
     drop(scene);
@@ -458,15 +458,16 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
     // Observations announced: the steps keep only what a run keeps between its outputs.
     engine.observe_only_announced().map_err(|e| e.to_string())?;
     let started = Instant::now();
-    match settler.as_mut() {
-        Some(cpu) => {
+    match settler {
+        Some(mut cpu) => {
             cpu.observe_only_announced().map_err(|e| e.to_string())?;
             let kept = settled
                 .as_ref()
                 .map(|r| settled_dir(r, model, asked, false));
-            settle_bed(cpu, kept.as_deref(), &text, file, false, settle, n)?;
+            settle_bed(&mut cpu, kept.as_deref(), &text, file, false, settle, n)?;
             let state = cpu.save_state().map_err(|e| e.to_string())?;
-            settler = None;
+            // The reference engine's memory goes before the GPU engine takes the state.
+            drop(cpu);
             engine
                 .restore_state(&state)
                 .map_err(|m| format!("N = {n}: the GPU engine cannot resume the CPU's bed: {m}"))?;
@@ -476,7 +477,6 @@ pub fn run(n: usize, gpu: bool, model: Model, protocol: &Protocol) -> Result<Ben
             settle_bed(&mut engine, kept.as_deref(), &text, file, gpu, settle, n)?;
         }
     }
-    drop(settler);
     eprintln!(
         "N = {n}: settled in {:.0} s; warming up {} steps, then timing {} x {steps}",
         started.elapsed().as_secs_f64(),

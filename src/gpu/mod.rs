@@ -667,11 +667,8 @@ impl GpuEngine {
         let map = |f: &dyn Fn(&crate::scene::SphereInit) -> [f64; 4]| -> Vec<u8> {
             precision.pack(&s.iter().map(f).collect::<Vec<_>>())
         };
-        // Positions as hi + lo: in f32 hi is the nearest f32 and lo the rest; in f64 hi is exact and lo zero.
-        let hi = |x: f64| match precision {
-            shader::Precision::F32 => x as f32 as f64,
-            shader::Precision::F64 => x,
-        };
+        // Positions as hi + lo (`Precision::high_part`).
+        let hi = |x: f64| precision.high_part(x);
         let pos = map(&|b| r4(b.position.map(hi), b.radius));
         let pos_lo = map(&|b| r4(b.position - b.position.map(hi), 0.0));
         let vel = map(&|b| r4(b.velocity, 1.0 / b.inertial_mass));
@@ -1375,10 +1372,7 @@ impl GpuEngine {
                 .map(|(r, v)| [v[0], v[1], v[2], r[3]])
                 .collect()
         };
-        let hi = |x: f64| match precision {
-            shader::Precision::F32 => x as f32 as f64,
-            shader::Precision::F64 => x,
-        };
+        let hi = |x: f64| precision.high_part(x);
         let pos_rows = rows(0, &st.position);
         let hi_rows: Vec<[f64; 4]> = pos_rows
             .iter()
@@ -1473,6 +1467,12 @@ impl GpuEngine {
         self.ctx
             .queue
             .write_buffer(&self.status, 0, bytemuck::bytes_of(&status));
+        self.resume_here()
+    }
+
+    /// After a restored state: the lists built at this step (the positions of the last build are not in a
+    /// checkpoint), the material changes of the scene applied as of this step, the status checked from here.
+    fn resume_here(&mut self) -> Result<(), String> {
         self.build_lists_now();
         if let Some((scene, pending)) = &mut self.changes {
             *pending = scene.changes.clone();
@@ -2882,13 +2882,6 @@ impl Engine for GpuEngine {
             std::mem::offset_of!(GpuStatus, list_fill) as u64,
             bytemuck::bytes_of(&0u32),
         );
-        // The positions of the last build are not in a checkpoint.
-        self.build_lists_now();
-        if let Some((scene, pending)) = &mut self.changes {
-            *pending = scene.changes.clone();
-            self.apply_changes().map_err(|e| e.to_string())?;
-        }
-        self.checked = self.step;
-        Ok(())
+        self.resume_here()
     }
 }

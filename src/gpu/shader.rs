@@ -80,16 +80,19 @@ impl Precision {
 
     /// Rows of f64 values as this precision's bytes (what the kernels read).
     pub fn pack(self, rows: &[[f64; 4]]) -> Vec<u8> {
+        self.pack_scalars(bytemuck::cast_slice(rows))
+    }
+
+    /// The high part of a position's coordinate as the kernels keep it (hi + lo): in f32 the nearest f32, the
+    /// rest in the low part; in f64 the whole value, the low part zero.
+    pub fn high_part(self, x: f64) -> f64 {
         match self {
-            Precision::F32 => {
-                let v: Vec<[f32; 4]> = rows.iter().map(|r| r.map(|x| x as f32)).collect();
-                bytemuck::cast_slice(&v).to_vec()
-            }
-            Precision::F64 => bytemuck::cast_slice(rows).to_vec(),
+            Precision::F32 => x as f32 as f64,
+            Precision::F64 => x,
         }
     }
 
-    /// Single f64 values as this precision's bytes (a `array<real>` the kernels read).
+    /// Single f64 values as this precision's bytes (an `array<real>` the kernels read).
     pub fn pack_scalars(self, values: &[f64]) -> Vec<u8> {
         match self {
             Precision::F32 => {
