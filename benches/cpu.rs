@@ -4,7 +4,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use wgdem::cli::bench;
 use wgdem::cpu::CpuEngine;
-use wgdem::cpu::broad_phase::CellGrid;
+use wgdem::physics::cell_grid::CellGrid;
 use wgdem::physics::contact::{ContactGeometry, ContactState, contact_force};
 
 fn settled() -> CpuEngine {

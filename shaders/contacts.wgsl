@@ -13,7 +13,7 @@
 // do not depend on when the lists were built. A block past the capacity is not written, and `contacts_commit`
 // raises the overflow flag; the device then stays frozen until the host has grown the lists and redone the steps
 // from the one that overflowed (`shared/status.wgsl`). Rust: `gpu::contacts` (dispatch; CPU twin:
-// `cpu::broad_phase`; the keys' test: `gpu::contacts::key_near`).
+// `physics::cell_grid`; the keys' test: `gpu::contacts::key_near`).
 //! include shared/params.wgsl
 //! include shared/status.wgsl
 //! include shared/grid.wgsl

@@ -1,6 +1,6 @@
 // Stage `render`: spheres drawn headless for `wgdem render`. Each sphere is a camera-facing square covering its
 // silhouette; each pixel casts a ray at the sphere, misses are discarded, hits are shaded and write their true
-// depth. Rust: `gpu::render`; CPU twin: `io::render::render_cpu` (same camera, shading and hit test).
+// depth. Rust: `gpu::render`; CPU twin: `cpu::render::render_cpu` (same camera, shading and hit test).
 
 // Twin of Rust `gpu::layout::GpuCamera`.
 struct Camera {
@@ -25,7 +25,7 @@ struct FragmentOut {
     @builtin(frag_depth) depth: f32,
 }
 
-// Twin of Rust `io::render::silhouette_half_size`.
+// Twin of Rust `cpu::render::silhouette_half_size`.
 fn silhouette_half_size(eye: vec3<f32>, centre: vec3<f32>, radius: f32) -> f32 {
     let d2 = dot(centre - eye, centre - eye);
     let r2 = radius * radius;
@@ -35,7 +35,7 @@ fn silhouette_half_size(eye: vec3<f32>, centre: vec3<f32>, radius: f32) -> f32 {
     return radius * sqrt(d2 / (d2 - r2));
 }
 
-// Twin of Rust `io::render::shade`.
+// Twin of Rust `cpu::render::shade`.
 fn shade(colour: vec3<f32>, normal: vec3<f32>, light: vec3<f32>) -> vec3<f32> {
     let k = 0.3 + 0.7 * max(dot(normal, light), 0.0);
     return clamp(colour * k, vec3<f32>(0.0), vec3<f32>(1.0));
@@ -77,7 +77,7 @@ fn fragment(in: VertexOut) -> FragmentOut {
     let dir = normalize(in.world - eye);
     let c = in.centre_radius.xyz;
     let r = in.centre_radius.w;
-    // Twin of Rust `io::render::hit`.
+    // Twin of Rust `cpu::render::hit`.
     let oc = eye - c;
     let b = dot(oc, dir);
     // r^2 - (distance of the centre from the ray)^2, without the cancellation of b^2 - |oc|^2.

@@ -3,7 +3,7 @@
 mod common;
 use common::{kinds, load};
 use wgdem::cli::run::{RunOptions, resume, resume_with, run_with};
-use wgdem::io::checkpoint::EngineState;
+use wgdem::engine::EngineState;
 use wgdem::scene::Backend;
 
 fn files(dir: &std::path::Path) -> (String, String) {
@@ -57,7 +57,7 @@ fn a_checkpoint_with_the_lists_as_offsets_resumes_bitwise() {
             let EngineState::Gpu(g) = state else {
                 panic!("a GPU checkpoint")
             };
-            let take = |g: &mut wgdem::io::checkpoint::GpuState, name: &str| {
+            let take = |g: &mut wgdem::engine::GpuState, name: &str| {
                 let k = g.buffers.iter().position(|(n, _)| n == name).unwrap();
                 (k, std::mem::take(&mut g.buffers[k].1))
             };

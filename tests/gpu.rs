@@ -777,9 +777,9 @@ fn the_skin_changes_when_lists_are_built_never_the_results() {
     }
 }
 
-fn state_capacity(state: &wgdem::io::checkpoint::EngineState) -> String {
+fn state_capacity(state: &wgdem::engine::EngineState) -> String {
     match state {
-        wgdem::io::checkpoint::EngineState::Gpu(g) => g.capacity.to_string(),
+        wgdem::engine::EngineState::Gpu(g) => g.capacity.to_string(),
         _ => "-".into(),
     }
 }

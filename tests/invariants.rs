@@ -4,7 +4,7 @@ mod common;
 use common::load;
 use wgdem::Vec3;
 use wgdem::cpu::CpuEngine;
-use wgdem::cpu::broad_phase::{CellGrid, brute_force_pairs};
+use wgdem::physics::cell_grid::{CellGrid, brute_force_pairs};
 use wgdem::scene::generate::{SizeDistribution, Stream};
 
 /// Random polydisperse packings, dense enough to overlap, size ratios 1:1 to 1:50: the grid finds exactly the pairs

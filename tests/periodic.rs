@@ -7,8 +7,8 @@ mod common;
 use common::{engine, kinds, scene_text};
 use wgdem::Vec3;
 use wgdem::cpu::CpuEngine;
-use wgdem::cpu::broad_phase::{CellGrid, brute_force_pairs_in};
 use wgdem::engine::Engine;
+use wgdem::physics::cell_grid::{CellGrid, brute_force_pairs_in};
 use wgdem::scene::generate::Stream;
 
 /// A periodic packing of frictional spheres in a cube of side 10 mm, periodic along `axes`, with random velocities.
@@ -214,7 +214,7 @@ fn a_sphere_rolling_across_a_periodic_face_keeps_its_history() {
     );
     let period = 0.06;
     let mut wrapped = open.clone();
-    wrapped.periodic = Some(wgdem::scene::Periodic {
+    wrapped.periodic = Some(wgdem::physics::periodic::Periodic {
         axes: [true, false, false],
         min: Vec3::zeros(),
         max: Vec3::new(period, 0.0, 0.0),

@@ -3,7 +3,9 @@
 mod common;
 use common::{Kind, gpu_kinds};
 use wgdem::Vec3;
-use wgdem::io::render::{Camera, Field, colour_spheres, read_snapshot, render_cpu};
+use wgdem::cpu::render::render_cpu;
+use wgdem::engine::picture::Camera;
+use wgdem::io::render::{Field, colour_spheres, read_snapshot};
 
 /// The settled box of spheres, seen from the default camera and from inside the heap's top layer.
 #[test]

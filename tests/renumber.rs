@@ -10,7 +10,7 @@ use common::scene_text;
 use wgdem::cpu::CpuEngine;
 use wgdem::cpu::renumber::Renumbered;
 use wgdem::engine::{ContactRow, Engine, Observation};
-use wgdem::io::checkpoint::{CpuState, EngineState};
+use wgdem::engine::{CpuState, EngineState};
 use wgdem::scene::Scene;
 
 /// 8 x 8 x 6 spheres settling onto the floor of a box, 20 clumps of two falling onto them; bonds between near

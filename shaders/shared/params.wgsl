@@ -28,7 +28,7 @@ struct Params {
     // Cells per metre along each axis (the grid tiles a periodic axis exactly); w = the largest radius plus the
     // skin (the search keys' reach bound, `contacts.wgsl`).
     grid_inv: vec4<f32>,
-    // The periodic cell (Rust `scene::Periodic`): xyz = period (0 on open axes) as hi + lo, and its lower corner.
+    // The periodic cell (Rust `physics::periodic::Periodic`): xyz = period (0 on open axes) as hi + lo, and its lower corner.
     period: vec4<f32>,
     period_lo: vec4<f32>,
     cell_min: vec4<f32>,

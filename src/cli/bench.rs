@@ -1,8 +1,9 @@
 //! `wgdem bench`: the standard benchmark scene of ../shared/bench (the same input LAMMPS runs), settled, then timed.
 use crate::cpu::CpuEngine;
 use crate::engine::Engine;
+use crate::engine::EngineState;
 use crate::gpu::{GpuContext, GpuEngine};
-use crate::io::checkpoint::{self, EngineState};
+use crate::io::checkpoint;
 use crate::scene::{self, Scene};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -1,7 +1,8 @@
 //! `wgdem render`: particle snapshots of a run to PNG pictures, headless with wgpu (`gpu::render`), the CPU twin
-//! (`io::render::render_cpu`) when no adapter is present.
+//! (`cpu::render::render_cpu`) when no adapter is present.
 use crate::Vec3;
-use crate::io::render::{self, Camera, Field, RenderError};
+use crate::engine::picture::{Camera, Sphere};
+use crate::io::render::{self, Field, RenderError};
 use std::path::{Path, PathBuf};
 
 /// What the user asked for; `None` falls back to the scene's `[render]`, then to a camera framing every sphere.
@@ -101,7 +102,7 @@ fn scene_camera(
 
 /// The camera for a snapshot: flags, then the scene's `[render]`, then one framing every sphere.
 pub fn camera_for(
-    spheres: &[render::Sphere],
+    spheres: &[Sphere],
     section: &crate::scene::schema::RenderSection,
     opts: &RenderOptions,
 ) -> Result<Camera, RenderError> {
@@ -201,7 +202,7 @@ pub fn render(
         let camera = camera_for(&spheres, &section, opts)?;
         let frame = match &ctx {
             Some(ctx) => crate::gpu::render::render(ctx, &spheres, &camera)?,
-            None => render::render_cpu(&spheres, &camera),
+            None => crate::cpu::render::render_cpu(&spheres, &camera),
         };
         let target = match (&opts.out, chosen.len()) {
             (Some(out), 1) => out.clone(),

@@ -134,10 +134,10 @@ pub fn resume(dir: &std::path::Path, opts: &RunOptions) -> Result<RunReport, Run
     let cp = crate::io::checkpoint::read(dir)?;
     let scene = checkpoint_scene(dir, &cp)?;
     let engine: Box<dyn Engine> = match &cp.state {
-        crate::io::checkpoint::EngineState::Cpu(_) => {
+        crate::engine::EngineState::Cpu(_) => {
             crate::cpu::renumber::engine_for(&scene, CpuEngine::new)
         }
-        crate::io::checkpoint::EngineState::Gpu(st) => {
+        crate::engine::EngineState::Gpu(st) => {
             let precision = match st.precision.as_deref() {
                 Some("f64") => Precision::F64,
                 _ => Precision::F32,
@@ -341,7 +341,7 @@ fn write_checkpoint(
     scene: &Scene,
     dir: &std::path::Path,
     engine: &dyn Engine,
-    state: crate::io::checkpoint::EngineState,
+    state: crate::engine::EngineState,
     series: &Series,
 ) -> Result<(), RunError> {
     let cp = crate::io::checkpoint::Checkpoint {
@@ -369,7 +369,7 @@ fn observe(
     engine: &mut dyn Engine,
     k: u64,
     series: &mut Series,
-) -> Result<crate::cpu::Energies, Fault> {
+) -> Result<crate::engine::Energies, Fault> {
     let o = &scene.output;
     let snapshot = o.snapshots || k == scene.steps;
     let rows =

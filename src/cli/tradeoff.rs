@@ -427,29 +427,6 @@ pub fn csv(rows: &[TradeoffRow]) -> String {
     out
 }
 
-/// A font for the plot's text, from the system's DejaVu (plotters draws no text without one).
-pub(crate) fn register_font() -> bool {
-    for path in [
-        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-        "/usr/share/fonts/TTF/DejaVuSans.ttf",
-        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    ] {
-        if let Ok(bytes) = std::fs::read(path) {
-            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-            if plotters::style::register_font(
-                "sans-serif",
-                plotters::style::FontStyle::Normal,
-                bytes,
-            )
-            .is_ok()
-            {
-                return true;
-            }
-        }
-    }
-    false
-}
-
 /// Error against cost, log-log: the time-step sweep (CPU f64 and GPU f32) and the skin sweep; each point is labelled
 /// with its dt/dt_crit (or skin/d).
 pub fn plot(rows: &[TradeoffRow], path: &Path) -> Result<(), String> {

@@ -1048,7 +1048,7 @@ struct PassTwo<'a> {
     laws: &'a [PairLaw],
     nm: usize,
     dt: f64,
-    cell: Option<crate::scene::Periodic>,
+    cell: Option<crate::physics::periodic::Periodic>,
     friction: bool,
     rolling: bool,
     old: &'a [Contact],
@@ -1253,7 +1253,7 @@ fn sphere_contact(
     s: &Spheres,
     law: &PairLaw,
     (i, j): (usize, usize),
-    cell: Option<&crate::scene::Periodic>,
+    cell: Option<&crate::physics::periodic::Periodic>,
     (state, rolling): (&mut ContactState, Option<&mut Vec3>),
     dt: f64,
 ) -> (ContactRecord, ContactEnergy) {

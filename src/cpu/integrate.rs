@@ -127,7 +127,7 @@ struct VelocityInputs<'a> {
     g: Vec3,
     fluid: Option<crate::scene::Fluid>,
     applied: &'a [(Vec3, Vec3)],
-    periodic: Option<crate::scene::Periodic>,
+    periodic: Option<crate::physics::periodic::Periodic>,
     planar: bool,
     clump_of: &'a [u32],
     force: &'a [Vec3],
@@ -309,7 +309,7 @@ pub fn advance_positions(
     dt: f64,
     reference: &[Vec3],
     half: f64,
-    cell: Option<crate::scene::Periodic>,
+    cell: Option<crate::physics::periodic::Periodic>,
 ) -> bool {
     if reference.len() != s.position.len() {
         s.position

@@ -1,44 +1,29 @@
 //! The f64 reference engine (nalgebra): PFC's ball model with central-difference integration. The GPU engine is
-//! checked against it stage by stage: `broad_phase` <-> `shaders/hash.wgsl`, `contacts` <-> `shaders/contacts.wgsl`,
+//! checked against it stage by stage: `physics::cell_grid` <-> `shaders/hash.wgsl`, `contacts` <-> `shaders/contacts.wgsl`,
 //! `integrate` <-> `shaders/integrate.wgsl`.
-pub mod broad_phase;
 pub mod clumps;
 pub mod contacts;
 pub mod energy;
 pub mod integrate;
 pub mod mesh;
+pub mod render;
 pub mod renumber;
 pub mod servo;
 
 use crate::Vec3;
 pub use crate::engine::EngineError;
 use crate::engine::{ContactRow, Engine, Observation, Partner, SphereRow};
+use crate::engine::{ContactStats, Energies};
 use crate::physics::PairLaw;
+use crate::physics::cell_grid::CellGrid;
 use crate::scene::Scene;
-use broad_phase::CellGrid;
 use contacts::{Contact, WallContact};
-pub use energy::Energies;
 use nalgebra::UnitQuaternion;
 
 /// Work items per parallel task; fixed chunks summed in order keep results independent of the thread count. Small
 /// enough that two threads end a loop together (at 2048 the 10k bed had five sphere chunks: one thread idled for
 /// a whole chunk in the velocity update and the wall detection).
 pub const CHUNK: usize = 512;
-
-/// Contact statistics of one step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ContactStats {
-    /// Sphere–sphere plus sphere–wall contacts.
-    pub contacts: usize,
-    /// The sphere–sphere ones among them (so the mean coordination is (contacts + sphere_contacts) / N).
-    pub sphere_contacts: usize,
-    pub max_overlap: f64,
-    pub max_normal_force: f64,
-    /// Parallel bonds intact and broken so far, and the elastic energy in the intact ones [J].
-    pub bonds: usize,
-    pub broken_bonds: usize,
-    pub bond_energy: f64,
-}
 
 /// A parallel bond of the reference engine (i < j).
 #[derive(Clone, Copy, Debug)]
@@ -179,9 +164,9 @@ pub struct CpuEngine {
     /// Applied force and moment per sphere (empty without `[[loads]]`).
     applied: Vec<(Vec3, Vec3)>,
     /// The periodic cell, if any.
-    pub(crate) periodic: Option<crate::scene::Periodic>,
+    pub(crate) periodic: Option<crate::physics::periodic::Periodic>,
     /// The periodic cell at t = 0 (a deforming cell is `cell0.at(t)` at time t).
-    cell0: Option<crate::scene::Periodic>,
+    cell0: Option<crate::physics::periodic::Periodic>,
     /// Bonds, sorted by (i, j) (empty without `[[bonds]]`).
     pub bonds: Vec<Bond>,
     /// `[[bonds]]` tables still to apply (by step), and the scene they need.
@@ -624,10 +609,10 @@ impl CpuEngine {
 
 impl CpuEngine {
     /// The complete state at the start of the current step (after step two), for a checkpoint.
-    pub fn save_state(&self) -> crate::io::checkpoint::CpuState {
+    pub fn save_state(&self) -> crate::engine::CpuState {
         let s = &self.spheres;
         let v3 = |v: &Vec3| [v.x, v.y, v.z];
-        crate::io::checkpoint::CpuState {
+        crate::engine::CpuState {
             step: self.step,
             position: s.position.iter().map(v3).collect(),
             velocity: s.velocity.iter().map(v3).collect(),
@@ -731,7 +716,7 @@ impl CpuEngine {
     }
 
     /// Continue from a saved state of the same scene; the neighbour list is rebuilt (results do not depend on when).
-    pub fn restore_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
+    pub fn restore_state(&mut self, st: &crate::engine::CpuState) -> Result<(), String> {
         let n = self.spheres.len();
         st.check_against(n, self.n_walls, self.meshes.len())?;
         // Servo states: per wall, then per mesh (older checkpoints: none, all at rest).
@@ -1026,15 +1011,15 @@ impl Engine for CpuEngine {
         self.neighbour_builds
     }
 
-    fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError> {
-        Ok(crate::io::checkpoint::EngineState::Cpu(Box::new(
+    fn save_state(&mut self) -> Result<crate::engine::EngineState, EngineError> {
+        Ok(crate::engine::EngineState::Cpu(Box::new(
             CpuEngine::save_state(self),
         )))
     }
 
-    fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {
+    fn restore_state(&mut self, state: &crate::engine::EngineState) -> Result<(), String> {
         match state {
-            crate::io::checkpoint::EngineState::Cpu(s) => CpuEngine::restore_state(self, s),
+            crate::engine::EngineState::Cpu(s) => CpuEngine::restore_state(self, s),
             _ => Err(
                 "the checkpoint was written by the GPU engine; resume it with --backend gpu".into(),
             ),

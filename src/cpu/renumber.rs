@@ -8,7 +8,7 @@
 use crate::Vec3;
 use crate::cpu::CpuEngine;
 use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner};
-use crate::io::checkpoint::{CpuState, EngineState};
+use crate::engine::{CpuState, EngineState};
 use crate::scene::Scene;
 
 /// Scenes with at least this many spheres are renumbered (`engine_for`). Their per-sphere state (about 240 B a

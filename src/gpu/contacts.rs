@@ -1,6 +1,6 @@
 //! Stage `contacts` (`shaders/contacts.wgsl`): per-sphere Verlet lists found in one pass (each workgroup takes one
 //! block of entries), sorted by partner, with history carried by partner id, built when a sphere has moved half the
-//! skin. CPU twin: the reference engine's `cpu::broad_phase` (pairs within the skin).
+//! skin. CPU twin: the reference engine's `physics::cell_grid` (pairs within the skin).
 use super::GpuError;
 use super::hash::{KEY_EXACT, KEY_STEPS, key_fraction, search_key};
 use super::kernel::{Slot, Stage};
@@ -47,7 +47,7 @@ pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result
 /// reference broad phase.
 pub fn twin(positions: &[crate::Vec3], radii: &[f64], skin: f64) -> Vec<Vec<u32>> {
     let mut lists = vec![Vec::new(); positions.len()];
-    let mut grid = crate::cpu::broad_phase::CellGrid::periodic(None);
+    let mut grid = crate::physics::cell_grid::CellGrid::periodic(None);
     grid.rebuild(positions, radii, skin);
     let mut pairs = Vec::new();
     grid.pairs_into(positions, radii, skin, &mut pairs);

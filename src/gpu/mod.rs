@@ -18,8 +18,8 @@ pub mod shader;
 pub mod traffic;
 
 use crate::Vec3;
-use crate::cpu::{ContactStats, Energies};
 use crate::engine::{ContactRow, Engine, EngineError, Observation, Partner, SphereRow};
+use crate::engine::{ContactStats, Energies};
 use crate::scene::Scene;
 pub use context::GpuContext;
 use kernel::{ROW_THREADS, Stage};
@@ -299,7 +299,7 @@ pub struct GpuEngine {
     /// The mesh walls (their motion and servo, for observations).
     meshes: Vec<crate::scene::Mesh>,
     /// A deforming periodic cell at t = 0 (None otherwise).
-    cell0: Option<crate::scene::Periodic>,
+    cell0: Option<crate::physics::periodic::Periodic>,
     /// `[[changes]]` still to apply (by step) and the scene whose laws they change; None without.
     changes: Option<(std::sync::Arc<Scene>, Vec<crate::scene::FrictionChange>)>,
     n: u32,
@@ -340,7 +340,7 @@ pub struct GpuEngine {
     overlap_limit: f64,
     /// The walls (f64, for the contact geometry).
     walls: Vec<crate::scene::Wall>,
-    periodic: Option<crate::scene::Periodic>,
+    periodic: Option<crate::physics::periodic::Periodic>,
     stages: Stages,
     groups: Groups,
     encoder: Option<wgpu::CommandEncoder>,
@@ -1306,7 +1306,7 @@ impl GpuEngine {
     /// and with friction each contact's shear (and rolling moment) as a HELD entry of the lists in use and each
     /// wall contact's in a wall slot, which the build at this step carries as it carries its own. Scenes with
     /// clumps, bonds, servo walls or mesh contacts are refused (their device state has no CPU counterpart here).
-    fn restore_cpu_state(&mut self, st: &crate::io::checkpoint::CpuState) -> Result<(), String> {
+    fn restore_cpu_state(&mut self, st: &crate::engine::CpuState) -> Result<(), String> {
         let n = self.n as usize;
         let unsupported = [
             (self.clumps.is_some() || !st.clumps.is_empty(), "clumps"),
@@ -2405,7 +2405,7 @@ impl GpuEngine {
     pub fn traffic(
         &mut self,
         builds_per_step: f64,
-    ) -> Result<(Vec<traffic::KernelTraffic>, u64), GpuError> {
+    ) -> Result<(Vec<crate::engine::KernelTraffic>, u64), GpuError> {
         self.require_observed()?;
         let out = self.read_lists()?;
         let diag = self.diag_buffer().clone();
@@ -2752,7 +2752,10 @@ impl Engine for GpuEngine {
         self.builds
     }
 
-    fn traffic(&mut self, builds_per_step: f64) -> Option<(Vec<traffic::KernelTraffic>, u64)> {
+    fn traffic(
+        &mut self,
+        builds_per_step: f64,
+    ) -> Option<(Vec<crate::engine::KernelTraffic>, u64)> {
         GpuEngine::traffic(self, builds_per_step).ok()
     }
 
@@ -2777,33 +2780,31 @@ impl Engine for GpuEngine {
         GpuEngine::memory_bytes(self)
     }
 
-    fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError> {
+    fn save_state(&mut self) -> Result<crate::engine::EngineState, EngineError> {
         let gpu = |e: GpuError| EngineError::Gpu(e.to_string());
         self.check(false).map_err(gpu)?;
         let (names, buffers) = self.state_buffers();
         let refs: Vec<&wgpu::Buffer> = buffers.iter().collect();
         let raw = self.read(&refs).map_err(gpu)?;
-        Ok(crate::io::checkpoint::EngineState::Gpu(
-            crate::io::checkpoint::GpuState {
-                step: self.step,
-                // The lists are no longer double-buffered (kept for checkpoints written before).
-                parity: 0,
-                capacity: self.params.capacity,
-                wall_slots: self.params.wall_slots,
-                precision: Some(self.features.precision.name().into()),
-                buffers: names
-                    .iter()
-                    .zip(raw)
-                    .map(|(n, b)| (n.to_string(), bytemuck::cast_slice::<u8, u32>(&b).to_vec()))
-                    .collect(),
-            },
-        ))
+        Ok(crate::engine::EngineState::Gpu(crate::engine::GpuState {
+            step: self.step,
+            // The lists are no longer double-buffered (kept for checkpoints written before).
+            parity: 0,
+            capacity: self.params.capacity,
+            wall_slots: self.params.wall_slots,
+            precision: Some(self.features.precision.name().into()),
+            buffers: names
+                .iter()
+                .zip(raw)
+                .map(|(n, b)| (n.to_string(), bytemuck::cast_slice::<u8, u32>(&b).to_vec()))
+                .collect(),
+        }))
     }
 
-    fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String> {
+    fn restore_state(&mut self, state: &crate::engine::EngineState) -> Result<(), String> {
         let st = match state {
-            crate::io::checkpoint::EngineState::Gpu(st) => st,
-            crate::io::checkpoint::EngineState::Cpu(cpu) => return self.restore_cpu_state(cpu),
+            crate::engine::EngineState::Gpu(st) => st,
+            crate::engine::EngineState::Cpu(cpu) => return self.restore_cpu_state(cpu),
         };
         let saved = st.precision.as_deref().unwrap_or("f32");
         if saved != self.features.precision.name() {

@@ -1,8 +1,8 @@
 //! Stage `render` (`shaders/render.wgsl`): spheres to an RGBA8 picture, headless, with a wgpu render pipeline (one
-//! instanced draw of camera-facing squares, depth-tested). CPU twin: `io::render::render_cpu`.
+//! instanced draw of camera-facing squares, depth-tested). CPU twin: `cpu::render::render_cpu`.
 use super::layout::GpuCamera;
 use super::{GpuContext, GpuError};
-use crate::io::render::{BACKGROUND, Camera, Frame, Sphere};
+use crate::engine::picture::{BACKGROUND, Camera, Frame, Sphere};
 use wgpu::util::DeviceExt;
 
 const COLOUR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;

@@ -3,6 +3,7 @@
 //! cannot go below (each sphere's state read and written once, each contact's list entry and history once).
 //! Kept beside the shaders it describes: change a kernel's accesses, change its line here.
 use super::shader::Features;
+use crate::engine::KernelTraffic;
 use crate::physics::fluid::DragLaw;
 
 /// What the counts depend on, for one step.
@@ -40,14 +41,6 @@ pub struct StepShape {
     /// The share of steps the host observes (1 unless it announces its observations, `Engine::observe_next_step`):
     /// only those write the per-sphere diagnostics.
     pub observed_per_step: f64,
-}
-
-/// Bytes one kernel (or copy/clear) reads and writes in a step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KernelTraffic {
-    pub kernel: &'static str,
-    pub read: u64,
-    pub write: u64,
 }
 
 /// Bytes a prefix sum of `count` u32 moves: each block pass reads and writes every element, the add pass again.

@@ -21,24 +21,6 @@ pub struct Measurement {
     pub stress: [f64; 6],
 }
 
-/// The `series.csv` columns of a region.
-pub fn columns(name: &str) -> Vec<String> {
-    [
-        "porosity",
-        "coordination",
-        "sliding_fraction",
-        "sxx",
-        "syy",
-        "szz",
-        "sxy",
-        "sxz",
-        "syz",
-    ]
-    .iter()
-    .map(|c| format!("{name}_{c}"))
-    .collect()
-}
-
 impl Measurement {
     pub fn values(&self) -> [f64; 9] {
         let s = self.stress;

@@ -33,7 +33,7 @@ pub fn write_plots(dir: &Path, scene: &Scene, series: &Series) -> Result<(), Out
 
 fn draw(path: &Path, x: &str, ys: &[String], columns: &[Vec<f64>]) -> Result<(), String> {
     use plotters::prelude::*;
-    let text = crate::cli::tradeoff::register_font();
+    let text = register_font();
     let finite = |a: f64, b: f64| a.is_finite() && b.is_finite();
     let lines: Vec<Vec<(f64, f64)>> = columns[1..]
         .iter()
@@ -137,7 +137,7 @@ pub fn log_log(
     lines: &[LogLine],
 ) -> Result<(), String> {
     use plotters::prelude::*;
-    let text = crate::cli::tradeoff::register_font();
+    let text = register_font();
     let all = lines.iter().flat_map(|l| l.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
     for &(x, y) in all {
@@ -225,4 +225,27 @@ pub fn log_log(
             .map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))
+}
+
+/// A font for the plot's text, from the system's DejaVu (plotters draws no text without one).
+pub fn register_font() -> bool {
+    for path in [
+        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/TTF/DejaVuSans.ttf",
+        "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    ] {
+        if let Ok(bytes) = std::fs::read(path) {
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            if plotters::style::register_font(
+                "sans-serif",
+                plotters::style::FontStyle::Normal,
+                bytes,
+            )
+            .is_ok()
+            {
+                return true;
+            }
+        }
+    }
+    false
 }

@@ -4,6 +4,7 @@
 //! Every function here is small and stateless (LAMMPS GRANULAR style) so that the GPU engine's WGSL copies can be
 //! checked one by one against these Rust originals.
 pub mod bond;
+pub mod cell_grid;
 pub mod clump;
 pub mod contact;
 pub mod contact_lanes;
@@ -12,6 +13,7 @@ pub mod fluid;
 pub mod material;
 pub mod mesh;
 pub mod motion;
+pub mod periodic;
 pub mod servo;
 pub mod timestep;
 

@@ -4,6 +4,7 @@ pub mod generate;
 mod locate;
 mod particle_csv;
 pub mod schema;
+pub mod series;
 
 pub use error::{Location, SceneError};
 
@@ -12,6 +13,7 @@ use crate::physics::damping::{self, NormalLaw};
 use crate::physics::fluid::DragLaw;
 use crate::physics::material::{ContactModel, Material, MaterialModel, mix};
 use crate::physics::motion::WallMotion;
+use crate::physics::periodic::Periodic;
 use crate::physics::timestep;
 use generate::SizeDistribution;
 use schema::{DtSpec, SceneFile};
@@ -394,7 +396,7 @@ fn bonds_by_rule(
             && clump_of[i as usize] == clump_of[j as usize]
     };
     let r: Vec<f64> = spheres.iter().map(|s| s.radius + 0.5 * rule.gap).collect();
-    let mut grid = crate::cpu::broad_phase::CellGrid::periodic(periodic.copied());
+    let mut grid = crate::physics::cell_grid::CellGrid::periodic(periodic.copied());
     grid.rebuild(positions, &r, 0.0);
     let mut out = Vec::new();
     for (i, j) in grid.pairs(positions, &r) {
@@ -456,89 +458,6 @@ impl Clump {
             of[k.first..k.first + k.count].fill(c as u32);
         }
         of
-    }
-}
-
-/// A periodic cell along some axes: positions are kept in [min, max) along them, contacts are between nearest
-/// images, and each sphere counts its crossings (its image) so that unwrapped positions stay known.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Periodic {
-    pub axes: [bool; 3],
-    pub min: Vec3,
-    pub max: Vec3,
-    /// A deforming cell: its true strain rate along each periodic axis [1/s] (negative: shrinking), about its
-    /// centre, so that L(t) = L(0) exp(rate t); the spheres are carried by the homogeneous flow (positions remapped
-    /// each step, the flow's velocity in every contact's relative velocity). Zero: a fixed cell.
-    pub strain_rate: Vec3,
-}
-
-impl Periodic {
-    /// Whether the cell deforms.
-    pub fn deforms(&self) -> bool {
-        self.strain_rate != Vec3::zeros()
-    }
-
-    /// The cell at time t, this one being the cell at t = 0.
-    pub fn at(&self, t: f64) -> Periodic {
-        let c = 0.5 * (self.min + self.max);
-        let half = Vec3::from_fn(|a, _| {
-            0.5 * (self.max[a] - self.min[a]) * (self.strain_rate[a] * t).exp()
-        });
-        Periodic {
-            min: c - half,
-            max: c + half,
-            ..*self
-        }
-    }
-
-    /// The velocity of the cell's homogeneous flow at separation d (j relative to i): rate (x) d.
-    pub fn flow(&self, d: Vec3) -> Vec3 {
-        self.strain_rate.component_mul(&d)
-    }
-
-    /// The period along axis a (0 where the axis is not periodic).
-    pub fn length(&self, a: usize) -> f64 {
-        if self.axes[a] {
-            self.max[a] - self.min[a]
-        } else {
-            0.0
-        }
-    }
-
-    /// The periods (0 on non-periodic axes).
-    pub fn lengths(&self) -> Vec3 {
-        Vec3::from_fn(|a, _| self.length(a))
-    }
-
-    /// The nearest image of a separation.
-    pub fn min_image(&self, mut d: Vec3) -> Vec3 {
-        for a in 0..3 {
-            if self.axes[a] {
-                let l = self.length(a);
-                d[a] -= l * (d[a] / l).round();
-            }
-        }
-        d
-    }
-
-    /// Bring a position into the cell: the position and how many periods were added along each axis.
-    pub fn wrap(&self, mut p: Vec3) -> (Vec3, [i32; 3]) {
-        let mut image = [0; 3];
-        for a in 0..3 {
-            if self.axes[a] {
-                let l = self.length(a);
-                let k = ((p[a] - self.min[a]) / l).floor();
-                if k != 0.0 {
-                    p[a] -= k * l;
-                    // Rounding can leave p exactly at max: that is min.
-                    if p[a] >= self.max[a] {
-                        p[a] = self.min[a];
-                    }
-                    image[a] = k as i32;
-                }
-            }
-        }
-        (p, image)
     }
 }
 
@@ -1205,7 +1124,7 @@ impl Resolver<'_> {
             clumps,
         };
         // A plot names columns the scene's series.csv has, and a plain file name.
-        let header = crate::io::output::series_header(&scene);
+        let header = series::series_header(&scene);
         let columns: Vec<&str> = header.split(',').collect();
         for (i, plot) in scene.output.plots.iter().enumerate() {
             let (file, x, ys) = (&plot.file, &plot.x, &plot.y);
@@ -2698,7 +2617,7 @@ impl Resolver<'_> {
         let positions: Vec<Vec3> = spheres.iter().map(|s| s.position).collect();
         let radii: Vec<f64> = spheres.iter().map(|s| s.radius).collect();
         for (i, j) in
-            crate::cpu::broad_phase::CellGrid::build(&positions, &radii).pairs(&positions, &radii)
+            crate::physics::cell_grid::CellGrid::build(&positions, &radii).pairs(&positions, &radii)
         {
             // Members of one clump overlap by design.
             if !clump_of.is_empty()

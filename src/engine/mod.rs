@@ -1,7 +1,16 @@
-//! What the run loop needs from an engine (CPU reference or GPU): the two leapfrog half-steps and an observation
-//! of the state at the current step. Implemented by `cpu::CpuEngine` and `gpu::GpuEngine`.
+//! The contract between the run loop and an engine (CPU reference or GPU): the two leapfrog half-steps, an
+//! observation of the state at the current step, and the vocabulary both engines report in — energies and
+//! contact statistics (`energies`), checkpoint states (`state`), device-traffic rows (`traffic`) and what a
+//! picture is made of (`picture`). Implemented by `cpu::CpuEngine` and `gpu::GpuEngine`.
+pub mod energies;
+pub mod picture;
+pub mod state;
+pub mod traffic;
+
 use crate::Vec3;
-use crate::cpu::{ContactStats, Energies};
+pub use energies::{ContactStats, Energies};
+pub use state::{CpuState, EngineState, GpuState};
+pub use traffic::KernelTraffic;
 
 /// Why a run had to stop.
 #[derive(Debug, thiserror::Error)]
@@ -259,10 +268,7 @@ pub trait Engine {
     }
     /// Device traffic of the current step (after `step_one`), per kernel, and its floor (GPU only).
     /// `builds_per_step`: the share of steps that build the neighbour lists, over the steps measured.
-    fn traffic(
-        &mut self,
-        _builds_per_step: f64,
-    ) -> Option<(Vec<crate::gpu::traffic::KernelTraffic>, u64)> {
+    fn traffic(&mut self, _builds_per_step: f64) -> Option<(Vec<KernelTraffic>, u64)> {
         None
     }
     /// GPU time per kernel [ns per step] over the next `steps` steps, from timestamp queries (GPU adapters that
@@ -275,7 +281,7 @@ pub trait Engine {
         0
     }
     /// The complete state at a step boundary (after step two), for a checkpoint.
-    fn save_state(&mut self) -> Result<crate::io::checkpoint::EngineState, EngineError>;
+    fn save_state(&mut self) -> Result<EngineState, EngineError>;
     /// Continue from a saved state of the same scene, at a step boundary.
-    fn restore_state(&mut self, state: &crate::io::checkpoint::EngineState) -> Result<(), String>;
+    fn restore_state(&mut self, state: &EngineState) -> Result<(), String>;
 }

@@ -1,7 +1,8 @@
-//! Broad phase of the CPU reference: a cell grid (counting sort by cell, id order inside a cell) that lists every
-//! touching pair in O(N), and the O(N^2) brute-force search it is tested against. GPU twin: `shaders/hash.wgsl`.
+//! The neighbour grid: a cell grid (counting sort by cell, id order inside a cell) that lists every touching pair
+//! in O(N), and the O(N^2) brute-force search it is tested against. The CPU reference, the scene generators and
+//! bond rules use it; GPU twin: `shaders/hash.wgsl`.
+use super::periodic::Periodic;
 use crate::Vec3;
-use crate::scene::Periodic;
 
 /// Spheres sorted into cells of edge >= the largest diameter, so touching spheres are in adjacent cells. Along the
 /// axes of a periodic cell the grid tiles the period exactly and neighbouring cells wrap around; distances are then
