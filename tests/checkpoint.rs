@@ -1,26 +1,10 @@
 //! Checkpoint and resume, on the CPU and on each GPU backend: a run checkpointed and resumed ends bitwise identical
 //! to the same run uninterrupted — series and final snapshot byte for byte; an incompatible checkpoint is refused.
 mod common;
-use common::{kinds, load};
+use common::{kinds, load, run_files};
 use wgdem::cli::run::{RunOptions, resume, resume_with, run_with};
 use wgdem::engine::EngineState;
 use wgdem::scene::Backend;
-
-fn files(dir: &std::path::Path) -> (String, String) {
-    let series = std::fs::read_to_string(dir.join("series.csv")).unwrap();
-    let mut snaps: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.to_string_lossy().contains("particles_") && p.to_string_lossy().ends_with(".csv")
-        })
-        .collect();
-    snaps.sort();
-    (
-        series,
-        std::fs::read_to_string(snaps.last().unwrap()).unwrap(),
-    )
-}
 
 /// The two blocks of the elastic cloud, colliding at the checkpoint (contacts with sliding history); the run is short
 /// enough for the software GPU.
@@ -42,6 +26,28 @@ fn resumed_run_is_bitwise_identical() {
     for kind in kinds() {
         let scene = colliding_cloud(tmp.path());
         resumes_identically(&scene, 1800, kind, tmp.path(), &|_| {});
+    }
+}
+
+/// A bed of 1,152 spheres settling, whose neighbour list (about 3,500 pairs) spans several of the CPU's chunks of
+/// 512 pairs and is rebuilt between checkpoints, checkpointed every 777 steps (never at a list build or an output):
+/// every file the uninterrupted run wrote comes out the same, on the CPU at 1, 2 and 3 threads and on each GPU
+/// backend. (The energies are summed by chunks of the list: a list rebuilt at the resume, not at the step the run
+/// had built it, moved the chunks' edges and the last bit of `strain_energy`.)
+#[test]
+fn resumed_between_list_builds_is_bitwise_identical_at_any_thread_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = common::settling_bed(tmp.path());
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let dir = tmp.path().join(format!("threads{threads}"));
+        pool.install(|| resumes_identically(&scene, 777, common::Kind::Cpu, &dir, &|_| {}));
+    }
+    for kind in common::gpu_kinds() {
+        resumes_identically(&scene, 777, kind, tmp.path(), &|_| {});
     }
 }
 
@@ -223,19 +229,13 @@ fn resumes_identically(
         common::engine(&resumed_scene, kind),
     )
     .unwrap();
-    let (a_series, a_final) = files(&whole);
-    let (b_series, b_final) = files(&parted);
-    let first_difference = |a: &str, b: &str| a.lines().zip(b.lines()).position(|(x, y)| x != y);
-    assert!(
-        a_final == b_final,
-        "{kind:?}: final snapshots differ from line {:?}",
-        first_difference(&a_final, &b_final)
-    );
-    assert!(
-        a_series == b_series,
-        "{kind:?}: series differ from line {:?}",
-        first_difference(&a_series, &b_series)
-    );
+    for (name, a, b) in run_files(&whole, &parted) {
+        let first_difference = a.lines().zip(b.lines()).position(|(x, y)| x != y);
+        assert!(
+            a == b,
+            "{kind:?}: {name} differs from line {first_difference:?}"
+        );
+    }
 }
 
 /// `wgdem resume` itself (CPU checkpoint) picks the engine from the checkpoint.

@@ -2,21 +2,15 @@
 //! stops with a message saying how to resume, and the resumed run ends bitwise identical to an uninterrupted one.
 //! (Its own test binary: the stop request is process-wide.)
 mod common;
-use common::load;
 use wgdem::cli::run::{RunError, RunOptions, request_stop, resume, run_scene};
 use wgdem::scene::Backend;
 
+/// Stopped at whatever step it has reached past its fifth output (between the neighbour list's builds and the
+/// outputs), then resumed: every file the uninterrupted run wrote comes out the same.
 #[test]
 fn interrupted_run_checkpoints_and_resumes_identically() {
     let tmp = tempfile::tempdir().unwrap();
-    let scene = load(
-        tmp.path(),
-        "scenes/checks/box_damped.toml",
-        &[
-            ("simulation.duration", toml::Value::Float(0.05)),
-            ("output.every", toml::Value::Integer(1000)),
-        ],
-    );
+    let scene = common::settling_bed(tmp.path());
     let opts = |out: &std::path::Path| RunOptions {
         out: Some(out.to_path_buf()),
         backend: Some(Backend::Cpu),
@@ -28,7 +22,10 @@ fn interrupted_run_checkpoints_and_resumes_identically() {
     let cut = tmp.path().join("cut");
     let (s2, o2) = (scene.clone(), opts(&cut));
     let worker = std::thread::spawn(move || run_scene(&s2, &o2));
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    // Once the snapshot of step 400 (of about 1,800) is out, stop at whatever step the run has reached.
+    while !cut.join("particles_000400.csv").exists() && !worker.is_finished() {
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
     request_stop();
     match worker.join().unwrap() {
         Err(RunError::Interrupted { step, dir }) => {
@@ -45,9 +42,7 @@ fn interrupted_run_checkpoints_and_resumes_identically() {
         other => panic!("expected an interruption, got {other:?}"),
     }
     resume(&cut, &opts(&cut)).unwrap();
-    for name in ["series.csv", &format!("particles_{:06}.csv", scene.steps)] {
-        let a = std::fs::read_to_string(whole.join(name)).unwrap();
-        let b = std::fs::read_to_string(cut.join(name)).unwrap();
+    for (name, a, b) in common::run_files(&whole, &cut) {
         assert!(a == b, "{name} differs after the resume");
     }
 }

@@ -388,3 +388,38 @@ fn a_full_disk_is_a_clear_error_and_leaves_whole_files() {
     }
     println!("{stderr}");
 }
+
+/// A run on a machine without `XDG_RUNTIME_DIR` (a container, a fresh login) says only wgdem's own words: the GL
+/// probe's "error: XDG_RUNTIME_DIR is invalid or not set in the environment." (twice, before the fix) is kept off
+/// the terminal, and the one line about the engine chosen names the adapter.
+#[test]
+fn a_run_without_a_runtime_dir_prints_only_wgdem_s_words() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = common::scene_file(
+        tmp.path(),
+        "scenes/checks/box_damped.toml",
+        &[("simulation.duration", toml::Value::Float(0.002))],
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(tmp.path().join("out"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .env("TMPDIR", tmp.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
+    for line in stderr.lines() {
+        assert!(
+            line.starts_with("note: "),
+            "a line that is not wgdem's: {line:?}\n{stderr}"
+        );
+    }
+    // Where the only adapter is a software one, the note says which and that the CPU engine runs.
+    if stderr.contains("software") {
+        assert!(stderr.contains("running on the cpu engine"), "{stderr}");
+    }
+}

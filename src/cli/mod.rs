@@ -159,7 +159,39 @@ enum Command {
     },
 }
 
+/// Where `XDG_RUNTIME_DIR` is unset or not a directory (a container, a fresh login over ssh), the GL backend's EGL
+/// probe prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." (once per probe) although
+/// nothing is wrong. Point it at a private directory of this user's under the temporary directory instead, so
+/// that a user sees only wgdem's own words. Runs first in `main`, before any thread exists (setting the
+/// environment is sound only then).
+fn runtime_dir_for_the_gl_probe() {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+        let valid = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| {
+            std::path::Path::new(&d).is_absolute() && std::path::Path::new(&d).is_dir()
+        });
+        if valid {
+            return;
+        }
+        let Ok(uid) = std::fs::metadata("/proc/self").map(|m| m.uid()) else {
+            return;
+        };
+        let dir = std::env::temp_dir().join(format!("wgdem-runtime-{uid}"));
+        let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+        // Only a directory of this user's, closed to others, is used.
+        let ours = std::fs::symlink_metadata(&dir)
+            .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0);
+        if ours {
+            // SAFETY: no other thread exists yet (this is the first thing `main` does), so nothing reads the
+            // environment while it changes.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
+    }
+}
+
 pub fn main() -> ExitCode {
+    runtime_dir_for_the_gl_probe();
     let cli = Cli::parse();
     // Only the commands that poll for a stop catch Ctrl-C; the others end at once, as a program does.
     if matches!(

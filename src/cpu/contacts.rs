@@ -545,20 +545,27 @@ impl CpuEngine {
                     })
             });
         if stale {
-            self.grid.rebuild(&s.position, &s.radius, self.skin);
-            self.grid
-                .pairs_into(&s.position, &s.radius, self.skin, &mut self.neighbours);
-            // Members of one clump never touch each other.
-            if !self.clump_of.is_empty() {
-                let of = &self.clump_of;
-                self.neighbours.retain(|&(i, j)| {
-                    let c = of[i as usize];
-                    c == u32::MAX || c != of[j as usize]
-                });
-            }
             self.reference_positions.clone_from(&s.position);
-            self.neighbour_builds += 1;
+            self.build_neighbours();
+            self.neighbour_step = self.step;
         }
+    }
+
+    /// The Verlet list of the positions in `reference_positions` (those it is built at: the current ones, or a
+    /// checkpoint's, so that a resumed run has the list the run had, and sums its energies in the same chunks).
+    pub(crate) fn build_neighbours(&mut self) {
+        let (p, r) = (&self.reference_positions, &self.spheres.radius);
+        self.grid.rebuild(p, r, self.skin);
+        self.grid.pairs_into(p, r, self.skin, &mut self.neighbours);
+        // Members of one clump never touch each other.
+        if !self.clump_of.is_empty() {
+            let of = &self.clump_of;
+            self.neighbours.retain(|&(i, j)| {
+                let c = of[i as usize];
+                c == u32::MAX || c != of[j as usize]
+            });
+        }
+        self.neighbour_builds += 1;
     }
 
     /// Contact forces and torques at x(t) with velocities at t - dt/2: each wall contact in parallel (the sphere

@@ -130,6 +130,8 @@ pub struct CpuEngine {
     /// Verlet list: candidate pairs within the skin, sorted by (i, j); positions when it was built.
     neighbours: Vec<(u32, u32)>,
     reference_positions: Vec<Vec3>,
+    /// The step the list was built at.
+    neighbour_step: u64,
     /// Whether a sphere has moved past half the skin since the list was built, as step two found while it moved
     /// them (`integrate::advance_positions`); `None` where positions changed after that (clumps, a deforming cell,
     /// a restored state), so `update_neighbours` tests them itself.
@@ -265,6 +267,7 @@ impl CpuEngine {
             grid: CellGrid::periodic(scene.periodic),
             neighbours: Vec::new(),
             reference_positions: Vec::new(),
+            neighbour_step: 0,
             moved_past_skin: None,
             skin: scene.skin,
             neighbour_builds: 0,
@@ -623,6 +626,8 @@ impl CpuEngine {
                 .map(|c| (c.i, c.j, v3(&c.state.shear), c.shear_strain_energy))
                 .collect(),
             image: s.image.clone(),
+            neighbour_positions: self.reference_positions.iter().map(v3).collect(),
+            neighbour_step: self.neighbour_step,
             clumps: self
                 .clumps
                 .iter()
@@ -715,7 +720,28 @@ impl CpuEngine {
         }
     }
 
-    /// Continue from a saved state of the same scene; the neighbour list is rebuilt (results do not depend on when).
+    /// The neighbour list the saved run had: built again from the positions it was built at (in the periodic cell
+    /// of that step), so that the next build comes at the same step and the energies are summed over the same
+    /// chunks of it. A state without them (written before they were kept) has its list built at this step.
+    fn restore_neighbours(&mut self, st: &crate::engine::CpuState) {
+        self.moved_past_skin = None;
+        self.reference_positions.clear();
+        if st.neighbour_positions.is_empty() {
+            return;
+        }
+        if let Some(c) = self.cell0 {
+            self.grid.set_cell(c.at(st.neighbour_step as f64 * self.dt));
+        }
+        self.reference_positions
+            .extend(st.neighbour_positions.iter().map(|p| Vec3::from(*p)));
+        self.build_neighbours();
+        self.neighbour_step = st.neighbour_step;
+        if let Some(cell) = self.periodic {
+            self.grid.set_cell(cell);
+        }
+    }
+
+    /// Continue from a saved state of the same scene, its neighbour list as it was (`restore_neighbours`).
     pub fn restore_state(&mut self, st: &crate::engine::CpuState) -> Result<(), String> {
         let n = self.spheres.len();
         st.check_against(n, self.n_walls, self.meshes.len())?;
@@ -871,8 +897,7 @@ impl CpuEngine {
         self.initial_total = st.initial_total;
         self.initial_potential = st.initial_potential;
         self.max_scale = st.max_scale;
-        self.reference_positions.clear();
-        self.moved_past_skin = None;
+        self.restore_neighbours(st);
         Ok(())
     }
 }

@@ -195,6 +195,7 @@ pub fn relabel_in_place(st: &mut CpuState, map: &[u32]) {
     scatter_in_place(&mut st.velocity, map);
     scatter_in_place(&mut st.spin, map);
     scatter_in_place(&mut st.image, map);
+    scatter_in_place(&mut st.neighbour_positions, map);
 }
 
 /// The first `len` of `rest` (none where `rest` is empty), `rest` left with the others.

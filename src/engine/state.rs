@@ -63,6 +63,12 @@ pub struct CpuState {
     /// Periods crossed per sphere in a periodic cell (empty without one).
     #[serde(default)]
     pub image: Vec<[i32; 3]>,
+    /// The positions the neighbour list was last built at, and that build's step (empty: a list is built at the
+    /// resume). The list is built again from them, so a resumed run goes on bit for bit.
+    #[serde(default)]
+    pub neighbour_positions: Vec<[f64; 3]>,
+    #[serde(default)]
+    pub neighbour_step: u64,
     /// Per clump: centre, velocity, angular momentum, spin (3 each) and orientation (i, j, k, w).
     #[serde(default)]
     pub clumps: Vec<[f64; 16]>,
@@ -96,6 +102,17 @@ impl CpuState {
             return Err(format!(
                 "the checkpoint holds {} spheres, the scene {n}",
                 self.position.len()
+            ));
+        }
+        if !self.neighbour_positions.is_empty()
+            && (self.neighbour_positions.len() != n || self.neighbour_step > self.step)
+        {
+            return Err(format!(
+                "the checkpoint's neighbour list was built at step {} from {} positions; the state is of step {} \
+                 with {n} spheres",
+                self.neighbour_step,
+                self.neighbour_positions.len(),
+                self.step
             ));
         }
         let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;

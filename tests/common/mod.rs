@@ -399,3 +399,70 @@ LAW
 every = 10
 formats = []
 "#;
+
+/// Every file a run wrote into `a`, beside the file of the same name in `b`: (name, text in a, text in b; empty
+/// where b lacks it). The checkpoint is left out (a resumed run's differs in what it has not yet done) and the
+/// summary's wall-clock time and speed; a picture is compared by its bytes.
+pub fn run_files(a: &Path, b: &Path) -> Vec<(String, String, String)> {
+    let read = |p: &Path| -> String {
+        let Ok(bytes) = std::fs::read(p) else {
+            return String::new();
+        };
+        if p.file_name().is_some_and(|n| n == "summary.json") {
+            let mut v: serde_json::Value = serde_json::from_slice(&bytes).expect("summary");
+            if let Some(o) = v.as_object_mut() {
+                o.remove("wall_time_s");
+                o.remove("particle_steps_per_s");
+            }
+            return v.to_string();
+        }
+        String::from_utf8(bytes.clone()).unwrap_or_else(|_| format!("{bytes:?}"))
+    };
+    let mut names: Vec<String> = std::fs::read_dir(a)
+        .expect("run directory")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_file())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "checkpoint.json")
+        .collect();
+    names.sort();
+    assert!(
+        names.iter().any(|n| n == "series.csv"),
+        "{} holds no series.csv",
+        a.display()
+    );
+    names
+        .into_iter()
+        .map(|n| {
+            let (x, y) = (read(&a.join(&n)), read(&b.join(&n)));
+            (n, x, y)
+        })
+        .collect()
+}
+
+/// `scenes/checks/settle_5k.toml` cut to 12 x 12 x 8 spheres (1,152) and 0.06 s (about 1,700 steps), a series row
+/// and a snapshot in every format every 100 steps: a bed that settles and touches, whose neighbour list spans several of the CPU's
+/// chunks of 512 pairs and is rebuilt now and then.
+pub fn settling_bed(dir: &Path) -> Scene {
+    let int = |v: i64| toml::Value::Integer(v);
+    load(
+        dir,
+        "scenes/checks/settle_5k.toml",
+        &[
+            ("simulation.duration", toml::Value::Float(0.06)),
+            (
+                "particles.lattice[0].counts",
+                toml::Value::Array(vec![int(12), int(12), int(8)]),
+            ),
+            ("output.every", int(100)),
+            (
+                "output.formats",
+                toml::Value::Array(
+                    ["csv", "contacts", "vtk", "lammps"]
+                        .map(|f| toml::Value::String(f.into()))
+                        .to_vec(),
+                ),
+            ),
+        ],
+    )
+}
