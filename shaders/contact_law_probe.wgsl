@@ -1,5 +1,5 @@
-// Probe kernel: evaluates the WGSL contact law on a batch of inputs so that `tests/gpu_contact_law.rs` can compare
-// it with the Rust copy in `physics::contact`. Twins: Rust `gpu::layout::GpuProbeInput` / `GpuProbeOutput`.
+// Probe kernel: evaluates the WGSL contact law on a batch of inputs so that `tests/it/gpu.rs`
+// (`wgsl_contact_law_matches_rust`) can compare it with the Rust copy in `physics::contact`. Twins: Rust `gpu::layout::GpuProbeInput` / `GpuProbeOutput`.
 //! include shared/contact.wgsl
 
 struct ProbeInput {

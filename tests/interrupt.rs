@@ -1,6 +1,11 @@
 //! Interruption (SIGINT/SIGTERM route to `request_stop`): the run writes a checkpoint at the next step boundary,
 //! stops with a message saying how to resume, and the resumed run ends bitwise identical to an uninterrupted one.
 //! (Its own test binary: the stop request is process-wide.)
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly where a library returns an error"
+)]
+#[path = "it/common/mod.rs"]
 mod common;
 use wgdem::cli::run::{RunError, RunOptions, request_stop, resume, run_scene};
 use wgdem::scene::Backend;

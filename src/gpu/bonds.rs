@@ -4,29 +4,29 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 13] = [
-    Slot::Uniform,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
+pub const BINDINGS: [(&str, Slot); 13] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::Read),
+    ("pos_lo", Slot::Read),
+    ("vel", Slot::Read),
+    ("spin", Slot::Read),
+    ("bond_offsets", Slot::Read),
+    ("bond_partners", Slot::Read),
+    ("bond_laws", Slot::Read),
+    ("bond_state", Slot::ReadWrite),
+    ("force", Slot::ReadWrite),
+    ("torque", Slot::ReadWrite),
+    ("bond_diag", Slot::ReadWrite),
+    ("status", Slot::ReadWrite),
 ];
-pub const ENTRIES: [&str; 1] = ["bonds"];
+pub const ENTRIES: [(&str, u32); 1] = [("bonds", 64)];
 
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
     Stage::new_in(
         device,
         "bonds",
         features.precision,
-        &SLOTS,
+        &BINDINGS,
         &ENTRIES,
         &features.constants("bonds"),
     )

@@ -4,28 +4,28 @@
 use super::GpuError;
 use super::kernel::{Slot, Stage};
 
-pub const SLOTS: [Slot; 12] = [
-    Slot::Uniform,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
+pub const BINDINGS: [(&str, Slot); 12] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::ReadWrite),
+    ("pos_lo", Slot::ReadWrite),
+    ("vel", Slot::ReadWrite),
+    ("spin", Slot::ReadWrite),
+    ("force", Slot::Read),
+    ("torque", Slot::Read),
+    ("applied", Slot::Read),
+    ("clump_state", Slot::ReadWrite),
+    ("clump_first", Slot::Read),
+    ("clump_offsets", Slot::Read),
+    ("status", Slot::ReadWrite),
 ];
-pub const ENTRIES: [&str; 2] = ["clump_velocities", "clump_positions"];
+pub const ENTRIES: [(&str, u32); 2] = [("clump_velocities", 64), ("clump_positions", 64)];
 
 pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result<Stage, GpuError> {
     Stage::new_in(
         device,
         "clumps",
         features.precision,
-        &SLOTS,
+        &BINDINGS,
         &ENTRIES,
         &features.constants("clumps"),
     )

@@ -9,26 +9,26 @@ use super::layout::GpuParams;
 /// params, pos, cell_start, sorted (the ids, then the search keys), the lists being built (ranges, partners,
 /// history), the lists in use (the same), status, pos_lo, clump_of, the bond lists (offsets, partners, state),
 /// built (`shaders/contacts.wgsl`).
-pub const SLOTS: [Slot; 17] = [
-    Slot::Uniform,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
+pub const BINDINGS: [(&str, Slot); 17] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::Read),
+    ("cell_start", Slot::Read),
+    ("sorted", Slot::Read),
+    ("ranges", Slot::ReadWrite),
+    ("partners", Slot::ReadWrite),
+    ("history", Slot::ReadWrite),
+    ("old_ranges", Slot::ReadWrite),
+    ("old_partners", Slot::ReadWrite),
+    ("old_history", Slot::ReadWrite),
+    ("status", Slot::ReadWrite),
+    ("pos_lo", Slot::Read),
+    ("clump_of", Slot::Read),
+    ("bond_offsets", Slot::Read),
+    ("bond_partners", Slot::Read),
+    ("bond_state", Slot::Read),
+    ("built", Slot::ReadWrite),
 ];
-pub const ENTRIES: [&str; 2] = ["contacts_fill", "contacts_commit"];
+pub const ENTRIES: [(&str, u32); 2] = [("contacts_fill", 64), ("contacts_commit", 64)];
 
 /// The contacts stage; without friction it carries no history (HISTORY = false); with clumps it skips pairs
 /// within a clump (CLUMPS), with contact bonds pairs glued by an intact one (CONTACT_BONDS).
@@ -37,7 +37,7 @@ pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result
         device,
         "contacts",
         features.precision,
-        &SLOTS,
+        &BINDINGS,
         &ENTRIES,
         &features.constants("contacts"),
     )

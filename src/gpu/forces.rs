@@ -8,26 +8,26 @@ use super::shader::Features;
 /// Bindings: params, pos, vel, spin, props, material, tables, record, ranges, partners (their `HELD` flags
 /// written), history, wall_history, force or the next velocities, torque or the next spins, diag (with the forces
 /// where fused), status (written only when a wall contact finds no slot), pos_lo (see `shaders/forces.wgsl`).
-pub const SLOTS: [Slot; 17] = [
-    Slot::Uniform,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
+pub const BINDINGS: [(&str, Slot); 17] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::Read),
+    ("vel", Slot::Read),
+    ("spin", Slot::Read),
+    ("props", Slot::Read),
+    ("material", Slot::Read),
+    ("tables", Slot::Read),
+    ("record", Slot::ReadWrite),
+    ("ranges", Slot::Read),
+    ("partners", Slot::ReadWrite),
+    ("history", Slot::ReadWrite),
+    ("wall_history", Slot::ReadWrite),
+    ("force_or_vel", Slot::ReadWrite),
+    ("torque_or_spin", Slot::ReadWrite),
+    ("diag", Slot::ReadWrite),
+    ("status", Slot::ReadWrite),
+    ("pos_lo", Slot::Read),
 ];
-pub const ENTRIES: [&str; 1] = ["forces"];
+pub const ENTRIES: [(&str, u32); 1] = [("forces", 64)];
 
 /// Which per-contact forces the recording variant keeps (override constants RECORD_PAIRS, RECORD_WALLS).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -96,7 +96,7 @@ pub fn stage(
         device,
         "forces",
         features.precision,
-        &SLOTS,
+        &BINDINGS,
         &ENTRIES,
         &variants,
     )

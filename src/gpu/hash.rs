@@ -6,21 +6,25 @@ use super::layout::GpuParams;
 
 /// params, pos, cell_count, cell_start, sorted (the ids, then the cells or the keys), status (see
 /// `shaders/hash.wgsl`).
-pub const SLOTS: [Slot; 6] = [
-    Slot::Uniform,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
+pub const BINDINGS: [(&str, Slot); 6] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::Read),
+    ("cell_count", Slot::ReadWrite),
+    ("cell_start", Slot::ReadWrite),
+    ("sorted", Slot::ReadWrite),
+    ("status", Slot::Read),
 ];
-pub const ENTRIES: [&str; 3] = ["hash_count", "hash_scatter", "hash_sort_cells"];
+pub const ENTRIES: [(&str, u32); 3] = [
+    ("hash_count", 64),
+    ("hash_scatter", 64),
+    ("hash_sort_cells", 64),
+];
 
 pub fn stage(
     device: &wgpu::Device,
     precision: super::shader::Precision,
 ) -> Result<Stage, GpuError> {
-    Stage::new_in(device, "hash", precision, &SLOTS, &ENTRIES, &[])
+    Stage::new_in(device, "hash", precision, &BINDINGS, &ENTRIES, &[])
 }
 
 /// A position in cells from the grid's lower corner, as `shared/grid.wgsl`'s `grid_scaled`.

@@ -6,24 +6,28 @@ use super::kernel::{Slot, Stage};
 
 /// params, pos, vel, spin, before, force, torque, props, material, status, pos_lo, applied, image, tables, built
 /// (`shaders/integrate.wgsl`).
-pub const SLOTS: [Slot; 15] = [
-    Slot::Uniform,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::Read,
+pub const BINDINGS: [(&str, Slot); 15] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::ReadWrite),
+    ("vel", Slot::ReadWrite),
+    ("spin", Slot::ReadWrite),
+    ("before", Slot::ReadWrite),
+    ("force", Slot::Read),
+    ("torque", Slot::Read),
+    ("props", Slot::Read),
+    ("material", Slot::Read),
+    ("status", Slot::ReadWrite),
+    ("pos_lo", Slot::ReadWrite),
+    ("applied", Slot::Read),
+    ("image", Slot::ReadWrite),
+    ("tables", Slot::Read),
+    ("built", Slot::Read),
 ];
-pub const ENTRIES: [&str; 3] = ["integrate_velocities", "advance_positions", "step_end"];
+pub const ENTRIES: [(&str, u32); 3] = [
+    ("integrate_velocities", 64),
+    ("advance_positions", 64),
+    ("step_end", 1),
+];
 
 /// The integrate stage; without friction spins are not updated (ROTATION), without local damping its term is
 /// skipped (LOCAL_DAMPING); fluid drag (DRAG) and applied loads (APPLIED) only where the scene has them.
@@ -32,7 +36,7 @@ pub fn stage(device: &wgpu::Device, features: super::shader::Features) -> Result
         device,
         "integrate",
         features.precision,
-        &SLOTS,
+        &BINDINGS,
         &ENTRIES,
         &features.constants("integrate"),
     )

@@ -1,5 +1,9 @@
 //! Kernels apart from buffers (wgmath style): a `Stage` is one WGSL file with its explicit bind-group layout and
-//! one pipeline per entry point; `dispatch` runs one entry point over a number of threads.
+//! one pipeline per entry point; `dispatch` runs one entry point over a number of threads. Each stage declares its
+//! bindings by the WGSL variables' names (`BINDINGS`: name and access, binding k at index k) and its entry points
+//! with their workgroup sizes (`ENTRIES`), the one place the Rust side keeps them; `tests/it/gpu_shaders.rs`
+//! checks both tables against naga's reflection of every variant. A bind group names each buffer's binding, and
+//! an entry point or a binding the stage does not have is a programmer's mistake that panics, naming both.
 use super::GpuError;
 use super::shader::Precision;
 use std::collections::HashMap;
@@ -15,8 +19,15 @@ pub enum Slot {
 /// Threads per row of a two-dimensional dispatch (WGSL `Params::row_threads`), for workgroups of 64.
 pub const ROW_THREADS: u32 = 65535 * 64;
 
+/// A stage's bindings: the WGSL variable's name and how it is bound, binding k at index k.
+pub type Bindings = [(&'static str, Slot)];
+/// A stage's entry points and their workgroup sizes (`@workgroup_size` in the WGSL).
+pub type Entries = [(&'static str, u32)];
+
 pub struct Stage {
     pub name: &'static str,
+    bindings: Vec<&'static str>,
+    entries: Vec<(&'static str, u32)>,
     layout: wgpu::BindGroupLayout,
     /// Pipelines by (entry point, variant): one variant per set of override constants.
     pipelines: HashMap<(&'static str, usize), wgpu::ComputePipeline>,
@@ -26,11 +37,11 @@ impl Stage {
     pub fn new(
         device: &wgpu::Device,
         name: &'static str,
-        slots: &[Slot],
-        entries: &[&'static str],
+        bindings: &Bindings,
+        entries: &Entries,
         constants: &[(&str, f64)],
     ) -> Result<Stage, GpuError> {
-        Self::new_in(device, name, Precision::F32, slots, entries, constants)
+        Self::new_in(device, name, Precision::F32, bindings, entries, constants)
     }
 
     /// `new` with the stage's `real` of the given precision.
@@ -38,15 +49,15 @@ impl Stage {
         device: &wgpu::Device,
         name: &'static str,
         precision: Precision,
-        slots: &[Slot],
-        entries: &[&'static str],
+        bindings: &Bindings,
+        entries: &Entries,
         constants: &[(&str, f64)],
     ) -> Result<Stage, GpuError> {
         Self::with_variants(
             device,
             name,
             precision,
-            slots,
+            bindings,
             entries,
             &[constants.to_vec()],
         )
@@ -58,8 +69,8 @@ impl Stage {
         device: &wgpu::Device,
         name: &'static str,
         precision: Precision,
-        slots: &[Slot],
-        entries: &[&'static str],
+        bindings: &Bindings,
+        entries: &Entries,
         variants: &[Vec<(&str, f64)>],
     ) -> Result<Stage, GpuError> {
         let source = super::shader::source_in(name, precision).map_err(GpuError::Shader)?;
@@ -67,10 +78,10 @@ impl Stage {
             label: Some(name),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
-        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = slots
+        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
             .iter()
             .enumerate()
-            .map(|(k, slot)| wgpu::BindGroupLayoutEntry {
+            .map(|(k, (_, slot))| wgpu::BindGroupLayoutEntry {
                 binding: k as u32,
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
@@ -96,7 +107,7 @@ impl Stage {
         });
         let mut pipelines = HashMap::new();
         for (v, constants) in variants.iter().enumerate() {
-            for &entry in entries {
+            for &(entry, _) in entries {
                 let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(entry),
                     layout: Some(&pipeline_layout),
@@ -113,17 +124,30 @@ impl Stage {
         }
         Ok(Stage {
             name,
+            bindings: bindings.iter().map(|b| b.0).collect(),
+            entries: entries.to_vec(),
             layout,
             pipelines,
         })
     }
 
-    /// A bind group with `buffers[k]` at binding k.
-    pub fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    /// A bind group with each buffer at the binding it names, in the stage's order (`BINDINGS`).
+    pub fn bind(
+        &self,
+        device: &wgpu::Device,
+        buffers: &[(&'static str, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let names: Vec<&str> = buffers.iter().map(|b| b.0).collect();
+        assert!(
+            names == self.bindings,
+            "stage `{}`: bind group names {names:?}, its bindings are {:?}",
+            self.name,
+            self.bindings
+        );
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
             .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry {
+            .map(|(k, (_, b))| wgpu::BindGroupEntry {
                 binding: k as u32,
                 resource: b.as_entire_binding(),
             })
@@ -135,16 +159,15 @@ impl Stage {
         })
     }
 
-    /// Run `entry` over `threads` threads of workgroups of `workgroup`.
+    /// Run `entry` over `threads` threads, in workgroups of the size its `ENTRIES` row gives.
     pub fn dispatch(
         &self,
         pass: &mut wgpu::ComputePass<'_>,
         entry: &'static str,
         group: &wgpu::BindGroup,
         threads: u32,
-        workgroup: u32,
     ) {
-        self.dispatch_variant(pass, entry, 0, group, threads, workgroup)
+        self.dispatch_variant(pass, entry, 0, group, threads)
     }
 
     /// `dispatch` of variant `variant` (the index into `with_variants`' list).
@@ -155,16 +178,31 @@ impl Stage {
         variant: usize,
         group: &wgpu::BindGroup,
         threads: u32,
-        workgroup: u32,
     ) {
+        let workgroup = self.workgroup_size(entry);
         let Some(pipeline) = self.pipelines.get(&(entry, variant)) else {
-            return;
+            panic!(
+                "stage `{}`: entry point `{entry}` has no variant {variant}",
+                self.name
+            );
         };
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
         let (x, y) = workgroups(threads, workgroup);
         if x > 0 {
             pass.dispatch_workgroups(x, y, 1);
+        }
+    }
+
+    /// The workgroup size of one of the stage's entry points; an entry point it does not have panics, naming it.
+    pub fn workgroup_size(&self, entry: &str) -> u32 {
+        match self.entries.iter().find(|e| e.0 == entry) {
+            Some(&(_, size)) => size,
+            None => panic!(
+                "stage `{}` has no entry point `{entry}` (its entry points: {:?})",
+                self.name,
+                self.entries.iter().map(|e| e.0).collect::<Vec<_>>()
+            ),
         }
     }
 }

@@ -1,5 +1,5 @@
 //! The structs shared with WGSL, byte for byte: `#[repr(C)]`, `Pod`, 4-byte scalars and 16-byte vectors, named
-//! padding, a size assertion beside each. Each names its WGSL twin; `tests/gpu_layout.rs` checks them with naga.
+//! padding, a size assertion beside each. Each names its WGSL twin; `tests/it/gpu_shaders.rs` checks them with naga.
 use bytemuck::{Pod, Zeroable};
 
 /// WGSL twin: `Params` in `shaders/shared/params.wgsl`.
@@ -351,12 +351,12 @@ const _: () = assert!(std::mem::size_of::<GpuScanParams>() == 16);
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct GpuCamera {
     /// Column-major projection times view (depth in [0, 1]).
-    pub view_proj: [[f32; 4]; 4],
-    pub eye: [f32; 4],
-    pub right: [f32; 4],
-    pub up: [f32; 4],
+    pub view_proj: glam::Mat4,
+    pub eye: glam::Vec4,
+    pub right: glam::Vec4,
+    pub up: glam::Vec4,
     /// xyz = unit direction the light comes from.
-    pub light: [f32; 4],
+    pub light: glam::Vec4,
 }
 const _: () = assert!(std::mem::size_of::<GpuCamera>() == 128);
 

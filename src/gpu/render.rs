@@ -3,15 +3,16 @@
 use super::layout::GpuCamera;
 use super::{GpuContext, GpuError};
 use crate::engine::picture::{BACKGROUND, Camera, Frame, Sphere};
+use glam::{DMat4, DVec3, DVec4, Mat4, Vec4};
 use wgpu::util::DeviceExt;
 
 const COLOUR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
-/// Projection times view, column-major, with the camera target at the origin and depth in [0, 1].
-fn view_proj(camera: &Camera, spheres: &[Sphere]) -> [[f32; 4]; 4] {
+/// Projection times view (glam: column-major, right-handed, depth in [0, 1]), with the camera target at the
+/// origin, computed in f64 and rounded once.
+fn view_proj(camera: &Camera, spheres: &[Sphere]) -> Mat4 {
     let (right, up, forward) = camera.basis();
-    let eye = camera.eye - camera.target;
     // Near and far planes bracket every sphere.
     let (mut near, mut far) = (f64::INFINITY, 0.0f64);
     for s in spheres {
@@ -21,56 +22,32 @@ fn view_proj(camera: &Camera, spheres: &[Sphere]) -> [[f32; 4]; 4] {
     }
     far = (far * 1.01).max(1e-9);
     near = near.max(far * 1e-6);
-    let view = nalgebra::Matrix4::new(
-        right.x,
-        right.y,
-        right.z,
-        -right.dot(&eye),
-        up.x,
-        up.y,
-        up.z,
-        -up.dot(&eye),
-        -forward.x,
-        -forward.y,
-        -forward.z,
-        forward.dot(&eye),
-        0.0,
-        0.0,
-        0.0,
-        1.0,
+    // The view from the camera's own basis (which has an answer where `up` lies along the view direction).
+    let (r, u, f, e) = (
+        dvec3(right),
+        dvec3(up),
+        dvec3(forward),
+        dvec3(camera.eye - camera.target),
     );
-    let f = 1.0 / (0.5 * camera.fov.to_radians()).tan();
+    let view = DMat4::from_cols(
+        DVec4::new(r.x, u.x, -f.x, 0.0),
+        DVec4::new(r.y, u.y, -f.y, 0.0),
+        DVec4::new(r.z, u.z, -f.z, 0.0),
+        DVec4::new(-r.dot(e), -u.dot(e), f.dot(e), 1.0),
+    );
     let aspect = camera.width as f64 / camera.height as f64;
-    let proj = nalgebra::Matrix4::new(
-        f / aspect,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        f,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        far / (near - far),
-        near * far / (near - far),
-        0.0,
-        0.0,
-        -1.0,
-        0.0,
-    );
-    let m = proj * view;
-    let mut out = [[0.0f32; 4]; 4];
-    for (c, col) in out.iter_mut().enumerate() {
-        for (r, x) in col.iter_mut().enumerate() {
-            *x = m[(r, c)] as f32;
-        }
-    }
-    out
+    // WebGPU's clip space: depth in [0, 1], y up (as DirectX's).
+    let proj =
+        glam::dcamera::rh::proj::directx::perspective(camera.fov.to_radians(), aspect, near, far);
+    (proj * view).as_mat4()
 }
 
-fn v4(v: crate::Vec3) -> [f32; 4] {
-    [v.x as f32, v.y as f32, v.z as f32, 0.0]
+fn dvec3(v: crate::Vec3) -> DVec3 {
+    DVec3::new(v.x, v.y, v.z)
+}
+
+fn v4(v: crate::Vec3) -> Vec4 {
+    dvec3(v).as_vec3().extend(0.0)
 }
 
 /// Draw the spheres as the camera sees them.

@@ -6,17 +6,17 @@ use super::layout::GpuScanParams;
 use wgpu::util::DeviceExt;
 
 /// params, data (the sums), block sums, status, counts (see `shaders/scan.wgsl`).
-pub const SLOTS: [Slot; 5] = [
-    Slot::Uniform,
-    Slot::ReadWrite,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::ReadWrite,
+pub const BINDINGS: [(&str, Slot); 5] = [
+    ("sp", Slot::Uniform),
+    ("data", Slot::ReadWrite),
+    ("block_sums", Slot::ReadWrite),
+    ("status", Slot::Read),
+    ("counts", Slot::ReadWrite),
 ];
-pub const ENTRIES: [&str; 2] = ["scan_blocks", "scan_add"];
+pub const ENTRIES: [(&str, u32); 2] = [("scan_blocks", 256), ("scan_add", 256)];
 
 pub fn stage(device: &wgpu::Device) -> Result<Stage, GpuError> {
-    Stage::new(device, "scan", &SLOTS, &ENTRIES, &[])
+    Stage::new(device, "scan", &BINDINGS, &ENTRIES, &[])
 }
 
 struct Level {
@@ -69,7 +69,16 @@ impl ScanPlan {
                 Some(s) => (s, s),
                 None => (counts, data),
             };
-            let group = stage.bind(device, &[&params, target, &sums, status, from]);
+            let group = stage.bind(
+                device,
+                &[
+                    ("sp", &params),
+                    ("data", target),
+                    ("block_sums", &sums),
+                    ("status", status),
+                    ("counts", from),
+                ],
+            );
             let next = sums.clone();
             levels.push(Level {
                 group,
@@ -93,10 +102,10 @@ impl ScanPlan {
 
     pub fn encode(&self, stage: &Stage, pass: &mut wgpu::ComputePass<'_>) {
         for l in &self.levels {
-            stage.dispatch(pass, "scan_blocks", &l.group, l.count, 256);
+            stage.dispatch(pass, "scan_blocks", &l.group, l.count);
         }
         for l in self.levels.iter().rev().skip(1) {
-            stage.dispatch(pass, "scan_add", &l.group, l.count, 256);
+            stage.dispatch(pass, "scan_add", &l.group, l.count);
         }
     }
 }

@@ -5,18 +5,18 @@ use super::GpuError;
 use super::kernel::{Slot, Stage};
 
 /// Bindings: params, pos, pos_lo, material, tables, record, servo, status, props (see `shaders/servo.wgsl`).
-pub const SLOTS: [Slot; 9] = [
-    Slot::Uniform,
-    Slot::Read,
-    Slot::Read,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::ReadWrite,
-    Slot::Read,
-    Slot::Read,
+pub const BINDINGS: [(&str, Slot); 9] = [
+    ("params", Slot::Uniform),
+    ("pos", Slot::Read),
+    ("pos_lo", Slot::Read),
+    ("material", Slot::Read),
+    ("tables", Slot::ReadWrite),
+    ("record", Slot::Read),
+    ("servo", Slot::ReadWrite),
+    ("status", Slot::Read),
+    ("props", Slot::Read),
 ];
-pub const ENTRIES: [&str; 2] = ["servo_walls", "servo_apply"];
+pub const ENTRIES: [(&str, u32); 2] = [("servo_walls", 64), ("servo_apply", 64)];
 
 /// The override constants: the model's, and whether the record buffer has pair rows before the wall rows.
 pub fn constants(features: super::shader::Features, pair_rows: bool) -> Vec<(&'static str, f64)> {
@@ -34,7 +34,7 @@ pub fn stage(
         device,
         "servo",
         features.precision,
-        &SLOTS,
+        &BINDINGS,
         &ENTRIES,
         &constants(features, pair_rows),
     )

@@ -1,5 +1,5 @@
 //! WGSL sources of the stages, with the one-line preprocessor that splices `//! include shared/<file>.wgsl`.
-//! Every stage's source and variant is validated with naga by `tests/gpu_shaders.rs` (no adapter needed).
+//! Every stage's source and variant is validated with naga by `tests/it/gpu_shaders.rs` (no adapter needed).
 
 /// The stages, by name (`shaders/<name>.wgsl`).
 pub const STAGES: [&str; 8] = [
@@ -385,6 +385,28 @@ impl Features {
         }
         v
     }
+}
+
+/// A compute stage's binding and entry-point tables (`BINDINGS`, `ENTRIES` in its module), by the stage's name
+/// (one of `STAGES`); what `tests/it/gpu_shaders.rs` checks against naga's reflection of the WGSL.
+pub fn stage_tables(
+    stage: &str,
+) -> Option<(
+    &'static super::kernel::Bindings,
+    &'static super::kernel::Entries,
+)> {
+    use super::{bonds, clumps, contacts, forces, hash, integrate, scan, servo};
+    Some(match stage {
+        "hash" => (&hash::BINDINGS, &hash::ENTRIES),
+        "scan" => (&scan::BINDINGS, &scan::ENTRIES),
+        "contacts" => (&contacts::BINDINGS, &contacts::ENTRIES),
+        "forces" => (&forces::BINDINGS, &forces::ENTRIES),
+        "integrate" => (&integrate::BINDINGS, &integrate::ENTRIES),
+        "servo" => (&servo::BINDINGS, &servo::ENTRIES),
+        "bonds" => (&bonds::BINDINGS, &bonds::ENTRIES),
+        "clumps" => (&clumps::BINDINGS, &clumps::ENTRIES),
+        _ => return None,
+    })
 }
 
 /// The stages that compute in `real` and so have an f64 variant.

@@ -1,7 +1,7 @@
 //! Measurement regions (PFC's measurement spheres, and boxes): porosity, coordination number, sliding fraction and
 //! the average stress tensor from contact forces and branch vectors; the angle of repose of a heap; columns of
 //! `series.csv`. Tested against closed
-//! forms in `tests/measure.rs`.
+//! forms in `tests/it/measure.rs`.
 use crate::Vec3;
 use crate::engine::{ContactRow, Partner};
 use crate::scene::{Region, Shape};

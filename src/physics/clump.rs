@@ -82,7 +82,10 @@ pub fn rigid_spin(q: &UnitQuaternion<f64>, principal: Vec3, l: Vec3) -> Vec3 {
 /// L(t + dt/2) = L(t - dt/2) + T dt exactly (so a torque-free clump keeps its angular momentum to rounding); the
 /// spin at t + dt/2 is L(t + dt/2) seen through the orientation at t + dt/2, predicted by turning q(t) for dt/2 at
 /// the spin that L(t) = L(t - dt/2) + T dt/2 gives. Returns (V, L, w) at t + dt/2.
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "a pure rigid-body step with the same arguments as its WGSL twin"
+)]
 pub fn rigid_velocities(
     q: &UnitQuaternion<f64>,
     principal: Vec3,

@@ -145,7 +145,10 @@ pub struct RollingOutcome {
 /// relative rotation (j relative to i over the step, twist about the normal removed), its history carried like
 /// the shear force's (`rotate_shear`), limited to mu_r R* F_n with F_n the elastic normal force. Its arguments are
 /// those of its WGSL twin (`shaders/shared/contact.wgsl`), one by one.
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "a pure law with the same arguments as its WGSL twin"
+)]
 pub fn rolling_resistance(
     before: Vec3,
     normal: Vec3,
