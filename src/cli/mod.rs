@@ -47,8 +47,17 @@ enum Command {
     },
     /// Continue a run from the checkpoint.json in its output directory.
     Resume { dir: PathBuf },
-    /// Validate a scene and print what a run would do.
-    Check { scene: PathBuf },
+    /// Validate a scene and print what a run would do; refuse it, as a run would, where it does not fit the
+    /// engine (the GPU adapter's limits with --backend gpu, else the machine's memory).
+    Check {
+        scene: PathBuf,
+        /// The engine to check it against: cpu (default) or gpu.
+        #[arg(long)]
+        backend: Option<String>,
+        /// Float type of the GPU kernels: f32 (default) or f64.
+        #[arg(long, default_value = "f32")]
+        precision: String,
+    },
     /// Print the GPU adapter, its limits and optional features.
     Info,
     /// Measure accuracy against cost on a scene: time step, precision (f64 CPU, f32 GPU, f64 GPU where the
@@ -329,9 +338,40 @@ fn dispatch(command: Command) -> Result<(), String> {
             );
             Ok(())
         }
-        Command::Check { scene } => {
+        Command::Check {
+            scene,
+            backend,
+            precision,
+        } => {
+            let precision = crate::gpu::shader::Precision::parse(&precision)
+                .ok_or_else(|| format!("--precision {precision}: must be f32 or f64"))?;
             let s = scene::load(&scene).map_err(|e| e.to_string())?;
             print!("{}", describe(&s));
+            match backend.as_deref() {
+                Some("gpu") => {
+                    let ctx = crate::gpu::GpuContext::new().map_err(|e| e.to_string())?;
+                    let (buffer, bytes) = crate::gpu::GpuEngine::fits(&s, &ctx.limits, precision)
+                        .map_err(|e| format!("{}: {e}", scene.display()))?;
+                    println!(
+                        "gpu          fits {}: the largest buffer, `{buffer}`, {:.1} MB of {:.1} MB a binding",
+                        ctx.info.name,
+                        bytes as f64 / 1e6,
+                        ctx.limits.max_storage_buffer_binding_size as f64 / 1e6
+                    );
+                }
+                None | Some("cpu") => {
+                    if let Some(available) = crate::cpu::memory_available() {
+                        crate::cpu::check_memory(&s, available)
+                            .map_err(|e| format!("{}: {e}", scene.display()))?;
+                        println!(
+                            "cpu memory   fits: about {:.1} MB at the peak, of the {:.1} GB available",
+                            crate::cpu::memory_needed(&s) as f64 / 1e6,
+                            available as f64 / 1e9
+                        );
+                    }
+                }
+                Some(other) => return Err(format!("--backend {other}: must be cpu or gpu")),
+            }
             Ok(())
         }
         Command::Bench {

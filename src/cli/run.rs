@@ -61,6 +61,8 @@ pub enum RunError {
     },
     #[error(transparent)]
     Checkpoint(#[from] crate::io::checkpoint::CheckpointError),
+    #[error("{0}; use a smaller scene or a machine with more memory")]
+    Memory(String),
     #[error(
         "interrupted at step {step}: a checkpoint is in {dir}; continue with `wgdem resume {dir}`"
     )]
@@ -82,25 +84,29 @@ pub fn make_engine(
     scene: &Scene,
     backend: Backend,
     precision: Precision,
-) -> Result<(Box<dyn Engine>, Option<String>), GpuError> {
+) -> Result<(Box<dyn Engine>, Option<String>), RunError> {
     let gpu = |ctx| GpuEngine::with_precision(scene, ctx, precision);
+    // A CPU run larger than the machine's memory is refused before its state is allocated.
+    let cpu = || -> Result<Box<dyn Engine>, RunError> {
+        if let Some(available) = crate::cpu::memory_available() {
+            crate::cpu::check_memory(scene, available).map_err(RunError::Memory)?;
+        }
+        Ok(crate::cpu::renumber::engine_for(scene, CpuEngine::new))
+    };
     match backend {
-        Backend::Cpu => Ok((
-            crate::cpu::renumber::engine_for(scene, CpuEngine::new),
-            None,
-        )),
+        Backend::Cpu => Ok((cpu()?, None)),
         Backend::Gpu => Ok((Box::new(gpu(GpuContext::new()?)?), None)),
         Backend::Auto => match GpuContext::new() {
             Ok(ctx) if !ctx.is_software() => Ok((Box::new(gpu(ctx)?), None)),
             Ok(ctx) => Ok((
-                crate::cpu::renumber::engine_for(scene, CpuEngine::new),
+                cpu()?,
                 Some(format!(
                     "only a software GPU adapter ({}) is present: running on the cpu engine; --backend gpu forces it",
                     ctx.info.name
                 )),
             )),
             Err(e) => Ok((
-                crate::cpu::renumber::engine_for(scene, CpuEngine::new),
+                cpu()?,
                 Some(format!("no GPU adapter: running on the cpu engine ({e})")),
             )),
         },

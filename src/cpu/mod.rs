@@ -94,6 +94,49 @@ pub const BYTES_PER_SPHERE: usize = 7 * std::mem::size_of::<Vec3>()
     + std::mem::size_of::<u32>()
     + 1
     + 2 * std::mem::size_of::<u32>();
+/// The peak resident set of a run per sphere as measured (BENCHMARKS.md, 2026-12-23: 1,100 B at 1e6 with the scene,
+/// the engine and an observation's rows held); the memory a run is refused without (`memory_needed`).
+pub const PEAK_BYTES_PER_SPHERE: u64 = 1_100;
+
+/// The memory a run of `scene` on this engine needs at its peak: the measured peak per sphere, or the counted state
+/// (`BYTES_PER_SPHERE`, dashpots, 6 contacts a sphere) where that is more.
+pub fn memory_needed(scene: &Scene) -> u64 {
+    let counted = BYTES_PER_SPHERE
+        + if scene.has_viscous_damping() {
+            BYTES_PER_DAMPED_SPHERE
+        } else {
+            0
+        }
+        + 3 * BYTES_PER_CONTACT;
+    scene.spheres.len() as u64 * PEAK_BYTES_PER_SPHERE.max(counted as u64)
+}
+
+/// Refuse a scene whose run would need more memory than `available` bytes (`MemAvailable`), with the estimate and
+/// about how many spheres fit, instead of being killed part-way.
+pub fn check_memory(scene: &Scene, available: u64) -> Result<(), String> {
+    let needed = memory_needed(scene);
+    if needed <= available {
+        return Ok(());
+    }
+    let n = scene.spheres.len() as u64;
+    Err(format!(
+        "the cpu engine would need about {:.1} GB for the scene's {n} spheres ({} B a sphere at its peak), more \
+         than the {:.1} GB this machine has available (MemAvailable in /proc/meminfo); about {} spheres fit",
+        needed as f64 / 1e9,
+        needed / n.max(1),
+        available as f64 / 1e9,
+        (n as u128 * available as u128 / needed as u128) as u64
+    ))
+}
+
+/// The memory available to a new process [bytes], from /proc/meminfo's MemAvailable (None where there is none).
+pub fn memory_available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 /// Bytes more per sphere where a law has a dashpot (`Spheres::viscous_force`, `viscous_torque`).
 pub const BYTES_PER_DAMPED_SPHERE: usize = 2 * std::mem::size_of::<Vec3>();
 /// Bytes per sphere–sphere contact: its history this step and the last, and what it did this step.

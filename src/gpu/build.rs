@@ -63,6 +63,18 @@ impl GpuEngine {
         };
         let params = params_for(scene, features, &grid, capacity, wall_slots, record);
         let tables = tables_for(scene, &params, features.precision)?;
+        // Every buffer that grows with the scene against the adapter's limits, before any is made.
+        let plan = BufferPlan {
+            n,
+            features,
+            wall_slots,
+            record,
+            cells: grid.cells(),
+            table_bytes: tables.len() as u64,
+            loads: !scene.loads.is_empty(),
+            periodic: scene.periodic.is_some(),
+        };
+        plan.check(capacity, &ctx.limits)?;
         let device = &ctx.device;
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -195,6 +207,60 @@ impl GpuEngine {
         Ok(engine)
     }
 
+    /// Whether a scene's buffers fit an adapter's limits, as `with_options` would make them for `precision`,
+    /// without making any (`wgdem check --backend gpu`): the largest buffer's name and bytes, or the refusal.
+    pub fn fits(
+        scene: &Scene,
+        limits: &wgpu::Limits,
+        precision: shader::Precision,
+    ) -> Result<(&'static str, u64), GpuError> {
+        let features = features_for(
+            scene,
+            shader::Features {
+                precision,
+                ..shader::Features::of(scene)
+            },
+        );
+        let n = scene.spheres.len();
+        let binding = limits.max_storage_buffer_binding_size;
+        let fits = binding / features.precision.row();
+        let wall_slots = wall_slots_for(scene, features, fits, binding)?;
+        let grid = GridPlan::for_scene(scene, n, fits);
+        let capacity = (8 * n as u64 + 1024).min(fits) as u32;
+        let record = forces::Record {
+            pairs: scene.output.needs_pair_contacts(),
+            walls: !scene.walls.is_empty() || features.meshes,
+        };
+        let params = params_for(scene, features, &grid, capacity, wall_slots, record);
+        let tables = tables_for(scene, &params, features.precision)?;
+        let plan = BufferPlan {
+            n,
+            features,
+            wall_slots,
+            record,
+            cells: grid.cells(),
+            table_bytes: tables.len() as u64,
+            loads: !scene.loads.is_empty(),
+            periodic: scene.periodic.is_some(),
+        };
+        plan.check(capacity, limits)?;
+        Ok(plan.largest(capacity))
+    }
+
+    /// The plan of this engine's buffers (for growth: `grow` checks the lists it would make).
+    pub(super) fn buffer_plan(&self) -> BufferPlan {
+        BufferPlan {
+            n: self.n as usize,
+            features: self.features,
+            wall_slots: self.params.wall_slots as usize,
+            record: self.record,
+            cells: self.cells,
+            table_bytes: self.tables.size(),
+            loads: self.spheres.applied.size() > MIN_BUFFER,
+            periodic: self.periodic.is_some(),
+        }
+    }
+
     /// Servo walls, then force-controlled meshes (as n_walls + mesh): their state rows, stage and bind group.
     fn install_servo(&mut self, scene: &Scene) -> Result<(), GpuError> {
         if !self.features.servo {
@@ -315,6 +381,82 @@ fn features_for(scene: &Scene, features: shader::Features) -> shader::Features {
         fused: features.fused && features.can_fuse(),
         one_material: features.one_material && own.one_material,
         ..features
+    }
+}
+
+/// What sizes the buffers that grow with the scene: the spheres, the list capacity (given apart, since it grows),
+/// the wall slots, the record, the cells and the tables.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct BufferPlan {
+    pub n: usize,
+    pub features: shader::Features,
+    pub wall_slots: usize,
+    pub record: forces::Record,
+    pub cells: u32,
+    pub table_bytes: u64,
+    pub loads: bool,
+    pub periodic: bool,
+}
+
+impl BufferPlan {
+    /// The bytes of each storage buffer that grows with the scene, as `with_options`, `lists` and `grow` make them
+    /// with `capacity` list entries (the stand-ins of features a scene lacks are left out).
+    pub fn sizes(&self, capacity: u32) -> [(&'static str, u64); 10] {
+        let (n, f) = (self.n, self.features);
+        let (row, n64, cap) = (f.precision.row(), self.n as u64, capacity as u64);
+        let wall_rows = n * (self.wall_slots + 2 * mesh_slots(f));
+        let record = GpuEngine::record_size(self.record, capacity, wall_rows, f, n);
+        [
+            ("pos", row * n64),
+            ("applied", if self.loads { 2 * row * n64 } else { 0 }),
+            ("image", if self.periodic { 16 * n64 } else { 0 }),
+            ("sorted", 8 * n64),
+            ("cell_start", 4 * (self.cells as u64 + 1)),
+            ("ranges", 8 * n64),
+            ("partners", (4 * cap).max(step_one_bytes(n, f))),
+            ("history", (f.pair_history_bytes() * cap).max(record)),
+            (
+                "wall_history",
+                if f.friction {
+                    f.history_rows() * row * (n * (self.wall_slots + mesh_slots(f))) as u64
+                } else {
+                    0
+                },
+            ),
+            ("tables", self.table_bytes),
+        ]
+    }
+
+    /// The largest buffer and its bytes.
+    pub fn largest(&self, capacity: u32) -> (&'static str, u64) {
+        self.sizes(capacity)
+            .into_iter()
+            .max_by_key(|s| s.1)
+            .unwrap_or(("pos", 0))
+    }
+
+    /// Refuse, before a buffer is made, buffers larger than one storage binding (or one buffer) of the adapter:
+    /// the error names the buffer, its bytes, the limit that binds and about how many spheres would fit.
+    pub fn check(&self, capacity: u32, limits: &wgpu::Limits) -> Result<(), GpuError> {
+        let (binding, buffer) = (
+            limits.max_storage_buffer_binding_size,
+            limits.max_buffer_size,
+        );
+        let (limit, name) = if binding <= buffer {
+            (binding, "max_storage_buffer_binding_size")
+        } else {
+            (buffer, "max_buffer_size")
+        };
+        let (what, bytes) = self.largest(capacity);
+        if bytes <= limit {
+            return Ok(());
+        }
+        Err(GpuError::TooLarge {
+            what: format!("spheres (the `{what}` buffer needs {bytes} B)"),
+            needed: self.n as u64,
+            fits: (self.n as u128 * limit as u128 / bytes as u128) as u64,
+            limit: format!("{name} {limit} B per buffer"),
+        })
     }
 }
 

@@ -50,7 +50,31 @@ impl GpuEngine {
                         limit: format!("max_storage_buffer_binding_size / {row} B"),
                     });
                 }
-                self.grow(needed.min(fits) as u32);
+                // The lists as large as asked where the buffers allow it, else as large as the step needs; where
+                // not even that fits, the run stops here (the device state is the frozen step's).
+                let plan = self.buffer_plan();
+                let limits = &self.ctx.limits;
+                let capacity = [needed.min(fits) as u32, status.max_contacts]
+                    .into_iter()
+                    .find(|&c| plan.check(c, limits).is_ok());
+                match capacity {
+                    Some(c) => self.grow(c),
+                    None => {
+                        let (what, bytes) = plan.largest(status.max_contacts);
+                        return Err(GpuError::TooLarge {
+                            what: format!(
+                                "contact entries at step {} (the `{what}` buffer would need {bytes} B)",
+                                status.step
+                            ),
+                            needed: status.max_contacts as u64,
+                            fits: self.params.capacity as u64,
+                            limit: format!(
+                                "max_storage_buffer_binding_size {} B per buffer",
+                                limits.max_storage_buffer_binding_size
+                            ),
+                        });
+                    }
+                }
             }
             if status.wall_slots_needed > self.params.wall_slots {
                 self.grow_wall_slots(status.wall_slots_needed as usize)?;

@@ -91,5 +91,19 @@ pub fn read(dir: &Path) -> Result<Checkpoint, CheckpointError> {
             found: v.format_version,
         });
     }
-    serde_json::from_reader(open()?).map_err(parse)
+    // The whole, with the path of the field a failure is in.
+    let mut de = serde_json::Deserializer::from_reader(open()?);
+    let whole = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let field = e.path().to_string();
+        match parse(e.into_inner()) {
+            CheckpointError::Parse { path, message } if field != "." => CheckpointError::Parse {
+                path,
+                message: format!("{field}: {message}"),
+            },
+            other => other,
+        }
+    })?;
+    // Nothing may follow the checkpoint's object.
+    de.end().map_err(parse)?;
+    Ok(whole)
 }

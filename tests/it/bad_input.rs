@@ -315,3 +315,24 @@ fn boundary_and_output_mistakes_name_their_field() {
     assert_eq!(err.field(), "walls.mesh[0].file", "{err}");
     assert!(err.to_string().contains("junk.stl"), "{err}");
 }
+
+/// A scene larger than the machine's memory is refused before the CPU engine allocates it, with the estimate and
+/// how many spheres fit (`cpu::check_memory`, which `wgdem run` and `wgdem check` apply against MemAvailable).
+#[test]
+fn a_scene_larger_than_the_memory_is_refused_with_the_estimate() {
+    let text = wgdem::cli::bench::scene_text([10, 10, 10], 10);
+    let (_dir, scene) = crate::common::scene_text(&text);
+    let needed = wgdem::cpu::memory_needed(&scene);
+    assert!(
+        needed >= 1000 * wgdem::cpu::PEAK_BYTES_PER_SPHERE,
+        "{needed} B for 1,000 spheres"
+    );
+    assert!(wgdem::cpu::check_memory(&scene, needed).is_ok());
+    let message = wgdem::cpu::check_memory(&scene, needed / 4).unwrap_err();
+    assert!(
+        message.contains("1000 spheres")
+            && message.contains("MemAvailable")
+            && message.contains("about 250 spheres fit"),
+        "{message}"
+    );
+}

@@ -1,5 +1,6 @@
 //! Property test of the loaders: 10,000 mutated scene files and 10,000 mutated particle CSVs. The loader may accept
-//! a mutation or refuse it, but never panics, and every refusal names the file it refuses.
+//! a mutation or refuse it, but never panics, and every refusal names the file it refuses; an accepted scene runs
+//! its first five steps on the CPU engine without a panic. Checkpoints and meshes: `fuzz_files`.
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use wgdem::scene;
 use wgdem::scene::generate::Stream;
@@ -154,6 +155,20 @@ fn mutate_csv(rng: &mut Stream) -> String {
         .join("\n")
 }
 
+/// Load a scene and, where it loads, run its first five steps on the CPU engine: a scene that loads can still blow
+/// up a step, where an engine error is an answer and a panic is not.
+fn load_and_run(text: &str, path: &std::path::Path) -> Result<(), scene::SceneError> {
+    let s = scene::parse(text, path)?;
+    let mut engine = wgdem::cpu::CpuEngine::new(&s);
+    for _ in 0..5 {
+        if engine.step_one().is_err() {
+            break;
+        }
+        engine.step_two();
+    }
+    Ok(())
+}
+
 #[test]
 fn the_unmutated_inputs_load() {
     let dir = tempfile::tempdir().unwrap();
@@ -171,8 +186,8 @@ fn mutated_scene_files_never_panic() {
     let (mut accepted, mut refused) = (0, 0);
     for k in 0..10_000 {
         let text = mutate_scene(&mut rng);
-        match catch_unwind(AssertUnwindSafe(|| scene::parse(&text, &path))) {
-            Ok(Ok(_)) => accepted += 1,
+        match catch_unwind(AssertUnwindSafe(|| load_and_run(&text, &path))) {
+            Ok(Ok(())) => accepted += 1,
             Ok(Err(e)) => {
                 let msg = e.to_string();
                 let names_file = msg.contains("scene.toml") || msg.contains("p.csv");
@@ -182,7 +197,7 @@ fn mutated_scene_files_never_panic() {
                 );
                 refused += 1;
             }
-            Err(_) => panic!("mutation {k} panicked the loader:\n{text}"),
+            Err(_) => panic!("mutation {k} panicked the loader or the first steps:\n{text}"),
         }
     }
     eprintln!("scene mutations: {accepted} accepted, {refused} refused");
@@ -199,8 +214,8 @@ fn mutated_particle_csvs_never_panic() {
     for k in 0..10_000 {
         let text = mutate_csv(&mut rng);
         std::fs::write(&csv, &text).unwrap();
-        match catch_unwind(AssertUnwindSafe(|| scene::parse(BASE, &path))) {
-            Ok(Ok(_)) => accepted += 1,
+        match catch_unwind(AssertUnwindSafe(|| load_and_run(BASE, &path))) {
+            Ok(Ok(())) => accepted += 1,
             Ok(Err(e)) => {
                 let msg = e.to_string();
                 assert!(
@@ -209,7 +224,7 @@ fn mutated_particle_csvs_never_panic() {
                 );
                 refused += 1;
             }
-            Err(_) => panic!("csv mutation {k} panicked the loader:\n{text}"),
+            Err(_) => panic!("csv mutation {k} panicked the loader or the first steps:\n{text}"),
         }
     }
     eprintln!("csv mutations: {accepted} accepted, {refused} refused");

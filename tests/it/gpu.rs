@@ -844,3 +844,64 @@ fn memory_per_sphere_is_bounded() {
         assert!(per < 1024.0, "{per} B per sphere");
     }
 }
+
+/// The standard bed at 200 x 200 x 60 (2.4e6 spheres) does not fit lavapipe's 128 MiB storage bindings: the engine
+/// refuses it before any buffer is made, naming the buffer, the limit and how many spheres fit (before, wgpu's
+/// validation failed on the `contacts` bind group: "Buffer binding 6 range 153600000 exceeds
+/// max_*_buffer_binding_size limit 134217728"); `wgdem check --backend gpu` says the same without running.
+#[test]
+fn a_scene_larger_than_the_adapter_allows_is_refused_before_any_buffer() {
+    let text = wgdem::cli::bench::scene_text([200, 200, 60], 10);
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("big.toml");
+    std::fs::write(&path, &text).unwrap();
+    let scene = wgdem::scene::load(&path).unwrap();
+    assert_eq!(scene.spheres.len(), 2_400_000);
+    for kind in common::gpu_kinds() {
+        let Kind::Gpu(b) = kind else { continue };
+        let ctx = wgdem::gpu::GpuContext::with_backends(b).unwrap();
+        let binding = ctx.limits.max_storage_buffer_binding_size;
+        if binding >= 1 << 30 {
+            eprintln!("{b:?}: a binding of {binding} B holds this scene");
+            continue;
+        }
+        let errors = ctx.errors.clone();
+        let refusal =
+            wgdem::gpu::GpuEngine::fits(&scene, &ctx.limits, wgdem::gpu::shader::Precision::F32)
+                .unwrap_err()
+                .to_string();
+        let message = match wgdem::gpu::GpuEngine::new(&scene, ctx) {
+            Err(e @ wgdem::gpu::GpuError::TooLarge { .. }) => e.to_string(),
+            Err(e) => panic!("{b:?}: not a size refusal: {e}"),
+            Ok(_) => panic!("{b:?}: a scene beyond {binding} B a binding was accepted"),
+        };
+        assert_eq!(
+            message, refusal,
+            "{b:?}: the check says what the engine says"
+        );
+        assert!(
+            message.contains("2400000")
+                && message.contains("fits at most")
+                && message.contains(&binding.to_string()),
+            "{b:?}: {message}"
+        );
+        assert!(
+            errors.lock().unwrap().is_none(),
+            "{b:?}: the device reported an error"
+        );
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_wgdem"))
+        .args(["check", "--backend", "gpu"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if common::gpu_kinds().is_empty() {
+        return;
+    }
+    assert!(!out.status.success(), "check accepted it: {stderr}");
+    assert!(
+        stderr.contains("big.toml") && stderr.contains("fits at most"),
+        "{stderr}"
+    );
+}

@@ -19,6 +19,7 @@ mod faults;
 mod features;
 mod fluid;
 mod fuzz;
+mod fuzz_files;
 mod gpu;
 mod gpu_shaders;
 mod invariants;

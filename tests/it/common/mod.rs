@@ -466,3 +466,10 @@ pub fn settling_bed(dir: &Path) -> Scene {
         ],
     )
 }
+
+/// A scene from its text, written as `scene.toml` into `dir` and loaded from there.
+pub fn scene_text_in(dir: &Path, text: &str) -> Scene {
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, text).expect("write");
+    scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
