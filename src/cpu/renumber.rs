@@ -153,44 +153,45 @@ pub fn relabel_in_place(st: &mut CpuState, map: &[u32]) {
         &mut []
     };
     for (k, c) in st.contacts.iter_mut().enumerate() {
-        let (a, b) = (m(c.0), m(c.1));
-        (c.0, c.1) = (a.min(b), a.max(b));
+        let (a, b) = (m(c.i), m(c.j));
+        (c.i, c.j) = (a.min(b), a.max(b));
         if a > b {
-            neg(&mut c.2);
+            neg(&mut c.shear);
             if let Some(r) = rolling.get_mut(k) {
                 neg(r);
             }
         }
     }
-    st.wall_contacts.iter_mut().for_each(|c| c.0 = m(c.0));
-    st.mesh_contacts.iter_mut().for_each(|c| c.0 = m(c.0));
+    st.wall_contacts
+        .iter_mut()
+        .for_each(|c| c.sphere = m(c.sphere));
+    st.mesh_contacts
+        .iter_mut()
+        .for_each(|c| c.sphere = m(c.sphere));
     // Pair keys are unique, so an unstable sort gives the one order.
     sort_beside(
         &mut st.contacts,
         take_front(&mut rolling, np),
-        |c| (c.0, c.1),
+        |c| (c.i, c.j),
         true,
     );
     sort_beside(
         &mut st.wall_contacts,
         take_front(&mut rolling, nw),
-        |c| c.0,
+        |c| c.sphere,
         false,
     );
-    sort_beside(&mut st.mesh_contacts, rolling, |c| c.0, false);
+    sort_beside(&mut st.mesh_contacts, rolling, |c| c.sphere, false);
     for r in &mut st.bonds {
-        let (a, b) = (m(r[0] as u32), m(r[1] as u32));
+        let (a, b) = (m(r.i), m(r.j));
         if a > b {
-            // Shear force and moment (3..9) on the other body.
-            r[3..9].iter_mut().for_each(|x| *x = -*x);
+            // The shear force and moment on the other body.
+            neg(&mut r.shear);
+            neg(&mut r.moment);
         }
-        (r[0], r[1]) = (a.min(b) as f64, a.max(b) as f64);
+        (r.i, r.j) = (a.min(b), a.max(b));
     }
-    st.bonds.sort_unstable_by(|x, y| {
-        (x[0], x[1])
-            .partial_cmp(&(y[0], y[1]))
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
+    st.bonds.sort_unstable_by_key(|b| (b.i, b.j));
     scatter_in_place(&mut st.position, map);
     scatter_in_place(&mut st.velocity, map);
     scatter_in_place(&mut st.spin, map);
@@ -535,35 +536,58 @@ mod tests {
 
     #[test]
     fn relabel_and_its_inverse_give_the_state_back() {
+        use crate::engine::{BondRecord, PairHistory, WallHistory};
+        let pair = |i, j, shear, energy| PairHistory {
+            i,
+            j,
+            shear,
+            energy,
+        };
+        let wall = |sphere, wall, shear, energy| WallHistory {
+            sphere,
+            wall,
+            shear,
+            energy,
+        };
         let st = CpuState {
             step: 7,
             position: vec![[0.0; 3], [1.0; 3], [2.0; 3]],
             velocity: vec![[0.1; 3], [1.1; 3], [2.1; 3]],
             spin: vec![[0.2; 3], [1.2; 3], [2.2; 3]],
-            contacts: vec![(0, 1, [1.0, 2.0, 3.0], 0.5), (1, 2, [4.0, 5.0, 6.0], 0.25)],
-            wall_contacts: vec![(0, 0, [7.0; 3], 0.1), (2, 1, [8.0; 3], 0.2)],
+            contacts: vec![
+                pair(0, 1, [1.0, 2.0, 3.0], 0.5),
+                pair(1, 2, [4.0, 5.0, 6.0], 0.25),
+            ],
+            wall_contacts: vec![wall(0, 0, [7.0; 3], 0.1), wall(2, 1, [8.0; 3], 0.2)],
             rolling: vec![[1.0; 3], [2.0; 3], [3.0; 3], [4.0; 3]],
-            bonds: vec![{
-                let mut r = [0.0; 17];
-                (r[0], r[1], r[2], r[3], r[6]) = (0.0, 2.0, -9.0, 1.0, 2.0);
-                r
+            bonds: vec![BondRecord {
+                i: 0,
+                j: 2,
+                normal: -9.0,
+                shear: [1.0, 0.0, 0.0],
+                moment: [2.0, 0.0, 0.0],
+                ..BondRecord::default()
             }],
             ..CpuState::default()
         };
         let map = [2, 0, 1];
         let there = relabel(&st, &map);
         // Pair (0, 1) becomes (2, 0): stored as (0, 2) with its shear and rolling moment turned round.
-        assert_eq!(there.contacts[0], (0, 1, [4.0, 5.0, 6.0], 0.25));
-        assert_eq!(there.contacts[1], (0, 2, [-1.0, -2.0, -3.0], 0.5));
+        assert_eq!(there.contacts[0], pair(0, 1, [4.0, 5.0, 6.0], 0.25));
+        assert_eq!(there.contacts[1], pair(0, 2, [-1.0, -2.0, -3.0], 0.5));
         assert_eq!(there.rolling[..2], [[2.0; 3], [-1.0; 3]]);
         assert_eq!(
             there.wall_contacts,
-            vec![(1, 1, [8.0; 3], 0.2), (2, 0, [7.0; 3], 0.1)]
+            vec![wall(1, 1, [8.0; 3], 0.2), wall(2, 0, [7.0; 3], 0.1)]
         );
         assert_eq!(there.rolling[2..], [[4.0; 3], [3.0; 3]]);
         assert_eq!(there.position[2], [0.0; 3]);
         // Bond (0, 2) becomes (2, 1): (1, 2), its normal force kept, shear and moment turned round.
-        assert_eq!(there.bonds[0][..7], [1.0, 2.0, -9.0, -1.0, 0.0, 0.0, -2.0]);
+        let b = &there.bonds[0];
+        assert_eq!(
+            (b.i, b.j, b.normal, b.shear, b.moment),
+            (1, 2, -9.0, [-1.0, 0.0, 0.0], [-2.0, 0.0, 0.0])
+        );
         assert_eq!(relabel(&there, &inverse(&map)), st);
     }
 }

@@ -2,6 +2,10 @@
 //! contact histories, the neighbour list's build positions, clumps, bonds, servos and the energy books. GPU twin:
 //! `gpu/state.rs`.
 use super::*;
+use crate::engine::{
+    BondKindRecord, BondRecord, ClumpRecord, MeshHistory, PairHistory, ServoRecord, WallHistory,
+};
+use crate::physics::bond::{BondKind, BondLaw, BondState};
 use contacts::{Contact, WallContact};
 
 impl CpuEngine {
@@ -17,7 +21,12 @@ impl CpuEngine {
             contacts: self
                 .contacts
                 .iter()
-                .map(|c| (c.i, c.j, v3(&c.state.shear), c.shear_strain_energy))
+                .map(|c| PairHistory {
+                    i: c.i,
+                    j: c.j,
+                    shear: v3(&c.state.shear),
+                    energy: c.shear_strain_energy,
+                })
                 .collect(),
             image: s.image.clone(),
             neighbour_positions: self.reference_positions.iter().map(v3).collect(),
@@ -27,46 +36,38 @@ impl CpuEngine {
                 .iter()
                 .map(|c| {
                     let q = c.orientation.quaternion();
-                    let mut r = [0.0; 16];
-                    for (k, v) in [c.position, c.velocity, c.angular_momentum, c.spin]
-                        .iter()
-                        .enumerate()
-                    {
-                        r[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
+                    ClumpRecord {
+                        centre: v3(&c.position),
+                        velocity: v3(&c.velocity),
+                        angular_momentum: v3(&c.angular_momentum),
+                        spin: v3(&c.spin),
+                        orientation: [q.i, q.j, q.k, q.w],
                     }
-                    r[12..].copy_from_slice(&[q.i, q.j, q.k, q.w]);
-                    r
                 })
                 .collect(),
             bonds: self
                 .bonds
                 .iter()
                 .map(|b| {
-                    let (sh, m, l) = (b.state.shear, b.state.moment, &b.law);
-                    let intact = if b.intact { 1.0 } else { 0.0 };
-                    let kind = match l.kind {
-                        crate::physics::bond::BondKind::Parallel => 0.0,
-                        crate::physics::bond::BondKind::Contact => 1.0,
-                    };
-                    [
-                        b.i as f64,
-                        b.j as f64,
-                        b.state.normal,
-                        sh.x,
-                        sh.y,
-                        sh.z,
-                        m.x,
-                        m.y,
-                        m.z,
-                        intact,
-                        kind,
-                        l.kn,
-                        l.ks,
-                        l.tensile_strength,
-                        l.shear_strength,
-                        l.radius_multiplier,
-                        l.thickness,
-                    ]
+                    let l = &b.law;
+                    BondRecord {
+                        i: b.i,
+                        j: b.j,
+                        normal: b.state.normal,
+                        shear: v3(&b.state.shear),
+                        moment: v3(&b.state.moment),
+                        intact: b.intact,
+                        kind: match l.kind {
+                            BondKind::Parallel => BondKindRecord::Parallel,
+                            BondKind::Contact => BondKindRecord::Contact,
+                        },
+                        kn: l.kn,
+                        ks: l.ks,
+                        tensile_strength: l.tensile_strength,
+                        shear_strength: l.shear_strength,
+                        radius_multiplier: l.radius_multiplier,
+                        thickness: l.thickness,
+                    }
                 })
                 .collect(),
             rolling: self
@@ -79,32 +80,37 @@ impl CpuEngine {
                 .wall_contacts
                 .iter()
                 .filter(|c| c.mesh != contacts::NO_MESH)
-                .map(|c| {
-                    (
-                        c.sphere,
-                        c.mesh,
-                        c.triangle,
-                        v3(&c.state.shear),
-                        c.shear_strain_energy,
-                    )
+                .map(|c| MeshHistory {
+                    sphere: c.sphere,
+                    mesh: c.mesh,
+                    triangle: c.triangle,
+                    shear: v3(&c.state.shear),
+                    energy: c.shear_strain_energy,
                 })
                 .collect(),
             wall_contacts: self
                 .wall_contacts
                 .iter()
                 .filter(|c| c.mesh == contacts::NO_MESH)
-                .map(|c| (c.sphere, c.wall, v3(&c.state.shear), c.shear_strain_energy))
+                .map(|c| WallHistory {
+                    sphere: c.sphere,
+                    wall: c.wall,
+                    shear: v3(&c.state.shear),
+                    energy: c.shear_strain_energy,
+                })
                 .collect(),
             servo: self
                 .walls
                 .iter()
                 .take(self.n_walls)
-                .map(|w| [w.servo_offset, w.servo_velocity])
-                .chain(
-                    self.meshes
-                        .iter()
-                        .map(|m| [m.servo_offset, m.servo_velocity]),
-                )
+                .map(|w| ServoRecord {
+                    offset: w.servo_offset,
+                    velocity: w.servo_velocity,
+                })
+                .chain(self.meshes.iter().map(|m| ServoRecord {
+                    offset: m.servo_offset,
+                    velocity: m.servo_velocity,
+                }))
                 .collect(),
             numbering: Vec::new(),
             cumulative: self.cumulative,
@@ -149,12 +155,10 @@ impl CpuEngine {
         }
         let (walls, meshes) = st.servo.split_at(st.servo.len().min(self.n_walls));
         for (w, v) in self.walls.iter_mut().zip(walls) {
-            w.servo_offset = v[0];
-            w.servo_velocity = v[1];
+            (w.servo_offset, w.servo_velocity) = (v.offset, v.velocity);
         }
         for (m, v) in self.meshes.iter_mut().zip(meshes) {
-            m.servo_offset = v[0];
-            m.servo_velocity = v[1];
+            (m.servo_offset, m.servo_velocity) = (v.offset, v.velocity);
         }
         // What a step one kept is not the restored state's.
         self.observed_step = None;
@@ -171,10 +175,10 @@ impl CpuEngine {
         // lists are not held beside new ones).
         self.contacts.clear();
         self.contacts.extend(st.contacts.iter().map(|c| Contact {
-            i: c.0,
-            j: c.1,
-            state: state(c.2),
-            shear_strain_energy: c.3,
+            i: c.i,
+            j: c.j,
+            state: state(c.shear),
+            shear_strain_energy: c.energy,
         }));
         self.contact_records.clear();
         self.contact_records
@@ -184,19 +188,19 @@ impl CpuEngine {
             st.wall_contacts
                 .iter()
                 .map(|c| WallContact {
-                    sphere: c.0,
-                    wall: c.1,
+                    sphere: c.sphere,
+                    wall: c.wall,
                     mesh: contacts::NO_MESH,
-                    state: state(c.2),
-                    shear_strain_energy: c.3,
+                    state: state(c.shear),
+                    shear_strain_energy: c.energy,
                     ..WallContact::default()
                 })
                 .chain(st.mesh_contacts.iter().map(|c| WallContact {
-                    sphere: c.0,
-                    mesh: c.1,
-                    triangle: c.2,
-                    state: state(c.3),
-                    shear_strain_energy: c.4,
+                    sphere: c.sphere,
+                    mesh: c.mesh,
+                    triangle: c.triangle,
+                    state: state(c.shear),
+                    shear_strain_energy: c.energy,
                     ..WallContact::default()
                 })),
         );
@@ -218,43 +222,45 @@ impl CpuEngine {
         if st
             .bonds
             .iter()
-            .any(|r| r[0] as usize >= n || r[1] as usize >= n)
+            .any(|b| b.i as usize >= n || b.j as usize >= n)
         {
             return Err("a bond names a sphere the scene does not have".into());
         }
         for (c, r) in self.clumps.iter_mut().zip(&st.clumps) {
-            let v = |k: usize| Vec3::new(r[3 * k], r[3 * k + 1], r[3 * k + 2]);
-            (c.position, c.velocity, c.angular_momentum, c.spin) = (v(0), v(1), v(2), v(3));
+            (c.position, c.velocity, c.angular_momentum, c.spin) = (
+                Vec3::from(r.centre),
+                Vec3::from(r.velocity),
+                Vec3::from(r.angular_momentum),
+                Vec3::from(r.spin),
+            );
             // Bit for bit (renormalising would change the last bits of a clump's pose).
-            c.orientation = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
-                r[15], r[12], r[13], r[14],
-            ));
+            let [i, j, k, w] = r.orientation;
+            c.orientation = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(w, i, j, k));
         }
         // The bonds made so far, and the tables still to come.
         self.bonds = st
             .bonds
             .iter()
             .map(|r| Bond {
-                i: r[0] as u32,
-                j: r[1] as u32,
-                state: crate::physics::bond::BondState {
-                    normal: r[2],
-                    shear: Vec3::new(r[3], r[4], r[5]),
-                    moment: Vec3::new(r[6], r[7], r[8]),
+                i: r.i,
+                j: r.j,
+                state: BondState {
+                    normal: r.normal,
+                    shear: Vec3::from(r.shear),
+                    moment: Vec3::from(r.moment),
                 },
-                intact: r[9] > 0.5,
-                law: crate::physics::bond::BondLaw {
-                    kind: if r[10] > 0.5 {
-                        crate::physics::bond::BondKind::Contact
-                    } else {
-                        crate::physics::bond::BondKind::Parallel
+                intact: r.intact,
+                law: BondLaw {
+                    kind: match r.kind {
+                        BondKindRecord::Parallel => BondKind::Parallel,
+                        BondKindRecord::Contact => BondKind::Contact,
                     },
-                    kn: r[11],
-                    ks: r[12],
-                    tensile_strength: r[13],
-                    shear_strength: r[14],
-                    radius_multiplier: r[15],
-                    thickness: r[16],
+                    kn: r.kn,
+                    ks: r.ks,
+                    tensile_strength: r.tensile_strength,
+                    shear_strength: r.shear_strength,
+                    radius_multiplier: r.radius_multiplier,
+                    thickness: r.thickness,
                 },
             })
             .collect();

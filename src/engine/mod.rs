@@ -9,6 +9,10 @@ pub mod traffic;
 
 use crate::Vec3;
 pub use energies::{ContactStats, Energies};
+pub use state::{
+    BondKindRecord, BondRecord, ClumpRecord, DeviceBuffer, MeshHistory, PairHistory, ServoRecord,
+    WallHistory,
+};
 pub use state::{CpuState, EngineState, GpuState};
 pub use traffic::KernelTraffic;
 

@@ -36,8 +36,8 @@ pub struct GpuState {
     /// The kernels' float type, "f32" or "f64" (absent in older checkpoints: f32).
     #[serde(default)]
     pub precision: Option<String>,
-    /// (buffer name, its 32-bit words).
-    pub buffers: Vec<(String, Vec<u32>)>,
+    /// Each state buffer by name, its 32-bit words.
+    pub buffers: Vec<DeviceBuffer>,
 }
 
 /// The state of the CPU engine at the start of step `step`.
@@ -48,14 +48,13 @@ pub struct CpuState {
     /// Velocities and spins at t - dt/2.
     pub velocity: Vec<[f64; 3]>,
     pub spin: Vec<[f64; 3]>,
-    /// Sphere–sphere contacts: i, j, shear force on j, energy in the shear spring.
-    pub contacts: Vec<(u32, u32, [f64; 3], f64)>,
-    /// Sphere–wall contacts: sphere, wall, shear force, energy in the shear spring.
-    pub wall_contacts: Vec<(u32, u32, [f64; 3], f64)>,
-    /// Sphere–mesh contacts: sphere, mesh, triangle, shear force, energy in the shear spring (after the wall
-    /// contacts in the rolling moments' order).
+    /// Sphere–sphere contacts (i < j, in (i, j) order).
+    pub contacts: Vec<PairHistory>,
+    /// Sphere–wall contacts.
+    pub wall_contacts: Vec<WallHistory>,
+    /// Sphere–mesh contacts (after the wall contacts in the rolling moments' order).
     #[serde(default)]
-    pub mesh_contacts: Vec<(u32, u32, u32, [f64; 3], f64)>,
+    pub mesh_contacts: Vec<MeshHistory>,
     /// Rolling-resistance moments of the sphere–sphere then the sphere–wall contacts, in their order (empty
     /// without rolling resistance).
     #[serde(default)]
@@ -69,16 +68,14 @@ pub struct CpuState {
     pub neighbour_positions: Vec<[f64; 3]>,
     #[serde(default)]
     pub neighbour_step: u64,
-    /// Per clump: centre, velocity, angular momentum, spin (3 each) and orientation (i, j, k, w).
     #[serde(default)]
-    pub clumps: Vec<[f64; 16]>,
-    /// Per bond: i, j; normal force, shear force (3), moment (3), 1 while intact; its law: kind (0 parallel,
-    /// 1 contact), kn, ks, tensile and shear strength, radius multiplier, thickness.
+    pub clumps: Vec<ClumpRecord>,
+    /// The bonds made so far, intact or broken.
     #[serde(default)]
-    pub bonds: Vec<[f64; 17]>,
-    /// Per wall: the servo's displacement along the normal and its velocity (empty without servo walls).
+    pub bonds: Vec<BondRecord>,
+    /// Per wall, then per mesh: its servo's state (empty without servo walls).
     #[serde(default)]
-    pub servo: Vec<[f64; 2]>,
+    pub servo: Vec<ServoRecord>,
     /// The order the reference engine stored the spheres in, where it renumbers them (`cpu::renumber`):
     /// `numbering[k]` is the scene index of stored sphere k. Empty where it keeps the scene's order. Everything
     /// else here is in the scene's numbering.
@@ -116,12 +113,99 @@ impl CpuState {
             ));
         }
         let bad = |i: u32, j: u32, limit: usize| i as usize >= n || j as usize >= limit;
-        if self.contacts.iter().any(|c| bad(c.0, c.1, n))
-            || self.wall_contacts.iter().any(|c| bad(c.0, c.1, walls))
-            || self.mesh_contacts.iter().any(|c| bad(c.0, c.1, meshes))
+        if self.contacts.iter().any(|c| bad(c.i, c.j, n))
+            || self
+                .wall_contacts
+                .iter()
+                .any(|c| bad(c.sphere, c.wall, walls))
+            || self
+                .mesh_contacts
+                .iter()
+                .any(|c| bad(c.sphere, c.mesh, meshes))
         {
             return Err("a contact names a sphere or wall the scene does not have".into());
         }
         Ok(())
     }
+}
+
+/// A GPU state buffer: its name and its 32-bit words.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DeviceBuffer {
+    pub name: String,
+    pub words: Vec<u32>,
+}
+
+/// A sphere–sphere contact's history: the shear force on j and the energy in the shear spring.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PairHistory {
+    pub i: u32,
+    pub j: u32,
+    pub shear: [f64; 3],
+    pub energy: f64,
+}
+
+/// A sphere–wall contact's history.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WallHistory {
+    pub sphere: u32,
+    pub wall: u32,
+    pub shear: [f64; 3],
+    pub energy: f64,
+}
+
+/// A sphere–mesh contact's history, on one triangle of the mesh.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeshHistory {
+    pub sphere: u32,
+    pub mesh: u32,
+    pub triangle: u32,
+    pub shear: [f64; 3],
+    pub energy: f64,
+}
+
+/// A clump's rigid-body state: centre, velocity, angular momentum, spin, and its orientation as a quaternion
+/// (i, j, k, w).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClumpRecord {
+    pub centre: [f64; 3],
+    pub velocity: [f64; 3],
+    pub angular_momentum: [f64; 3],
+    pub spin: [f64; 3],
+    pub orientation: [f64; 4],
+}
+
+/// A bond (i < j): its forces and moment, whether intact, and its law.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BondRecord {
+    pub i: u32,
+    pub j: u32,
+    pub normal: f64,
+    pub shear: [f64; 3],
+    pub moment: [f64; 3],
+    pub intact: bool,
+    /// "parallel" or "contact".
+    pub kind: BondKindRecord,
+    pub kn: f64,
+    pub ks: f64,
+    pub tensile_strength: f64,
+    pub shear_strength: f64,
+    pub radius_multiplier: f64,
+    pub thickness: f64,
+}
+
+/// A bond's kind, as a checkpoint names it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BondKindRecord {
+    #[default]
+    Parallel,
+    Contact,
+}
+
+/// A servo wall's (or force-controlled mesh's) displacement along its axis and its velocity.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ServoRecord {
+    pub offset: f64,
+    pub velocity: f64,
 }

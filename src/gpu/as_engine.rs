@@ -268,7 +268,10 @@ impl Engine for GpuEngine {
             buffers: names
                 .iter()
                 .zip(raw)
-                .map(|(n, b)| (n.to_string(), bytemuck::cast_slice::<u8, u32>(&b).to_vec()))
+                .map(|(n, b)| crate::engine::DeviceBuffer {
+                    name: n.to_string(),
+                    words: bytemuck::cast_slice::<u8, u32>(&b).to_vec(),
+                })
                 .collect(),
         }))
     }
@@ -286,6 +289,9 @@ impl Engine for GpuEngine {
         }
         self.submit();
         if st.capacity > self.params.capacity {
+            self.buffer_plan()
+                .check(st.capacity, &self.ctx.limits)
+                .map_err(|e| format!("the checkpoint's {} list entries: {e}", st.capacity))?;
             self.grow(st.capacity);
         }
         if st.wall_slots != self.params.wall_slots {
@@ -303,8 +309,8 @@ impl Engine for GpuEngine {
         let saved = |name: &str| {
             st.buffers
                 .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, w)| bytemuck::cast_slice::<u32, u8>(w))
+                .find(|b| b.name == name)
+                .map(|b| bytemuck::cast_slice::<u32, u8>(&b.words))
         };
         if let (Some(o), Some(p), Some(l), Some(b)) = (
             saved("bond_offsets"),
@@ -329,7 +335,8 @@ impl Engine for GpuEngine {
                 names.len()
             ));
         }
-        for ((name, buf), (saved_name, words)) in names.iter().zip(&buffers).zip(&st.buffers) {
+        for ((name, buf), saved) in names.iter().zip(&buffers).zip(&st.buffers) {
+            let (saved_name, words) = (&saved.name, &saved.words);
             // Checkpoints written before the lists were kept as ranges hold n + 1 offsets (CSR) instead.
             let ranges;
             let (saved_name, words) = if *name == "ranges" && saved_name == "offsets" {

@@ -33,7 +33,7 @@ impl GpuEngine {
                 st.image.len()
             ));
         }
-        if st.contacts.iter().any(|c| c.0 >= c.1) {
+        if st.contacts.iter().any(|c| c.i >= c.j) {
             return Err("a contact's pair is not in order (the lower id first)".into());
         }
         let rolling = self.features.rolling;
@@ -48,7 +48,7 @@ impl GpuEngine {
         // Each sphere's wall contacts, which take its first slots (grown below where a sphere has more).
         let mut slots = vec![0usize; n];
         for c in &st.wall_contacts {
-            slots[c.0 as usize] += 1;
+            slots[c.sphere as usize] += 1;
         }
         let most = slots.iter().copied().max().unwrap_or(0);
         if self.features.friction && most > MAX_WALL_SLOTS.min(self.n_walls) {
@@ -102,14 +102,17 @@ impl GpuEngine {
         if self.features.friction {
             let mut lists: Vec<Vec<(u32, usize)>> = vec![Vec::new(); n];
             for (k, c) in st.contacts.iter().enumerate() {
-                lists[c.0 as usize].push((c.1, k));
-                lists[c.1 as usize].push((c.0, k));
+                lists[c.i as usize].push((c.j, k));
+                lists[c.j as usize].push((c.i, k));
             }
             let entries = 2 * st.contacts.len();
             if entries as u64 > self.params.capacity as u64 {
                 let entries = u32::try_from(entries).map_err(|_| {
                     format!("the checkpoint's {entries} list entries exceed the GPU's lists")
                 })?;
+                self.buffer_plan()
+                    .check(entries, &self.ctx.limits)
+                    .map_err(gpu)?;
                 self.grow(entries);
             }
             let words = 3 * self.features.history_rows() as usize;
@@ -121,7 +124,7 @@ impl GpuEngine {
                 ranges[2 * i + 1] = list.len() as u32;
                 for &(j, k) in list.iter() {
                     partners.push(j | HELD);
-                    history.extend(st.contacts[k].2);
+                    history.extend(st.contacts[k].shear);
                     if rolling {
                         history.extend(moment(k));
                     }
@@ -146,10 +149,10 @@ impl GpuEngine {
             let mut wall_rows = vec![[0.0; 4]; total];
             slots.fill(0);
             for (m, c) in st.wall_contacts.iter().enumerate() {
-                let i = c.0 as usize;
+                let i = c.sphere as usize;
                 let row = history_rows * (i * per + slots[i]);
                 slots[i] += 1;
-                wall_rows[row] = [c.2[0], c.2[1], c.2[2], (c.1 + 1) as f64];
+                wall_rows[row] = [c.shear[0], c.shear[1], c.shear[2], (c.wall + 1) as f64];
                 if rolling {
                     let r = moment(st.contacts.len() + m);
                     wall_rows[row + 1] = [r[0], r[1], r[2], 0.0];

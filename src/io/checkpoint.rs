@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 /// Checkpoints of another format version are refused. Version 2 (2026-12-17): spheres carry no orientation and the
 /// GPU contact histories are three words an entry. Version 3 (2026-12-17): a GPU list entry's partner word flags
 /// the entries whose history may be nonzero (`gpu::HELD`). Version 4 (2026-12-23): the engine's state sits under
-/// `state.state` beside its `kind` (it was inside the object holding `kind`, which serde can read only through a
-/// copy of the whole state as a generic tree: 300 to 630 B a sphere more while reading a 1e6 bed). Within version 4
-/// the GPU lists in use became ranges (`"ranges"`: first entry, length) and the status nine words; a GPU state with
-/// `"offsets"` (n + 1, as written before) and eight is still read (`GpuEngine::restore_state` converts it).
-pub const FORMAT_VERSION: u32 = 4;
+/// `state.state` beside its `kind`. Version 5 (2026-12-25): every record is an object with named fields
+/// (`engine::state`: contacts, wall and mesh contacts, clumps, bonds, servos, the GPU's buffers), and a CPU state
+/// holds the positions its neighbour list was built at. A GPU state whose lists are `"offsets"` (n + 1) rather than
+/// `"ranges"` is still converted (`GpuEngine::restore_state`).
+pub const FORMAT_VERSION: u32 = 5;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {

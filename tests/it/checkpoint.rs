@@ -64,8 +64,8 @@ fn a_checkpoint_with_the_lists_as_offsets_resumes_bitwise() {
                 panic!("a GPU checkpoint")
             };
             let take = |g: &mut wgdem::engine::GpuState, name: &str| {
-                let k = g.buffers.iter().position(|(n, _)| n == name).unwrap();
-                (k, std::mem::take(&mut g.buffers[k].1))
+                let k = g.buffers.iter().position(|b| b.name == name).unwrap();
+                (k, std::mem::take(&mut g.buffers[k].words))
             };
             let (r, ranges) = take(g, "ranges");
             let (p, partners) = take(g, "partners");
@@ -86,11 +86,14 @@ fn a_checkpoint_with_the_lists_as_offsets_resumes_bitwise() {
             );
             in_order.resize(partners.len(), 0);
             history_in_order.resize(history.len(), 0);
-            g.buffers[r] = ("offsets".into(), offsets);
-            g.buffers[p].1 = in_order;
-            g.buffers[h].1 = history_in_order;
+            g.buffers[r] = wgdem::engine::DeviceBuffer {
+                name: "offsets".into(),
+                words: offsets,
+            };
+            g.buffers[p].words = in_order;
+            g.buffers[h].words = history_in_order;
             let (st, status) = take(g, "status");
-            g.buffers[st].1 = status[..8].to_vec();
+            g.buffers[st].words = status[..8].to_vec();
         });
     }
 }
@@ -318,11 +321,14 @@ fn a_cpu_checkpoint_resumes_on_the_gpu_with_its_histories() {
         st.wall_contacts.len()
     );
     let mut forgotten = st.clone();
-    forgotten.contacts.iter_mut().for_each(|c| c.2 = [0.0; 3]);
+    forgotten
+        .contacts
+        .iter_mut()
+        .for_each(|c| c.shear = [0.0; 3]);
     forgotten
         .wall_contacts
         .iter_mut()
-        .for_each(|c| c.2 = [0.0; 3]);
+        .for_each(|c| c.shear = [0.0; 3]);
     let forgotten = EngineState::Cpu(forgotten);
     for kind in common::gpu_kinds() {
         let common::Kind::Gpu(backends) = kind else {

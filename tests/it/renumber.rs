@@ -228,23 +228,23 @@ fn cpu_state(e: &mut dyn Engine) -> CpuState {
 
 fn same_state(a: &CpuState, b: &CpuState, what: &str) {
     assert_eq!(a.step, b.step);
-    let keys = |s: &CpuState| s.contacts.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>();
+    let keys = |s: &CpuState| s.contacts.iter().map(|c| (c.i, c.j)).collect::<Vec<_>>();
     assert_eq!(keys(a), keys(b), "{what}: contact keys");
     let walls = |s: &CpuState| {
         s.wall_contacts
             .iter()
-            .map(|c| (c.0, c.1))
+            .map(|c| (c.sphere, c.wall))
             .collect::<Vec<_>>()
     };
     assert_eq!(walls(a), walls(b), "{what}: wall contact keys");
     let v = |x: [f64; 3]| wgdem::Vec3::from(x);
-    let shear = largest(a.contacts.iter().map(|c| v(c.2)));
+    let shear = largest(a.contacts.iter().map(|c| v(c.shear)));
     for (x, y) in a.contacts.iter().zip(&b.contacts) {
         close3(
-            &v(x.2),
-            &v(y.2),
+            &v(x.shear),
+            &v(y.shear),
             shear,
-            &format!("{what}: shear of ({}, {})", x.0, x.1),
+            &format!("{what}: shear of ({}, {})", x.i, x.j),
         );
     }
     assert_eq!(a.rolling.len(), b.rolling.len(), "{what}: rolling moments");
@@ -253,19 +253,41 @@ fn same_state(a: &CpuState, b: &CpuState, what: &str) {
         close3(&v(*x), &v(*y), roll, &format!("{what}: rolling moment {k}"));
     }
     assert_eq!(a.bonds.len(), b.bonds.len(), "{what}: bonds");
+    // A bond's numbers: normal force, shear force, moment, intact, kind, then its law's six.
+    let numbers = |r: &wgdem::engine::BondRecord| {
+        let [s, m] = [r.shear, r.moment];
+        [
+            r.normal,
+            s[0],
+            s[1],
+            s[2],
+            m[0],
+            m[1],
+            m[2],
+            f64::from(u8::from(r.intact)),
+            f64::from(u8::from(r.kind == wgdem::engine::BondKindRecord::Contact)),
+            r.kn,
+            r.ks,
+            r.tensile_strength,
+            r.shear_strength,
+            r.radius_multiplier,
+            r.thickness,
+        ]
+    };
     let bond = a
         .bonds
         .iter()
-        .flat_map(|r| r[2..9].iter())
+        .flat_map(|r| numbers(r)[..7].to_vec())
         .fold(1e-300, |m: f64, x| m.max(x.abs()));
     for (x, y) in a.bonds.iter().zip(&b.bonds) {
-        assert_eq!(x[..2], y[..2], "{what}: bond pair");
-        for k in 2..17 {
+        assert_eq!((x.i, x.j), (y.i, y.j), "{what}: bond pair");
+        let (nx, ny) = (numbers(x), numbers(y));
+        for k in 0..nx.len() {
             close(
-                x[k],
-                y[k],
-                bond.max(x[k].abs()),
-                &format!("{what}: bond ({}, {}) field {k}", x[0], x[1]),
+                nx[k],
+                ny[k],
+                bond.max(nx[k].abs()),
+                &format!("{what}: bond ({}, {}) field {}", x.i, x.j, k + 2),
             );
         }
     }
