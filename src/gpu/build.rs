@@ -632,13 +632,7 @@ fn params_for(
         Some(p) => (p.lengths(), p.min),
         None => (Vec3::zeros(), Vec3::zeros()),
     };
-    let split = |v: Vec3| {
-        (
-            [v.x as f32, v.y as f32, v.z as f32, 0.0],
-            [f32_rest(v.x), f32_rest(v.y), f32_rest(v.z), 0.0],
-        )
-    };
-    let ((period, period_lo), (cell_min, cell_min_lo)) = (split(period), split(cell_min));
+    let ((period, period_lo), (cell_min, cell_min_lo)) = (split_f32(period), split_f32(cell_min));
     // Per sphere a row per wall slot and two per mesh slot (force, then normal and overlap).
     let wall_rows = n * (wall_slots + 2 * mesh_slots(features));
     // One material's local damping (`GpuParams::alpha`; `props` hold each sphere's).
@@ -649,23 +643,13 @@ fn params_for(
         n_walls: nw as u32,
         n_materials: nm as u32,
         capacity,
-        grid_dims: [dims[0], dims[1], dims[2], grid.cells()],
-        grid_origin: [
-            lo.x as f32,
-            lo.y as f32,
-            lo.z as f32,
-            (1.0 / grid.cell) as f32,
-        ],
+        grid_dims: glam::UVec4::new(dims[0], dims[1], dims[2], grid.cells()),
+        grid_origin: v4(lo, 1.0 / grid.cell),
         gravity: v4(scene.gravity, scene.dt),
         // The f64 kernels add back what f32 lost of gravity and dt; the f32 kernels see zero.
         gravity_lo: match precision {
-            shader::Precision::F32 => [0.0; 4],
-            shader::Precision::F64 => [
-                f32_rest(scene.gravity.x),
-                f32_rest(scene.gravity.y),
-                f32_rest(scene.gravity.z),
-                f32_rest(scene.dt),
-            ],
+            shader::Precision::F32 => glam::Vec4::ZERO,
+            shader::Precision::F64 => split_f32(scene.gravity).1.with_w(f32_rest(scene.dt)),
         },
         row_threads: ROW_THREADS,
         unit: 1.0,
@@ -673,13 +657,8 @@ fn params_for(
         n_clumps: scene.clumps.len() as u32,
         fluid: scene
             .fluid
-            .map_or([0.0; 4], |f| v4(f.velocity, f.viscosity)),
-        grid_inv: [
-            grid.inv[0],
-            grid.inv[1],
-            grid.inv[2],
-            (grid.r_max + grid.skin) as f32,
-        ],
+            .map_or(glam::Vec4::ZERO, |f| v4(f.velocity, f.viscosity)),
+        grid_inv: glam::Vec3::from_array(grid.inv).extend((grid.r_max + grid.skin) as f32),
         period,
         period_lo,
         cell_min,
@@ -690,10 +669,10 @@ fn params_for(
         mesh_rows: (2 * nm * (nm + nw + scene.meshes.len()) + layout::WALL_ROWS * nw) as u32,
         skin: grid.skin as f32,
         // Set each step for a deforming cell (`deform_params`).
-        strain_rate: [0.0; 4],
-        cell_centre: [0.0; 4],
-        cell_centre_lo: [0.0; 4],
-        remap: [0.0; 4],
+        strain_rate: glam::Vec4::ZERO,
+        cell_centre: glam::Vec4::ZERO,
+        cell_centre_lo: glam::Vec4::ZERO,
+        remap: glam::Vec4::ZERO,
         wall_slots: wall_slots as u32,
         // The record's rows before the torques.
         torque_row: GpuEngine::record_rows(record, capacity, wall_rows) as u32,

@@ -143,9 +143,9 @@ mod tests {
         ] {
             let (r_max, skin) = (0.45 * edge, 0.1 * edge);
             let params = GpuParams {
-                grid_dims: [dims[0], dims[1], dims[2], dims.iter().product()],
-                grid_origin: [origin[0], origin[1], origin[2], 1.0 / edge],
-                grid_inv: [1.0 / edge, 1.0 / edge, 1.0 / edge, r_max + skin],
+                grid_dims: glam::UVec4::new(dims[0], dims[1], dims[2], dims.iter().product()),
+                grid_origin: glam::Vec3::from_array(origin).extend(1.0 / edge),
+                grid_inv: glam::Vec3::splat(1.0 / edge).extend(r_max + skin),
                 ..Default::default()
             };
             let cell = |p: [f32; 3]| {

@@ -37,16 +37,10 @@ impl GpuEngine {
         let (t, dt) = (self.step as f64 * self.dt, self.dt);
         let cell = start.at(t);
         self.periodic = Some(cell);
-        let split = |v: Vec3| {
-            (
-                [v.x as f32, v.y as f32, v.z as f32, 0.0],
-                [f32_rest(v.x), f32_rest(v.y), f32_rest(v.z), 0.0],
-            )
-        };
         let p = &mut self.params;
-        (p.period, p.period_lo) = split(cell.lengths());
-        (p.cell_min, p.cell_min_lo) = split(cell.min);
-        (p.cell_centre, p.cell_centre_lo) = split(0.5 * (cell.min + cell.max));
+        (p.period, p.period_lo) = split_f32(cell.lengths());
+        (p.cell_min, p.cell_min_lo) = split_f32(cell.min);
+        (p.cell_centre, p.cell_centre_lo) = split_f32(0.5 * (cell.min + cell.max));
         for a in 0..3 {
             if cell.axes[a] {
                 p.grid_origin[a] = cell.min[a] as f32;

@@ -1,5 +1,6 @@
 //! The structs shared with WGSL, byte for byte: `#[repr(C)]`, `Pod`, 4-byte scalars and 16-byte vectors, named
-//! padding, a size assertion beside each. Each names its WGSL twin; `tests/it/gpu_shaders.rs` checks them with naga.
+//! padding, a size assertion beside each; glam's `Vec4`/`UVec4`/`Mat4` for the vectors and matrices. Each names its
+//! WGSL twin; `tests/it/gpu_shaders.rs` checks them with naga.
 use bytemuck::{Pod, Zeroable};
 
 /// WGSL twin: `Params` in `shaders/shared/params.wgsl`.
@@ -11,13 +12,13 @@ pub struct GpuParams {
     pub n_materials: u32,
     pub capacity: u32,
     /// Cells along x, y, z; w = total cells.
-    pub grid_dims: [u32; 4],
+    pub grid_dims: glam::UVec4,
     /// xyz = lower corner; w = 1 / cell edge.
-    pub grid_origin: [f32; 4],
+    pub grid_origin: glam::Vec4,
     /// xyz = gravity; w = dt.
-    pub gravity: [f32; 4],
+    pub gravity: glam::Vec4,
     /// What f32 lost of gravity and dt (the f64 kernels add it back; zero for the f32 kernels).
-    pub gravity_lo: [f32; 4],
+    pub gravity_lo: glam::Vec4,
     pub row_threads: u32,
     /// Exactly 1.0 (keeps the compiler from simplifying error-free sums away).
     pub unit: f32,
@@ -26,15 +27,15 @@ pub struct GpuParams {
     /// Clumps (the `clumps` stage's threads; 0 without).
     pub n_clumps: u32,
     /// xyz = the fluid's velocity, w = its viscosity.
-    pub fluid: [f32; 4],
+    pub fluid: glam::Vec4,
     /// Cells per metre along each axis; w = the largest radius plus the skin (the search keys' reach bound,
     /// `shaders/contacts.wgsl`).
-    pub grid_inv: [f32; 4],
+    pub grid_inv: glam::Vec4,
     /// The periodic cell: periods (0 on open axes) and lower corner, each as hi + lo.
-    pub period: [f32; 4],
-    pub period_lo: [f32; 4],
-    pub cell_min: [f32; 4],
-    pub cell_min_lo: [f32; 4],
+    pub period: glam::Vec4,
+    pub period_lo: glam::Vec4,
+    pub cell_min: glam::Vec4,
+    pub cell_min_lo: glam::Vec4,
     /// Mesh walls, and where in the tables the walls' and the meshes' rows begin (`shared/wall.wgsl`,
     /// `shared/mesh.wgsl`).
     pub n_meshes: u32,
@@ -45,10 +46,10 @@ pub struct GpuParams {
     pub skin: f32,
     /// A deforming periodic cell: xyz = true strain rate [1/s]; its centre as hi + lo; xyz = the factor minus 1 by
     /// which this step's `advance_positions` stretches positions about the centre.
-    pub strain_rate: [f32; 4],
-    pub cell_centre: [f32; 4],
-    pub cell_centre_lo: [f32; 4],
-    pub remap: [f32; 4],
+    pub strain_rate: glam::Vec4,
+    pub cell_centre: glam::Vec4,
+    pub cell_centre_lo: glam::Vec4,
+    pub remap: glam::Vec4,
     /// Plane-wall contact slots per sphere (`shaders/forces.wgsl`, at most `gpu::MAX_WALL_SLOTS`; grown by the
     /// host when step two's guard finds a sphere about to reach more walls).
     pub wall_slots: u32,

@@ -433,8 +433,16 @@ fn buffer_init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer
     })
 }
 
-fn v4(v: Vec3, w: f64) -> [f32; 4] {
-    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+fn v4(v: Vec3, w: f64) -> glam::Vec4 {
+    glam::Vec4::new(v.x as f32, v.y as f32, v.z as f32, w as f32)
+}
+
+/// A vector as hi + lo f32 parts (w zero): the f32 rounding of each component and what it lost.
+fn split_f32(v: Vec3) -> (glam::Vec4, glam::Vec4) {
+    (
+        v4(v, 0.0),
+        glam::Vec4::new(f32_rest(v.x), f32_rest(v.y), f32_rest(v.z), 0.0),
+    )
 }
 
 fn r4(v: Vec3, w: f64) -> [f64; 4] {

@@ -112,7 +112,7 @@ impl GpuEngine {
         // Each sphere's position and radius at the last build, which its search tested the keys from.
         let built = self.built.clone();
         let built = self.features.precision.unpack(&self.read(&[&built])?[0]);
-        let [dx, dy, dz, _] = self.params.grid_dims.map(|d| d as i64);
+        let [dx, dy, dz, _] = self.params.grid_dims.to_array().map(|d| d as i64);
         let wraps = [0, 1, 2].map(|k| self.features.periodic && self.params.period[k] > 0.0);
         let mut candidates = 0;
         let mut passed = 0;
