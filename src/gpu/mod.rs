@@ -23,6 +23,7 @@ mod capacity;
 mod changes;
 mod encode;
 mod groups;
+mod plan;
 mod readback;
 mod report;
 mod state;
@@ -34,6 +35,7 @@ use crate::scene::Scene;
 pub use context::GpuContext;
 use kernel::{ROW_THREADS, Stage};
 use layout::{GpuParams, GpuStatus};
+use plan::{BufferPlan, GridPlan, mesh_slots, wall_slots_for};
 use scan::ScanPlan;
 use wgpu::util::DeviceExt;
 
