@@ -43,38 +43,16 @@ impl GpuEngine {
         if features.precision == shader::Precision::F64 && !ctx.has_f64() {
             return Err(GpuError::NoF64(ctx.info.name.clone()));
         }
-        let n = scene.spheres.len();
-        let row = features.precision.row();
-        let fits = ctx.limits.max_storage_buffer_binding_size / row;
-        let wall_slots = wall_slots_for(
-            scene,
-            features,
-            fits,
-            ctx.limits.max_storage_buffer_binding_size,
-        )?;
-        let grid = GridPlan::for_scene(scene, n, fits);
-        let capacity = capacity
-            .map(|c| c.max(1) as u64)
-            .unwrap_or(8 * n as u64 + 1024)
-            .min(fits) as u32;
-        let record = forces::Record {
-            pairs: scene.output.needs_pair_contacts(),
-            walls: !scene.walls.is_empty() || features.meshes,
-        };
-        let params = params_for(scene, features, &grid, capacity, wall_slots, record);
-        let tables = tables_for(scene, &params, features.precision)?;
-        // Every buffer that grows with the scene against the adapter's limits, before any is made.
-        let plan = BufferPlan {
-            n,
-            features,
+        let Sizing {
             wall_slots,
+            grid,
+            capacity,
             record,
-            cells: grid.cells(),
-            table_bytes: tables.len() as u64,
-            loads: !scene.loads.is_empty(),
-            periodic: scene.periodic.is_some(),
-        };
-        plan.check(capacity, &ctx.limits)?;
+            params,
+            tables,
+            plan: _,
+        } = Sizing::for_scene(scene, features, capacity, &ctx.limits)?;
+        let (n, row) = (scene.spheres.len(), features.precision.row());
         let device = &ctx.device;
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
@@ -221,30 +199,8 @@ impl GpuEngine {
                 ..shader::Features::of(scene)
             },
         );
-        let n = scene.spheres.len();
-        let binding = limits.max_storage_buffer_binding_size;
-        let fits = binding / features.precision.row();
-        let wall_slots = wall_slots_for(scene, features, fits, binding)?;
-        let grid = GridPlan::for_scene(scene, n, fits);
-        let capacity = (8 * n as u64 + 1024).min(fits) as u32;
-        let record = forces::Record {
-            pairs: scene.output.needs_pair_contacts(),
-            walls: !scene.walls.is_empty() || features.meshes,
-        };
-        let params = params_for(scene, features, &grid, capacity, wall_slots, record);
-        let tables = tables_for(scene, &params, features.precision)?;
-        let plan = BufferPlan {
-            n,
-            features,
-            wall_slots,
-            record,
-            cells: grid.cells(),
-            table_bytes: tables.len() as u64,
-            loads: !scene.loads.is_empty(),
-            periodic: scene.periodic.is_some(),
-        };
-        plan.check(capacity, limits)?;
-        Ok(plan.largest(capacity))
+        let sizing = Sizing::for_scene(scene, features, None, limits)?;
+        Ok(sizing.plan.largest(sizing.capacity))
     }
 
     /// The plan of this engine's buffers (for growth: `grow` checks the lists it would make).
@@ -381,6 +337,64 @@ fn features_for(scene: &Scene, features: shader::Features) -> shader::Features {
         fused: features.fused && features.can_fuse(),
         one_material: features.one_material && own.one_material,
         ..features
+    }
+}
+
+/// What a scene needs of the device, worked out before anything is made: the wall slots, the grid, the list
+/// capacity (`capacity`, else 8 N + 1024, at most a binding's rows), the record, the parameters, the tables, and the
+/// plan of every buffer that grows with the scene, checked against the adapter's limits.
+struct Sizing {
+    wall_slots: usize,
+    grid: GridPlan,
+    capacity: u32,
+    record: forces::Record,
+    params: GpuParams,
+    tables: Vec<u8>,
+    plan: BufferPlan,
+}
+
+impl Sizing {
+    fn for_scene(
+        scene: &Scene,
+        features: shader::Features,
+        capacity: Option<u32>,
+        limits: &wgpu::Limits,
+    ) -> Result<Sizing, GpuError> {
+        let n = scene.spheres.len();
+        let binding = limits.max_storage_buffer_binding_size;
+        let fits = binding / features.precision.row();
+        let wall_slots = wall_slots_for(scene, features, fits, binding)?;
+        let grid = GridPlan::for_scene(scene, n, fits);
+        let capacity = capacity
+            .map(|c| c.max(1) as u64)
+            .unwrap_or(8 * n as u64 + 1024)
+            .min(fits) as u32;
+        let record = forces::Record {
+            pairs: scene.output.needs_pair_contacts(),
+            walls: !scene.walls.is_empty() || features.meshes,
+        };
+        let params = params_for(scene, features, &grid, capacity, wall_slots, record);
+        let tables = tables_for(scene, &params, features.precision)?;
+        let plan = BufferPlan {
+            n,
+            features,
+            wall_slots,
+            record,
+            cells: grid.cells(),
+            table_bytes: tables.len() as u64,
+            loads: !scene.loads.is_empty(),
+            periodic: scene.periodic.is_some(),
+        };
+        plan.check(capacity, limits)?;
+        Ok(Sizing {
+            wall_slots,
+            grid,
+            capacity,
+            record,
+            params,
+            tables,
+            plan,
+        })
     }
 }
 
