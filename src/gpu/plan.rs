@@ -269,4 +269,45 @@ mod tests {
         let flat = GridPlan::new(bounds, 1e-3, 2e-4, true, None, None, 1 << 20);
         assert_eq!(flat.dims[2], 1, "2D: one layer");
     }
+
+    /// The lists may grow only as far as one binding holds them: with friction and recorded pair forces, 10,000
+    /// spheres in a box of walls fit 128 MiB bindings up to about 8.3e6 entries (the record's 16 B an entry and a
+    /// row per sphere and wall slot, plus the torques); beyond, the plan refuses, naming `history` and the limit,
+    /// which `check` turns into the run's stop instead of a validation error at the next bind group.
+    #[test]
+    fn the_lists_grow_only_as_far_as_a_binding_holds_them() {
+        let plan = BufferPlan {
+            n: 10_000,
+            features: shader::Features {
+                rolling: false,
+                ..shader::Features::ALL
+            },
+            wall_slots: 3,
+            record: forces::Record {
+                pairs: true,
+                walls: true,
+            },
+            cells: 80_064,
+            table_bytes: 4096,
+            loads: false,
+            periodic: false,
+        };
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: 128 << 20,
+            max_buffer_size: 256 << 20,
+            ..wgpu::Limits::default()
+        };
+        // Entries + wall rows + torques, 16 B each, at most 128 MiB: 8,388,608 rows.
+        let most = (128u64 << 20) / 16 - 10_000 * 3 - 10_000;
+        assert!(plan.check(most as u32, &limits).is_ok());
+        let refusal = plan
+            .check(most as u32 + 1, &limits)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            refusal.contains("`history`") && refusal.contains("134217728"),
+            "{refusal}"
+        );
+        assert_eq!(plan.largest(most as u32), ("history", 128 << 20));
+    }
 }
