@@ -122,7 +122,7 @@ impl CpuEngine {
 
     /// The neighbour list the saved run had: built again from the positions it was built at (in the periodic cell
     /// of that step), so that the next build comes at the same step and the energies are summed over the same
-    /// chunks of it. A state without them (written before they were kept) has its list built at this step.
+    /// chunks of it. A state without them (saved before its first step) has its list built at this step.
     pub(super) fn restore_neighbours(&mut self, st: &crate::engine::CpuState) {
         self.moved_past_skin = None;
         self.reference_positions.clear();

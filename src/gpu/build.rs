@@ -212,8 +212,6 @@ impl GpuEngine {
             record: self.record,
             cells: self.cells,
             table_bytes: self.tables.size(),
-            loads: self.spheres.applied.size() > MIN_BUFFER,
-            periodic: self.periodic.is_some(),
         }
     }
 
@@ -382,8 +380,6 @@ impl Sizing {
             record,
             cells: grid.cells(),
             table_bytes: tables.len() as u64,
-            loads: !scene.loads.is_empty(),
-            periodic: scene.periodic.is_some(),
         };
         plan.check(capacity, limits)?;
         Ok(Sizing {

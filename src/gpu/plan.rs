@@ -13,8 +13,6 @@ pub(super) struct BufferPlan {
     pub record: forces::Record,
     pub cells: u32,
     pub table_bytes: u64,
-    pub loads: bool,
-    pub periodic: bool,
 }
 
 impl BufferPlan {
@@ -27,8 +25,8 @@ impl BufferPlan {
         let record = GpuEngine::record_size(self.record, capacity, wall_rows, f, n);
         [
             ("pos", row * n64),
-            ("applied", if self.loads { 2 * row * n64 } else { 0 }),
-            ("image", if self.periodic { 16 * n64 } else { 0 }),
+            ("applied", if f.applied { 2 * row * n64 } else { 0 }),
+            ("image", if f.periodic { 16 * n64 } else { 0 }),
             ("sorted", 8 * n64),
             ("cell_start", 4 * (self.cells as u64 + 1)),
             ("ranges", 8 * n64),
@@ -289,8 +287,6 @@ mod tests {
             },
             cells: 80_064,
             table_bytes: 4096,
-            loads: false,
-            periodic: false,
         };
         let limits = wgpu::Limits {
             max_storage_buffer_binding_size: 128 << 20,
